@@ -253,7 +253,7 @@ class Design:
     min_segment_h: float = 0.5
     firing_budget_h: float | None = None
     min_coast_h: float | None = None
-    grid_step_s: float = 30.0
+    grid_step_s: float = 60.0
     multistart: int = 4
 
 
@@ -277,6 +277,14 @@ class InferenceSettings:
     gp_scale_um_s2: tuple[float, float, float] = (6.780, 4.763, 4.788)
     gp_length_s: tuple[float, float, float] = (26.8, 20.7, 42.4)
     process_noise: bool = True
+    # prior kinds per group, "gaussian" or "uniform" (seed 000 Section 6 defaults); a switch
+    # keeps the group's mean and standard deviation (see inference.priors)
+    position_prior: str = "gaussian"
+    velocity_prior: str = "uniform"
+    drag_prior: str = "uniform"
+    thrust_prior: str = "uniform"
+    # members propagated per batch by the ensemble inference (bounds memory)
+    chunk_size: int = 250
 
 
 @dataclass(frozen=True)
