@@ -156,6 +156,26 @@ def _segment_bounds(problem: DesignProblem):
     return np.zeros(2 * n), np.concatenate([np.full(n, end_max), np.full(n, end_max)])
 
 
+def _repair_segments(seg: np.ndarray, problem: DesignProblem) -> np.ndarray:
+    """Remove the sub-second constraint violations IPOPT's tolerance leaves on segments."""
+    seg = np.array(seg, dtype=float)
+    end_max = problem.T_s - problem.min_coast_s if problem.estimate_drag else problem.T_s
+    seg[0, 0] = max(seg[0, 0], 0.0)
+    for k in range(seg.shape[0]):
+        if k:
+            seg[k, 0] = max(seg[k, 0], seg[k - 1, 1])
+        seg[k, 1] = max(seg[k, 1], seg[k, 0] + problem.min_segment_s)
+    excess = np.sum(seg[:, 1] - seg[:, 0]) - problem.firing_budget_s
+    if excess > 0:
+        k = int(np.argmax(seg[:, 1] - seg[:, 0]))
+        seg[k, 1] -= excess
+    over = seg[-1, 1] - end_max
+    if over > 0:
+        seg -= over  # shift the block earlier; feasible when the violation is IPOPT-sized
+        seg[0, 0] = max(seg[0, 0], 0.0)
+    return seg
+
+
 def solve_local(problem: DesignProblem, mode: str = "measurements", tau0=None, segments0=None,
                 start: str = "") -> LocalResult:
     """One local IPOPT solve from ``tau0`` (s) and ``segments0`` (s, (n, 2))."""
@@ -191,6 +211,8 @@ def solve_local(problem: DesignProblem, mode: str = "measurements", tau0=None, s
     else:
         tau, seg = z[: problem.m] * T, np.stack([z[problem.m: problem.m + n], z[problem.m + n:]], axis=1) * T
     # IPOPT satisfies linear constraints to its tolerance (~1e-3 s here): restore them exactly
+    if mode != "measurements":
+        seg = _repair_segments(seg, problem)
     if mode != "segments":
         try:
             tau = project_times(tau, problem)

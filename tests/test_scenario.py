@@ -1,0 +1,141 @@
+"""The scenario file: the issue's keys accepted as written, and every bad input a clear
+error naming the input."""
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from oed.cli import main
+from oed.scenario import ScenarioError, load_scenario, scenario_from_dict
+
+ISSUE_EXAMPLE = textwrap.dedent('''
+    name = "single-segment"
+    [orbit]
+    epoch = "2022-01-01T00:00:00Z"        # UTC
+    semi_major_axis_km = 6789.0488
+    eccentricity = 0.0003393
+    inclination_deg = 51.6441
+    raan_deg = 76.2242
+    arg_perigee_deg = 119.8379
+    mean_anomaly_deg = 30.2224
+
+    [spacecraft]
+    mass_kg = 4.0
+    drag_area_m2 = 0.1
+    cd = 1.0
+    srp_area_m2 = 0.1
+    cr = 1.0
+
+    [maneuver]
+    duration_h = 10.0                     # measurement period T
+    segments_h = [[0.0, 5.0]]             # thrust-on intervals, along-track; one acceleration parameter each
+    true_acceleration_um_s2 = [25.0]      # used only by simulation
+
+    [measurements]
+    count = 50                            # or interval_min = 10, or times_s = [...]
+    min_spacing_min = 5.0
+    sigma_m = 33.333                      # 1-sigma per axis
+
+    [prior]                               # Gaussian, 1-sigma; omit a key (or the table) for no prior information
+    position_sigma_m = 33.333
+    velocity_sigma_m_s = 0.33333
+    acceleration_sigma_um_s2 = 8.3333
+''')
+
+
+def write(tmp_path, text, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_issue_example_loads(tmp_path):
+    sc = load_scenario(write(tmp_path, ISSUE_EXAMPLE))
+    assert sc.name == "single-segment"
+    assert sc.orbit.semi_major_axis_m == pytest.approx(6789048.8)
+    assert sc.maneuver.segments_s.tolist() == [[0.0, 18000.0]]
+    assert sc.measurement_count == 50
+    assert sc.uniform_times_s()[-1] == 36000.0
+    assert sc.prior.velocity_sigma_m_s == 0.33333
+
+
+def test_circular_orbit_and_interval_schedule():
+    sc = load_scenario("seed000-example")
+    assert sc.measurement_count == 97  # seed 000: 97 measurements over 16 h at 10 min
+    ss = load_scenario("single-segment")
+    assert ss.orbit.eccentricity == 0 and ss.orbit.semi_major_axis_m == pytest.approx(6378136.3 + 425e3)
+
+
+def test_all_builtins_load():
+    for name in ("single-segment", "three-segment", "three-segment-a2", "seed000-example"):
+        assert load_scenario(name).name == name
+
+
+def replace(text, old, new):
+    assert old in text, old
+    return text.replace(old, new)
+
+
+BAD = [
+    ("count = 50", "count = 200", "measurements.count"),                      # m dt_min > T
+    ("segments_h = [[0.0, 5.0]]", "segments_h = [[0.0, 5.0], [4.0, 6.0]]", "overlaps"),
+    ("segments_h = [[0.0, 5.0]]", "segments_h = [[8.0, 12.0]]", "outside the measurement period"),
+    ("segments_h = [[0.0, 5.0]]", "segments_h = [[0.0, 10.0]]", "drag and thrust cannot be"),
+    ("sigma_m = 33.333", "sigma_m = 0.0", "measurements.sigma_m"),
+    ("sigma_m = 33.333", "sigma_m = -1.0", "measurements.sigma_m"),
+    ("position_sigma_m = 33.333", "position_sigma_m = 0", "prior.position_sigma_m"),
+    ("eccentricity = 0.0003393", "ecentricity = 0.0003393", "did you mean 'eccentricity'"),
+    ("mass_kg = 4.0", "mass_kg = \"four\"", "spacecraft.mass_kg"),
+    ("[prior]", "[priors]", "unknown key 'priors'"),
+    ("count = 50", "count = 50\ninterval_min = 10", "exactly one of"),
+    ("true_acceleration_um_s2 = [25.0]", "true_acceleration_um_s2 = [25.0, 3.0]", "one value per segment"),
+    ('epoch = "2022-01-01T00:00:00Z"', 'epoch = "yesterday"', "orbit.epoch"),
+    ("semi_major_axis_km = 6789.0488", "semi_major_axis_km = 6000.0", "inside the Earth"),
+]
+
+
+@pytest.mark.parametrize("old,new,message", BAD)
+def test_bad_inputs_name_the_input(tmp_path, old, new, message):
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(write(tmp_path, replace(ISSUE_EXAMPLE, old, new)))
+
+
+def test_unknown_criterion_and_parameter(tmp_path):
+    with pytest.raises(ScenarioError, match="design.criterion"):
+        load_scenario(write(tmp_path, ISSUE_EXAMPLE + '\n[design]\ncriterion = "E"\n'))
+    with pytest.raises(ScenarioError, match="unknown parameter 'a7'"):
+        load_scenario(write(tmp_path, ISSUE_EXAMPLE + '\n[design]\nparameters = ["a7"]\n'))
+
+
+def test_unreadable_and_missing_files(tmp_path):
+    with pytest.raises(ScenarioError, match="not readable as TOML"):
+        load_scenario(write(tmp_path, "name = [unterminated"))
+    with pytest.raises(ScenarioError, match="no such file and not a built-in"):
+        load_scenario(tmp_path / "nope.toml")
+
+
+def test_times_s_validation():
+    base = load_scenario("single-segment").to_dict()
+    d = {
+        "orbit": {"altitude_km": 425.0, "inclination_deg": 52.0},
+        "maneuver": {"duration_h": 1.0, "segments_h": [[0.0, 0.5]]},
+        "measurements": {"times_s": [0.0, 100.0, 50.0], "sigma_m": 1.0},
+    }
+    with pytest.raises(ScenarioError, match=r"measurements.times_s\[2\]"):
+        scenario_from_dict(d)
+    d["measurements"]["times_s"] = [0.0, 100.0, 4000.0]
+    with pytest.raises(ScenarioError, match="outside the period"):
+        scenario_from_dict(d)
+    d["measurements"]["times_s"] = [0.0, 100.0, 3000.0]
+    sc = scenario_from_dict(d)
+    np.testing.assert_array_equal(sc.uniform_times_s(), [0.0, 100.0, 3000.0])
+    assert base["name"] == "single-segment"
+
+
+def test_cli_reports_scenario_errors(tmp_path, capsys):
+    bad = write(tmp_path, replace(ISSUE_EXAMPLE, "sigma_m = 33.333", "sigma = 33.333"))
+    code = main(["schedule", str(bad), "--out", str(tmp_path / "o")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "measurements.sigma" in err
