@@ -71,8 +71,8 @@ def _ipopt_options(max_iter: int = 1000) -> dict:
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
         "print_time": False,
-        "ipopt.tol": 1e-10,
-        "ipopt.acceptable_tol": 1e-7,
+        "ipopt.tol": 1e-8,
+        "ipopt.acceptable_tol": 1e-6,
         "ipopt.max_iter": max_iter,
         "ipopt.mu_strategy": "adaptive",
     }
@@ -99,10 +99,24 @@ def _build_solver(problem: DesignProblem, mode: str):
     else:
         z, tau, a, b = ca.vertcat(x, sa, sb), T * x, T * sa, T * sb
         p = ref
-    F = problem.scaled_information_sym(tau, a, b)
-    J = criterion_value(F, problem.scale, problem.idx, problem.criterion)
+    # Lifted formulation: the p(p+1)/2 entries of the scaled information matrix are
+    # variables u tied to the design by equalities.  The objective then depends on u only
+    # and each measurement time enters the constraints separably, so the Lagrangian
+    # Hessian is block-diagonal in the times (about 10x cheaper per iteration than the
+    # dense condensed problem).
+    F_expr = problem.scaled_information_sym(tau, a, b)
+    p_dim = F_expr.shape[0]
+    iu = list(zip(*np.triu_indices(p_dim)))
+    u = ca.SX.sym("u", len(iu))
+    Fu = ca.SX.zeros(p_dim, p_dim)
+    for k, (i, j) in enumerate(iu):
+        Fu[i, j] = u[k]
+        Fu[j, i] = u[k]
+    J = criterion_value(Fu, problem.scale, problem.idx, problem.criterion)
     f = J - ref if problem.criterion == "D" else J / ref
-    g = []
+    g = [u - ca.vertcat(*[F_expr[i, j] for i, j in iu])]
+    z = ca.vertcat(z, u)
+    info = ca.Function("info_vech", [z[: z.shape[0] - len(iu)], p], [ca.vertcat(*[F_expr[i, j] for i, j in iu])])
     if mode in ("measurements", "both"):
         g.append(x[1:] - x[:-1])                       # spacing >= dt_min / T
     if mode in ("segments", "both"):
@@ -113,13 +127,15 @@ def _build_solver(problem: DesignProblem, mode: str):
     g = ca.vertcat(*g)
     nlp = {"x": z, "f": f, "g": g, "p": p}
     solver = ca.nlpsol(f"oed_{mode}", "ipopt", nlp, _ipopt_options())
-    cache[mode] = solver
-    return solver
+    cache[mode] = (solver, info, len(iu))
+    return cache[mode]
 
 
 def _g_bounds(problem: DesignProblem, mode: str):
     m, n, T = problem.m, problem.segments_s.shape[0], problem.T_s
-    lb, ub = [], []
+    p = len(problem.names)
+    nu = p * (p + 1) // 2
+    lb, ub = [0.0] * nu, [0.0] * nu          # lifted information equalities
     if mode in ("measurements", "both"):
         lb += [problem.min_spacing_s / T] * (m - 1)
         ub += [np.inf] * (m - 1)
@@ -184,7 +200,7 @@ def solve_local(problem: DesignProblem, mode: str = "measurements", tau0=None, s
     T = problem.T_s
     tau0 = np.asarray(tau0 if tau0 is not None else problem.tau_nominal_s, dtype=float)
     seg0 = np.asarray(segments0 if segments0 is not None else problem.segments_s, dtype=float)
-    solver = _build_solver(problem, mode)
+    solver, info, nu = _build_solver(problem, mode)
     ref0 = problem.value(tau0, seg0)
     ref = ref0 if problem.criterion == "D" else max(ref0, 1e-300)
     lbg, ubg = _g_bounds(problem, mode)
@@ -199,10 +215,14 @@ def solve_local(problem: DesignProblem, mode: str = "measurements", tau0=None, s
         x0 = np.concatenate([tau0 / T, segflat])
         lbx, ubx, p = np.concatenate([tl, sl]), np.concatenate([tu, su]), np.array([ref])
     t0 = time.perf_counter()
+    u0 = np.asarray(info(x0, p)).ravel()
+    x0 = np.concatenate([x0, u0])
+    lbx = np.concatenate([lbx, np.full(nu, -np.inf)])
+    ubx = np.concatenate([ubx, np.full(nu, np.inf)])
     sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p)
     wall = time.perf_counter() - t0
     stats = solver.stats()
-    z = np.asarray(sol["x"]).ravel()
+    z = np.asarray(sol["x"]).ravel()[:-nu]
     n = seg0.shape[0]
     if mode == "measurements":
         tau, seg = z * T, seg0

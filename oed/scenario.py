@@ -254,7 +254,7 @@ class Design:
     firing_budget_h: float | None = None
     min_coast_h: float | None = None
     grid_step_s: float = 60.0
-    multistart: int = 4
+    multistart: int = 2
 
 
 @dataclass(frozen=True)
