@@ -37,6 +37,18 @@ def _scenarios(args) -> int:
     return 0
 
 
+def _trade(args) -> int:
+    from .trade import trade
+
+    params = args.parameters.split(",") if args.parameters else None
+    res = trade(args.scenario, args.vary, out=args.out, optimize=args.optimize, parameters=params)
+    print(f"trade of {res['key']} for {res['scenario']} -> {args.out}/trade.json")
+    for kind, fits in res["power_law"].items():
+        for p, fit in fits.items():
+            print(f"  {kind:16s} {p:5s} sigma ~ x^{fit['exponent']:+.3f}  (R^2 = {fit['r2']:.3f})")
+    return 0
+
+
 def register(sub) -> None:
     p = sub.add_parser(
         "schedule",
@@ -54,6 +66,20 @@ def register(sub) -> None:
     p.add_argument("--no-figures", action="store_true", help="write result.json only")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(handler=_schedule)
+
+    t = sub.add_parser(
+        "trade",
+        help="sweep a scenario quantity and fit sigma ~ x^k (seed 000, Figs. 11-13)",
+        description="Sweep one scenario key (maneuver.duration_h, measurements.count, measurements.interval_min, "
+        "maneuver.segments, orbit.altitude_km, measurements.sigma_m, measurements.min_spacing_min, "
+        "maneuver.true_acceleration_um_s2, ...) with the analytic model and fit a power law on log-log axes.",
+    )
+    t.add_argument("scenario", help="scenario TOML file or built-in name")
+    t.add_argument("--vary", required=True, metavar="KEY=V1,V2,...", help="the key and its values")
+    t.add_argument("--optimize", action="store_true", help="also optimise the schedule at every point")
+    t.add_argument("--parameters", help="comma-separated parameters to report (default: drag and thrusts)")
+    t.add_argument("--out", required=True, help="output folder")
+    t.set_defaults(handler=_trade)
 
     q = sub.add_parser("scenarios", help="list the built-in scenarios or print one as TOML")
     q.add_argument("name", nargs="?", help="print this built-in scenario as TOML")

@@ -317,6 +317,7 @@ class Scenario:
     inference: InferenceSettings = field(default_factory=InferenceSettings)
     truth: TruthSettings = field(default_factory=TruthSettings)
     source: str = "<dict>"
+    raw: dict = field(default_factory=dict, compare=False, repr=False)  # the validated TOML document
 
     # -- derived quantities used by every command --------------------------------------
 
@@ -349,6 +350,7 @@ class Scenario:
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
+        d.pop("raw", None)
         d["orbit"]["epoch"] = self.orbit.epoch_iso
         return d
 
@@ -634,7 +636,10 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     for body in truth.third_body:
         if body not in ("sun", "moon"):
             raise ScenarioError(f"truth.third_body: expected 'sun' and/or 'moon', got {body!r}")
-    return Scenario(name, orbit, spacecraft, maneuver, measurements, prior, design, inference, truth, source)
+    import copy
+
+    return Scenario(name, orbit, spacecraft, maneuver, measurements, prior, design, inference, truth, source,
+                    copy.deepcopy(data))
 
 
 def load_scenario(spec: "str | Path | Scenario") -> Scenario:

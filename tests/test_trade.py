@@ -1,0 +1,50 @@
+"""Trade studies with the analytic model: the varied scenario is re-validated and the
+fitted power law matches a closed-form scaling."""
+
+import json
+
+import numpy as np
+import pytest
+
+from oed.cli import main
+from oed.scenario import ScenarioError, load_scenario
+from oed.trade import fit_power_law, trade, vary_scenario
+
+
+def test_sigma_scales_with_measurement_sigma_exactly_without_prior(tmp_path):
+    # with no prior the posterior sigma is proportional to the measurement sigma: k = 1
+    sc = load_scenario("single-segment")
+    raw = dict(sc.raw)
+    raw.pop("prior")
+    from oed.scenario import scenario_from_dict
+
+    sc = scenario_from_dict(raw)
+    res = trade(sc, "measurements.sigma_m=1,3,10,30", out=tmp_path, progress=False)
+    assert res["power_law"]["sigma_uniform"]["a1"]["exponent"] == pytest.approx(1.0, abs=1e-9)
+    data = json.loads((tmp_path / "trade.json").read_text())
+    assert data["key"] == "measurements.sigma_m"
+    assert (tmp_path / "trade.png").exists() and (tmp_path / "trade.csv").read_text().count("\n") == 5
+
+
+def test_count_scaling_and_derived_keys():
+    sc = load_scenario("single-segment")
+    assert vary_scenario(sc, "maneuver.duration_h", 20.0).maneuver.segments_h == ((0.0, 10.0),)
+    three = vary_scenario(sc, "maneuver.segments", 3)
+    assert three.maneuver.n_segments == 3 and three.maneuver.segments_h[-1][1] == 5.0
+    assert vary_scenario(sc, "measurements.interval_min", 15).measurement_count == 41
+    with pytest.raises(ScenarioError, match="measurements.count"):
+        vary_scenario(sc, "measurements.count", 500)  # 500 x 5 min > 10 h
+    with pytest.raises(ScenarioError, match="Keplerian"):
+        vary_scenario(load_scenario("seed000-example"), "orbit.altitude_km", 400)
+
+
+def test_power_law_fit():
+    x = np.array([1.0, 2, 4, 8])
+    fit = fit_power_law(x, 3 * x**-0.8)
+    assert fit["exponent"] == pytest.approx(-0.8) and fit["coefficient"] == pytest.approx(3.0)
+
+
+def test_trade_cli(tmp_path, capsys):
+    assert main(["trade", "seed000-example", "--vary", "measurements.count=25,50,100", "--out", str(tmp_path)]) == 0
+    assert "sigma ~ x^" in capsys.readouterr().out
+    assert main(["trade", "seed000-example", "--vary", "measurements.count", "--out", str(tmp_path)]) == 2
