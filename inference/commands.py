@@ -7,7 +7,124 @@ only when the command runs.
 from __future__ import annotations
 
 
+def _run_simulate(args) -> int:
+    from .truth import run_simulate
+
+    return run_simulate(args)
+
+
+def add_simulate(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="simulate GPS position measurements with the high-fidelity brahe truth model",
+        description="Propagate the scenario with brahe (JGM-3 70x70, NRLMSISE-00, SRP with eclipses, Sun, "
+        "Moon, the thrust along h x r; seed 000 Section 4) and write noisy GCRF positions "
+        "(measurements.csv, measurements.oem), truth.json (incl. the true along-track-averaged drag) "
+        "and truth.png.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument(
+        "--schedule",
+        metavar="FILE",
+        help="measurement times: a result.json with 'measurement_times_s', or a text file of times in s "
+        "(default: the scenario's uniform schedule)",
+    )
+    group.add_argument("--times", metavar="FILE", help="alias of --schedule")
+    p.add_argument("--seed", type=int, default=None, help="noise seed (default: the scenario's truth.seed)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(handler=_run_simulate)
+
+
+def _run_calibrate(args) -> int:
+    from .calibration import run_calibrate
+
+    return run_calibrate(args)
+
+
+def add_calibrate(sub) -> None:
+    p = sub.add_parser(
+        "calibrate",
+        help="fit the Gaussian-process kernels of the gravity-truncation error (seed 000 Sections 5-6)",
+        description="Propagate a nearby orbit with brahe (degree-70 gravity), compute the acceleration error of "
+        "a degree-N field against degree 70 along it in radial / along-track / cross-track, and fit the "
+        "exponentiated-quadratic kernel (Eq. 10 of seed 000) per axis. Writes gp_kernel.json and gp_kernel.png.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
+    p.add_argument("--degree", type=int, default=None, help="degree of the inference model's gravity "
+                   "(default: the scenario's inference.gravity_degree, 30)")
+    p.add_argument("--reference-degree", type=int, default=70, help="degree of the reference field (default 70)")
+    p.add_argument("--hours", type=float, default=None,
+                   help="length of the calibration arc, h (default: the maneuver duration)")
+    p.add_argument("--step", type=float, default=5.0, help="sampling interval of the error, s (default 5)")
+    p.add_argument("--max-lag", type=float, default=60.0, help="largest lag used in the kernel fit, s (default 60)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(handler=_run_calibrate)
+
+
+def _run_infer(args) -> int:
+    from .infer import run_infer
+
+    return run_infer(args)
+
+
+def add_infer(sub) -> None:
+    p = sub.add_parser(
+        "infer",
+        help="infer thrust, drag and the initial state from position measurements (ensemble Kalman update)",
+        description="Seed 000 Algorithm 1: sample the Section 6 prior, propagate every member with the "
+        "low-fidelity dynamics (truncated gravity, constant drag, thrust, Gaussian-process modelling error), "
+        "update with the ensemble Kalman gain. Writes posterior.json, posterior_ensemble.csv, "
+        "posterior_marginals.png, thrust_drag_scatter.png and fit_residuals.png.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
+    p.add_argument("measurements", metavar="MEASUREMENTS", help="measurements.csv (time_s,x_m,y_m,z_m) or CCSDS OEM")
+    p.add_argument("--ensemble", type=int, default=None, metavar="N",
+                   help="ensemble size (default: the scenario's inference.ensemble_size, 2500)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's inference.seed)")
+    p.add_argument("--method", choices=["ensemble", "es-mda"], default="ensemble",
+                   help="ensemble: the single ensemble Kalman update of seed 000 (default); es-mda: "
+                   "iterated updates with inflated noise (ES-MDA), more robust to nonlinearity")
+    p.add_argument("--iterations", type=int, default=4, help="ES-MDA updates (default 4)")
+    p.add_argument("--degree", type=int, default=None, help="gravity degree of the forward model "
+                   "(default: inference.gravity_degree)")
+    p.add_argument("--step", type=float, default=None, metavar="S", help="integration step, s (default: inference.step_s)")
+    p.add_argument("--chunk", type=int, default=None, metavar="N", help="members per propagation batch "
+                   "(default: inference.chunk_size)")
+    p.add_argument("--truth", metavar="TRUTH.json", default=None, help="truth.json of 'thrust-oed simulate', "
+                   "to mark the true values in the figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(handler=_run_infer)
+
+
+def _run_verify(args) -> int:
+    from .verify import run_verify
+
+    return run_verify(args)
+
+
+def add_verify(sub) -> None:
+    p = sub.add_parser(
+        "verify",
+        help="check the designer's predicted sigmas against full inference on brahe data (seed 001 Tables 1-3)",
+        description="Simulate brahe truth data at the uniform and the optimised schedules, run the ensemble "
+        "Kalman update on each with the information the analytic model assumes (Gaussian prior of seed 001 "
+        "Eq. 8, radial/along-track deviations, no modelling error) and print analytical beside numerical sigmas. "
+        "Writes verify.json and pseudoinverse_check.png.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
+    p.add_argument("--schedule", metavar="RESULT_JSON", help="result.json of `thrust-oed schedule` "
+                   "(default: optimise now)")
+    p.add_argument("--ensemble", type=int, default=2500, help="ensemble size (default 2500)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the ensemble")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(handler=_run_verify)
+
+
 def register(sub) -> None:
     """Add this package's sub-commands to the ``thrust-oed`` parser."""
-    # simulate, infer and calibrate are added here (issue 3)
-    return None
+    add_simulate(sub)
+    add_calibrate(sub)
+    add_infer(sub)
+    add_verify(sub)

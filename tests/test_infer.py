@@ -1,0 +1,272 @@
+"""Orchestration of the seed 000 inference (prior -> propagation -> ensemble Kalman update).
+
+* a fast consistency test with an exact numpy two-body + J2 forward model standing in for
+  :class:`inference.forward.ForwardModel` (the data come from the same model, so the
+  posterior must cover the truth);
+* an end-to-end run on brahe truth data with the real forward model (short arc, small
+  ensemble);
+* the ``thrust-oed infer`` command and the errors for bad inputs.
+"""
+
+import argparse
+import math
+
+import numpy as np
+import pytest
+
+from oed.results import read_json
+from oed.scenario import load_scenario
+from inference import infer as infer_mod
+from inference.infer import infer, measurement_vector
+from inference.measurements import Measurements, write_measurements_csv
+from inference.posterior import read_posterior
+from inference.priors import two_body_j2_acceleration
+
+
+class J2ForwardModel:
+    """Vectorised RK4 two-body + J2 + constant drag (along -v) + thrust (along h x r) in
+    the inertial frame; no process noise.  Same API as inference.forward.ForwardModel."""
+
+    def __init__(self, scenario, measurement_times_s, step_s=20.0):
+        self.scenario = scenario
+        self.measurement_times_s = np.asarray(measurement_times_s, dtype=float)
+        self.step_s = step_s
+        self.degree = 2
+        self.parameter_names = ["x0", "y0", "z0", "vx0", "vy0", "vz0", "drag"] + scenario.thrust_parameter_names
+        self.segments_s = scenario.maneuver.segments_s
+
+    def noise_times_s(self):
+        return np.arange(0.0, self.measurement_times_s[-1] + self.step_s, self.step_s)
+
+    def _acc(self, t, x, drag, thrust):
+        r, v = x[:, :3], x[:, 3:]
+        a = two_body_j2_acceleration(r)
+        vhat = v / np.linalg.norm(v, axis=1, keepdims=True)
+        h = np.cross(r, v)
+        s = np.cross(h / np.linalg.norm(h, axis=1, keepdims=True), r / np.linalg.norm(r, axis=1, keepdims=True))
+        on = ((self.segments_s[:, 0] <= t) & (t < self.segments_s[:, 1])).astype(float)
+        a_thr = (thrust * on).sum(axis=1, keepdims=True) * 1e-6
+        return a - drag[:, None] * 1e-6 * vhat + a_thr * s
+
+    def _run(self, psi):
+        psi = np.atleast_2d(psi)
+        x = psi[:, :6].copy()
+        drag, thrust = psi[:, 6], psi[:, 7:]
+        out = np.empty((psi.shape[0], self.measurement_times_s.size, 6))
+        t, k = 0.0, 0
+        f = lambda tt, xx: np.hstack([xx[:, 3:], self._acc(tt, xx, drag, thrust)])
+        for k, tm in enumerate(self.measurement_times_s):
+            while t < tm - 1e-9:
+                h = min(self.step_s, tm - t)
+                k1 = f(t, x)
+                k2 = f(t + h / 2, x + h / 2 * k1)
+                k3 = f(t + h / 2, x + h / 2 * k2)
+                k4 = f(t + h, x + h * k3)
+                x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+                t += h
+            out[:, k] = x
+        return out
+
+    def propagate(self, psi, noise=None):
+        assert noise is None
+        return self._run(psi)[:, :, :3]
+
+    def trajectory(self, psi_row, noise_row=None):
+        return self._run(psi_row[None])[0]
+
+
+@pytest.fixture(scope="module")
+def short_scenario():
+    base = load_scenario("seed000-example")
+    man = base.maneuver.__class__(duration_h=3.0, segments_h=((0.0, 1.5),), true_acceleration_um_s2=(25.0,))
+    meas = base.measurements.__class__(sigma_m=base.measurements.sigma_m, min_spacing_min=5.0, interval_min=10.0)
+    return base.replace(name="short-arc", maneuver=man, measurements=meas)
+
+
+def _synthetic(scenario, psi_true, seed=5):
+    times = scenario.uniform_times_s()
+    fm = J2ForwardModel(scenario, times)
+    pos = fm.propagate(np.asarray(psi_true)[None])[0]
+    rng = np.random.default_rng(seed)
+    return fm, Measurements(times, pos + rng.normal(0.0, scenario.measurements.sigma_m, pos.shape), "synthetic")
+
+
+def _true_psi(scenario):
+    from inference.frames import initial_state_eci
+
+    return np.concatenate([initial_state_eci(scenario.orbit), [3.0, 25.0]])
+
+
+def test_measurement_vector_order_is_eq3():
+    P = np.arange(12.0).reshape(1, 4, 3)  # one member, 4 times, xyz
+    assert measurement_vector(P)[0].tolist() == [0, 3, 6, 9, 1, 4, 7, 10, 2, 5, 8, 11]
+    m = Measurements(np.arange(4.0), P[0])
+    assert np.array_equal(measurement_vector(P[0]), m.measurement_vector())
+
+
+def test_exact_model_posterior_covers_truth(short_scenario):
+    sc = short_scenario.replace(inference=short_scenario.inference.__class__(process_noise=False))
+    psi_true = _true_psi(sc)
+    fm, meas = _synthetic(sc, psi_true)
+    post = infer(sc, meas, ensemble_size=600, seed=3, progress=False, forward=fm, chunk_size=200)
+    assert post.ensemble.shape == (600, 8)
+    z = (post.mean - psi_true) / post.sigma
+    assert np.all(np.abs(z) < 3.5), z
+    a_mu, a_sd = post.estimate("a1")
+    assert a_sd < 2.0  # informative: the prior sigma is 11.5
+    # NIS of the prior predictive is consistent for an exact model
+    assert post.nis is not None and post.nis.dof == 3 * meas.count
+    assert post.nis.lower * 0.7 < post.nis.value < post.nis.upper * 1.3
+    # the posterior-mean fit is at the noise level
+    assert 0.5 < post.fit["chi2_per_measurement"] < 1.6
+    assert post.residuals["residual_rsw_m"].shape == (meas.count, 3)
+    # reproducible
+    again = infer(sc, meas, ensemble_size=600, seed=3, progress=False, forward=fm, chunk_size=200)
+    assert np.array_equal(post.ensemble, again.ensemble)
+
+
+def test_posterior_files_roundtrip(tmp_path, short_scenario):
+    sc = short_scenario.replace(inference=short_scenario.inference.__class__(process_noise=False))
+    fm, meas = _synthetic(sc, _true_psi(sc))
+    post = infer(sc, meas, ensemble_size=100, seed=1, progress=False, forward=fm)
+    files = post.write(tmp_path)
+    d = read_json(files["posterior"])
+    for key in ("parameters", "mean", "sigma", "correlation", "ensemble_size", "wall_time_s", "quantiles", "nis",
+                "seed", "scenario", "estimates", "prior"):
+        assert key in d
+    assert d["ensemble_size"] == 100 and d["scenario"] == "short-arc" and d["seed"] == 1
+    assert d["quantiles"]["levels"] == [0.025, 0.16, 0.5, 0.84, 0.975]
+    back = read_posterior(tmp_path)
+    assert np.allclose(back.ensemble, post.ensemble, rtol=0, atol=0)
+    assert back.parameters == post.parameters
+    from inference.plots import write_figures
+
+    figs = write_figures(post, tmp_path, truth={"a1": 25.0, "drag": 3.0}, sigma_m=3.3,
+                         segments_s=sc.maneuver.segments_s)
+    assert set(figs) == {"marginals", "thrust_drag", "residuals"}
+    assert all(p.stat().st_size > 1000 for p in figs.values())
+
+
+def test_bad_inputs_name_the_input(short_scenario):
+    sc = short_scenario.replace(inference=short_scenario.inference.__class__(process_noise=False))
+    fm, meas = _synthetic(sc, _true_psi(sc))
+    with pytest.raises(ValueError, match="ensemble size"):
+        infer(sc, meas, ensemble_size=1, forward=fm, progress=False)
+    with pytest.raises(ValueError, match="seed"):
+        infer(sc, meas, ensemble_size=10, seed=-1, forward=fm, progress=False)
+    with pytest.raises(ValueError, match="method"):
+        infer(sc, meas, ensemble_size=10, method="mcmc", forward=fm, progress=False)
+    # data of this orbit checked against another scenario's orbit
+    other = load_scenario("single-segment")
+    with pytest.raises(ValueError, match="another scenario"):
+        infer(other, meas, ensemble_size=10, forward=fm, progress=False)
+    # times beyond the maneuver
+    late = Measurements(meas.times_s + 3 * 3600.0, meas.positions_m, "late")
+    with pytest.raises(ValueError, match="outside the maneuver"):
+        infer(sc, late, ensemble_size=10, forward=fm, progress=False)
+
+
+# --------------------------------------------------------------------------------------
+# with the real forward model and brahe truth
+# --------------------------------------------------------------------------------------
+
+
+def _real_forward_available():
+    try:
+        import inference.forward  # noqa: F401
+        import inference.process_noise  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+needs_forward = pytest.mark.skipif(not _real_forward_available(), reason="inference.forward not available")
+
+# degree 30: the Gaussian-process kernel of seed 000 Table 3 describes the 30-vs-70
+# truncation error; at degree 10 the model error is larger than the kernel and the NIS
+# flags it (measured: thrust 27.0 +/- 0.8, drag 3.9 vs 2.3, NIS 154 > 80)
+E2E_DEGREE = 30
+E2E_STEP_S = 30.0
+
+
+@pytest.fixture(scope="module")
+def brahe_short_arc(short_scenario):
+    from inference.truth import simulate_truth
+
+    sc = short_scenario.replace(truth=short_scenario.truth.__class__(seed=4))
+    return sc, simulate_truth(sc)
+
+
+@needs_forward
+def test_end_to_end_recovers_thrust_on_brahe_data(brahe_short_arc):
+    sc, truth = brahe_short_arc
+    post = infer(sc, truth.measurements(), ensemble_size=300, seed=2, progress=False,
+                 degree=E2E_DEGREE, step_s=E2E_STEP_S)
+    a_mu, a_sd = post.estimate("a1")
+    assert abs(a_mu - 25.0) < 3 * a_sd, (a_mu, a_sd)
+    assert a_sd < 4.0
+    d_mu, d_sd = post.estimate("drag")
+    assert abs(d_mu - truth.mean_along_track_drag_um_s2) < 3 * d_sd
+    assert np.linalg.norm(post.mean[:3] - truth.initial_state[:3]) < 20.0
+    assert post.nis.consistent, post.nis
+
+
+@needs_forward
+def test_cli_infer_writes_files(tmp_path, brahe_short_arc):
+    from inference import commands
+
+    sc, truth = brahe_short_arc
+    toml = tmp_path / "short.toml"
+    toml.write_text(f"""
+name = "short-arc"
+[orbit]
+epoch = "2022-01-01T00:00:00Z"
+semi_major_axis_km = 6789.0488
+eccentricity = 0.0003393
+inclination_deg = 51.6441
+raan_deg = 76.2242
+arg_perigee_deg = 119.8379
+mean_anomaly_deg = 30.2224
+[maneuver]
+duration_h = 3.0
+segments_h = [[0.0, 1.5]]
+true_acceleration_um_s2 = [25.0]
+[measurements]
+interval_min = 10.0
+sigma_m = {sc.measurements.sigma_m!r}
+""")
+    csv = write_measurements_csv(tmp_path / "measurements.csv", truth.times_s, truth.measured_positions_m)
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command")
+    commands.register(sub)
+    out = tmp_path / "out"
+    args = parser.parse_args(["infer", str(toml), str(csv), "--ensemble", "120", "--seed", "4", "--degree",
+                              str(E2E_DEGREE), "--step", str(E2E_STEP_S), "--no-progress", "--out", str(out)])
+    assert args.handler(args) == 0
+    for f in ("posterior.json", "posterior_ensemble.csv", "posterior_marginals.png", "thrust_drag_scatter.png",
+              "fit_residuals.png"):
+        assert (out / f).stat().st_size > 0, f
+    d = read_json(out / "posterior.json")
+    assert d["ensemble_size"] == 120 and d["parameters"][-1] == "a1"
+    bad = parser.parse_args(["infer", str(toml), str(csv), "--ensemble", "1", "--out", str(out)])
+    with pytest.raises(ValueError, match="--ensemble"):
+        bad.handler(bad)
+    bad = parser.parse_args(["infer", str(toml), str(csv), "--seed", "-3", "--out", str(out)])
+    with pytest.raises(ValueError, match="--seed"):
+        bad.handler(bad)
+    bad = parser.parse_args(["infer", "single-segment", str(csv), "--ensemble", "10", "--out", str(out)])
+    with pytest.raises(ValueError):
+        bad.handler(bad)
+
+
+def test_es_mda_on_exact_model_covers_truth(short_scenario):
+    sc = short_scenario.replace(inference=short_scenario.inference.__class__(process_noise=False))
+    psi_true = _true_psi(sc)
+    fm, meas = _synthetic(sc, psi_true)
+    post = infer(sc, meas, ensemble_size=400, seed=3, progress=False, forward=fm, method="es-mda", iterations=3)
+    z = (post.mean - psi_true) / post.sigma
+    assert np.all(np.abs(z) < 3.5), z
+    assert post.extra["iterations"] == 3 and "propagation_3_s" in post.timings_s
+    assert post.fit["chi2_per_measurement"] < 1.6
+    with pytest.raises(ValueError, match="iterations"):
+        infer(sc, meas, ensemble_size=10, forward=fm, method="es-mda", iterations=0, progress=False)

@@ -1,0 +1,54 @@
+"""A small verify run: the analytic sigma of seed 001 Eq. 6 against the ensemble Kalman
+update on brahe truth data (seed 001, "Numerical Inference" columns)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from inference.verify import verify
+from oed.scenario import load_scenario, scenario_from_dict
+from oed.schedule import schedule
+
+DEGREE = 8  # model and truth gravity share the degree so the test checks the sigmas, not truncation
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    sc = load_scenario("single-segment")
+    raw = dict(sc.raw)
+    raw["truth"] = {"gravity_degree": DEGREE}
+    return scenario_from_dict(raw)
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory, scenario):
+    sc = scenario
+    sched = schedule(sc, out=None, figures=False, multistart=0)
+    out = tmp_path_factory.mktemp("verify")
+    res = verify(sc, schedule_result=sched, out=out, ensemble_size=1000, seed=3, degree=DEGREE)
+    return res, sched, out
+
+
+def test_numerical_sigmas_match_analytic(result):
+    res, sched, out = result
+    for p, r in res["rows"].items():
+        for kind in ("uniform", "optimized"):
+            a, n = r[f"sigma_analytic_{kind}"], r[f"sigma_numerical_{kind}"]
+            # 1000 members: Monte Carlo error of a sigma ~2.2 %; the full-size run agrees to 1.3 %
+            assert abs(n / a - 1) < 0.06, (p, kind, a, n)
+    r = res["rows"]["a1"]
+    assert r["change_analytic_percent"] < -5
+    assert abs(r["change_numerical_percent"] - r["change_analytic_percent"]) < 3.0
+
+
+def test_means_recover_truth_and_files(result):
+    res, sched, out = result
+    a1 = res["rows"]["a1"]
+    assert abs(a1["mean_numerical_uniform"] - 25.0) < 4 * a1["sigma_numerical_uniform"]
+    data = json.loads((out / "verify.json").read_text())
+    assert set(data["rows"]) == {"drag", "a1"}
+    for key in ("sigma_analytic_uniform", "sigma_numerical_uniform", "sigma_analytic_optimized",
+                "sigma_numerical_optimized"):
+        assert np.isfinite(data["rows"]["a1"][key])
+    assert (out / "pseudoinverse_check.png").stat().st_size > 10_000
