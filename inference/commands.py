@@ -122,9 +122,31 @@ def add_verify(sub) -> None:
     p.set_defaults(handler=_run_verify)
 
 
+def _run_demo(args) -> int:
+    from .demo import run_demo
+
+    return run_demo(args)
+
+
+def add_demo(sub) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="the whole story on a built-in scenario: optimise, simulate, infer, compare",
+        description="Optimise the schedule, simulate brahe truth data for the uniform and the optimised "
+        "schedules, infer the thrust on both and print predicted vs inferred; writes figures and report.md.",
+    )
+    p.add_argument("scenario", nargs="?", default="single-segment", metavar="SCENARIO",
+                   help="scenario TOML file or built-in name (default single-segment)")
+    p.add_argument("--ensemble", type=int, default=1000, help="ensemble size (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the ensemble")
+    p.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
+    p.set_defaults(handler=_run_demo)
+
+
 def register(sub) -> None:
     """Add this package's sub-commands to the ``thrust-oed`` parser."""
     add_simulate(sub)
     add_calibrate(sub)
     add_infer(sub)
     add_verify(sub)
+    add_demo(sub)
