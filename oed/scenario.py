@@ -269,7 +269,7 @@ class InferenceSettings:
     ensemble_size: int = 2500
     seed: int = 0
     gravity_degree: int = 30
-    step_s: float = 10.0
+    step_s: float = 60.0
     position_sigma_m: float = 10.0 / 3.0
     velocity_width_m_s: float = 2.0
     drag_range_um_s2: tuple[float, float] = (0.0, 7.0)

@@ -1,0 +1,308 @@
+"""Frames, Eq. 9 dynamics and the ensemble forward model against brahe."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+brahe = pytest.importorskip("brahe")
+
+from oed.scenario import load_scenario  # noqa: E402
+
+from inference.forward import ForwardModel, integration_grid  # noqa: E402
+from inference.frames import (  # noqa: E402
+    EarthRotation,
+    brahe_epoch,
+    initial_state_eci,
+    inertial_to_rsw,
+    rotation_model_error_rad,
+    rsw_basis,
+    rsw_to_inertial,
+)
+
+H = 3600.0
+
+
+def _scenario(segments_h=((0.0, 1.0),), acc=(25.0,)):
+    s = load_scenario("seed000-example")
+    man = dataclasses.replace(s.maneuver, segments_h=segments_h, true_acceleration_um_s2=acc)
+    return dataclasses.replace(s, maneuver=man)
+
+
+def _brahe_positions(scenario, times_s, degree=30, control=None):
+    """brahe RKN12(10) (high precision) with JGM-3 degree/order ``degree`` only; stops at
+    every time (its dense output between steps is not accurate to the metre)."""
+    brahe.initialize_eop()
+    e0 = brahe_epoch(scenario.orbit.epoch)
+    force = brahe.ForceModelConfig(gravity=brahe.GravityConfiguration(
+        degree=degree, order=degree, model_type=brahe.GravityModelType.JGM3))
+    kw = {} if control is None else {"control_input": control}
+    prop = brahe.NumericalOrbitPropagator(
+        e0, initial_state_eci(scenario.orbit), brahe.NumericalPropagationConfig.high_precision(),
+        force, np.array([4.0, 0.1, 1.0, 0.1, 1.0]), **kw)
+    out = []
+    for t in times_s:
+        prop.propagate_to(e0 + float(t))
+        out.append(np.asarray(prop.current_state())[:3])
+    return np.array(out)
+
+
+# ------------------------------------------------------------------------------ frames
+def test_rotation_model_vs_brahe_16h():
+    s = _scenario()
+    err = rotation_model_error_rad(s.orbit.epoch, 16 * H, 17)
+    assert err[:, 1].max() < 3e-8  # measured 2.2e-8 rad (fitted precession-nutation drift)
+    err0 = rotation_model_error_rad(s.orbit.epoch, 16 * H, 3, drift=False)
+    assert 3e-7 < err0[-1, 1] < 6e-7  # measured 4.5e-7 rad with Q held fixed
+
+
+def test_rotation_matrix_vectorised_and_orthonormal():
+    rot = EarthRotation.from_epoch(_scenario().orbit.epoch)
+    M = rot.matrix(np.array([0.0, 100.0, 5e4]))
+    assert M.shape == (3, 3, 3)
+    for Mi in M:
+        np.testing.assert_allclose(Mi @ Mi.T, np.eye(3), atol=1e-12)
+    # the CIP maps to the (polar-motion-shifted) Earth-fixed pole; it drifts ~1e-11 rad/s
+    np.testing.assert_allclose(M[0] @ rot.pole_eci, rot.A @ [0, 0, 1], atol=1e-14)
+    np.testing.assert_allclose(M[2] @ rot.pole_eci, rot.A @ [0, 0, 1], atol=1e-6)
+
+
+def test_rsw_basis():
+    x = initial_state_eci(_scenario().orbit)
+    r, v = x[:3], x[3:]
+    B = rsw_basis(np.stack([r, 2 * r]), np.stack([v, v]))
+    assert B.shape == (2, 3, 3)
+    np.testing.assert_allclose(B[0] @ B[0].T, np.eye(3), atol=1e-14)
+    np.testing.assert_allclose(B[0][0], r / np.linalg.norm(r))
+    assert B[0][1] @ v > 0.99 * np.linalg.norm(v)  # along-track ~ velocity (near-circular)
+    vec = np.array([1.0, -2.0, 3.0])
+    np.testing.assert_allclose(inertial_to_rsw(r, v, rsw_to_inertial(r, v, vec)), vec, atol=1e-14)
+    with pytest.raises(ValueError, match="v"):
+        rsw_basis(r, v[:2])
+
+
+def test_epoch_and_initial_state():
+    s = _scenario()
+    assert str(brahe_epoch(s.orbit.epoch)).startswith("2022-01-01 00:00:00")
+    x = initial_state_eci(s.orbit)
+    assert np.linalg.norm(x[:3]) == pytest.approx(s.orbit.semi_major_axis_m, rel=1e-3)
+    with pytest.raises(ValueError, match="epoch"):
+        brahe_epoch(s.orbit.epoch.replace(tzinfo=None))
+
+
+# ------------------------------------------------------------------------------ grid
+def test_grid_hits_measurements_and_switches():
+    g = integration_grid([0.0, 700.0, 3000.0, 1234.5], [[100.0, 1000.0]], 60.0)
+    assert g.nodes_s[0] == 0.0 and g.nodes_s[-1] == 3000.0
+    assert np.all(g.step_s <= 60.0 + 1e-12) and np.all(g.step_s > 0)
+    np.testing.assert_allclose(g.nodes_s[g.measurement_index], [0.0, 700.0, 3000.0, 1234.5])
+    assert 100.0 in g.nodes_s and 1000.0 in g.nodes_s
+    on_t = g.nodes_s[:-1][g.thrust_on[:, 0] == 1]
+    assert on_t.min() == 100.0 and on_t.max() < 1000.0
+    with pytest.raises(ValueError, match="measurement_times_s"):
+        integration_grid([-1.0, 10.0], [[0, 1]], 60.0)
+    with pytest.raises(ValueError, match="step_s"):
+        integration_grid([10.0], [[0, 1]], 0.0)
+
+
+# ------------------------------------------------------------------------------ forward model
+@pytest.fixture(scope="module")
+def gravity_only():
+    """Degree 30, 6 h, 10-min measurements, our default integrator (VM, no compile)."""
+    s = _scenario()
+    t = np.arange(0.0, 6 * H + 1, 600.0)
+    fm = ForwardModel(s, t, degree=30, compiled=False)
+    return s, t, fm
+
+
+def test_gravity_only_vs_brahe_6h(gravity_only):
+    s, t, fm = gravity_only
+    psi = np.concatenate([initial_state_eci(s.orbit), [0.0, 0.0]])[None]
+    ours = fm.propagate(psi)[0]
+    ref = _brahe_positions(s, t)
+    err = np.linalg.norm(ours - ref, axis=1)
+    assert err.max() < 0.05  # measured 0.009 m over 6 h (DOP853, 60 s, gauss2 split gravity)
+
+
+@pytest.fixture(scope="module")
+def two_hours():
+    """Thrust segment [0, 1] h of a 2-h arc, degree 30, VM."""
+    s = _scenario()
+    t = np.arange(0.0, 2 * H + 1, 600.0)
+    return s, t, ForwardModel(s, t, degree=30, compiled=False)
+
+
+def test_thrust_vs_brahe(two_hours):
+    """Along-track thrust 25 um/s^2 for the first hour, given to brahe's RKN12(10)
+    through control_input (h_hat x r_hat, seed 000 Eq. 11)."""
+    s, t, fm = two_hours
+
+    def control(tt, x, p):
+        _, S, _ = rsw_basis(x[:3], x[3:6])
+        return np.concatenate([np.zeros(3), 25e-6 * S if tt < H else np.zeros(3)])
+
+    ref = _brahe_positions(s, t, control=control)
+    x0 = initial_state_eci(s.orbit)
+    ours = fm.propagate(np.array([np.concatenate([x0, [0.0, 25.0]]), np.concatenate([x0, [0.0, 0.0]])]))
+    err = np.linalg.norm(ours[0] - ref, axis=1)
+    assert np.linalg.norm(ours[0] - ours[1], axis=1)[-1] > 100.0  # the thrust moves it ~km
+    assert err.max() < 0.05  # measured 5 mm
+
+
+def test_drag_vs_independent_integration(two_hours):
+    """Drag 5 um/s^2 against v - omega x r.  Reference: scipy DOP853 (rtol 1e-13) on
+    brahe's gravity (accel_gravity_spherical_harmonics with our rotation) and a NumPy
+    drag.  (brahe's control_input is not used here: with this velocity-dependent
+    acceleration its RKN12(10) run differs from both by 3.4 m after 2 h.)"""
+    from scipy.integrate import solve_ivp
+
+    s, t, fm = two_hours
+    rot = fm.rotation
+    model = brahe.GravityModel.from_model_type(brahe.GravityModelType.JGM3)
+    a_d = 5e-6
+
+    def rhs(tt, x):
+        r, v = x[:3], x[3:6]
+        v_rel = v - np.cross(rot.omega_eci_rad_s, r)
+        g = brahe.accel_gravity_spherical_harmonics(r, rot.matrix(tt), model, 30, 30)
+        return np.concatenate([v, g - a_d * v_rel / np.linalg.norm(v_rel)])
+
+    x0 = initial_state_eci(s.orbit)
+    sol = solve_ivp(rhs, (0.0, t[-1]), x0, method="DOP853", rtol=1e-13, atol=1e-6, t_eval=t)
+    ours = fm.propagate(np.array([np.concatenate([x0, [5.0, 0.0]]), np.concatenate([x0, [0.0, 0.0]])]))
+    err = np.linalg.norm(ours[0] - sol.y[:3].T, axis=1)
+    assert np.linalg.norm(ours[0] - ours[1], axis=1)[-1] > 50.0
+    assert err.max() < 0.02  # measured 3.5 mm
+
+
+def test_noise_along_track_equals_thrust(gravity_only):
+    """RSW noise (0, a, 0) is the along-track thrust a: checks the RSW rotation."""
+    s, t, fm = gravity_only
+    x0 = initial_state_eci(s.orbit)
+    K = fm.noise_shape[0]
+    on = (fm.noise_times_s() < H).astype(float)
+    noise = np.zeros((1, K, 3))
+    noise[0, :, 1] = 25.0 * on
+    a = fm.propagate(np.concatenate([x0, [0.0, 0.0]])[None], noise)
+    b = fm.propagate(np.concatenate([x0, [0.0, 25.0]])[None])
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-6)
+    # radial and cross-track noise do move it, differently
+    noise2 = np.zeros((1, K, 3))
+    noise2[0, :, 0] = 5.0
+    noise2[0, :, 2] = 5.0
+    c = fm.propagate(np.concatenate([x0, [0.0, 0.0]])[None], noise2)
+    d = fm.propagate(np.concatenate([x0, [0.0, 0.0]])[None])
+    assert np.linalg.norm(c - d, axis=-1).max() > 10.0
+
+
+def test_ensemble_rows_independent_and_trajectory(gravity_only):
+    s, t, fm = gravity_only
+    x0 = initial_state_eci(s.orbit)
+    psi = np.array([np.concatenate([x0, [0.0, 0.0]]),
+                    np.concatenate([x0 + [5, -3, 2, 0.1, 0, -0.05], [3.0, 20.0]]),
+                    np.concatenate([x0, [7.0, 40.0]])])
+    rng = np.random.default_rng(3)
+    noise = rng.normal(0.0, 5.0, (3,) + fm.noise_shape)
+    both = fm.propagate(psi, noise, chunk=2)
+    for i in range(3):
+        single = fm.propagate(psi[i:i + 1], noise[i:i + 1])
+        np.testing.assert_allclose(both[i], single[0], rtol=0, atol=1e-9)
+    traj = fm.trajectory(psi[1], noise[1])
+    assert traj.shape == (fm.grid.n_steps + 1, 6)
+    np.testing.assert_allclose(traj[fm.grid.measurement_index, :3], both[1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(traj[0], psi[1, :6])
+    assert fm.parameter_names == ["x0", "y0", "z0", "vx0", "vy0", "vz0", "drag", "a1"]
+
+
+def test_step_convergence(gravity_only):
+    """Halving the step changes the 6-h positions by < 1 cm (thrust + drag on)."""
+    s, t, fm = gravity_only
+    fm2 = ForwardModel(s, t, degree=30, step_s=fm.step_max_s / 2, compiled=False)
+    psi = np.concatenate([initial_state_eci(s.orbit), [5.0, 25.0]])[None]
+    diff = np.linalg.norm(fm.propagate(psi) - fm2.propagate(psi), axis=-1).max()
+    assert diff < 0.01  # measured ~2 mm
+
+
+def test_bad_inputs(gravity_only):
+    s, t, fm = gravity_only
+    with pytest.raises(ValueError, match="psi"):
+        fm.propagate(np.zeros((2, 5)))
+    with pytest.raises(ValueError, match="noise"):
+        fm.propagate(np.zeros((1, 8)) + 7e6, np.zeros((1, 3, 3)))
+    with pytest.raises(ValueError, match="measurement_times_s"):
+        ForwardModel(s, [np.nan], degree=2, compiled=False)
+    with pytest.raises(ValueError, match="method"):
+        ForwardModel(s, t, degree=2, compiled=False, method="euler")
+    with pytest.raises(ValueError, match="gravity_mode"):
+        ForwardModel(s, t, degree=2, compiled=False, gravity_mode="sometimes")
+    with pytest.raises(ValueError, match="backend"):
+        ForwardModel(s, t, degree=2, compiled=False, backend="gpu")
+    from inference.dynamics import rk_step_function
+    from inference.simd import simd_source
+
+    with pytest.raises(ValueError, match="width"):
+        simd_source(rk_step_function(2), 3)
+
+
+# ------------------------------------------------------------------------------ compiled path
+@pytest.fixture(scope="module")
+def compiled_models(tmp_path_factory):
+    """Small-degree models compiled into a fresh cache dir: SIMD twice (the second from
+    the cache), the CasADi map backend, and the VM reference."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("THRUST_OED_CACHE", str(tmp_path_factory.mktemp("cache")))
+    s = _scenario()
+    t = np.array([0.0, 900.0, 1800.0, 1800.0, 3600.0, 5400.0, 7200.0, 4000.0])  # a repeat, unordered
+    models = {
+        "simd": ForwardModel(s, t, degree=4, compiled=True),
+        "simd_again": ForwardModel(s, t, degree=4, compiled=True),
+        "casadi": ForwardModel(s, t, degree=4, compiled=True, backend="casadi"),
+        "vm": ForwardModel(s, t, degree=4, compiled=False),
+    }
+    yield models
+    mp.undo()
+
+
+def test_compiled_cached_and_equal(compiled_models):
+    import os
+
+    first, second = compiled_models["simd"], compiled_models["simd_again"]
+    assert first.backend == "simd" and first.compiled_now and not second.compiled_now
+    assert first.library_path == second.library_path and first.library_path.exists()
+    assert str(first.library_path).startswith(os.environ["THRUST_OED_CACHE"])
+    vm = compiled_models["vm"]
+    x0 = initial_state_eci(vm.scenario.orbit)
+    rng = np.random.default_rng(0)
+    psi = np.array([np.concatenate([x0 + rng.normal(0, 10, 6) * [1, 1, 1, 0.01, 0.01, 0.01],
+                                    [rng.uniform(0, 7), rng.uniform(0, 40)]]) for _ in range(7)])
+    noise = rng.normal(0, 5, (7,) + vm.noise_shape)
+    ref = vm.propagate(psi, noise)
+    # same arithmetic up to rounding (the compiled code contracts to FMA): 1e-12 relative
+    for key in ("simd_again", "casadi"):
+        np.testing.assert_allclose(compiled_models[key].propagate(psi, noise, chunk=3), ref, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(second.propagate(psi), vm.propagate(psi), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(ref[:, 2], ref[:, 3])  # repeated time
+    traj = second.trajectory(psi[2], noise[2])  # compiles the CasADi trajectory on first use
+    np.testing.assert_allclose(traj[second.grid.measurement_index, :3], ref[2], rtol=0, atol=1e-5)
+
+
+def test_cache_refuses_repo_dir(monkeypatch):
+    from pathlib import Path
+
+    from inference.codegen import cache_dir
+
+    monkeypatch.setenv("THRUST_OED_CACHE", str(Path(__file__).resolve().parents[1] / "build_cache"))
+    with pytest.raises(ValueError, match="THRUST_OED_CACHE"):
+        cache_dir()
+
+
+@pytest.mark.slow
+def test_compiled_degree30_16h_vs_brahe():
+    """The production configuration (compiled, degree 30, DOP853 at 60 s, gauss2) over
+    seed 000's 16 h: measured 0.013 m from brahe's RKN12(10) degree-30 arc."""
+    s = _scenario()
+    t = np.arange(0.0, 16 * H + 1, 600.0)
+    fm = ForwardModel(s, t, degree=30, compiled=True)
+    ours = fm.propagate(np.concatenate([initial_state_eci(s.orbit), [0.0, 0.0]])[None])[0]
+    err = np.linalg.norm(ours - _brahe_positions(s, t), axis=1)
+    assert err.max() < 0.05
