@@ -143,6 +143,61 @@ def add_demo(sub) -> None:
     p.set_defaults(handler=_run_demo)
 
 
+def _run_diagnose(args) -> int:
+    from .diagnose import run_diagnose
+
+    return run_diagnose(args)
+
+
+def add_diagnose(sub) -> None:
+    p = sub.add_parser(
+        "diagnose",
+        help="find the missing effect: fit the base model, screen candidate effects, confirm and add them",
+        description="Gauss-Newton fit of the seed 000 low-fidelity model in the metric of measurement noise plus "
+        "GP modelling error; the gap (chi^2/dof, whiteness, R/S/W residuals and periodogram); score-test screening "
+        "of the registered candidate effects (inference.effects) with Holm correction; confirmation by likelihood "
+        "ratio, BIC, plausibility, correlation and held-out prediction; loop until the gap closes. Writes "
+        "diagnosis.json, report.md, residuals.png, periodogram.png and gap.png.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
+    p.add_argument("measurements", metavar="MEASUREMENTS", help="measurement file (CSV time_s,x_m,y_m,z_m or CCSDS OEM)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--alpha", type=float, default=0.01, help="family-wise significance level (default 0.01)")
+    p.add_argument("--max-steps", type=int, default=4, help="most effects added (default 4)")
+    p.add_argument("--degree", type=int, default=None, help="model gravity degree (default: the scenario's)")
+    p.add_argument("--step", type=float, default=None, help="maximum integration step, s (default 60)")
+    p.add_argument("--truth-thrust", action="store_true",
+                   help="report bias/sigma against the scenario's maneuver.true_acceleration_um_s2")
+    p.set_defaults(handler=_run_diagnose)
+
+
+def _run_montecarlo(args) -> int:
+    from .montecarlo import run_montecarlo
+
+    return run_montecarlo(args)
+
+
+def add_montecarlo(sub) -> None:
+    p = sub.add_parser(
+        "montecarlo",
+        help="calibration of the thrust error bar by Monte Carlo (seed 000, Section 7.1)",
+        description="Draw maneuver lengths U(2, 16) h (thrust on for the first half) and thrusts U(0, 40) um/s^2 "
+        "(and the RAAN with --variant raan), simulate brahe data, infer, and compare the normalised errors with a "
+        "standard normal. Resumable: finished samples are kept in OUT/campaign/samples.",
+    )
+    p.add_argument("scenario", nargs="?", default="seed000-example", metavar="SCENARIO",
+                   help="base scenario (default seed000-example)")
+    p.add_argument("--variant", choices=("fixed", "raan"), default="fixed")
+    p.add_argument("--samples", type=int, default=500)
+    p.add_argument("--ensemble", type=int, default=None, help="ensemble size (default inference.ensemble_size)")
+    p.add_argument("--method", default="ensemble", help="inference method (default ensemble)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sample draws")
+    p.add_argument("--executor", default="local", help="local, serial, dask or dask=SCHEDULER_ADDRESS")
+    p.add_argument("--workers", type=int, default=None, help="local processes or LocalCluster workers")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (re-use it to resume)")
+    p.set_defaults(handler=_run_montecarlo)
+
+
 def register(sub) -> None:
     """Add this package's sub-commands to the ``thrust-oed`` parser."""
     add_simulate(sub)
@@ -150,3 +205,5 @@ def register(sub) -> None:
     add_infer(sub)
     add_verify(sub)
     add_demo(sub)
+    add_montecarlo(sub)
+    add_diagnose(sub)

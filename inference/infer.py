@@ -29,7 +29,7 @@ from . import enku
 from .posterior import Posterior
 from .priors import propagate_two_body_j2, prior_spec
 
-__all__ = ["infer", "measurement_vector", "check_measurements", "StepNoise", "noise_substeps", "METHODS",
+__all__ = ["infer", "measurement_vector", "check_measurements", "StepNoise", "METHODS",
            "run_infer"]
 
 METHODS = ("ensemble", "es-mda")
@@ -98,24 +98,21 @@ def _progress(total: int, enabled: bool, desc: str):
     return tqdm(total=total, desc=desc, unit="member", file=sys.stderr, dynamic_ncols=True)
 
 
-def noise_substeps(step_lengths_s, length_s) -> int:
-    """Gaussian-process samples per integration step for the step average: enough that
-    they are at most a third of the shortest kernel length apart (1 when the step is
-    already that short)."""
-    h = float(np.max(step_lengths_s)) if np.size(step_lengths_s) else 0.0
-    return max(1, int(math.ceil(h / (min(length_s) / 3.0) - 1e-9)))
-
-
 class StepNoise:
-    """Process noise of seed 000 Section 5 on the forward model's RK4 steps.
+    """Process noise of seed 000 Section 5 on the forward model's integration steps.
 
     The forward model holds the noise constant over each step, so each value is the
     average of the Gaussian process (Eq. 10; scales and lengths
     ``inference.gp_scale_um_s2`` / ``gp_length_s``, radial / along-track / cross-track)
-    over its step, taken from ``substeps`` midpoint samples (:func:`noise_substeps`).
-    Averaging keeps the low-frequency intensity ``tau^2 L sqrt(2 pi)`` of the kernel,
-    which is what moves the trajectory; point samples held over a step longer than ``L``
-    would give ``tau^2 h`` instead (too little noise for h < 2.5 L, too much above).
+    over its step.  Averaging keeps the low-frequency intensity ``tau^2 L sqrt(2 pi)`` of
+    the kernel, which is what moves the trajectory; point samples held over a step longer
+    than ``L`` would give ``tau^2 h`` instead (too little noise for h < 2.5 L, too much
+    above).
+
+    The process is sampled exactly (circulant embedding) on a uniform grid of spacing at
+    most a third of the shortest kernel length covering the arc, whatever the steps are
+    (measurement times and thrust switches make them uneven), and each step's average is
+    the difference of the path's cumulative trapezoid integral at the step's ends.
 
     Member ``i`` of draw ``stream`` comes from its own generator
     (:meth:`inference.process_noise.ProcessNoise.members`), so a run is reproducible
@@ -125,7 +122,7 @@ class StepNoise:
         fm: the forward model (``noise_times_s()``, ``step_lengths_s``).
         scenario: supplies the kernel.
         seed: base seed of the noise streams.
-        substeps: samples per step (default :func:`noise_substeps`).
+        substeps: fine-grid points per shortest kernel length / 3 (default 1).
     """
 
     def __init__(self, fm, scenario: Scenario, seed: int, substeps: int | None = None):
@@ -134,19 +131,38 @@ class StepNoise:
         s = scenario.inference
         t0 = np.asarray(fm.noise_times_s(), dtype=float)
         h = np.asarray(getattr(fm, "step_lengths_s", np.diff(np.append(t0, t0[-1]))), dtype=float)
-        self.substeps = noise_substeps(h, s.gp_length_s) if substeps is None else int(substeps)
-        frac = (np.arange(self.substeps) + 0.5) / self.substeps
-        tt = (t0[:, None] + h[:, None] * frac[None, :]).reshape(-1)
+        self.substeps = 1 if substeps is None else _check_int(substeps, "substeps", 1)
+        t_end = float(t0[-1] + h[-1]) if t0.size else 0.0
+        dt = min(s.gp_length_s) / 3.0 / self.substeps
+        n = max(2, int(math.ceil(t_end / dt - 1e-9)) + 1)
+        self.grid_s = np.linspace(0.0, max(t_end, dt), n)
+        self.dt_s = float(self.grid_s[1] - self.grid_s[0])
         self.n_steps = t0.size
         self.seed = int(seed)
-        self._gp = ProcessNoise(tt, s.gp_scale_um_s2, s.gp_length_s, dtype=np.float64)
+        self._gp = ProcessNoise(self.grid_s, s.gp_scale_um_s2, s.gp_length_s, dtype=np.float64)
+        self._h = h
+
+        def locate(t):
+            x = np.clip(t / self.dt_s, 0.0, n - 1.0)
+            i = np.minimum(np.floor(x).astype(int), n - 2)
+            return i, x - i
+
+        self._a = locate(t0)
+        self._b = locate(t0 + h)
 
     def members(self, indices, stream: int = 0, scale: float = 1.0) -> np.ndarray:
         """``(len(indices), K, 3)`` RSW um/s^2 for the given members of draw ``stream``."""
         seed = int(np.random.SeedSequence([self.seed, int(stream)]).generate_state(1)[0])
-        z = self._gp.members(seed, indices)
-        z = z.reshape(len(z), self.n_steps, self.substeps, 3).mean(axis=2)
-        return z * scale if scale != 1.0 else z
+        z = self._gp.members(seed, indices)                     # (N, n, 3) on the fine grid
+        C = np.zeros_like(z)
+        C[:, 1:] = np.cumsum(0.5 * (z[:, 1:] + z[:, :-1]), axis=1) * self.dt_s
+
+        def at(loc):
+            i, w = loc
+            return C[:, i] * (1.0 - w)[None, :, None] + C[:, i + 1] * w[None, :, None]
+
+        avg = (at(self._b) - at(self._a)) / self._h[None, :, None]
+        return avg * scale if scale != 1.0 else avg
 
 
 def _propagate_ensemble(fm, Psi, chunk, noise: "StepNoise | None", progress, desc, stream: int = 0,
