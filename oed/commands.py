@@ -41,7 +41,8 @@ def _trade(args) -> int:
     from .trade import trade
 
     params = args.parameters.split(",") if args.parameters else None
-    res = trade(args.scenario, args.vary, out=args.out, optimize=args.optimize, parameters=params)
+    res = trade(args.scenario, args.vary, out=args.out, optimize=args.optimize, parameters=params,
+                infer=args.infer, ensemble_size=args.ensemble, seed=args.seed)
     print(f"trade of {res['key']} for {res['scenario']} -> {args.out}/trade.json")
     for kind, fits in res["power_law"].items():
         for p, fit in fits.items():
@@ -78,6 +79,9 @@ def register(sub) -> None:
     t.add_argument("--vary", required=True, metavar="KEY=V1,V2,...", help="the key and its values")
     t.add_argument("--optimize", action="store_true", help="also optimise the schedule at every point")
     t.add_argument("--parameters", help="comma-separated parameters to report (default: drag and thrusts)")
+    t.add_argument("--infer", action="store_true", help="also run the full inference on brahe data at every point")
+    t.add_argument("--ensemble", type=int, default=1000, help="ensemble size with --infer (default 1000)")
+    t.add_argument("--seed", type=int, default=0, help="truth and ensemble seed with --infer")
     t.add_argument("--out", required=True, help="output folder")
     t.set_defaults(handler=_trade)
 

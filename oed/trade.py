@@ -93,9 +93,21 @@ def fit_power_law(x, y) -> dict:
     return {"exponent": float(k), "coefficient": float(np.exp(lc)), "r2": float(r2)}
 
 
-def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None, progress: bool = True) -> dict:
-    """Sweep ``vary`` (``"KEY=V1,V2,..."``) with the analytic model; write ``trade.json``,
-    ``trade.csv`` and ``trade.png`` into ``out``."""
+def _inferred_sigma(sc, ensemble_size: int, seed: int) -> dict:
+    """Thrust/drag sigma of the full inference (seed 000) on brahe data for one point."""
+    from inference.infer import infer
+    from inference.truth import simulate_truth
+
+    truth = simulate_truth(sc, seed=seed)
+    post = infer(sc, truth.measurements(), ensemble_size=ensemble_size, seed=seed, progress=False, residuals=False)
+    return {p: post.estimate(p)[1] for p in post.parameters if p == "drag" or (p.startswith("a") and p[1:].isdigit())}
+
+
+def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None, progress: bool = True,
+          infer: bool = False, ensemble_size: int = 1000, seed: int = 0) -> dict:
+    """Sweep ``vary`` (``"KEY=V1,V2,..."``) with the analytic model (and, with ``infer``,
+    the full inference of seed 000 on brahe data at every point: the trends of seed 000
+    Figs. 11-13); write ``trade.json``, ``trade.csv`` and ``trade.png`` into ``out``."""
     from tqdm.auto import tqdm
 
     from .problem import design_problem
@@ -115,10 +127,12 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
             row["sigma_optimized"] = pr.sigma(res.tau_s, res.segments_s)
             row["solver_status"] = res.status
             row["gap"] = res.gap
+        if infer:
+            row["sigma_inferred"] = _inferred_sigma(s, ensemble_size, seed)
         points.append(row)
     names = parameters or [p for p in points[0]["sigma_uniform"] if p.startswith("a") or p == "drag"]
     fits = {}
-    for kind in ("sigma_uniform", "sigma_optimized"):
+    for kind in ("sigma_uniform", "sigma_optimized", "sigma_inferred"):
         if kind not in points[0]:
             continue
         fits[kind] = {}
@@ -147,7 +161,7 @@ def _plot(path: Path, result: dict, names) -> None:
 
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
     x = np.array(result["values"])
-    for kind, style in (("sigma_uniform", "o-"), ("sigma_optimized", "s--")):
+    for kind, style in (("sigma_uniform", "o-"), ("sigma_optimized", "s--"), ("sigma_inferred", "^-.")):
         if kind not in result["power_law"]:
             continue
         for i, p in enumerate(names):

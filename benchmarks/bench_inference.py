@@ -1,0 +1,60 @@
+"""Inference benchmark: the whole seed 000 example (2500 members, 16 h, degree 30, GP
+noise) and Monte Carlo throughput on 1 and 2 local workers with the parallel efficiency.
+
+    python benchmarks/bench_inference.py [--members 2500] [--mc-samples 6] [--out benchmarks/out/inference.json]
+
+Targets (2-core machine): the 2500-member example <= 60 s.  The machine's load average is
+recorded with the figures: timings on a shared machine vary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+from inference.infer import infer
+from inference.montecarlo import montecarlo
+from inference.truth import simulate_truth
+from oed.results import write_json
+from oed.scenario import load_scenario
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--members", type=int, default=2500)
+    ap.add_argument("--mc-samples", type=int, default=6, help="samples per Monte Carlo throughput run (0: skip)")
+    ap.add_argument("--mc-members", type=int, default=1000)
+    ap.add_argument("--out", default="benchmarks/out/inference.json")
+    args = ap.parse_args(argv)
+    sc = load_scenario("seed000-example")
+    truth = simulate_truth(sc)
+    infer(sc, truth.measurements(), ensemble_size=64, progress=False, residuals=False)  # build/load once
+    t0 = time.perf_counter()
+    post = infer(sc, truth.measurements(), ensemble_size=args.members, progress=False, residuals=False)
+    wall = time.perf_counter() - t0
+    mean, sigma = post.estimate("a1")
+    rows = {"example_members": args.members, "example_wall_s": wall, "example_thrust": [mean, sigma],
+            "load_average_1min": os.getloadavg()[0]}
+    print(f"seed000-example, {args.members} members: {wall:.1f} s (target <= 60 s); thrust {mean:.3f} +/- {sigma:.3f}")
+    if args.mc_samples:
+        for workers in (1, 2):
+            with tempfile.TemporaryDirectory() as d:
+                t0 = time.perf_counter()
+                montecarlo("seed000-example", "fixed", samples=args.mc_samples, out=d, ensemble_size=args.mc_members,
+                           workers=workers, progress=False, seed=1000 + workers)
+                rate = args.mc_samples / (time.perf_counter() - t0) * 60.0
+            rows[f"montecarlo_samples_per_min_{workers}_workers"] = rate
+            print(f"Monte Carlo, {workers} worker(s), {args.mc_members} members: {rate:.2f} samples/min")
+        rows["montecarlo_parallel_efficiency"] = (rows["montecarlo_samples_per_min_2_workers"]
+                                                  / (2 * rows["montecarlo_samples_per_min_1_workers"]))
+        print(f"parallel efficiency on 2 workers: {rows['montecarlo_parallel_efficiency']:.2f}")
+    write_json(args.out, rows)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
