@@ -140,6 +140,19 @@ class ForceToggles:
         thrust_yaw_deg: constant out-of-plane misalignment, toward the orbit normal (deg).
         extra_acceleration_rtn_um_s2: constant (radial, along-track, cross-track)
             acceleration over the whole arc, um/s^2 (an unmodelled force).
+        thrust_start_offset_s, thrust_end_offset_s: every segment starts / ends this much
+            later than planned (s; negative = earlier): a thrust timing error.
+        thrust_drift_frac: the thrust changes linearly over each segment,
+            ``a_k (1 + d (tau - 1/2))`` with tau the elapsed fraction of the (flown)
+            segment (a_k stays the segment mean).
+        thrust_mass_depletion_per_h: propellant use, ``a_k / (1 - q t_f)`` with q = mdot/m0
+            (1/h) and t_f the cumulative firing time (a_k is the initial acceleration).
+        measurement_bias_m: constant (x, y, z) GCRF offset added to every measured
+            position, m (a measurement-model error; the states are unaffected).
+        sun_gm_scale, moon_gm_scale: multiply the Sun's / Moon's tidal acceleration when
+            ``sun`` / ``moon`` is on (a test device to hide a stronger third body; the
+            extra ``(scale - 1)`` part is brahe's low-precision ``accel_third_body_*``
+            applied through the control input).
     """
 
     gravity_degree: int = 70
@@ -158,6 +171,13 @@ class ForceToggles:
     thrust_pitch_deg: float = 0.0
     thrust_yaw_deg: float = 0.0
     extra_acceleration_rtn_um_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    thrust_start_offset_s: float = 0.0
+    thrust_end_offset_s: float = 0.0
+    thrust_drift_frac: float = 0.0
+    thrust_mass_depletion_per_h: float = 0.0
+    measurement_bias_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    sun_gm_scale: float = 1.0
+    moon_gm_scale: float = 1.0
 
     def __post_init__(self):
         if self.gravity_degree < 0 or self.gravity_degree > 70:
@@ -173,6 +193,12 @@ class ForceToggles:
             raise ValueError("drag_scale and extra_srp_area_to_mass_m2_kg must be non-negative")
         if len(self.extra_acceleration_rtn_um_s2) != 3:
             raise ValueError("extra_acceleration_rtn_um_s2: expected 3 numbers (R, T, N)")
+        if len(self.measurement_bias_m) != 3:
+            raise ValueError("measurement_bias_m: expected 3 numbers (x, y, z), m")
+        if not -1.0 < self.thrust_drift_frac * 0.5 < 1.0:
+            raise ValueError(f"thrust_drift_frac: expected |d| < 2, got {self.thrust_drift_frac}")
+        if self.thrust_mass_depletion_per_h < 0:
+            raise ValueError(f"thrust_mass_depletion_per_h: expected >= 0, got {self.thrust_mass_depletion_per_h}")
 
     @property
     def order(self) -> int:
@@ -381,26 +407,45 @@ def _force_config(forces: ForceToggles, params: np.ndarray):
     return bh.ForceModelConfig(**kw)
 
 
-def _make_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: ForceToggles):
+def _make_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: ForceToggles, epoch=None):
     """The thrust (Eq. 11 of seed 000, plus optional misalignment and a constant RTN term)
     as brahe's ``control_input(t, x, p) -> 6-vector`` (t in s since the epoch)."""
-    seg = [(float(a), float(b), float(acc)) for (a, b), acc in zip(segments_s, accel_m_s2) if acc != 0.0]
+    # flown segments (thrust timing offsets applied) and the firing time before each
+    flown = [(float(a) + forces.thrust_start_offset_s, float(b) + forces.thrust_end_offset_s) for a, b in segments_s]
+    fired_before = np.concatenate([[0.0], np.cumsum([b - a for a, b in flown])[:-1]])
+    seg = [(a, b, float(acc), float(f0)) for (a, b), acc, f0 in zip(flown, accel_m_s2, fired_before) if acc != 0.0]
+    drift = float(forces.thrust_drift_frac)
+    q_mass = float(forces.thrust_mass_depletion_per_h) / 3600.0
     cp, sp = math.cos(math.radians(forces.thrust_pitch_deg)), math.sin(math.radians(forces.thrust_pitch_deg))
     cy, sy = math.cos(math.radians(forces.thrust_yaw_deg)), math.sin(math.radians(forces.thrust_yaw_deg))
     # thrust direction in (R, T, N) components
     u_rtn = np.array([cy * sp, cy * cp, sy])
     extra = np.asarray(forces.extra_acceleration_rtn_um_s2, dtype=float) * UM_S2
     has_extra = bool(np.any(extra != 0.0))
-    if not seg and not has_extra:
+    bodies = []
+    if epoch is not None:
+        import brahe as bh
+
+        if forces.sun and forces.sun_gm_scale != 1.0:
+            bodies.append((bh.accel_third_body_sun, forces.sun_gm_scale - 1.0))
+        if forces.moon and forces.moon_gm_scale != 1.0:
+            bodies.append((bh.accel_third_body_moon, forces.moon_gm_scale - 1.0))
+    if not seg and not has_extra and not bodies:
         return None
 
     def control(t, x, p):
         mag = 0.0
-        for a, b, acc in seg:
+        for a, b, acc, f0 in seg:
             if a <= t < b:
                 mag = acc
+                if drift:
+                    mag *= 1.0 + drift * ((t - a) / (b - a) - 0.5)
+                if q_mass:
+                    mag /= 1.0 - q_mass * (f0 + t - a)
                 break
         out = np.zeros(6)
+        for fn, k in bodies:
+            out[3:] += k * np.asarray(fn(epoch + float(t), np.asarray(x[:3], dtype=float)), dtype=float)
         if mag == 0.0 and not has_extra:
             return out
         r = x[:3]
@@ -410,7 +455,7 @@ def _make_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: ForceT
         n_hat = h / math.sqrt(h @ h)
         t_hat = np.cross(n_hat, r_hat)
         comp = mag * u_rtn + extra
-        out[3:] = comp[0] * r_hat + comp[1] * t_hat + comp[2] * n_hat
+        out[3:] += comp[0] * r_hat + comp[1] * t_hat + comp[2] * n_hat
         return out
 
     return control
@@ -532,14 +577,20 @@ def simulate_truth(
     params = np.array([sc.mass_kg, sc.drag_area_m2, cd, srp_area, sc.cr], dtype=float)
     fconf = _force_config(forces, params)
     pconf = default_propagation_config() if propagation_config is None else propagation_config
-    control = _make_control(segments, acc_flown * UM_S2, forces)
+    control = _make_control(segments, acc_flown * UM_S2, forces, epoch)
     kwargs = {"control_input": control} if control is not None else {}
     prop = bh.NumericalOrbitPropagator(epoch, x0, pconf, fconf, params, **kwargs)
 
     # stop exactly at every thrust switch (the integrator never steps across one) and at
     # every measurement time (measured states are integrator outputs, not interpolants)
     t_end = max(T, float(times[-1]))
-    switches = {float(v) for v in segments.reshape(-1) if 0.0 < v < t_end}
+    flown = segments + np.array([forces.thrust_start_offset_s, forces.thrust_end_offset_s])[None, :]
+    if np.any(flown[:, 1] <= flown[:, 0]):
+        raise ValueError("thrust_start_offset_s / thrust_end_offset_s: a segment would end before it starts")
+    fire_total_h = float(np.sum(flown[:, 1] - flown[:, 0])) / 3600.0
+    if forces.thrust_mass_depletion_per_h * fire_total_h >= 0.5:
+        raise ValueError("thrust_mass_depletion_per_h: more than half the mass would be used")
+    switches = {float(v) for v in flown.reshape(-1) if 0.0 < v < t_end}
     stops = sorted(switches | {float(t) for t in times if t > 0.0} | {t_end})
     at_stop = {0.0: x0.copy()}
     for s in stops:
@@ -554,7 +605,7 @@ def simulate_truth(
 
     rng = np.random.default_rng(seed)
     noise = rng.normal(0.0, 1.0, size=(times.size, 3)) * sigma
-    measured = states[:, :3] + noise
+    measured = states[:, :3] + noise + np.asarray(forces.measurement_bias_m, dtype=float)[None, :]
 
     n_dense = max(2, int(math.ceil(T / dense_step_s)) + 1)
     dense_t = np.linspace(0.0, T, n_dense)

@@ -1,0 +1,52 @@
+"""Wall time of a full diagnosis of a 16 h arc (seed000-example, 97 measurements at 10 min,
+SRP with A/m = 1 m^2/kg hidden in the brahe truth; Sun and Moon off).  Target: < 2 min on
+the 2-core machine.  Writes JSON (default benchmarks/out/diagnose.json, git-ignored).
+
+    python benchmarks/bench_diagnose.py [--out PATH] [--hidden srp|none]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from oed.results import write_json
+from oed.scenario import load_scenario
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "diagnose.json"))
+    ap.add_argument("--hidden", default="srp", choices=["srp", "none"])
+    args = ap.parse_args(argv)
+    from inference.diagnose import diagnose
+    from inference.sensitivities import Linearization
+    from inference.truth import simulate_truth
+
+    s = load_scenario("seed000-example")
+    include = {"sun": False, "moon": False}
+    if args.hidden == "srp":
+        include["extra_srp_area_to_mass_m2_kg"] = 1.0
+    t0 = time.perf_counter()
+    tr = simulate_truth(s, seed=1, include=include)
+    t_truth = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    Linearization(s, tr.times_s)  # compile (or load the cached library)
+    t_setup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res, d = diagnose(s, tr.times_s, tr.measured_positions_m, true_thrust_um_s2=[25.0])
+    t_diag = time.perf_counter() - t0
+    out = {"scenario": s.name, "hidden": args.hidden, "measurements": int(tr.times_s.size),
+           "truth_s": t_truth, "compile_or_load_s": t_setup, "diagnosis_wall_s": t_diag,
+           "evaluations": res["evaluations"], "named_effects": res["named_effects"], "gap": res["gap"],
+           "thrust_before": res["thrust_before"], "thrust_after": res["thrust_after"], "target_s": 120.0}
+    write_json(args.out, out)
+    print(f"diagnosis of a 16 h arc: {t_diag:.1f} s wall ({res['evaluations']} model evaluations; "
+          f"truth {t_truth:.1f} s, compile/load {t_setup:.1f} s); named {res['named_effects']}, "
+          f"gap {[round(g, 3) for g in res['gap']]}; wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

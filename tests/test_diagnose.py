@@ -1,0 +1,154 @@
+"""The discrepancy workflow on brahe data with effects hidden on purpose.
+
+Truth: brahe, JGM-3 70x70, NRLMSISE-00 drag, SRP (A/m 0.025 m^2/kg) with conical eclipses;
+the Sun and Moon are off in the "nothing hidden" data (the base model lacks them and the
+Moon is detectable at its natural strength on long arcs, so it is itself a hidden effect
+here: see the moon case).  Model: degree-30 gravity, constant drag, GP noise (seed 000
+Table 3 kernels).  Arcs of 6 h (12 h for the Moon), thrust 25 um/s^2 over the first half,
+measurements every 5 min, sigma 3.33 m.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from inference.diagnose import DiagnosisSettings, diagnose, holm, ljung_box
+from inference.truth import simulate_truth
+from oed.scenario import scenario_from_dict
+
+QUIET = {"sun": False, "moon": False}
+CASES = {
+    "srp": ({**QUIET, "extra_srp_area_to_mass_m2_kg": 1.0}, 6.0, "srp"),
+    "moon": ({"sun": False}, 12.0, "third_body_moon"),
+    "crosstrack": ({**QUIET, "thrust_yaw_deg": 10.0}, 6.0, "thrust_misalignment_crosstrack"),
+    "timing": ({**QUIET, "thrust_end_offset_s": 600.0}, 6.0, "thrust_timing_offset"),
+    "bias": ({**QUIET, "measurement_bias_m": (8.0, -6.0, 5.0)}, 6.0, "measurement_bias"),
+}
+
+
+def scen(hours=6.0):
+    return scenario_from_dict({
+        "name": f"diagnose-{hours:g}h",
+        "orbit": {"epoch": "2022-01-01T00:00:00Z", "semi_major_axis_km": 6789.0488, "eccentricity": 0.0003393,
+                  "inclination_deg": 51.6441, "raan_deg": 76.2242, "arg_perigee_deg": 119.8379,
+                  "mean_anomaly_deg": 30.2224},
+        "maneuver": {"duration_h": hours, "segments_h": [[0.0, hours / 2]], "true_acceleration_um_s2": [25.0]},
+        "measurements": {"interval_min": 5.0, "sigma_m": 10.0 / 3.0},
+        "prior": {"position_sigma_m": 10.0 / 3.0},
+    })
+
+
+_CACHE: dict = {}
+
+
+def run(key, include, hours=6.0, seed=3):
+    k = (key, hours, seed)
+    if k not in _CACHE:
+        s = scen(hours)
+        tr = simulate_truth(s, seed=seed, include=include)
+        _CACHE[k] = diagnose(s, tr.times_s, tr.measured_positions_m, true_thrust_um_s2=[25.0])
+    return _CACHE[k]
+
+
+def test_holm_and_ljung_box():
+    assert np.allclose(holm([0.01, 0.04, 0.03]), [0.03, 0.06, 0.06])
+    rng = np.random.default_rng(0)
+    assert ljung_box(rng.standard_normal(2000), 10)[1] > 0.01
+    x = np.sin(np.arange(500) / 5.0)
+    assert ljung_box(x, 10)[1] < 1e-10
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_no_false_alarm_on_data_with_nothing_hidden(seed):
+    res, _ = run("null", QUIET, seed=seed)
+    assert res["named_effects"] == [] and res["unexplained"] == []
+    lo, hi = res["gap_bounds"]
+    assert res["gap"][0] <= hi
+    assert abs(res["thrust_before"]["a1"]["bias_over_sigma"]) < 3
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_hidden_effect_is_named_and_gap_closes(case):
+    include, hours, expected = CASES[case]
+    res, _ = run(case, include, hours)
+    found = set(res["named_effects"]) | {n for group in res["ambiguous"] for n in group}
+    assert expected in found, res["named_effects"]
+    assert res["named_effects"][0] == expected or any(expected in g for g in res["ambiguous"])
+    lo, hi = res["gap_bounds"]
+    assert res["gap"][-1] <= hi
+    assert res["gap"][-1] <= res["gap"][0]
+    assert len(res["candidates"][0]["candidates"]) == 11  # all but gravity_harmonics (GP on)
+
+
+def test_estimates_are_physical():
+    res, _ = run("crosstrack", CASES["crosstrack"][0])
+    p = res["final_parameters"]["thrust_misalignment_crosstrack.yaw_deg"]
+    assert abs(p["value"] - 10.0) < 3 * p["sigma"]
+    res, _ = run("bias", CASES["bias"][0])
+    for ax, true in zip("xyz", (8.0, -6.0, 5.0)):
+        p = res["final_parameters"][f"measurement_bias.bias_{ax}_m"]
+        assert abs(p["value"] - true) < 3 * p["sigma"]
+
+
+def test_two_hidden_effects_are_both_named_and_thrust_bias_falls():
+    res, _ = run("two", {**QUIET, "thrust_yaw_deg": 10.0, "measurement_bias_m": (8.0, -6.0, 5.0)})
+    assert set(res["named_effects"]) == {"measurement_bias", "thrust_misalignment_crosstrack"}
+    assert len(res["gap"]) == 3 and res["gap"][-1] <= res["gap_bounds"][1]
+    before = abs(res["thrust_before"]["a1"]["bias_over_sigma"])
+    after = abs(res["thrust_after"]["a1"]["bias_over_sigma"])
+    assert after < before and after < 1.0
+
+
+def test_thrust_bias_falls_for_misalignment():
+    res, _ = run("crosstrack", CASES["crosstrack"][0])
+    assert abs(res["thrust_after"]["a1"]["bias_over_sigma"]) < abs(res["thrust_before"]["a1"]["bias_over_sigma"])
+
+
+def test_command_writes_outputs(tmp_path):
+    from inference.measurements import write_measurements_csv
+    from oed.cli import main
+
+    s = scen(6.0)
+    tr = simulate_truth(s, seed=5, include=CASES["bias"][0])
+    csv = write_measurements_csv(tmp_path / "m.csv", tr.times_s, tr.measured_positions_m)
+    toml = tmp_path / "s.toml"
+    toml.write_text("""
+name = "diag"
+[orbit]
+epoch = "2022-01-01T00:00:00Z"
+semi_major_axis_km = 6789.0488
+eccentricity = 0.0003393
+inclination_deg = 51.6441
+raan_deg = 76.2242
+arg_perigee_deg = 119.8379
+mean_anomaly_deg = 30.2224
+[maneuver]
+duration_h = 6.0
+segments_h = [[0.0, 3.0]]
+true_acceleration_um_s2 = [25.0]
+[measurements]
+interval_min = 5.0
+sigma_m = 3.3333333333333335
+[prior]
+position_sigma_m = 3.3333333333333335
+""")
+    rc = main(["diagnose", str(toml), str(csv), "--out", str(tmp_path / "out"), "--truth-thrust"])
+    assert rc in (0, None)
+    d = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
+    for key in ("named_effects", "gap", "candidates", "ambiguous", "thrust_before", "thrust_after"):
+        assert key in d
+    assert d["named_effects"][0] == "measurement_bias"
+    assert "bias/sigma" in (tmp_path / "out" / "report.md").read_text()
+    for fig in ("residuals.png", "periodogram.png", "gap.png"):
+        assert (tmp_path / "out" / fig).stat().st_size > 1000
+
+
+def test_bad_inputs():
+    s = scen(6.0)
+    with pytest.raises(ValueError, match="positions_m"):
+        diagnose(s, np.arange(20) * 300.0, np.zeros((19, 3)))
+    with pytest.raises(ValueError, match="alpha"):
+        DiagnosisSettings(alpha=2.0)

@@ -1,0 +1,180 @@
+"""Candidate-effect terms against brahe (independent references) and the sensitivities
+against finite differences and closed forms."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from inference.effects import (
+    EFFECT_NAMES,
+    EFFECTS,
+    get_effect,
+    moon_position,
+    shadow_fraction,
+    sun_position,
+    third_body_tidal_sx,
+    GM_MOON_M3_S2,
+    GM_SUN_M3_S2,
+    P_SUN_N_M2,
+    AU_M,
+)
+from inference.sensitivities import Linearization, measurement_vector, step_average_covariance
+from oed.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def bh():
+    import brahe
+
+    brahe.initialize_eop()
+    return brahe
+
+
+def _T(bh, e):
+    return (e.jd_as_time_system(bh.TT) - 2451545.0) / 36525.0
+
+
+def _angle(a, b):
+    return float(np.arccos(np.clip(np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)))
+
+
+def test_registry_names_and_metadata():
+    assert EFFECT_NAMES == ("srp", "third_body_sun", "third_body_moon", "gravity_harmonics", "drag_variation",
+                            "thrust_misalignment_radial", "thrust_misalignment_crosstrack", "thrust_timing_offset",
+                            "thrust_drift", "mass_depletion", "measurement_bias", "empirical_1cpr")
+    for e in EFFECTS.values():
+        assert len(e.parameters) == len(e.scales) == len(e.bounds)
+        assert all(lo < hi for lo, hi in e.bounds)
+        assert (e.accel is None) != (e.measure is None)
+    assert get_effect("empirical_1cpr").reported_as == "unexplained"
+    assert get_effect("measurement_bias").n_parameters == 3 and get_effect("empirical_1cpr").n_parameters == 6
+    with pytest.raises(ValueError, match="effect"):
+        get_effect("solar_wind")
+
+
+@pytest.mark.parametrize("days", [0.0, 0.3, 10.0, 200.0])
+def test_sun_moon_ephemerides_match_brahe(bh, days):
+    e = bh.Epoch(2022, 1, 1, 0, 0, 0.0, 0.0, time_system=bh.UTC) + days * 86400.0
+    T = _T(bh, e)
+    s, sb = sun_position(T), np.asarray(bh.sun_position(e))
+    m, mb = moon_position(T), np.asarray(bh.moon_position(e))
+    assert _angle(s, sb) < 1e-6 and abs(np.linalg.norm(s) / np.linalg.norm(sb) - 1) < 1e-8
+    assert _angle(m, mb) < 2e-5 and abs(np.linalg.norm(m) / np.linalg.norm(mb) - 1) < 1e-5
+
+
+def test_third_body_and_srp_match_brahe(bh):
+    e = bh.Epoch(2022, 1, 1, 5, 0, 0.0, 0.0, time_system=bh.UTC)
+    T = _T(bh, e)
+    rs, rm = sun_position(T), moon_position(T)
+    for r in (np.array([6.78e6, 0.0, 0.0]), np.array([1e6, -4e6, 5.3e6])):
+        f = lambda s, gm: np.asarray(ca.DM(third_body_tidal_sx(ca.DM(r), ca.DM(s), gm))).ravel()  # noqa: E731
+        am, amb = f(rm, GM_MOON_M3_S2), np.asarray(bh.accel_third_body_moon(e, r))
+        asun, asb = f(rs, GM_SUN_M3_S2), np.asarray(bh.accel_third_body_sun(e, r))
+        assert np.linalg.norm(am - amb) < 1e-4 * np.linalg.norm(amb)
+        assert np.linalg.norm(asun - asb) < 1e-4 * np.linalg.norm(asb)
+    # SRP (cannonball) in full sunlight: position on the Sun side
+    r = 6.78e6 * rs / np.linalg.norm(rs)
+    ctx_a = get_effect("srp").accel
+    from inference.effects import EffectContext
+
+    ctx = EffectContext(r=ca.DM(r), v=ca.DM([0, 7.6e3, 0]), t_s=0, R=None, S=None, W=None, thrust_m_s2=0,
+                        segment_fraction=0, firing_time_s=0, pulse_end_m_s2_per_s=0, pulse_start_m_s2_per_s=0,
+                        drag_m_s2=None, omega_eci=None, T_tt_centuries=ca.DM(T), duration_s=1.0)
+    a = np.asarray(ca.DM(ctx_a(ctx, ca.DM([0.25])))).ravel()
+    ab = np.asarray(bh.accel_solar_radiation_pressure(r, np.asarray(bh.sun_position(e)), 4.0, 1.0, 1.0, P_SUN_N_M2))
+    # brahe omits the (AU/d)^2 factor? compare the direction always and the magnitude to the AU-scaled one
+    assert _angle(a, ab) < 1e-5
+    d = np.linalg.norm(rs - r)
+    assert abs(np.linalg.norm(a) - P_SUN_N_M2 * 0.25 * (AU_M / d) ** 2) < 1e-6 * np.linalg.norm(a)
+    assert abs(np.linalg.norm(a) / np.linalg.norm(ab) - 1) < 0.04  # brahe: with/without the 1/d^2 factor
+
+
+def test_shadow_matches_brahe_conical(bh):
+    e = bh.Epoch(2022, 1, 1, 0, 0, 0.0, 0.0, time_system=bh.UTC)
+    rs = np.asarray(bh.sun_position(e))
+    u = rs / np.linalg.norm(rs)
+    w = np.cross(u, [0, 0, 1.0])
+    w /= np.linalg.norm(w)
+    ang = np.linspace(0, 2 * np.pi, 721)
+    r = 6.78e6 * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * w)
+    ours = np.array([shadow_fraction(ri, rs) for ri in r])
+    ref = np.array([bh.eclipse_conical(ri, rs) for ri in r])
+    assert np.mean(np.abs(ours - ref) < 0.05) > 0.98  # differ only inside the ~8 s penumbra
+    assert ours[np.argmin(np.abs(ang - np.pi))] < 1e-6 and ours[0] > 1 - 1e-9
+    assert abs(ours.mean() - ref.mean()) < 0.005
+
+
+def test_step_average_covariance_closed_form():
+    t0 = np.array([0.0, 60.0, 120.0, 200.0])
+    h = np.array([60.0, 60.0, 80.0, 40.0])
+    C = step_average_covariance(t0, h, 4.0, 25.0)
+    # brute-force double average of the Eq. 10 kernel
+    q = (np.arange(400) + 0.5) / 400
+    for i in range(4):
+        for j in range(4):
+            si = t0[i] + h[i] * q
+            sj = t0[j] + h[j] * q
+            ref = 16.0 * np.mean(np.exp(-0.5 * ((si[:, None] - sj[None, :]) / 25.0) ** 2))
+            assert abs(C[i, j] - ref) < 1e-4 * 16.0
+
+
+@pytest.fixture(scope="module")
+def lin():
+    s = load_scenario("seed000-example")
+    return Linearization(s, np.arange(0.0, 5400.0 + 1, 600.0), effects=("srp", "thrust_misalignment_crosstrack",
+                                                                       "measurement_bias"), degree=4, compiled=False)
+
+
+def test_linearization_jacobians_against_finite_differences(lin):
+    psi = lin.nominal_psi()
+    psi[6] = 3.0
+    th = np.array([0.1, 2.0, 1.0, -2.0, 0.5])
+    pos, Jp, Jt = lin.evaluate(psi, th)
+    assert pos.shape == (10, 3) and Jp.shape == (30, 8) and Jt.shape == (30, 5)
+    for j, d in [(0, 1.0), (4, 1e-3), (6, 0.1), (7, 0.1)]:
+        e = np.zeros(8)
+        e[j] = d
+        fd = (measurement_vector(lin.evaluate(psi + e, th)[0]) - measurement_vector(lin.evaluate(psi - e, th)[0])) / (2 * d)
+        assert np.abs(fd - Jp[:, j]).max() < 3e-3 * np.abs(fd).max()
+    for j, d in [(0, 0.01), (1, 0.5), (3, 1.0)]:
+        e = np.zeros(5)
+        e[j] = d
+        fd = (measurement_vector(lin.evaluate(psi, th + e)[0]) - measurement_vector(lin.evaluate(psi, th - e)[0])) / (2 * d)
+        assert np.abs(fd - Jt[:, j]).max() < 3e-3 * np.abs(fd).max() + 1e-9
+    # measurement bias: the Eq. 3 row of axis k is shifted one-for-one
+    assert np.allclose(Jt[:10, 2], 1) and np.allclose(Jt[10:, 2], 0)
+
+
+def test_noise_jacobian_against_finite_differences(lin):
+    psi = lin.nominal_psi()
+    Jn = lin.noise_jacobian(psi)
+    K = lin.grid.n_steps
+    for col in (0, 3 * (K // 2) + 1, 3 * K - 1):
+        n = np.zeros((K, 3))
+        n.reshape(-1)[col] = 1.0
+        fd = (measurement_vector(lin.evaluate(psi, None, noise=n)[0]) -
+              measurement_vector(lin.evaluate(psi, None, noise=-n)[0])) / 2.0
+        assert np.abs(fd - Jn[:, col]).max() < 1e-3 * max(np.abs(fd).max(), 1e-6)
+    R = lin.noise_covariance(psi)
+    assert np.allclose(R, R.T) and np.all(np.linalg.eigvalsh(R) > 0)
+    assert np.allclose(np.diag(R)[[0, 10, 20]], lin.scenario.measurements.sigma_m ** 2)  # t = 0: noise only
+
+
+def test_truth_toggles_bias_and_timing():
+    from inference.truth import simulate_truth
+    from oed.scenario import scenario_from_dict
+
+    s = scenario_from_dict({"name": "t", "orbit": {"altitude_km": 410.0, "inclination_deg": 51.6},
+                            "maneuver": {"duration_h": 1.0, "segments_h": [[0.0, 0.5]], "true_acceleration_um_s2": [25.0],
+                                         "estimate_drag": False},
+                            "measurements": {"interval_min": 10.0, "sigma_m": 1.0}, "truth": {"gravity_degree": 4}})
+    q = {"drag": False, "srp": False, "sun": False, "moon": False}
+    a = simulate_truth(s, include=q, noise_sigma_m=0.0)
+    b = simulate_truth(s, include={**q, "measurement_bias_m": (1.0, -2.0, 3.0)}, noise_sigma_m=0.0)
+    assert np.allclose(b.measured_positions_m - a.measured_positions_m, [1.0, -2.0, 3.0])
+    c = simulate_truth(s, include={**q, "thrust_end_offset_s": 300.0}, noise_sigma_m=0.0)
+    # 300 s more thrust: the along-track velocity gained is a dt = 7.5 mm/s (first order)
+    dv = np.linalg.norm(c.states[-1, 3:] - a.states[-1, 3:])
+    assert 5e-3 < dv < 5e-2  # 7.5 mm/s mixed by 30 min of orbital motion
