@@ -82,7 +82,7 @@ def add_infer(sub) -> None:
     p.add_argument("--ensemble", type=int, default=None, metavar="N",
                    help="ensemble size (default: the scenario's inference.ensemble_size, 2500)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's inference.seed)")
-    p.add_argument("--method", choices=["ensemble", "es-mda"], default="ensemble",
+    p.add_argument("--method", choices=["ensemble", "es-mda", "linearized", "batch"], default="ensemble",
                    help="ensemble: the single ensemble Kalman update of seed 000 (default); es-mda: "
                    "iterated updates with inflated noise (ES-MDA), more robust to nonlinearity")
     p.add_argument("--iterations", type=int, default=4, help="ES-MDA updates (default 4)")

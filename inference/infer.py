@@ -32,7 +32,7 @@ from .priors import propagate_two_body_j2, prior_spec
 __all__ = ["infer", "measurement_vector", "check_measurements", "StepNoise", "METHODS",
            "run_infer"]
 
-METHODS = ("ensemble", "es-mda")
+METHODS = ("ensemble", "es-mda", "linearized", "batch")
 ORBIT_MATCH_TOLERANCE_M = 200e3
 """Largest distance between the first measurement and the scenario's orbit (propagated
 to the first measurement time under two-body + J2) before the data is rejected as
@@ -199,7 +199,7 @@ def _make_forward(scenario: Scenario, times_s, degree, step_s, compiled):
 def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | None = None,
           method: str = "ensemble", progress: bool = True, *, degree: int | None = None,
           step_s: float | None = None, chunk_size: int | None = None, compiled: bool = True,
-          gain: str = "auto", forward=None, residuals: bool = True, iterations: int = 4) -> Posterior:
+          gain: str = "svd", forward=None, residuals: bool = True, iterations: int = 4) -> Posterior:
     """Infer the parameters of seed 000 Eq. 4 from position measurements with the
     ensemble Kalman update (Algorithm 1 of seed 000).
 
@@ -210,7 +210,10 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
             ``TruthResult.measurements()``).
         ensemble_size: members N (default ``scenario.inference.ensemble_size``, 2500).
         seed: non-negative seed (default ``scenario.inference.seed``).
-        method: ``"ensemble"``: the single ensemble Kalman update of seed 000
+        method: ``"linearized"``/``"batch"``: :func:`inference.linearized.linearized`
+            (Gauss-Newton with the GP modelling error in the measurement covariance, or
+            the classical batch least squares without it); ``"ensemble"``: the single
+            ensemble Kalman update of seed 000
             (Algorithm 1); ``"es-mda"``: the ensemble smoother with multiple data
             assimilation (Emerick & Reynolds 2013), ``iterations`` updates of the same
             form with measurement and process noise inflated by ``alpha = iterations``
@@ -221,7 +224,12 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
             (default the scenario's ``inference.gravity_degree`` / ``inference.step_s``).
         chunk_size: members per propagation batch (default ``inference.chunk_size``).
         compiled: passed to :class:`inference.forward.ForwardModel`.
-        gain: ``"auto"``, ``"cholesky"`` or ``"svd"`` (:func:`inference.enku.kalman_gain`).
+        gain: ``"svd"`` (default: the gain with the known measurement-noise covariance,
+            ``Sigma_lambda = C_f + sigma^2 I``, which removes the sampling error of the
+            perturbations from the gain; measured on seed000-example: the posterior sigma of
+            a 2500-member ensemble is then within 1 % of a 10000-member one, against 2-4 %
+            low with the sample covariance), ``"cholesky"`` (Algorithm 1 as written) or
+            ``"auto"`` (:func:`inference.enku.kalman_gain`).
         forward: a ready :class:`ForwardModel` for these times (reuse across runs).
         residuals: also propagate the posterior-mean parameters (no process noise) and
             report measured-minus-model residuals in RSW.
@@ -238,6 +246,11 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
     chunk = _check_int(s.chunk_size if chunk_size is None else chunk_size, "chunk size", 1)
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    if method in ("linearized", "batch"):
+        from .linearized import linearized
+
+        return linearized(scenario, measurements, modelling_error=(method == "linearized"), degree=degree,
+                          step_s=step_s, seed=seed)
     iterations = _check_int(iterations, "iterations", 1)
     times = np.asarray(measurements.times_s, dtype=float).reshape(-1)
     pos = np.asarray(measurements.positions_m, dtype=float)
@@ -405,7 +418,9 @@ def run_infer(args) -> int:
     truth = _truth_values(args, scenario)
     files.update(write_figures(post, out, truth=truth, sigma_m=scenario.measurements.sigma_m,
                                segments_s=scenario.maneuver.segments_s))
-    print(f"infer {scenario.name}: {post.ensemble_size} members, {post.measurement_count} measurements, "
+    how = (f"Gauss-Newton, {post.extra.get('iterations')} iterations" if post.method in ("linearized", "batch")
+           else f"{post.ensemble_size} members")
+    print(f"infer {scenario.name} ({post.method}): {how}, {post.measurement_count} measurements, "
           f"seed {post.seed}, {post.wall_time_s:.1f} s")
     for n in post.parameters:
         if n in ("drag",) or (n.startswith("a") and n[1:].isdigit()):

@@ -1,0 +1,80 @@
+"""Linearised posterior and batch least squares: exact on a linear-Gaussian toy problem,
+equal to the ensemble posterior on a weakly nonlinear short arc of brahe data, and the batch
+fit's over-confidence shows."""
+
+import numpy as np
+import pytest
+
+from inference.infer import infer
+from inference.linearized import damped_gauss_newton, linearized
+from inference.truth import simulate_truth
+from oed.scenario import scenario_from_dict
+
+
+def test_gauss_newton_is_the_exact_kalman_posterior_on_a_linear_model():
+    rng = np.random.default_rng(4)
+    p, d = 5, 40
+    H = rng.standard_normal((d, p))
+    R = np.diag(rng.uniform(0.5, 2.0, d))
+    mu0 = rng.standard_normal(p)
+    P0 = np.diag(rng.uniform(0.5, 3.0, p))
+    x_true = rng.multivariate_normal(mu0, P0)
+    y = H @ x_true + rng.multivariate_normal(np.zeros(d), R)
+    Lr = np.linalg.cholesky(R)
+    sp = np.sqrt(np.diag(P0))
+
+    def assemble(x):
+        zw = np.linalg.solve(Lr, y - H @ x)
+        zp = (mu0 - x) / sp
+        Ja = np.vstack([np.linalg.solve(Lr, H), np.diag(1 / sp)])
+        z = np.concatenate([zw, zp])
+        return z, Ja, float(z @ z), None
+
+    res = damped_gauss_newton(assemble, lambda x, dlt: x + dlt, mu0.copy())
+    # closed-form Kalman update
+    K = P0 @ H.T @ np.linalg.inv(H @ P0 @ H.T + R)
+    mean_k = mu0 + K @ (y - H @ mu0)
+    cov_k = (np.eye(p) - K @ H) @ P0
+    np.testing.assert_allclose(res.x, mean_k, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(np.linalg.inv(res.Ja.T @ res.Ja), cov_k, rtol=1e-8, atol=1e-12)
+    assert res.converged and res.iterations <= 3
+
+
+SHORT = {
+    "name": "short-arc",
+    "orbit": {"semi_major_axis_km": 6789.0488, "eccentricity": 0.0003393, "inclination_deg": 51.6441,
+              "raan_deg": 76.2242, "arg_perigee_deg": 119.8379, "mean_anomaly_deg": 30.2224},
+    "maneuver": {"duration_h": 3.0, "segments_h": [[0.0, 1.5]], "true_acceleration_um_s2": [25.0]},
+    "measurements": {"interval_min": 5.0, "sigma_m": 3.3333333333333335},
+}
+
+
+@pytest.fixture(scope="module")
+def arc():
+    sc = scenario_from_dict(SHORT)
+    return sc, simulate_truth(sc, seed=5).measurements()
+
+
+def test_linearized_equals_ensemble_on_short_arc(arc):
+    sc, meas = arc
+    lin = linearized(sc, meas)
+    ens = infer(sc, meas, ensemble_size=4000, seed=2, progress=False, residuals=False)
+    for p in ("a1", "drag"):
+        ml, sl = lin.estimate(p)
+        me, se = ens.estimate(p)
+        # Monte Carlo error of a 4000-member sigma ~1.1 %, of its mean ~0.1 sigma
+        assert abs(sl / se - 1) < 0.06, (p, sl, se)
+        assert abs(ml - me) < 0.3 * se, (p, ml, me, se)
+    assert lin.extra["converged"]
+    assert abs(lin.estimate("a1")[0] - 25.0) < 3 * lin.estimate("a1")[1]
+
+
+def test_batch_fit_is_over_confident(arc):
+    sc, meas = arc
+    lin = linearized(sc, meas)
+    bat = linearized(sc, meas, modelling_error=False)
+    assert bat.method == "batch" and lin.method == "linearized"
+    assert bat.estimate("a1")[1] < 0.5 * lin.estimate("a1")[1]
+    # on 3 h the truncation error hides in the noise (both fits look consistent), yet the
+    # batch sigma ignores it: the over-confidence only shows against the truth (Monte Carlo)
+    assert lin.fit["chi2_per_dof"] < lin.fit["chi2_per_dof_bounds_95"][1]
