@@ -53,6 +53,7 @@ import scipy.linalg
 from scipy import stats
 
 from .effects import EFFECT_NAMES, check_effect_names, get_effect
+from .linearized import damped_gauss_newton
 from .sensitivities import Linearization, measurement_vector
 
 __all__ = ["Fit", "DiagnosisSettings", "Diagnosis", "diagnose", "holm", "ljung_box", "run_diagnose"]
@@ -254,7 +255,8 @@ class Diagnosis:
                 theta[self.theta_slices[e]] = 0.0
         free_psi = np.nonzero(self.psi_free)[0]
 
-        def assemble(psi, theta):
+        def assemble(x):
+            psi, theta = x
             pos, Jp, Jt = self._evaluate(psi, theta)
             r = self.y - measurement_vector(pos)
             cols = [Jp[:, j] if kind == "psi" else Jt[:, j] for kind, j in where]
@@ -266,10 +268,10 @@ class Diagnosis:
             Jpr[np.arange(free_psi.size), np.arange(free_psi.size)] = scales[:free_psi.size] / self.prior_sigma[free_psi]
             z = np.concatenate([zw, zp])
             Ja = np.vstack([Jw, Jpr])
-            return r, z, Ja, float(zw @ zw), float(z @ z)
+            return z, Ja, float(z @ z), (r, float(zw @ zw))
 
-        def apply(psi, theta, delta):
-            psi, theta = psi.copy(), theta.copy()
+        def apply(x, delta):
+            psi, theta = x[0].copy(), x[1].copy()
             for (kind, j), d, sc in zip(where, delta, scales):
                 if kind == "psi":
                     psi[j] += d * sc
@@ -277,37 +279,9 @@ class Diagnosis:
                     theta[j] += d * sc
             return psi, theta
 
-        r, z, Ja, chi2, cost = assemble(psi, theta)
-        lam = 1e-3
-        converged = False
-        it = 0
-        for it in range(1, self.settings.max_iter + 1):
-            g = Ja.T @ z
-            H = Ja.T @ Ja
-            dH = np.diag(H).copy()
-            dH[dH <= 0] = 1.0
-            improved = False
-            for _ in range(12):
-                try:
-                    delta = np.linalg.solve(H + lam * np.diag(dH), g)
-                except np.linalg.LinAlgError:
-                    lam *= 10
-                    continue
-                psi_n, theta_n = apply(psi, theta, delta)
-                r_n, z_n, Ja_n, chi2_n, cost_n = assemble(psi_n, theta_n)
-                if cost_n <= cost:
-                    improved = True
-                    break
-                lam *= 10.0
-            if not improved:
-                converged = True  # no decrease possible: at the minimum to rounding
-                break
-            dcost = cost - cost_n
-            psi, theta, r, z, Ja, chi2, cost = psi_n, theta_n, r_n, z_n, Ja_n, chi2_n, cost_n
-            lam = max(lam / 10.0, 1e-9)
-            if np.max(np.abs(delta)) < 1e-5 or dcost < 1e-7 * max(cost, 1.0):
-                converged = True
-                break
+        gn = damped_gauss_newton(assemble, apply, (psi, theta), max_iter=self.settings.max_iter)
+        (psi, theta), z, Ja, cost, (r, chi2) = gn.x, gn.z, gn.Ja, gn.cost, gn.extra
+        it, converged = gn.iterations, gn.converged
         Hs = Ja.T @ Ja
         cov_s = np.linalg.pinv(Hs, rcond=1e-12)
         cov = cov_s * scales[:, None] * scales[None, :]
