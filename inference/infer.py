@@ -284,7 +284,12 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
     t0 = time.perf_counter()
     Lam = enku.perturb(F, sigma, rng_meas)
     # the consistency diagnostic is of the prior predictive (first propagation)
-    nis = enku.nis(Lam, observed) if N > d + 2 else None
+    nis, nis_note = None, None if N > d + 2 else f"NIS needs more than d + 2 = {d + 2} members"
+    if N > d + 2:
+        try:
+            nis = enku.nis(Lam, observed)
+        except ValueError as exc:  # a diagnostic must not stop the inference: say why it is missing
+            nis_note = str(exc)
     if method == "ensemble":
         post = enku.enkf_update(Psi, Lam, observed, noise_sigma_m=sigma, predicted=F, method=gain)
     timings["update_s"] = time.perf_counter() - t0
@@ -338,6 +343,7 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
             "process_noise": bool(s.process_noise),
             "noise_sigma_m": sigma,
             "measurement_source": str(getattr(measurements, "source", "")),
+            **({"nis_unavailable": nis_note} if nis_note else {}),
         },
     )
 
