@@ -1,5 +1,5 @@
 """Inference benchmark: the whole seed 000 example (2500 members, 16 h, degree 30, GP
-noise) and Monte Carlo throughput on 1 and 2 local workers with the parallel efficiency.
+noise), the linearised and batch fits of the same data, and Monte Carlo throughput on 1 and 2 local workers with the parallel efficiency.
 
     python benchmarks/bench_inference.py [--members 2500] [--mc-samples 6] [--out benchmarks/out/inference.json]
 
@@ -39,6 +39,15 @@ def main(argv=None) -> int:
     rows = {"example_members": args.members, "example_wall_s": wall, "example_thrust": [mean, sigma],
             "load_average_1min": os.getloadavg()[0]}
     print(f"seed000-example, {args.members} members: {wall:.1f} s (target <= 60 s); thrust {mean:.3f} +/- {sigma:.3f}")
+    for method in ("linearized", "batch"):
+        infer(sc, truth.measurements(), method=method, progress=False)  # build/load once
+        t0 = time.perf_counter()
+        p = infer(sc, truth.measurements(), method=method, progress=False)
+        w = time.perf_counter() - t0
+        rows[f"{method}_wall_s"] = w
+        rows[f"{method}_thrust"] = list(p.estimate("a1"))
+        print(f"seed000-example, {method}: {w:.2f} s (target <= 5 s for linearized; "
+              f"{wall / w:.1f}x faster than the ensemble); thrust {p.estimate('a1')[0]:.3f} +/- {p.estimate('a1')[1]:.3f}")
     if args.mc_samples:
         for workers in (1, 2):
             with tempfile.TemporaryDirectory() as d:

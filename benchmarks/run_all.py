@@ -1,0 +1,64 @@
+"""Every performance figure of the project in one command and one JSON table.
+
+    python benchmarks/run_all.py [--quick] [--out benchmarks/out/summary.json]
+
+Runs ``bench_oed.py`` (designer solve times and the SLSQP ratio), ``bench_propagation.py``
+(per-member propagation cost and the brahe ratio), ``bench_inference.py`` (ensemble and
+linearised wall times, Monte Carlo throughput on 1 and 2 workers) and ``bench_diagnose.py``
+(a full diagnosis of a 16 h arc), each measured against its peer in the same run, and
+collects their headline numbers.  ``--quick`` skips the Monte Carlo throughput.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).parent
+
+
+def run(script: str, out: Path, *extra: str) -> dict:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, str(HERE / script), "--out", str(out), *extra], check=True)
+    data = json.loads(out.read_text())
+    data["_wall_s"] = time.perf_counter() - t0
+    return data
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(HERE / "out" / "summary.json"))
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    out = Path(args.out).parent
+    out.mkdir(parents=True, exist_ok=True)
+    oed = run("bench_oed.py", out / "oed.json")
+    prop = run("bench_propagation.py", out / "propagation.json")
+    inf = run("bench_inference.py", out / "inference.json", *(["--mc-samples", "0"] if args.quick else []))
+    diag = run("bench_diagnose.py", out / "diagnose.json")
+    table = {
+        "load_average_1min": os.getloadavg()[0],
+        "oed_local_ipopt_s": {k: v["ipopt_local_s"] for k, v in oed["oed"].items()},
+        "oed_slsqp_over_ipopt": {k: v["slsqp_over_ipopt_time"] for k, v in oed["oed"].items()},
+        "oed_global_pipeline_s": {k: v["global_pipeline_s"] for k, v in oed["oed"].items()},
+        "propagation_ms_per_member": prop.get("per_member_wall_ms"),
+        "brahe_over_member": prop.get("ratio_brahe_dp54_to_member"),
+        "propagation_2500_members_s": prop.get("members_wall_s"),
+        "ensemble_example_s": inf.get("example_wall_s"),
+        "linearized_example_s": inf.get("linearized_wall_s"),
+        "montecarlo_samples_per_min": {w: inf.get(f"montecarlo_samples_per_min_{w}_workers") for w in (1, 2)},
+        "montecarlo_parallel_efficiency": inf.get("montecarlo_parallel_efficiency"),
+        "diagnose_16h_s": diag.get("diagnosis_wall_s"),
+    }
+    Path(args.out).write_text(json.dumps(table, indent=2) + "\n")
+    print(json.dumps(table, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
