@@ -26,6 +26,7 @@ import casadi as ca
 __all__ = ["cache_dir", "compile_functions", "compile_source", "DEFAULT_FLAGS"]
 
 DEFAULT_FLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
+_LOADED: dict = {}
 _REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -77,6 +78,12 @@ def compile_functions(name: str, functions, flags=DEFAULT_FLAGS, verbose: bool =
         raise ValueError(f"name: expected a C identifier, got {name!r}")
     if not functions:
         raise ValueError("functions: expected at least one casadi.Function")
+    # in-process memo: the same Function objects (built once, lru-cached by their makers)
+    # need neither code generation (~1 s at degree 30) nor a second load
+    key = (name, tuple(id(f) for f in functions), tuple(flags))
+    hit = _LOADED.get(key)
+    if hit is not None and all(a is b for a, b in zip(hit[0], functions)):
+        return list(hit[1]), hit[2], False
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator(f"{name}.c", {"with_header": False, "verbose": False})
         for f in functions:
@@ -85,6 +92,7 @@ def compile_functions(name: str, functions, flags=DEFAULT_FLAGS, verbose: bool =
         source = Path(tmp, f"{name}.c").read_text()
     so_path, compiled_now = compile_source(name, source, flags, verbose)
     externals = [ca.external(f.name(), str(so_path)) for f in functions]
+    _LOADED[key] = (list(functions), externals, so_path)  # holding the functions keeps their ids unique
     return externals, so_path, compiled_now
 
 

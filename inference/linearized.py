@@ -52,7 +52,7 @@ class GaussNewtonResult:
 
 
 def damped_gauss_newton(assemble, apply, x0, *, max_iter: int = 30, step_tol: float = 1e-5,
-                        cost_rtol: float = 1e-7) -> GaussNewtonResult:
+                        cost_rtol: float = 1e-7, decrement_tol: float = 1e-4) -> GaussNewtonResult:
     """Levenberg-Marquardt on a whitened least-squares problem ``min |z(x)|^2``.
 
     Args:
@@ -63,6 +63,11 @@ def damped_gauss_newton(assemble, apply, x0, *, max_iter: int = 30, step_tol: fl
         apply: ``(x, delta) -> x_new`` for a scaled step ``delta``.
         x0: start.
         max_iter: iteration limit (the result says whether it converged).
+        step_tol, cost_rtol: stop after a step below ``step_tol`` (scaled units) or a
+            relative cost decrease below ``cost_rtol``.
+        decrement_tol: stop before evaluating when the undamped Gauss-Newton step would
+            lower the cost by less than this (chi-square units: 1e-4 moves the estimate by
+            about 0.01 sigma), which saves the futile damped retries at the optimum.
 
     Returns:
         :class:`GaussNewtonResult` with the per-iteration history ``(cost, damping)``.
@@ -78,6 +83,12 @@ def damped_gauss_newton(assemble, apply, x0, *, max_iter: int = 30, step_tol: fl
         H = Ja.T @ Ja
         dH = np.diag(H).copy()
         dH[dH <= 0] = 1.0
+        try:
+            if float(g @ np.linalg.solve(H, g)) < decrement_tol:
+                converged = True
+                break
+        except np.linalg.LinAlgError:
+            pass
         improved = False
         for _ in range(12):
             try:

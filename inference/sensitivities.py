@@ -551,15 +551,24 @@ class Linearization:
             Mrow = Mrow @ A[k]
         return np.transpose(Jn, (1, 0, 2, 3)).reshape(3 * self.m, 3 * K)
 
+    def _axis_step_covariances(self) -> list[np.ndarray]:
+        """Per-axis (K, K) covariances of the step-averaged GP noise, computed once per
+        instance (they depend on the grid and the kernels only, not on psi)."""
+        if getattr(self, "_axis_cov", None) is None:
+            s = self.scenario.inference
+            t0, h = self.grid.nodes_s[:-1], self.grid.step_s
+            self._axis_cov = [step_average_covariance(t0, h, s.gp_scale_um_s2[j], s.gp_length_s[j])
+                              for j in range(3)]
+        return self._axis_cov
+
     def noise_step_covariance(self) -> np.ndarray:
         """``Sigma_n`` (3K, 3K), (um/s^2)^2, of the step-averaged GP noise (step-major)."""
         s = self.scenario.inference
         K = self.grid.n_steps
-        t0, h = self.grid.nodes_s[:-1], self.grid.step_s
         Sig = np.zeros((K, 3, K, 3))
         if s.process_noise:
-            for j in range(3):
-                Sig[:, j, :, j] = step_average_covariance(t0, h, s.gp_scale_um_s2[j], s.gp_length_s[j])
+            for j, Sj in enumerate(self._axis_step_covariances()):
+                Sig[:, j, :, j] = Sj
         return Sig.reshape(3 * K, 3 * K)
 
     def noise_covariance(self, psi, theta=None, sigma_m: float | None = None, *, include_measurement: bool = True):
@@ -577,10 +586,7 @@ class Linearization:
         s = self.scenario.inference
         if s.process_noise and self.grid.n_steps:
             Jn = self.noise_jacobian(psi, theta)
-            K = self.grid.n_steps
-            t0, h = self.grid.nodes_s[:-1], self.grid.step_s
-            for j in range(3):
-                Sj = step_average_covariance(t0, h, s.gp_scale_um_s2[j], s.gp_length_s[j])
+            for j, Sj in enumerate(self._axis_step_covariances()):
                 Jj = Jn[:, j::3]
                 R += Jj @ Sj @ Jj.T
             R = 0.5 * (R + R.T)
