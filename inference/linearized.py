@@ -84,7 +84,16 @@ def damped_gauss_newton(assemble, apply, x0, *, max_iter: int = 30, step_tol: fl
         dH = np.diag(H).copy()
         dH[dH <= 0] = 1.0
         try:
-            if float(g @ np.linalg.solve(H, g)) < decrement_tol:
+            full = np.linalg.solve(H, g)
+            if float(g @ full) < decrement_tol:
+                # at the optimum to within the tolerance: one undamped step lands on it (exactly
+                # for a linear model), then stop without the futile damped retries
+                x_n = apply(x, full)
+                z_n, Ja_n, cost_n, extra_n = assemble(x_n)
+                if cost_n <= cost:
+                    x, z, Ja, cost, extra = x_n, z_n, Ja_n, cost_n, extra_n
+                    history.append({"iteration": it, "cost": cost, "damping": 0.0,
+                                    "max_step": float(np.max(np.abs(full)))})
                 converged = True
                 break
         except np.linalg.LinAlgError:
