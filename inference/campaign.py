@@ -5,7 +5,8 @@ Every finished sample is written to ``OUT/samples/<id>.json`` the moment it arri
 (atomically), so an interrupted campaign resumes where it stopped and never recomputes or
 loses a finished sample.  A failing sample is recorded in ``OUT/failed/<id>.json`` with its
 seed and traceback and does not stop the others; a resumed campaign retries it.  A manifest
-(``OUT/campaign.json``) pins the sample list so a resume with different samples is refused.
+(``OUT/campaign.json``) pins the sample list so a resume with different samples is refused;
+a list that extends the pinned one (more samples of the same draws) is accepted.
 
 Executors: ``"serial"`` (in-process, for debugging), ``"local"`` (a process pool, the
 default), ``"dask"`` (a ``distributed.LocalCluster``) or ``"dask=tcp://host:8786"`` (an
@@ -65,13 +66,16 @@ def _check_manifest(out: Path, samples: list[dict]) -> None:
     manifest = out / "campaign.json"
     current = to_jsonable({"samples": samples})
     if manifest.exists():
-        previous = read_json(manifest)
-        if previous.get("samples") != current["samples"]:
+        previous = read_json(manifest).get("samples")
+        if previous == current["samples"]:
+            return
+        if previous != current["samples"][: len(previous or [])]:
             raise ValueError(
                 f"{out}: holds a campaign with other samples (see {manifest}); use a new --out folder or delete it"
             )
-    else:
-        write_json(manifest, current)
+        # the new list extends the old one (e.g. 100 -> 500 samples of the same draws): keep
+        # the finished samples and run the rest
+    write_json(manifest, current)
 
 
 def run_campaign(task: Callable[[dict], dict], samples: list[dict], out: str | Path, executor: str = "local",

@@ -38,12 +38,13 @@ def draw_samples(n: int, variant: str, seed: int = 0, duration_h=(2.0, 16.0), th
         raise ValueError(f"variant: expected one of {', '.join(VARIANTS)}, got {variant!r}")
     if not (isinstance(n, int) and n >= 1):
         raise ValueError(f"samples: expected a positive integer, got {n!r}")
-    rng = np.random.default_rng([seed, VARIANTS.index(variant)])
-    T = rng.uniform(*duration_h, n)
-    a = rng.uniform(*thrust_um_s2, n)
-    raan = rng.uniform(0.0, 360.0, n) if variant == "raan" else np.full(n, np.nan)
-    return [{"id": i, "seed": int(seed * 100003 + i), "duration_h": float(T[i]), "thrust_um_s2": float(a[i]),
-             "raan_deg": None if np.isnan(raan[i]) else float(raan[i])} for i in range(n)]
+    out = []
+    for i in range(n):  # one stream per sample: the first k of n draws are the k draws
+        rng = np.random.default_rng([seed, VARIANTS.index(variant), i])
+        T, a, raan = rng.uniform(*duration_h), rng.uniform(*thrust_um_s2), rng.uniform(0.0, 360.0)
+        out.append({"id": i, "seed": int(seed * 100003 + i), "duration_h": float(T), "thrust_um_s2": float(a),
+                    "raan_deg": float(raan) if variant == "raan" else None})
+    return out
 
 
 def sample_scenario(raw: dict, sample: dict):

@@ -67,6 +67,14 @@ def test_failures_are_reported_with_seed_and_do_not_stop_others(tmp_path, env):
         run_campaign(campaign_tasks.square, samples, tmp_path / "c", executor="serial", progress=False)
 
 
+def test_extending_a_campaign_keeps_finished_samples(tmp_path, env):
+    samples = [{"id": i, "seed": i, "x": i} for i in range(6)]
+    run_campaign(campaign_tasks.square, samples[:3], tmp_path / "e", executor="serial", progress=False)
+    res = run_campaign(campaign_tasks.square, samples, tmp_path / "e", executor="serial", progress=False)
+    assert sorted(res.reused) == ["0", "1", "2"] and sorted(res.computed) == ["3", "4", "5"]
+    assert calls(env).count("0") == 1
+
+
 def test_dask_local_cluster(tmp_path, env):
     samples = [{"id": f"s{i}", "seed": i, "x": i} for i in range(6)]
     res = run_campaign(campaign_tasks.square, samples, tmp_path / "d", executor="dask", workers=2, progress=False)

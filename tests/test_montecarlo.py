@@ -44,3 +44,8 @@ def test_tiny_study_runs_and_resumes(tmp_path):
                        progress=False, duration_h=(2.0, 3.0))
     assert again["computed_now"] == 0 and again["reused"] == 2
     assert (out / "normalized_errors.png").exists() and (out / "samples.csv").exists()
+
+
+def test_draws_are_prefix_stable():
+    # a 100-sample study can be extended to 500 without recomputing the first 100
+    assert draw_samples(100, "raan", seed=2) == draw_samples(500, "raan", seed=2)[:100]
