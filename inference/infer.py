@@ -190,16 +190,18 @@ def _propagate_ensemble(fm, Psi, chunk, noise: "StepNoise | None", progress, des
     return F
 
 
-def _make_forward(scenario: Scenario, times_s, degree, step_s, compiled):
+def _make_forward(scenario: Scenario, times_s, degree, step_s, compiled, threads: int | None = None):
     from .forward import ForwardModel
 
-    return ForwardModel(scenario, times_s, degree=degree, step_s=step_s, compiled=compiled)
+    kw = {} if threads is None else {"threads": threads}
+    return ForwardModel(scenario, times_s, degree=degree, step_s=step_s, compiled=compiled, **kw)
 
 
 def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | None = None,
           method: str = "ensemble", progress: bool = True, *, degree: int | None = None,
           step_s: float | None = None, chunk_size: int | None = None, compiled: bool = True,
-          gain: str = "svd", forward=None, residuals: bool = True, iterations: int = 4) -> Posterior:
+          gain: str = "svd", forward=None, residuals: bool = True, iterations: int = 4,
+          threads: int | None = None) -> Posterior:
     """Infer the parameters of seed 000 Eq. 4 from position measurements with the
     ensemble Kalman update (Algorithm 1 of seed 000).
 
@@ -234,6 +236,8 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
         residuals: also propagate the posterior-mean parameters (no process noise) and
             report measured-minus-model residuals in RSW.
         iterations: ES-MDA updates (``method="es-mda"`` only), >= 1.
+        threads: threads of the ensemble propagation (default the forward model's, 2);
+            parallel studies give each worker its share of the cores.
 
     Returns:
         :class:`inference.posterior.Posterior`.
@@ -263,7 +267,7 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
     timings = {}
     t0 = time.perf_counter()
     step_s = s.step_s if step_s is None else step_s
-    fm = forward if forward is not None else _make_forward(scenario, times, degree, step_s, compiled)
+    fm = forward if forward is not None else _make_forward(scenario, times, degree, step_s, compiled, threads)
     if not np.allclose(np.asarray(getattr(fm, "measurement_times_s", times)), times):
         raise ValueError("forward: the forward model was built for other measurement times")
     timings["forward_model_s"] = time.perf_counter() - t0

@@ -58,6 +58,13 @@ def sample_scenario(raw: dict, sample: dict):
     return scenario_from_dict(d, source=f"montecarlo sample {sample['id']}")
 
 
+def _threads_per_worker() -> int:
+    """Cores per worker (set by :func:`montecarlo` for its local workers), default 2."""
+    import os
+
+    return max(1, int(os.environ.get("THRUST_OED_WORKER_THREADS", "2")))
+
+
 def run_sample(sample: dict) -> dict:
     """One Monte Carlo sample (module level so process pools and Dask can ship it)."""
     from .infer import infer
@@ -67,7 +74,8 @@ def run_sample(sample: dict) -> dict:
     sc = sample_scenario(sample["scenario_raw"], sample)
     truth = simulate_truth(sc, seed=sample["seed"])
     post = infer(sc, truth.measurements(), ensemble_size=sample["ensemble_size"], seed=sample["seed"],
-                 method=sample.get("method", "ensemble"), progress=False, residuals=False)
+                 method=sample.get("method", "ensemble"), progress=False, residuals=False,
+                 threads=_threads_per_worker())
     mean, sigma = post.estimate("a1")
     dmean, dsig = post.estimate("drag")
     return {
@@ -107,8 +115,20 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
     base = draw_samples(samples, variant, seed, duration_h=duration_h)
     for s in base:
         s.update({"scenario_raw": sc.raw, "ensemble_size": N, "method": method})
-    res = run_campaign(run_sample, base, d / "campaign", executor=executor, workers=workers, progress=progress,
-                       desc=f"montecarlo {variant}")
+    import os
+
+    n_workers = workers or os.cpu_count() or 1
+    previous = os.environ.get("THRUST_OED_WORKER_THREADS")
+    if executor == "local":  # share the cores among the local workers (spawned workers inherit this)
+        os.environ["THRUST_OED_WORKER_THREADS"] = str(max(1, (os.cpu_count() or 1) // n_workers))
+    try:
+        res = run_campaign(run_sample, base, d / "campaign", executor=executor, workers=workers,
+                           progress=progress, desc=f"montecarlo {variant}")
+    finally:
+        if previous is None:
+            os.environ.pop("THRUST_OED_WORKER_THREADS", None)
+        else:
+            os.environ["THRUST_OED_WORKER_THREADS"] = previous
     rows = list(res.results.values())
     summary = summarize_normalized_errors([r["normalized_error"] for r in rows])
     result = {"scenario": sc.name, "variant": variant, "samples_requested": samples, "ensemble_size": N,
