@@ -178,6 +178,24 @@ def _gauss_tag(gravity_mode: str, gauss_degree, degree: int) -> str:
     return str(int(gauss_degree))
 
 
+def rk_combine(f, x, h, Ab, bb, cb):
+    """One explicit Runge-Kutta step ``x + h sum_i b_i k_i`` of ``x' = f(x, c)`` with the
+    Butcher tableau ``(Ab, bb, cb)`` (``c`` is the stage's fraction of the step); zero
+    tableau entries add no terms to the expression."""
+    ks = []
+    for i in range(len(bb)):
+        xi = x
+        for j in range(i):
+            if Ab[i, j] != 0.0:
+                xi = xi + (h * float(Ab[i, j])) * ks[j]
+        ks.append(f(xi, float(cb[i])))
+    incr = 0
+    for i in range(len(bb)):
+        if bb[i] != 0.0:
+            incr = incr + float(bb[i]) * ks[i]
+    return x + h * incr
+
+
 @lru_cache(maxsize=None)
 def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str = "gauss2",
                      gauss_degree: int | None = GAUSS_DEGREE) -> ca.Function:
@@ -263,18 +281,7 @@ def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str
         r, v = xx[0:3], xx[3:6]
         return ca.vertcat(v, grav(r, t + c * h, c) + _small_accels(r, v, omega, drag_m, thr_m, noise_m))
 
-    ks = []
-    for i in range(len(bb)):
-        xi = x
-        for j in range(i):
-            if Ab[i, j] != 0.0:
-                xi = xi + (h * float(Ab[i, j])) * ks[j]
-        ks.append(f(xi, float(cb[i])))
-    incr = 0
-    for i in range(len(bb)):
-        if bb[i] != 0.0:
-            incr = incr + float(bb[i]) * ks[i]
-    x_next = x + h * incr
+    x_next = rk_combine(f, x, h, Ab, bb, cb)
     return ca.Function(
         f"rk_{method}_{gravity_mode}{_gauss_tag(gravity_mode, gauss_degree, degree)}_{degree}",
         [x, h, t, thr, drag, noise, frame],

@@ -58,7 +58,8 @@ from scipy.special import erf
 from oed.constants import GM_EARTH_M3_S2, UM_S2
 
 from .codegen import compile_functions
-from .dynamics import FRAME_SIZE, _frame, _small_accels, _tableau, accel_drag, accel_gravity_eci, omega_earth_eci
+from .dynamics import (FRAME_SIZE, _frame, _small_accels, _tableau, accel_drag, accel_gravity_eci, omega_earth_eci,
+                       rk_combine)
 from .effects import (
     DYNAMICS_EFFECTS,
     EFFECT_NAMES,
@@ -264,18 +265,7 @@ def sensitivity_step_function(degree: int = 30, n_segments: int = 1, harmonics_d
             a = a + get_effect(n).accel(ctx, thetas[n])
         return ca.vertcat(v, a)
 
-    ks = []
-    for i in range(len(bb)):
-        xi = x
-        for j in range(i):
-            if Ab[i, j] != 0.0:
-                xi = xi + (h * float(Ab[i, j])) * ks[j]
-        ks.append(f(xi, float(cb[i])))
-    incr = 0
-    for i in range(len(bb)):
-        if bb[i] != 0.0:
-            incr = incr + float(bb[i]) * ks[i]
-    x_next = x + h * incr
+    x_next = rk_combine(f, x, h, Ab, bb, cb)
     Jx = ca.jacobian(x_next, x)
     Jp = ca.jacobian(x_next, p)
     Jn = ca.jacobian(x_next, noise)
