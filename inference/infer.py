@@ -139,7 +139,8 @@ class StepNoise:
         self.dt_s = float(self.grid_s[1] - self.grid_s[0])
         self.n_steps = t0.size
         self.seed = int(seed)
-        self._gp = ProcessNoise(self.grid_s, s.gp_scale_um_s2, s.gp_length_s, dtype=np.float64)
+        self._gp = ProcessNoise(self.grid_s, s.gp_scale_um_s2, s.gp_length_s, dtype=np.float64,
+                                kinds=s.gp_kernel, floor_um_s2=s.gp_floor_um_s2)
         self._h = h
 
         def locate(t):

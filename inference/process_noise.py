@@ -36,6 +36,8 @@ import scipy.linalg
 
 __all__ = [
     "eq_kernel",
+    "kernel",
+    "KERNELS",
     "ProcessNoise",
     "sample_process_noise",
     "process_noise_members",
@@ -62,6 +64,28 @@ def eq_kernel(dt_s, scale_um_s2: float, length_s: float) -> np.ndarray:
     """
     dt = np.asarray(dt_s, dtype=float)
     return scale_um_s2**2 * np.exp(-0.5 * (dt / length_s) ** 2)
+
+
+KERNELS = ("eq", "deq")
+"""Kernel shapes per axis: ``"eq"``, the exponentiated quadratic of seed 000 Eq. 10, and
+``"deq"``, the kernel of the time derivative of an EQ process,
+``tau^2 (1 - (dt/L)^2) exp(-0.5 (dt/L)^2)``, whose spectral density vanishes at zero
+frequency.  The along-track gravity-truncation error is such a process: along the orbit
+a_s = dU/ds = (1/v) dU/dt, so its power near the orbital frequencies, which is what moves
+the trajectory, is 60-250x below the EQ fit's (measured on seed000-example, degree 30
+vs 70), while radial and cross-track match the EQ fit within 30 %."""
+
+
+def kernel(kind: str, dt_s, scale_um_s2: float, length_s: float, floor_um_s2: float = 0.0) -> np.ndarray:
+    """Covariance at lag ``dt_s`` of one axis: the ``kind`` kernel (:data:`KERNELS`) plus an
+    EQ "floor" component of scale ``floor_um_s2`` and the same length."""
+    if kind not in KERNELS:
+        raise ValueError(f"kernel: expected one of {', '.join(KERNELS)}, got {kind!r}")
+    dt = np.asarray(dt_s, dtype=float)
+    x2 = (dt / length_s) ** 2
+    base = np.exp(-0.5 * x2)
+    k = scale_um_s2**2 * (base if kind == "eq" else (1.0 - x2) * base)
+    return k + floor_um_s2**2 * base if floor_um_s2 else k
 
 
 def _as_axes(values, name: str) -> np.ndarray:
@@ -102,7 +126,8 @@ class ProcessNoise:
         (10, 720, 3)
     """
 
-    def __init__(self, times_s, scale_um_s2, length_s, *, dtype=np.float32):
+    def __init__(self, times_s, scale_um_s2, length_s, *, dtype=np.float32, kinds=("eq", "eq", "eq"),
+                 floor_um_s2=(0.0, 0.0, 0.0)):
         t = np.asarray(times_s, dtype=float).reshape(-1)
         if t.size == 0:
             raise ValueError("times_s: no times")
@@ -113,6 +138,10 @@ class ProcessNoise:
         self.times_s = t
         self.scale_um_s2 = _as_axes(scale_um_s2, "scale_um_s2")
         self.length_s = _as_axes(length_s, "length_s")
+        self.kinds = tuple(kinds)
+        if len(self.kinds) != 3 or any(k not in KERNELS for k in self.kinds):
+            raise ValueError(f"kinds: expected three of {', '.join(KERNELS)}, got {kinds!r}")
+        self.floor_um_s2 = _as_axes(floor_um_s2, "floor_um_s2")
         if np.any(self.length_s <= 0):
             raise ValueError(f"length_s: expected positive lengths, got {self.length_s.tolist()}")
         self.dtype = np.dtype(dtype)
@@ -145,15 +174,16 @@ class ProcessNoise:
 
     def _factor(self, k: int) -> _AxisFactor:
         tau, L = self.scale_um_s2[k], self.length_s[k]
+        kind, floor = self.kinds[k], self.floor_um_s2[k]
         m = self.times_s.size
-        if tau == 0.0:
+        if tau == 0.0 and floor == 0.0:
             return _AxisFactor("zero")
         if self.uniform:
             c = min(self._grid_n - 1, int(math.ceil(TRUNCATION_LENGTHS * L / self.dt_s)))
             M = self._M
             lags = np.arange(M, dtype=float)
             lags = np.minimum(lags, M - lags) * self.dt_s
-            row = eq_kernel(lags, tau, L)
+            row = kernel(kind, lags, tau, L, floor)
             row[np.minimum(np.arange(M), M - np.arange(M)) > c] = 0.0
             eig = scipy.fft.fft(row).real
             # negative eigenvalues are round-off (~1e-16 tau^2 M): clip
@@ -165,8 +195,8 @@ class ProcessNoise:
                 f"times_s: {m} non-uniform times; the Cholesky fallback handles up to {CHOLESKY_MAX_TIMES}. "
                 "Sample on a uniform grid (circulant embedding) instead."
             )
-        K = eq_kernel(self.times_s[:, None] - self.times_s[None, :], tau, L)
-        K[np.diag_indices(m)] += CHOLESKY_JITTER * tau**2
+        K = kernel(kind, self.times_s[:, None] - self.times_s[None, :], tau, L, floor)
+        K[np.diag_indices(m)] += CHOLESKY_JITTER * (tau**2 + floor**2)
         return _AxisFactor("cholesky", chol=scipy.linalg.cholesky(K, lower=True))
 
     # -- sampling ---------------------------------------------------------------------

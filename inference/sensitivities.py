@@ -111,7 +111,8 @@ def _phi2(x, L):
     return L * math.sqrt(math.pi / 2.0) * x * erf(x / (L * math.sqrt(2.0))) + L * L * np.exp(-0.5 * (x / L) ** 2)
 
 
-def step_average_covariance(starts_s, lengths_s, scale_um_s2: float, length_s: float, *, cutoff: float = 13.0):
+def step_average_covariance(starts_s, lengths_s, scale_um_s2: float, length_s: float, *, cutoff: float = 13.0,
+                            kind: str = "eq", floor_um_s2: float = 0.0):
     """Covariance of the averages of a stationary Eq. 10 process over steps (exact).
 
     ``Cov(nbar_k, nbar_j) = tau^2 / (h_k h_j) int_k int_j exp(-(s - s')^2 / 2L^2) ds ds'``
@@ -134,14 +135,25 @@ def step_average_covariance(starts_s, lengths_s, scale_um_s2: float, length_s: f
         raise ValueError("lengths_s: expected one positive length per step start")
     if not (length_s > 0):
         raise ValueError(f"length_s: expected a positive kernel length, got {length_s!r}")
-    if scale_um_s2 == 0.0:
+    if scale_um_s2 == 0.0 and not floor_um_s2:
         return np.zeros((a.size, a.size))
     b = a + h
     ak, aj = a[:, None], a[None, :]
     bk, bj = b[:, None], b[None, :]
     L = float(length_s)
-    val = _phi2(bk - aj, L) - _phi2(ak - aj, L) - _phi2(bk - bj, L) + _phi2(ak - bj, L)
-    C = scale_um_s2**2 * val / (h[:, None] * h[None, :])
+    eq_val = _phi2(bk - aj, L) - _phi2(ak - aj, L) - _phi2(bk - bj, L) + _phi2(ak - bj, L)
+    if kind == "eq":
+        val = scale_um_s2**2 * eq_val
+    elif kind == "deq":
+        # k = -tau^2 L^2 phi'': the double integral of phi'' over the two steps is a
+        # difference of phi at the four corner lags
+        phi = lambda x: np.exp(-0.5 * (x / L) ** 2)  # noqa: E731
+        val = scale_um_s2**2 * L * L * (phi(bk - bj) + phi(ak - aj) - phi(bk - aj) - phi(ak - bj))
+    else:
+        raise ValueError(f"kind: expected 'eq' or 'deq', got {kind!r}")
+    if floor_um_s2:
+        val = val + floor_um_s2**2 * eq_val
+    C = val / (h[:, None] * h[None, :])
     far = np.abs(ak - aj) > cutoff * L + np.maximum(h[:, None], h[None, :])
     C[far] = 0.0
     return 0.5 * (C + C.T)
@@ -547,7 +559,8 @@ class Linearization:
         if getattr(self, "_axis_cov", None) is None:
             s = self.scenario.inference
             t0, h = self.grid.nodes_s[:-1], self.grid.step_s
-            self._axis_cov = [step_average_covariance(t0, h, s.gp_scale_um_s2[j], s.gp_length_s[j])
+            self._axis_cov = [step_average_covariance(t0, h, s.gp_scale_um_s2[j], s.gp_length_s[j],
+                                                      kind=s.gp_kernel[j], floor_um_s2=s.gp_floor_um_s2[j])
                               for j in range(3)]
         return self._axis_cov
 

@@ -276,6 +276,8 @@ class InferenceSettings:
     thrust_range_um_s2: tuple[float, float] = (0.0, 40.0)
     gp_scale_um_s2: tuple[float, float, float] = (6.780, 4.763, 4.788)
     gp_length_s: tuple[float, float, float] = (26.8, 20.7, 42.4)
+    gp_kernel: tuple[str, str, str] = ("eq", "eq", "eq")
+    gp_floor_um_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
     process_noise: bool = True
     # prior kinds per group, "gaussian" or "uniform" (seed 000 Section 6 defaults); a switch
     # keeps the group's mean and standard deviation (see inference.priors)
@@ -632,6 +634,9 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     ]
     design = _parse_design(_table(data, "design", required=False), params)
     inference = _parse_simple(_table(data, "inference", required=False), InferenceSettings, "inference")
+    if len(inference.gp_kernel) != 3 or any(k not in ("eq", "deq") for k in inference.gp_kernel):
+        raise ScenarioError(f"inference.gp_kernel: expected three of 'eq', 'deq' (radial, along-track, "
+                            f"cross-track), got {list(inference.gp_kernel)}")
     truth = _parse_simple(_table(data, "truth", required=False), TruthSettings, "truth")
     for body in truth.third_body:
         if body not in ("sun", "moon"):
