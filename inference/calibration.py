@@ -101,8 +101,33 @@ class CalibrationResult:
             f"gp_length_s = [{l}]\n"
         )
 
-    def to_json_dict(self) -> dict:
+    def orbital_band_power(self, orbit_frequency_hz: float, segments: int = 4) -> dict:
+        """Measured power spectral density of each axis' error near the orbital frequencies
+        (Welch, ``segments`` Hann-windowed pieces, band 0.25-3.25 cycles per revolution)
+        against the fitted EQ kernel's: the band that moves the trajectory.  A ratio far
+        above 1 means the EQ kernel overstates the error there (the along-track axis: use
+        ``gp_kernel = "deq"`` with a floor, see :data:`inference.process_noise.KERNELS`)."""
+        t = self.series.times_s
+        dt = float(t[1] - t[0])
+        out = {}
+        for k, f in enumerate(self.fits):
+            x = self.series.error_rtn_um_s2[:, k] - self.series.error_rtn_um_s2[:, k].mean()
+            pieces = np.array_split(x, segments)
+            n = min(len(q) for q in pieces)
+            w = np.hanning(n)
+            P = np.mean([np.abs(np.fft.rfft(q[:n] * w)) ** 2 * dt / np.sum(w**2) for q in pieces], axis=0)
+            freq = np.fft.rfftfreq(n, dt)
+            band = (freq > 0.25 * orbit_frequency_hz) & (freq < 3.25 * orbit_frequency_hz)
+            measured = float(P[band].mean()) if band.any() else float("nan")
+            model = f.scale_um_s2**2 * f.length_s * math.sqrt(2 * math.pi)
+            out[f.axis] = {"measured_psd_um2_s3": measured, "eq_psd_um2_s3": model,
+                           "eq_over_measured": model / measured if measured > 0 else float("inf")}
+        return out
+
+    def to_json_dict(self, orbit_frequency_hz: float | None = None) -> dict:
+        extra = {} if orbit_frequency_hz is None else {"orbital_band_power": self.orbital_band_power(orbit_frequency_hz)}
         return {
+            **extra,
             "scenario": self.scenario_name,
             "degree": self.series.degree,
             "reference_degree": self.series.reference_degree,
@@ -312,12 +337,13 @@ def plot_calibration(cal: CalibrationResult, path: str | Path) -> Path:
     return path
 
 
-def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, figure: bool = True) -> dict[str, Path]:
+def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, figure: bool = True,
+                              orbit_frequency_hz: float | None = None) -> dict[str, Path]:
     """Write ``gp_kernel.json`` (and ``gp_kernel.png``) to ``out_dir``."""
     from oed.results import output_dir, write_json
 
     out = output_dir(out_dir)
-    files = {"gp_kernel_json": write_json(out / "gp_kernel.json", cal.to_json_dict())}
+    files = {"gp_kernel_json": write_json(out / "gp_kernel.json", cal.to_json_dict(orbit_frequency_hz))}
     if figure:
         files["gp_kernel_png"] = plot_calibration(cal, out / "gp_kernel.png")
     return files
@@ -337,12 +363,16 @@ def run_calibrate(args) -> int:
         max_lag_s=args.max_lag,
         progress=True,
     )
-    files = write_calibration_outputs(cal, args.out)
+    f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
+    files = write_calibration_outputs(cal, args.out, orbit_frequency_hz=f_orb)
     print(f"calibrate {scenario.name}: degree {cal.series.degree} vs {cal.series.reference_degree}, "
           f"{cal.hours:g} h at {cal.step_s:g} s ({cal.series.times_s.size} samples), {cal.runtime_s:.1f} s")
     for f, (ts, tl) in zip(cal.fits, zip(*SEED000_TABLE3.values())):
         print(f"  {f.axis:12s} scale {f.scale_um_s2:6.3f} um/s^2  length {f.length_s:5.1f} s   "
               f"(seed 000 Table 3: {ts:.3f} / {tl:.1f} s)")
+    for axis, b in cal.orbital_band_power(f_orb).items():
+        print(f"  {axis:12s} near the orbital frequencies the EQ kernel has {b['eq_over_measured']:.1f}x the "
+              "measured power")
     print(cal.toml_snippet().rstrip())
     for p in files.values():
         print(f"  wrote {p}")
