@@ -30,9 +30,10 @@ def main(argv=None) -> int:
     raw50 = copy.deepcopy(base.raw)
     raw50["measurements"].pop("interval_min")
     raw50["measurements"]["count"] = 50
+    raw50["measurements"]["min_spacing_min"] = 1.0  # 50 times over 2 h need < 5 min spacing
     sweeps = {
         "maneuver.duration_h": (scenario_from_dict(raw50), "2,4,8,12,16"),
-        "measurements.interval_min": (base, "5,10,20,40,60"),
+        "measurements.interval_min": (base, "5,10,20,40"),  # 60 min: see README
         "maneuver.true_acceleration_um_s2": (base, "5,10,20,40"),
     }
     report = {}
