@@ -20,7 +20,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize

@@ -35,8 +35,8 @@ def demo(scenario="single-segment", out="out/demo", ensemble_size: int = 1000, s
     true = ver["true_acceleration_um_s2"]
     thrust = [p for p in ver["rows"] if p.startswith("a")]
     lines = [
-        f"| parameter | true | predicted sigma, uniform | inferred, uniform | predicted sigma, optimised | "
-        f"inferred, optimised |",
+        "| parameter | true | predicted sigma, uniform | inferred, uniform | predicted sigma, optimised | "
+        "inferred, optimised |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for p in ["drag"] + thrust:

@@ -39,7 +39,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from oed.constants import GM_EARTH_M3_S2, R_EARTH_M, UM_S2
+from oed.constants import R_EARTH_M, UM_S2
 
 __all__ = [
     "AU_M",

@@ -231,7 +231,7 @@ class ForwardModel:
         return f"{self.method}_{self.gravity_mode}{g}_{self.degree}"
 
     def _build(self):
-        K, m, p = self.grid.n_steps, self.measurement_times_s.size, self.n_parameters
+        K, p = self.grid.n_steps, self.n_parameters
         step = rk_step_function(self.degree, self.method, self.gravity_mode, self.gauss_degree)
         self._step = step
         psi = ca.MX.sym("psi", p)

@@ -62,8 +62,6 @@ from .dynamics import (FRAME_SIZE, _frame, _small_accels, _tableau, accel_drag, 
                        rk_combine)
 from .effects import (
     DYNAMICS_EFFECTS,
-    EFFECT_NAMES,
-    MEASUREMENT_EFFECTS,
     EffectContext,
     check_effect_names,
     get_effect,

@@ -71,7 +71,6 @@ def posterior_covariance(H: np.ndarray, measurement_covariance: np.ndarray | flo
             observable from these measurements, e.g. no thrust-free phase).
     """
     H = np.asarray(H, dtype=float)
-    p = H.shape[1]
     if np.ndim(measurement_covariance) == 0:
         var = float(measurement_covariance)
         if not var > 0:

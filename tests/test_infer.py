@@ -9,14 +9,12 @@
 """
 
 import argparse
-import math
 
 import numpy as np
 import pytest
 
 from oed.results import read_json
 from oed.scenario import load_scenario
-from inference import infer as infer_mod
 from inference.infer import infer, measurement_vector
 from inference.measurements import Measurements, write_measurements_csv
 from inference.posterior import read_posterior

@@ -10,7 +10,7 @@ from oed.cli import main
 from oed.design import optimize_design, solve_local
 from oed.problem import design_problem
 from oed.relaxation import relax
-from oed.scenario import ScenarioError, load_scenario, scenario_from_dict
+from oed.scenario import ScenarioError, scenario_from_dict
 
 
 def small(**over):
