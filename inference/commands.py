@@ -116,7 +116,8 @@ def add_verify(sub) -> None:
     p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
     p.add_argument("--schedule", metavar="RESULT_JSON", help="result.json of `thrust-oed schedule` "
                    "(default: optimise now)")
-    p.add_argument("--ensemble", type=int, default=2500, help="ensemble size (default 2500)")
+    p.add_argument("--ensemble", type=int, default=5000, help="ensemble size (default 5000: at 2500 the Monte "
+                   "Carlo error of a reduction is ~2 percentage points)")
     p.add_argument("--seed", type=int, default=0, help="seed of the ensemble")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(handler=_run_verify)

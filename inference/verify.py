@@ -130,7 +130,7 @@ def numerical_posterior(scenario: Scenario, times_s, measured_positions, x0_true
     }
 
 
-def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_size: int = 2500, seed: int = 0,
+def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_size: int = 5000, seed: int = 0,
            degree: int | None = None, step_s: float | None = None, compiled: bool = True,
            progress: bool = True) -> dict:
     """Analytic (Eq. 6 of seed 001) against numerical (ensemble) sigmas for the uniform and
