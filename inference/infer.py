@@ -26,6 +26,7 @@ import numpy as np
 from oed.scenario import Scenario, load_scenario
 
 from . import enku
+from .measurements import measurement_vector
 from .posterior import Posterior
 from .priors import propagate_two_body_j2, prior_spec
 
@@ -37,13 +38,6 @@ ORBIT_MATCH_TOLERANCE_M = 200e3
 """Largest distance between the first measurement and the scenario's orbit (propagated
 to the first measurement time under two-body + J2) before the data is rejected as
 belonging to another scenario."""
-
-
-def measurement_vector(positions_m) -> np.ndarray:
-    """Stack ``(..., m, 3)`` positions into seed 000 Eq. 3 order ``(..., 3m)``:
-    ``[x(t1..tm), y(t1..tm), z(t1..tm)]``."""
-    P = np.asarray(positions_m, dtype=float)
-    return np.swapaxes(P, -1, -2).reshape(*P.shape[:-2], 3 * P.shape[-2])
 
 
 def _check_int(value, name: str, minimum: int) -> int:

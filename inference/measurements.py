@@ -74,7 +74,14 @@ class Measurements:
 
     def measurement_vector(self) -> np.ndarray:
         """The stacked vector ``[x(t1..tm), y(t1..tm), z(t1..tm)]`` of Eq. 3 of seed 000, m."""
-        return self.positions_m.T.reshape(-1).copy()
+        return measurement_vector(self.positions_m)
+
+
+def measurement_vector(positions_m) -> np.ndarray:
+    """Stack ``(..., m, 3)`` positions into seed 000 Eq. 3 order ``(..., 3m)``:
+    ``[x(t1..tm), y(t1..tm), z(t1..tm)]`` (m)."""
+    P = np.asarray(positions_m, dtype=float)
+    return np.swapaxes(P, -1, -2).reshape(*P.shape[:-2], 3 * P.shape[-2])
 
 
 # --------------------------------------------------------------------------------------

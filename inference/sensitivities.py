@@ -69,6 +69,7 @@ from .effects import (
 from .forward import DEFAULT_STEP_S, integration_grid
 from .frames import EarthRotation, brahe_epoch, initial_state_eci, rsw_basis_sx
 from .gravity import MAX_DEGREE, _check_degree
+from .measurements import measurement_vector
 
 __all__ = [
     "measurement_vector",
@@ -83,12 +84,6 @@ COMPILE_FLAGS = ("-O1", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
 ~0.2 ms per step (degree 30, 2022 laptop-class core)."""
 
 _AUX = 2  # [T0 (TT Julian centuries since J2000 at the epoch), arc duration (s)]
-
-
-def measurement_vector(positions_m) -> np.ndarray:
-    """Stack ``(..., m, 3)`` positions in seed 000 Eq. 3 order ``(..., 3m)``."""
-    P = np.asarray(positions_m, dtype=float)
-    return np.swapaxes(P, -1, -2).reshape(*P.shape[:-2], 3 * P.shape[-2])
 
 
 def measurement_matrix(vector, m: int) -> np.ndarray:

@@ -86,7 +86,8 @@ def rtn_basis(r_m: np.ndarray, v_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarra
     """Radial, along-track and cross-track unit vectors from inertial r and v.
 
     Along-track is t_hat = h_hat x r_hat with h = r x v (Eq. 11 of seed 000), so it is
-    perpendicular to r (not the velocity direction) and in the orbit plane.
+    perpendicular to r (not the velocity direction) and in the orbit plane.  The rows of
+    :func:`inference.frames.rsw_basis`.
 
     Args:
         r_m: (..., 3) inertial position, m.
@@ -95,13 +96,10 @@ def rtn_basis(r_m: np.ndarray, v_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarra
     Returns:
         (r_hat, t_hat, n_hat), each (..., 3).
     """
-    r = np.asarray(r_m, dtype=float)
-    v = np.asarray(v_m_s, dtype=float)
-    r_hat = r / np.linalg.norm(r, axis=-1, keepdims=True)
-    h = np.cross(r, v)
-    n_hat = h / np.linalg.norm(h, axis=-1, keepdims=True)
-    t_hat = np.cross(n_hat, r_hat)
-    return r_hat, t_hat, n_hat
+    from .frames import rsw_basis
+
+    B = rsw_basis(r_m, v_m_s)
+    return B[..., 0, :], B[..., 1, :], B[..., 2, :]
 
 
 def along_track_unit(r_m: np.ndarray, v_m_s: np.ndarray) -> np.ndarray:
@@ -339,22 +337,19 @@ def _init_brahe(f107: float, f107a: float, kp: float) -> dict:
 
 
 def brahe_epoch(dt: datetime):
-    """A brahe UTC ``Epoch`` from a timezone-aware (or naive = UTC) datetime."""
-    import brahe
+    """A brahe UTC ``Epoch`` from a timezone-aware (or naive = UTC) datetime
+    (:func:`inference.frames.brahe_epoch`)."""
+    from .frames import brahe_epoch as _epoch
 
-    if dt.tzinfo is None:
-        dt = dt.replace(tzinfo=timezone.utc)
-    dt = dt.astimezone(timezone.utc)
-    return brahe.Epoch.from_datetime(
-        dt.year, dt.month, dt.day, dt.hour, dt.minute, float(dt.second), dt.microsecond * 1e3, brahe.TimeSystem.UTC
-    )
+    return _epoch(dt if dt.tzinfo is not None else dt.replace(tzinfo=timezone.utc))
 
 
 def initial_state_gcrf(scenario: "Scenario") -> np.ndarray:
-    """(6,) GCRF state from the scenario's osculating elements (brahe.state_koe_to_eci, degrees)."""
-    import brahe
+    """(6,) GCRF state from the scenario's osculating elements
+    (:func:`inference.frames.initial_state_eci`)."""
+    from .frames import initial_state_eci
 
-    return np.asarray(brahe.state_koe_to_eci(scenario.orbit.keplerian(), brahe.AngleFormat.DEGREES), dtype=float)
+    return initial_state_eci(scenario.orbit)
 
 
 def default_propagation_config():

@@ -31,16 +31,9 @@ from oed.problem import design_problem
 from oed.results import output_dir, write_json
 from oed.scenario import Scenario, load_scenario
 
+from .frames import rsw_basis
+
 __all__ = ["verification_prior", "numerical_posterior", "numerical_measurement_matrix", "verify", "run_verify"]
-
-
-def _rsw(r, v):
-    """Rows: radial, along-track (h x r), cross-track unit vectors; (..., 3, 3)."""
-    R = r / np.linalg.norm(r, axis=-1, keepdims=True)
-    h = np.cross(r, v)
-    W = h / np.linalg.norm(h, axis=-1, keepdims=True)
-    S = np.cross(W, R)
-    return np.stack([R, S, W], axis=-2)
 
 
 def verification_prior(scenario: Scenario, x0_true, accelerations_um_s2, drag_um_s2, n: int, rng):
@@ -58,7 +51,7 @@ def verification_prior(scenario: Scenario, x0_true, accelerations_um_s2, drag_um
                          "(prior.position_sigma_m, velocity_sigma_m_s, acceleration_sigma_um_s2)")
     k = scenario.maneuver.n_segments
     r0, v0 = np.asarray(x0_true[:3]), np.asarray(x0_true[3:6])
-    M = _rsw(r0, v0)                               # rows R, S, W
+    M = rsw_basis(r0, v0)                               # rows R, S, W
     omega = np.cross(r0, v0) / np.dot(r0, r0)      # orbit-frame rotation rate
     dpos = rng.standard_normal((n, 3)) * sp
     dvel = rng.standard_normal((n, 3)) * sv
@@ -79,7 +72,7 @@ def numerical_measurement_matrix(fm, Psi, local, positions, psi_ref):
     traj = fm.trajectory(psi_ref)
     idx = fm.grid.measurement_index
     ref = traj[idx]
-    M = _rsw(ref[:, :3], ref[:, 3:])               # (m, 3, 3)
+    M = rsw_basis(ref[:, :3], ref[:, 3:])               # (m, 3, 3)
     d = positions - ref[None, :, :3]               # (N, m, 3)
     loc = np.einsum("mij,nmj->nmi", M, d)          # (N, m, [R, S, W])
     Y = np.concatenate([loc[:, :, 0], loc[:, :, 1]], axis=1)   # (N, 2m)
@@ -111,7 +104,7 @@ def numerical_posterior(scenario: Scenario, times_s, measured_positions, x0_true
     # seed 001 Eq. 2: radial and along-track deviations from the reference trajectory
     # (the prior mean), in the reference's local frame; the noise stays sigma^2 I
     ref = fm.trajectory(psi_ref)[fm.grid.measurement_index]
-    M = _rsw(ref[:, :3], ref[:, 3:])
+    M = rsw_basis(ref[:, :3], ref[:, 3:])
 
     def vec(p):
         loc = np.einsum("mij,...mj->...mi", M, np.asarray(p) - ref[:, :3])
