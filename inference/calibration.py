@@ -10,6 +10,17 @@ exp(-0.5 (dt/L)^2) to the sample autocorrelation over lags up to ~1 min (seed 00
 the EQ kernel represents the autocorrelation only at short lags).
 
 Seed 000 Table 3 (GMAT): 6.780 / 26.8 s, 4.763 / 20.7 s, 4.788 / 42.4 s (R, T, N).
+
+``error="full"`` calibrates on the *whole* modelling error instead
+(:func:`inference.model_error.model_error_series`: gravity truncation, Sun, Moon, SRP and
+drag varying around the orbit), the kernel improvement seed 000 leaves as future work.  The
+error's spectrum is split at ``(max(bands_cpr) + 1/2)`` cycles per revolution: above, the
+short kernel is fitted as before on the high-passed series; below, each band
+``[k - 1/2, k + 1/2)`` cpr gets a :class:`inference.process_noise.Band` term at ``k`` cpr
+carrying the band's measured variance minus the short kernel's.  An axis whose short EQ
+kernel puts more than twice the measured power into the lowest band (the along-track
+truncation error, a_s = dU/ds, has almost none there) takes the ``"deq"`` short kernel,
+whose spectrum vanishes at zero frequency.
 """
 
 from __future__ import annotations
@@ -33,6 +44,8 @@ __all__ = [
     "KernelFit",
     "CalibrationResult",
     "gravity_error_series",
+    "band_variances",
+    "short_kernel_band_variance",
     "autocorrelation",
     "fit_eq_length",
     "calibrate_gp",
@@ -82,6 +95,12 @@ class CalibrationResult:
     hours: float
     step_s: float
     runtime_s: float
+    error: str = "gravity"
+    kinds: tuple = ("eq", "eq", "eq")
+    bands: tuple = ()  # scenario-style (frequency_cpr, length_s, (sr, st, sn))
+    band_table: list | None = None  # per band and axis: measured and short-kernel variance
+    component_summary: dict | None = None
+    mean_drag_um_s2: float | None = None
 
     @property
     def scale_um_s2(self) -> tuple[float, float, float]:
@@ -91,15 +110,43 @@ class CalibrationResult:
     def length_s(self) -> tuple[float, float, float]:
         return tuple(f.length_s for f in self.fits)
 
+    def inference_settings(self) -> dict:
+        """The ``[inference]`` keys this calibration sets (TOML-ready values)."""
+        d = {"gravity_degree": self.series.degree,
+             "gp_scale_um_s2": [round(v, 4) for v in self.scale_um_s2],
+             "gp_length_s": [round(v, 2) for v in self.length_s],
+             "gp_kernel": list(self.kinds), "gp_floor_um_s2": [0.0, 0.0, 0.0]}
+        d["gp_bands"] = [{"frequency_cpr": float(f), "length_s": round(float(L), 1),
+                          "scale_um_s2": [round(float(x), 4) for x in sc]} for f, L, sc in self.bands]
+        return d
+
     def toml_snippet(self) -> str:
         s = ", ".join(f"{v:.3f}" for v in self.scale_um_s2)
         l = ", ".join(f"{v:.1f}" for v in self.length_s)
-        return (
+        text = (
             "[inference]\n"
             f"gravity_degree = {self.series.degree}\n"
             f"gp_scale_um_s2 = [{s}]   # radial, along-track, cross-track (thrust-oed calibrate)\n"
             f"gp_length_s = [{l}]\n"
         )
+        if self.error == "full":
+            text += "gp_kernel = [" + ", ".join(f'"{k}"' for k in self.kinds) + "]\n"
+            for f, L, sc in self.bands:
+                text += ("\n[[inference.gp_bands]]\n"
+                         f"frequency_cpr = {f:g}\nlength_s = {L:.1f}\n"
+                         "scale_um_s2 = [" + ", ".join(f"{x:.4f}" for x in sc) + "]\n")
+        return text
+
+    def calibrated_scenario(self, scenario: "Scenario") -> dict:
+        """``scenario``'s TOML document with this calibration's ``[inference]`` keys."""
+        import copy
+
+        d = copy.deepcopy(scenario.raw)
+        d["name"] = f"{scenario.name}-calibrated"
+        inf = dict(d.get("inference", {}))
+        inf.update(self.inference_settings())
+        d["inference"] = inf
+        return d
 
     def orbital_band_power(self, orbit_frequency_hz: float, segments: int = 4) -> dict:
         """Measured power spectral density of each axis' error near the orbital frequencies
@@ -126,8 +173,13 @@ class CalibrationResult:
 
     def to_json_dict(self, orbit_frequency_hz: float | None = None) -> dict:
         extra = {} if orbit_frequency_hz is None else {"orbital_band_power": self.orbital_band_power(orbit_frequency_hz)}
+        if self.error == "full":
+            extra.update({"kinds": list(self.kinds), "bands": self.inference_settings()["gp_bands"],
+                          "band_variances": self.band_table, "components": self.component_summary,
+                          "mean_drag_um_s2": self.mean_drag_um_s2})
         return {
             **extra,
+            "error": self.error,
             "scenario": self.scenario_name,
             "degree": self.series.degree,
             "reference_degree": self.series.reference_degree,
@@ -256,6 +308,73 @@ def fit_eq_length(lags_s: np.ndarray, rho: np.ndarray, max_lag_s: float = 60.0) 
     return float(L), float(np.sqrt(np.mean(resid**2)))
 
 
+def fit_deq_length(lags_s: np.ndarray, rho: np.ndarray, max_lag_s: float = 60.0) -> tuple[float, float]:
+    """Least-squares L of the derivative-of-EQ correlation (1 - (dt/L)^2) exp(-0.5 (dt/L)^2)
+    (:data:`inference.process_noise.KERNELS`) over lags <= ``max_lag_s``; (L in s, rms residual)."""
+    from scipy.optimize import curve_fit
+
+    sel = lags_s <= max_lag_s + 1e-9
+    if sel.sum() < 3:
+        raise ValueError(f"max_lag_s: {max_lag_s} s leaves fewer than 3 lags to fit")
+
+    def model(t, L):
+        x2 = (t / L) ** 2
+        return (1.0 - x2) * np.exp(-0.5 * x2)
+
+    L0, _ = fit_eq_length(lags_s, rho, max_lag_s)
+    (L,), _ = curve_fit(model, lags_s[sel], rho[sel], p0=[max(L0, 1.0)], bounds=(1e-3, 1e5))
+    return float(L), float(np.sqrt(np.mean((rho[sel] - model(lags_s[sel], L)) ** 2)))
+
+
+def _band_edges_hz(k: int, f_orb_hz: float) -> tuple[float, float]:
+    return max(0.0, (k - 0.5) * f_orb_hz), (k + 0.5) * f_orb_hz
+
+
+def band_variances(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr) -> tuple[np.ndarray, np.ndarray]:
+    """Variance of a uniformly sampled series in the bands ``[k - 1/2, k + 1/2)`` cycles per
+    revolution (the lowest from 0, with the series mean), from its Hann-windowed
+    periodogram, and the series with every frequency below the highest band's upper edge
+    removed (for the short kernel's fit).
+
+    The window matters: the series does not repeat over the arc, and a plain periodogram
+    leaks the strong once-per-revolution drag line into the lowest band (its ends jump).
+    With a Hann window over a 16 h arc (10 revolutions, 0.1 cpr resolution) a line half a
+    band away leaks below -30 dB.
+
+    Returns:
+        ``(variances (len(bands_cpr),), high_passed (m,))``; the periodogram is
+        normalised so that its sum is the series' mean square.
+    """
+    x = np.asarray(x, dtype=float)
+    m = x.size
+    w = np.hanning(m + 2)[1:-1]  # no zero end points
+    f = np.fft.rfftfreq(m, step_s)
+    p = 2.0 * np.abs(np.fft.rfft(x * w)) ** 2 / (m * np.sum(w**2))
+    p[0] /= 2.0
+    if m % 2 == 0:
+        p[-1] /= 2.0
+    X = np.fft.rfft(x)
+    v = []
+    for k in bands_cpr:
+        lo, hi = _band_edges_hz(int(k), f_orb_hz)
+        v.append(float(p[(f >= lo) & (f < hi)].sum()))
+    top = _band_edges_hz(int(max(bands_cpr)), f_orb_hz)[1]
+    Xh = X.copy()
+    Xh[f < top] = 0.0
+    return np.array(v), np.fft.irfft(Xh, m)
+
+
+def short_kernel_band_variance(kind: str, scale_um_s2: float, length_s: float, lo_hz: float, hi_hz: float) -> float:
+    """Variance a short kernel (``"eq"`` or ``"deq"``) puts in ``lo <= |f| < hi``:
+    ``2 int S(f) df`` with ``S_eq = tau^2 L sqrt(2 pi) exp(-2 pi^2 f^2 L^2)`` and
+    ``S_deq = (2 pi f L)^2 S_eq``."""
+    f = np.linspace(lo_hz, hi_hz, 401)
+    S = scale_um_s2**2 * length_s * math.sqrt(2 * math.pi) * np.exp(-2 * math.pi**2 * f**2 * length_s**2)
+    if kind == "deq":
+        S = S * (2 * math.pi * f * length_s) ** 2
+    return float(2.0 * np.trapezoid(S, f))
+
+
 def calibrate_gp(
     scenario: "Scenario",
     *,
@@ -266,6 +385,10 @@ def calibrate_gp(
     max_lag_s: float = 60.0,
     plot_max_lag_s: float = 600.0,
     progress: bool = False,
+    error: str = "gravity",
+    bands_cpr=(0, 1, 2, 3),
+    band_length_orbits: float = 1.0,
+    kinds: str | tuple = ("deq", "deq", "deq"),
 ) -> CalibrationResult:
     """Fit the per-axis kernels of Eq. 10 of seed 000 to the gravity-truncation error.
 
@@ -279,6 +402,18 @@ def calibrate_gp(
         plot_max_lag_s: lags kept for the figure, s.
         progress: tqdm progress bar.
 
+        error: ``"gravity"`` (seed 000: truncation error only, EQ kernels, no bands) or
+            ``"full"`` (the whole model error of :mod:`inference.model_error`, short
+            kernels fitted above the bands and :class:`~inference.process_noise.Band`
+            terms at ``bands_cpr`` cycles per revolution, see the module docstring).
+        bands_cpr: ``"full"``: band centres, cycles per revolution (distinct integers >= 0).
+        band_length_orbits: ``"full"``: length of every band's envelope, orbital periods
+            (spectral width 1 / (2 pi length), 0.16 cpr for one period).
+        kinds: ``"full"``: the short kernel per axis, three of ``"eq"``/``"deq"`` (default
+            ``"deq"``: no power in the bands, so the spectrum below the top band is the
+            bands' alone), or ``"auto"`` (``"deq"`` only where an EQ kernel would put more
+            than twice the measured power in the lowest band).
+
     Returns:
         :class:`CalibrationResult`; ``scale_um_s2`` = per-axis standard deviation,
         ``length_s`` = fitted L.
@@ -290,6 +425,11 @@ def calibrate_gp(
     t0 = time.perf_counter()
     degree = scenario.inference.gravity_degree if degree is None else int(degree)
     hours = scenario.maneuver.duration_h if hours is None else float(hours)
+    if error not in ("gravity", "full"):
+        raise ValueError(f"error: expected 'gravity' or 'full', got {error!r}")
+    if error == "full":
+        return _calibrate_full(scenario, degree, reference_degree, hours, step_s, max_lag_s, plot_max_lag_s,
+                               progress, bands_cpr, band_length_orbits, kinds, t0)
     series = gravity_error_series(
         scenario, degree=degree, reference_degree=reference_degree, hours=hours, step_s=step_s, progress=progress
     )
@@ -303,6 +443,56 @@ def calibrate_gp(
         L, res = fit_eq_length(lags, rho, max_lag_s)
         fits.append(KernelFit(name, float(np.std(x)), L, float(np.mean(x)), lags, rho, max_lag_s, res))
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0)
+
+
+def _calibrate_full(scenario, degree, reference_degree, hours, step_s, max_lag_s, plot_max_lag_s, progress,
+                    bands_cpr, band_length_orbits, kinds, t0) -> CalibrationResult:
+    from .model_error import model_error_series
+
+    bands_cpr = [int(k) for k in bands_cpr]
+    if not bands_cpr or len(set(bands_cpr)) != len(bands_cpr) or min(bands_cpr) < 0:
+        raise ValueError(f"bands_cpr: expected distinct integers >= 0, got {bands_cpr}")
+    if not band_length_orbits > 0:
+        raise ValueError(f"band_length_orbits: expected a positive number, got {band_length_orbits!r}")
+    if kinds != "auto":
+        kinds = tuple(kinds)
+        if len(kinds) != 3 or any(k not in ("eq", "deq") for k in kinds):
+            raise ValueError(f"kinds: expected 'auto' or three of 'eq', 'deq', got {kinds!r}")
+    me = model_error_series(scenario, degree=degree, reference_degree=reference_degree, hours=hours,
+                            step_s=step_s, progress=progress)
+    total = me.total_rtn_um_s2
+    f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
+    P = 1.0 / f_orb
+    max_j = min(int(round(max(plot_max_lag_s, max_lag_s) / step_s)), total.shape[0] - 1)
+    lags = np.arange(max_j + 1) * step_s
+    fits, chosen, table = [], [], []
+    band_var = np.zeros((len(bands_cpr), 3))
+    for a, name in enumerate(AXES):
+        v, high = band_variances(total[:, a], step_s, f_orb, bands_cpr)
+        rho = autocorrelation(high, max_j)
+        tau = float(np.std(high))
+        L_eq, res_eq = fit_eq_length(lags, rho, max_lag_s)
+        kind = kinds[a] if kinds != "auto" else "eq"
+        lowest = int(np.argmin(bands_cpr))
+        lo, hi = _band_edges_hz(bands_cpr[lowest], f_orb)
+        if kinds == "auto" and short_kernel_band_variance("eq", tau, L_eq, lo, hi) > 2.0 * v[lowest]:
+            kind = "deq"
+        L, res = (L_eq, res_eq) if kind == "eq" else fit_deq_length(lags, rho, max_lag_s)
+        chosen.append(kind)
+        fits.append(KernelFit(name, tau, L, float(np.mean(total[:, a])), lags, autocorrelation(total[:, a], max_j),
+                              max_lag_s, res))
+        for i, k in enumerate(bands_cpr):
+            lo, hi = _band_edges_hz(k, f_orb)
+            short = short_kernel_band_variance(kind, tau, L, lo, hi)
+            band_var[i, a] = max(0.0, v[i] - short)
+            table.append({"axis": name, "frequency_cpr": k, "measured_um2_s4": float(v[i]),
+                          "short_kernel_um2_s4": short, "band_um2_s4": float(band_var[i, a])})
+    bands = tuple((float(k), band_length_orbits * P, tuple(float(math.sqrt(x)) for x in band_var[i]))
+                  for i, k in enumerate(bands_cpr) if np.any(band_var[i] > 0))
+    series = GravityErrorSeries(me.times_s, total, me.degree, me.reference_degree)
+    return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",
+                             kinds=tuple(chosen), bands=bands, band_table=table, component_summary=me.summary(),
+                             mean_drag_um_s2=me.mean_drag_um_s2)
 
 
 def plot_calibration(cal: CalibrationResult, path: str | Path) -> Path:
@@ -338,15 +528,33 @@ def plot_calibration(cal: CalibrationResult, path: str | Path) -> Path:
 
 
 def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, figure: bool = True,
-                              orbit_frequency_hz: float | None = None) -> dict[str, Path]:
-    """Write ``gp_kernel.json`` (and ``gp_kernel.png``) to ``out_dir``."""
+                              orbit_frequency_hz: float | None = None, scenario: "Scenario | None" = None
+                              ) -> dict[str, Path]:
+    """Write ``gp_kernel.json`` (and ``gp_kernel.png``) to ``out_dir``; with ``scenario``,
+    also ``scenario_calibrated.toml``, the scenario with the fitted ``[inference]`` kernel
+    (ready for ``infer``, ``montecarlo`` and the others)."""
+    import tomli_w
+
     from oed.results import output_dir, write_json
 
     out = output_dir(out_dir)
     files = {"gp_kernel_json": write_json(out / "gp_kernel.json", cal.to_json_dict(orbit_frequency_hz))}
+    if scenario is not None:
+        path = out / "scenario_calibrated.toml"
+        path.write_text(tomli_w.dumps(_toml_ready(cal.calibrated_scenario(scenario))))
+        files["scenario_toml"] = path
     if figure:
         files["gp_kernel_png"] = plot_calibration(cal, out / "gp_kernel.png")
     return files
+
+
+def _toml_ready(obj):
+    """datetimes stay (TOML has them), tuples become lists, None entries are dropped."""
+    if isinstance(obj, dict):
+        return {k: _toml_ready(v) for k, v in obj.items() if v is not None}
+    if isinstance(obj, (list, tuple)):
+        return [_toml_ready(v) for v in obj]
+    return obj
 
 
 def run_calibrate(args) -> int:
@@ -362,18 +570,45 @@ def run_calibrate(args) -> int:
         step_s=args.step,
         max_lag_s=args.max_lag,
         progress=True,
+        error=args.error,
+        bands_cpr=_int_list(args.bands, "--bands"),
+        kinds=_kinds_arg(args.kernel),
     )
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
-    files = write_calibration_outputs(cal, args.out, orbit_frequency_hz=f_orb)
+    files = write_calibration_outputs(cal, args.out, orbit_frequency_hz=f_orb, scenario=scenario)
     print(f"calibrate {scenario.name}: degree {cal.series.degree} vs {cal.series.reference_degree}, "
           f"{cal.hours:g} h at {cal.step_s:g} s ({cal.series.times_s.size} samples), {cal.runtime_s:.1f} s")
     for f, (ts, tl) in zip(cal.fits, zip(*SEED000_TABLE3.values())):
         print(f"  {f.axis:12s} scale {f.scale_um_s2:6.3f} um/s^2  length {f.length_s:5.1f} s   "
               f"(seed 000 Table 3: {ts:.3f} / {tl:.1f} s)")
-    for axis, b in cal.orbital_band_power(f_orb).items():
-        print(f"  {axis:12s} near the orbital frequencies the EQ kernel has {b['eq_over_measured']:.1f}x the "
-              "measured power")
+    if cal.error == "gravity":
+        for axis, b in cal.orbital_band_power(f_orb).items():
+            print(f"  {axis:12s} near the orbital frequencies the EQ kernel has {b['eq_over_measured']:.1f}x the "
+                  "measured power")
+    else:
+        print(f"  short kernels {', '.join(cal.kinds)}; low-frequency bands (scale um/s^2, R/T/N):")
+        for f, L, sc in cal.bands:
+            print(f"    {f:g} cpr (length {L:.0f} s): " + " / ".join(f"{x:.3f}" for x in sc))
     print(cal.toml_snippet().rstrip())
     for p in files.values():
         print(f"  wrote {p}")
     return 0
+
+
+def _int_list(text: str, name: str) -> list[int]:
+    try:
+        vals = [int(x) for x in str(text).split(",") if x.strip() != ""]
+    except ValueError:
+        raise ValueError(f"{name}: expected comma-separated integers (cycles per revolution), got {text!r}") from None
+    if not vals:
+        raise ValueError(f"{name}: expected at least one band, got {text!r}")
+    return vals
+
+
+def _kinds_arg(text: str):
+    if text == "auto":
+        return "auto"
+    kinds = tuple(x.strip() for x in str(text).split(","))
+    if len(kinds) != 3 or any(k not in ("eq", "deq") for k in kinds):
+        raise ValueError(f"--kernel: expected 'auto' or three of eq/deq separated by commas (R,T,N), got {text!r}")
+    return kinds

@@ -45,7 +45,7 @@ def _run_calibrate(args) -> int:
 def add_calibrate(sub) -> None:
     p = sub.add_parser(
         "calibrate",
-        help="fit the Gaussian-process kernels of the gravity-truncation error (seed 000 Sections 5-6)",
+        help="fit the Gaussian-process kernels of the modelling error (seed 000 Sections 5-6)",
         description="Propagate a nearby orbit with brahe (degree-70 gravity), compute the acceleration error of "
         "a degree-N field against degree 70 along it in radial / along-track / cross-track, and fit the "
         "exponentiated-quadratic kernel (Eq. 10 of seed 000) per axis. Writes gp_kernel.json and gp_kernel.png.",
@@ -58,6 +58,15 @@ def add_calibrate(sub) -> None:
                    help="length of the calibration arc, h (default: the maneuver duration)")
     p.add_argument("--step", type=float, default=5.0, help="sampling interval of the error, s (default 5)")
     p.add_argument("--max-lag", type=float, default=60.0, help="largest lag used in the kernel fit, s (default 60)")
+    p.add_argument("--error", choices=("gravity", "full"), default="gravity",
+                   help="what to calibrate on: 'gravity' (seed 000: the truncation error only) or 'full' (the "
+                   "whole model error: truncation, Sun, Moon, SRP and drag varying around the orbit, with "
+                   "low-frequency band terms; writes scenario_calibrated.toml)")
+    p.add_argument("--kernel", default="deq,deq,deq", help="--error full: short kernel per axis, three of eq/deq "
+                   "as R,T,N (default deq,deq,deq: the bands alone carry the power below the top band), or 'auto' "
+                   "(deq where an EQ kernel overstates the lowest band twofold)")
+    p.add_argument("--bands", default="0,1,2,3", help="--error full: band centres in cycles per revolution "
+                   "(default 0,1,2,3)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(handler=_run_calibrate)
 

@@ -205,9 +205,10 @@ class EffectContext:
         segment_fraction: elapsed fraction tau in [0, 1] of the active thrust segment
             (0 when off).
         firing_time_s: cumulative firing time since the first segment started (s).
-        pulse_end_m_s2_per_s, pulse_start_m_s2_per_s: sum of ``a_k / h`` over segments
-            that end / start at the start of this step (zero elsewhere): the linearised
-            timing-offset impulse spread over one step.
+        segment_accel_m_s2: (n_segments) the segments' thrust magnitudes a_k, m/s^2.
+        since_start_s, since_end_s: (n_segments) time since each segment's planned start
+            / end at this stage (negative before), s: what ``thrust_timing_offset``
+            shifts its switches by.
         drag_m_s2: the base model's drag acceleration vector (m/s^2).
         omega_eci: Earth's angular velocity (rad/s, inertial).
         T_tt_centuries: TT Julian centuries since J2000 at this stage.
@@ -225,8 +226,9 @@ class EffectContext:
     thrust_m_s2: object
     segment_fraction: object
     firing_time_s: object
-    pulse_end_m_s2_per_s: object
-    pulse_start_m_s2_per_s: object
+    segment_accel_m_s2: object
+    since_start_s: object
+    since_end_s: object
     drag_m_s2: object
     omega_eci: object
     T_tt_centuries: object
@@ -312,13 +314,31 @@ def accel_thrust_misalignment_crosstrack(ctx: EffectContext, theta):
     return ctx.thrust_m_s2 * (ca.sin(y) * ctx.W + (ca.cos(y) - 1.0) * ctx.S)
 
 
+TIMING_SMOOTHING_S = 20.0
+"""Width w of the smoothed switch ``H(x) = (1 + tanh(x / w)) / 2`` of
+``thrust_timing_offset``: symmetric, so a shifted firing carries exactly its impulse, and
+wide enough for the integrator's stages (60 s steps) to resolve it."""
+
+
+def smooth_step(x, width_s: float = TIMING_SMOOTHING_S):
+    """``(1 + tanh(x / w)) / 2``: a switch smoothed over ~2 w (CasADi or NumPy input)."""
+    return 0.5 * (1.0 + ca.tanh(x / width_s))
+
+
 def accel_thrust_timing_offset(ctx: EffectContext, theta):
-    """Firing started ``dt_s`` late / ended ``dt_e`` late (theta = [dt_s, dt_e], s),
-    linearised as an along-track impulse ``a_k dt`` at the switch, spread evenly over the
-    step that starts there: ``(pulse_end dt_e - pulse_start dt_s) S``.  A start at t = 0
-    (before the first measurement) is not observable apart from the initial velocity, so
-    the integrator places no start pulse there."""
-    return (ctx.pulse_end_m_s2_per_s * theta[1] - ctx.pulse_start_m_s2_per_s * theta[0]) * ctx.S
+    """Every firing started ``dt_s`` and ended ``dt_e`` later than planned (theta =
+    [dt_s, dt_e], s; negative = earlier).  Exact in the shift, not an impulse: the thrust
+    of segment k gains the window between its planned and its actual switch,
+
+        a_k [H(dt_e - tau_e) - H(-tau_e)] - a_k [H(tau_s) - H(tau_s - dt_s)]   (along S),
+
+    with tau the time since the planned switch and H the smoothed step
+    :func:`smooth_step` (zero at theta = 0, as every effect).  The refit is then a
+    nonlinear least-squares fit of the switch times, and a firing that ran 20 minutes
+    long is recovered, not just its first-order impulse."""
+    te, ts = ctx.since_end_s, ctx.since_start_s
+    w = smooth_step(theta[1] - te) - smooth_step(-te) - (smooth_step(ts) - smooth_step(ts - theta[0]))
+    return ca.dot(ctx.segment_accel_m_s2, w) * ctx.S
 
 
 def accel_thrust_drift(ctx: EffectContext, theta):
@@ -426,9 +446,9 @@ _LIST = [
            "cross-track measurements during and right after the firing (only the thrust acts out of plane then)",
            "thrust pointing error toward the orbit normal", accel=accel_thrust_misalignment_crosstrack),
     Effect("thrust_timing_offset", "dynamics", ("start_shift_s", "end_shift_s"), (30.0, 30.0),
-           ((-900.0, 900.0), (-900.0, 900.0)), "thrust_timing",
+           ((-3600.0, 3600.0), (-3600.0, 3600.0)), "thrust_timing",
            "dense measurements around the thrust switches",
-           "firing started/ended at another time than planned (impulse a_k dt at the switch)",
+           "firing started/ended at another time than planned (switch times shifted, smoothed over 20 s)",
            accel=accel_thrust_timing_offset),
     Effect("thrust_drift", "dynamics", ("drift_frac",), (0.05,), ((-0.5, 0.5),), "thrust_profile",
            "several firings or a longer one (mass depletion curves as 1/(1 - q t), drift is linear)",

@@ -134,7 +134,8 @@ class StepNoise:
         self.n_steps = t0.size
         self.seed = int(seed)
         self._gp = ProcessNoise(self.grid_s, s.gp_scale_um_s2, s.gp_length_s, dtype=np.float64,
-                                kinds=s.gp_kernel, floor_um_s2=s.gp_floor_um_s2)
+                                kinds=s.gp_kernel, floor_um_s2=s.gp_floor_um_s2,
+                                bands=s.gp_bands_hz(scenario.orbit))
         self._h = h
 
         def locate(t):

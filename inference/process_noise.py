@@ -36,6 +36,8 @@ import scipy.linalg
 
 __all__ = [
     "eq_kernel",
+    "band_kernel",
+    "Band",
     "kernel",
     "KERNELS",
     "ProcessNoise",
@@ -76,16 +78,71 @@ the trajectory, is 60-250x below the EQ fit's (measured on seed000-example, degr
 vs 70), while radial and cross-track match the EQ fit within 30 %."""
 
 
-def kernel(kind: str, dt_s, scale_um_s2: float, length_s: float, floor_um_s2: float = 0.0) -> np.ndarray:
+@dataclass(frozen=True)
+class Band:
+    """A low-frequency component of the modelling error: ``scale^2 cos(2 pi f dt)
+    exp(-0.5 (dt / length)^2)`` (a spectral-mixture term, Wilson & Adams 2013), i.e. a
+    Gaussian spectral line at ``frequency_hz`` of width ``1 / (2 pi length)``; with
+    ``frequency_hz = 0`` an EQ kernel of long length.
+
+    Seed 000 leaves a kernel that fits the autocorrelation beyond one minute as future
+    work (its Section 8); these terms add, per axis, the power the whole model error has
+    near 0, 1, 2, ... cycles per revolution (drag varying around the orbit, the Sun's and
+    the Moon's tides), which the short kernel of Eq. 10 does not represent
+    (:func:`inference.calibration.calibrate_gp` fits them).
+    """
+
+    frequency_hz: float
+    length_s: float
+    scale_um_s2: float
+
+    def __post_init__(self):
+        if not (math.isfinite(self.frequency_hz) and self.frequency_hz >= 0):
+            raise ValueError(f"band frequency_hz: expected a finite value >= 0, got {self.frequency_hz!r}")
+        if not (math.isfinite(self.length_s) and self.length_s > 0):
+            raise ValueError(f"band length_s: expected a positive length, got {self.length_s!r}")
+        if not (math.isfinite(self.scale_um_s2) and self.scale_um_s2 >= 0):
+            raise ValueError(f"band scale_um_s2: expected a finite value >= 0, got {self.scale_um_s2!r}")
+
+
+def band_kernel(dt_s, band: Band) -> np.ndarray:
+    """Covariance of one :class:`Band` at lag(s) ``dt_s``, (um/s^2)^2."""
+    dt = np.asarray(dt_s, dtype=float)
+    k = band.scale_um_s2**2 * np.exp(-0.5 * (dt / band.length_s) ** 2)
+    return k * np.cos(2.0 * math.pi * band.frequency_hz * dt) if band.frequency_hz else k
+
+
+def kernel(kind: str, dt_s, scale_um_s2: float, length_s: float, floor_um_s2: float = 0.0,
+           bands: tuple = ()) -> np.ndarray:
     """Covariance at lag ``dt_s`` of one axis: the ``kind`` kernel (:data:`KERNELS`) plus an
-    EQ "floor" component of scale ``floor_um_s2`` and the same length."""
+    EQ "floor" component of scale ``floor_um_s2`` and the same length, plus the
+    low-frequency :class:`Band` terms ``bands``."""
     if kind not in KERNELS:
         raise ValueError(f"kernel: expected one of {', '.join(KERNELS)}, got {kind!r}")
     dt = np.asarray(dt_s, dtype=float)
     x2 = (dt / length_s) ** 2
     base = np.exp(-0.5 * x2)
     k = scale_um_s2**2 * (base if kind == "eq" else (1.0 - x2) * base)
-    return k + floor_um_s2**2 * base if floor_um_s2 else k
+    if floor_um_s2:
+        k = k + floor_um_s2**2 * base
+    for b in bands:
+        k = k + band_kernel(dt, b)
+    return k
+
+
+def axis_bands(bands, axis: int) -> tuple:
+    """The per-axis :class:`Band` list from scenario-style band tuples
+    ``(frequency_hz, length_s, (scale_r, scale_t, scale_n))`` (or per-axis lists of
+    :class:`Band` already)."""
+    out = []
+    for b in bands or ():
+        if isinstance(b, Band):
+            out.append(b)
+        else:
+            f, L, scales = b
+            if scales[axis]:
+                out.append(Band(float(f), float(L), float(scales[axis])))
+    return tuple(out)
 
 
 def _as_axes(values, name: str) -> np.ndarray:
@@ -127,7 +184,7 @@ class ProcessNoise:
     """
 
     def __init__(self, times_s, scale_um_s2, length_s, *, dtype=np.float32, kinds=("eq", "eq", "eq"),
-                 floor_um_s2=(0.0, 0.0, 0.0)):
+                 floor_um_s2=(0.0, 0.0, 0.0), bands=()):
         t = np.asarray(times_s, dtype=float).reshape(-1)
         if t.size == 0:
             raise ValueError("times_s: no times")
@@ -142,6 +199,8 @@ class ProcessNoise:
         if len(self.kinds) != 3 or any(k not in KERNELS for k in self.kinds):
             raise ValueError(f"kinds: expected three of {', '.join(KERNELS)}, got {kinds!r}")
         self.floor_um_s2 = _as_axes(floor_um_s2, "floor_um_s2")
+        # bands: ``(frequency_hz, length_s, (scale_r, scale_t, scale_n))`` tuples shared by the axes
+        self.bands = tuple(axis_bands(bands, k) for k in range(3))
         if np.any(self.length_s <= 0):
             raise ValueError(f"length_s: expected positive lengths, got {self.length_s.tolist()}")
         self.dtype = np.dtype(dtype)
@@ -165,25 +224,38 @@ class ProcessNoise:
         self._M = 0
         if self.uniform:
             n_g = self._grid_n
-            c = [min(n_g - 1, int(math.ceil(TRUNCATION_LENGTHS * L / self.dt_s))) for L in self.length_s]
+            c = [self._cutoff(k) for k in range(3)]
             self._M = scipy.fft.next_fast_len(max(n_g + max(c), 2 * max(c) + 1))
         self._factors = [self._factor(k) for k in range(3)]
         self.embedding_size = max((f.sqrt_eig.size for f in self._factors if f.kind == "circulant"), default=0)
 
     # -- set-up ---------------------------------------------------------------------
 
+    def _reach_s(self, k: int) -> float:
+        """Longest kernel length of axis k (the short kernel's or a band's)."""
+        return max([float(self.length_s[k])] + [b.length_s for b in self.bands[k]])
+
+    def _cutoff(self, k: int) -> int:
+        """Lags (grid points) of axis k's kernel kept in the circulant embedding: 13 lengths.
+        Without bands it is capped at the grid (the short kernel has decayed long before);
+        a band's length may exceed the arc, and its kernel is embedded whole so that the
+        circulant is the periodised kernel, positive definite."""
+        c = int(math.ceil(TRUNCATION_LENGTHS * self._reach_s(k) / self.dt_s))
+        return c if self.bands[k] else min(self._grid_n - 1, c)
+
     def _factor(self, k: int) -> _AxisFactor:
         tau, L = self.scale_um_s2[k], self.length_s[k]
         kind, floor = self.kinds[k], self.floor_um_s2[k]
         m = self.times_s.size
-        if tau == 0.0 and floor == 0.0:
+        bands = self.bands[k]
+        if tau == 0.0 and floor == 0.0 and not any(b.scale_um_s2 for b in bands):
             return _AxisFactor("zero")
         if self.uniform:
-            c = min(self._grid_n - 1, int(math.ceil(TRUNCATION_LENGTHS * L / self.dt_s)))
+            c = self._cutoff(k)
             M = self._M
             lags = np.arange(M, dtype=float)
             lags = np.minimum(lags, M - lags) * self.dt_s
-            row = kernel(kind, lags, tau, L, floor)
+            row = kernel(kind, lags, tau, L, floor, bands)
             row[np.minimum(np.arange(M), M - np.arange(M)) > c] = 0.0
             eig = scipy.fft.fft(row).real
             # negative eigenvalues are round-off (~1e-16 tau^2 M): clip
@@ -195,8 +267,8 @@ class ProcessNoise:
                 f"times_s: {m} non-uniform times; the Cholesky fallback handles up to {CHOLESKY_MAX_TIMES}. "
                 "Sample on a uniform grid (circulant embedding) instead."
             )
-        K = kernel(kind, self.times_s[:, None] - self.times_s[None, :], tau, L, floor)
-        K[np.diag_indices(m)] += CHOLESKY_JITTER * (tau**2 + floor**2)
+        K = kernel(kind, self.times_s[:, None] - self.times_s[None, :], tau, L, floor, bands)
+        K[np.diag_indices(m)] += CHOLESKY_JITTER * (tau**2 + floor**2 + sum(b.scale_um_s2**2 for b in bands))
         return _AxisFactor("cholesky", chol=scipy.linalg.cholesky(K, lower=True))
 
     # -- sampling ---------------------------------------------------------------------

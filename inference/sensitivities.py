@@ -70,6 +70,7 @@ from .forward import DEFAULT_STEP_S, integration_grid
 from .frames import EarthRotation, brahe_epoch, initial_state_eci, rsw_basis_sx
 from .gravity import MAX_DEGREE, _check_degree
 from .measurements import measurement_vector
+from .process_noise import axis_bands
 
 __all__ = [
     "measurement_vector",
@@ -105,7 +106,7 @@ def _phi2(x, L):
 
 
 def step_average_covariance(starts_s, lengths_s, scale_um_s2: float, length_s: float, *, cutoff: float = 13.0,
-                            kind: str = "eq", floor_um_s2: float = 0.0):
+                            kind: str = "eq", floor_um_s2: float = 0.0, bands: tuple = ()):
     """Covariance of the averages of a stationary Eq. 10 process over steps (exact).
 
     ``Cov(nbar_k, nbar_j) = tau^2 / (h_k h_j) int_k int_j exp(-(s - s')^2 / 2L^2) ds ds'``
@@ -118,6 +119,12 @@ def step_average_covariance(starts_s, lengths_s, scale_um_s2: float, length_s: f
         lengths_s: (K,) step lengths h_k (s), > 0.
         scale_um_s2: tau (um/s^2).
         length_s: L (s), > 0.
+        bands: low-frequency :class:`inference.process_noise.Band` terms of this axis.  A
+            band of frequency 0 (a long EQ) is exact as above; for ``f > 0`` the step
+            average of ``cos(w dt)`` is exact, ``cos(w (m_k - m_j)) sinc(w h_k / 2)
+            sinc(w h_j / 2)`` at the step midpoints m, with the slowly varying envelope
+            taken at the midpoints (relative error ~ (h / length)^2 / 12, 1e-5 for 60 s
+            steps and a one-orbit length).
 
     Returns:
         (K, K) covariance in (um/s^2)^2.
@@ -128,8 +135,9 @@ def step_average_covariance(starts_s, lengths_s, scale_um_s2: float, length_s: f
         raise ValueError("lengths_s: expected one positive length per step start")
     if not (length_s > 0):
         raise ValueError(f"length_s: expected a positive kernel length, got {length_s!r}")
+    band_cov = _band_step_covariance(a, h, bands)
     if scale_um_s2 == 0.0 and not floor_um_s2:
-        return np.zeros((a.size, a.size))
+        return band_cov
     b = a + h
     ak, aj = a[:, None], a[None, :]
     bk, bj = b[:, None], b[None, :]
@@ -149,7 +157,25 @@ def step_average_covariance(starts_s, lengths_s, scale_um_s2: float, length_s: f
     C = val / (h[:, None] * h[None, :])
     far = np.abs(ak - aj) > cutoff * L + np.maximum(h[:, None], h[None, :])
     C[far] = 0.0
-    return 0.5 * (C + C.T)
+    return 0.5 * (C + C.T) + band_cov
+
+
+def _band_step_covariance(a: np.ndarray, h: np.ndarray, bands) -> np.ndarray:
+    """Covariance of step averages of the :class:`~inference.process_noise.Band` terms."""
+    C = np.zeros((a.size, a.size))
+    mid = a + 0.5 * h
+    dm = mid[:, None] - mid[None, :]
+    for bd in bands:
+        if not bd.scale_um_s2:
+            continue
+        if bd.frequency_hz == 0.0:
+            C += step_average_covariance(a, h, bd.scale_um_s2, bd.length_s)
+            continue
+        w = 2.0 * math.pi * bd.frequency_hz
+        sinc = np.sinc(w * h / (2.0 * math.pi))  # numpy's sinc(x) = sin(pi x) / (pi x)
+        C += (bd.scale_um_s2**2 * np.exp(-0.5 * (dm / bd.length_s) ** 2) * np.cos(w * dm)
+              * sinc[:, None] * sinc[None, :])
+    return C
 
 
 # --------------------------------------------------------------------------------------
@@ -167,18 +193,21 @@ def _dynamics_layout():
     return out, off
 
 
+NO_SWITCH_S = 1.0e7  # "since_start" of a segment with no observable start, s
+
+
 @lru_cache(maxsize=None)
 def sensitivity_step_function(degree: int = 30, n_segments: int = 1, harmonics_degree: int | None = None,
                               method: str = "dop853") -> ca.Function:
     """One Runge-Kutta step of Eq. 9 + every dynamics effect, with its sensitivities.
 
-    Signature ``(x, s, h_s, t_s, on, frac0, frac_rate, fire0, fire_rate, pulse_start,
-    pulse_end, noise_rsw_um_s2, p, frame, aux) -> (x_next, s_next, A, G)``:
+    Signature ``(x, s, h_s, t_s, on, frac0, frac_rate, fire0, fire_rate, since_start,
+    since_end, noise_rsw_um_s2, p, frame, aux) -> (x_next, s_next, A, G)``:
 
     * ``x`` (6) state, ``s`` (6 P) the column-major sensitivity matrix ``dx/d[x0, p]``
       (P = 6 + len(p)); ``s_next = A s + [0, B]``.
-    * ``on``, ``pulse_start``, ``pulse_end`` (n_segments): thrust on/off of the step and
-      the timing-offset pulses (1/h at the step that starts at a switch);
+    * ``on``, ``since_start``, ``since_end`` (n_segments): thrust on/off of the step and
+      the time since each segment's planned start / end at the step start (s);
       ``frac0, frac_rate`` the active segment's elapsed fraction at the step start and its
       rate (1/s); ``fire0, fire_rate`` the cumulative firing time and its rate.
     * ``p = [drag (um/s^2), a_1..a_n (um/s^2), theta_dynamics]`` with theta in registry
@@ -210,7 +239,7 @@ def sensitivity_step_function(degree: int = 30, n_segments: int = 1, harmonics_d
     on = ca.SX.sym("on", ns)
     frac0, frac_rate = ca.SX.sym("frac0"), ca.SX.sym("frac_rate")
     fire0, fire_rate = ca.SX.sym("fire0"), ca.SX.sym("fire_rate")
-    pstart, pend = ca.SX.sym("pulse_start", ns), ca.SX.sym("pulse_end", ns)
+    pstart, pend = ca.SX.sym("since_start", ns), ca.SX.sym("since_end", ns)
     noise = ca.SX.sym("noise_rsw_um_s2", 3)
     p = ca.SX.sym("p", n_p)
     frame = ca.SX.sym("frame", FRAME_SIZE)
@@ -221,8 +250,6 @@ def sensitivity_step_function(degree: int = 30, n_segments: int = 1, harmonics_d
     drag_m = p[0] * UM_S2
     acc = p[1:1 + ns]
     thr_m = ca.dot(acc, on) * UM_S2
-    pulse_s_m = ca.dot(acc, pstart) * UM_S2
-    pulse_e_m = ca.dot(acc, pend) * UM_S2
     thetas = {n: p[1 + ns + off:1 + ns + off + k] for n, off, k in layout}
     noise_m = noise * UM_S2
     r0, v0 = x[0:3], x[3:6]
@@ -259,7 +286,7 @@ def sensitivity_step_function(degree: int = 30, n_segments: int = 1, harmonics_d
         ctx = EffectContext(
             r=r, v=v, t_s=tt, R=R, S=S, W=W, thrust_m_s2=thr_m,
             segment_fraction=frac0 + c * h * frac_rate, firing_time_s=fire0 + c * h * fire_rate,
-            pulse_end_m_s2_per_s=pulse_e_m, pulse_start_m_s2_per_s=pulse_s_m,
+            segment_accel_m_s2=acc * UM_S2, since_start_s=pstart + c * h, since_end_s=pend + c * h,
             drag_m_s2=accel_drag(r, v, omega, drag_m), omega_eci=omega,
             T_tt_centuries=aux[0] + tt / (86400.0 * 36525.0), duration_s=aux[1],
             extra={"harmonics_m_s2": lin(harm, c)},
@@ -283,7 +310,7 @@ def sensitivity_step_function(degree: int = 30, n_segments: int = 1, harmonics_d
         f"sens_{method}_{degree}_{M}_{ns}",
         [x, s, h, t, on, frac0, frac_rate, fire0, fire_rate, pstart, pend, noise, p, frame, aux],
         [x_next, ca.vec(s_next), ca.vec(Jx), ca.vec(Jn)],
-        ["x", "s", "h_s", "t_s", "on", "frac0", "frac_rate", "fire0", "fire_rate", "pulse_start", "pulse_end",
+        ["x", "s", "h_s", "t_s", "on", "frac0", "frac_rate", "fire0", "fire_rate", "since_start", "since_end",
          "noise_rsw_um_s2", "p", "frame", "aux"],
         ["x_next", "s_next", "A", "G"],
         {"cse": True},
@@ -364,15 +391,11 @@ class Linearization:
             rate[sel] = 1.0 / (b - a)
         any_on = (on.sum(axis=1) > 0).astype(float)
         fire0 = np.concatenate([[0.0], np.cumsum(any_on * h)[:-1]]) if K else np.zeros(0)
-        pstart = np.zeros((K, ns))
-        pend = np.zeros((K, ns))
-        for j, (a, b) in enumerate(seg):
-            for val, arr in ((a, pstart), (b, pend)):
-                if val <= 1e-6 or K == 0:
-                    continue  # a switch at t = 0 is absorbed by the initial state
-                k = np.nonzero(np.abs(t0 - val) < 1e-6)[0]
-                if k.size:
-                    arr[k[0], j] = 1.0 / h[k[0]]
+        # a firing that starts at the epoch has no observable start time (a late start
+        # there is absorbed by the initial state): its start is put far in the past, so
+        # the start shift has no effect on it (and a zero sensitivity column)
+        pstart = np.stack([t0 - (a if a > 1e-6 else -NO_SWITCH_S) for a, _ in seg], axis=1) if K else np.zeros((0, ns))
+        pend = np.stack([t0 - b for _, b in seg], axis=1) if K else np.zeros((0, ns))
         rot = EarthRotation.from_epoch(self.scenario.orbit.epoch)
         import brahe
 
@@ -552,8 +575,10 @@ class Linearization:
         if getattr(self, "_axis_cov", None) is None:
             s = self.scenario.inference
             t0, h = self.grid.nodes_s[:-1], self.grid.step_s
+            bands = s.gp_bands_hz(self.scenario.orbit)
             self._axis_cov = [step_average_covariance(t0, h, s.gp_scale_um_s2[j], s.gp_length_s[j],
-                                                      kind=s.gp_kernel[j], floor_um_s2=s.gp_floor_um_s2[j])
+                                                      kind=s.gp_kernel[j], floor_um_s2=s.gp_floor_um_s2[j],
+                                                      bands=axis_bands(bands, j))
                               for j in range(3)]
         return self._axis_cov
 

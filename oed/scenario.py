@@ -278,6 +278,10 @@ class InferenceSettings:
     gp_length_s: tuple[float, float, float] = (26.8, 20.7, 42.4)
     gp_kernel: tuple[str, str, str] = ("eq", "eq", "eq")
     gp_floor_um_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # low-frequency components of the modelling error (``[[inference.gp_bands]]`` tables:
+    # frequency_cpr, length_s, scale_um_s2 = [radial, along-track, cross-track]), written
+    # by ``thrust-oed calibrate --error full``; see inference.process_noise.Band
+    gp_bands: tuple = ()
     process_noise: bool = True
     # prior kinds per group, "gaussian" or "uniform" (seed 000 Section 6 defaults); a switch
     # keeps the group's mean and standard deviation (see inference.priors)
@@ -287,6 +291,12 @@ class InferenceSettings:
     thrust_prior: str = "uniform"
     # members propagated per batch by the ensemble inference (bounds memory)
     chunk_size: int = 250
+
+    def gp_bands_hz(self, orbit: "Orbit") -> tuple:
+        """``gp_bands`` as ``(frequency_hz, length_s, scales)`` tuples (cycles per
+        revolution of ``orbit`` converted to Hz), the form the process-noise code takes."""
+        f_orb = orbit.mean_motion_rad_s / (2.0 * math.pi)
+        return tuple((b[0] * f_orb, b[1], tuple(b[2])) for b in self.gp_bands)
 
 
 @dataclass(frozen=True)
@@ -597,6 +607,33 @@ def _parse_simple(t: dict, cls, where: str):
     return cls(**vals)
 
 
+def _parse_gp_bands(v) -> tuple:
+    """``[[inference.gp_bands]]``: frequency_cpr >= 0, length_s > 0, scale_um_s2 (3 values >= 0)."""
+    if not isinstance(v, (list, tuple)):
+        raise ScenarioError(f"inference.gp_bands: expected an array of tables ([[inference.gp_bands]]), got {v!r}")
+    out = []
+    for i, b in enumerate(v):
+        key = f"inference.gp_bands[{i}]"
+        if not isinstance(b, dict):
+            raise ScenarioError(f"{key}: expected a table with frequency_cpr, length_s, scale_um_s2, got {b!r}")
+        _check_keys(b, {"frequency_cpr", "length_s", "scale_um_s2"}, f"{key}.")
+        for k in ("frequency_cpr", "length_s", "scale_um_s2"):
+            if k not in b:
+                raise ScenarioError(f"{key}: missing {k}")
+        f = _num(b["frequency_cpr"], f"{key}.frequency_cpr")
+        if f < 0:
+            raise ScenarioError(f"{key}.frequency_cpr: expected >= 0 cycles per revolution, got {f}")
+        L = _num(b["length_s"], f"{key}.length_s", positive=True)
+        sc = b["scale_um_s2"]
+        if not isinstance(sc, (list, tuple)) or len(sc) != 3:
+            raise ScenarioError(f"{key}.scale_um_s2: expected 3 numbers (radial, along-track, cross-track), got {sc!r}")
+        scales = tuple(_num(x, f"{key}.scale_um_s2[{j}]") for j, x in enumerate(sc))
+        if any(x < 0 for x in scales):
+            raise ScenarioError(f"{key}.scale_um_s2: expected values >= 0, got {list(scales)}")
+        out.append((float(f), float(L), scales))
+    return tuple(out)
+
+
 def _parse_design(t: dict, scenario_params: list[str]) -> Design:
     d = _parse_simple(t, Design, "design")
     if d.criterion not in CRITERIA:
@@ -633,7 +670,9 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         f"a{k + 1}" for k in range(maneuver.n_segments)
     ]
     design = _parse_design(_table(data, "design", required=False), params)
-    inference = _parse_simple(_table(data, "inference", required=False), InferenceSettings, "inference")
+    inf_table = dict(_table(data, "inference", required=False))
+    bands = _parse_gp_bands(inf_table.pop("gp_bands", []))
+    inference = dataclasses.replace(_parse_simple(inf_table, InferenceSettings, "inference"), gp_bands=bands)
     if len(inference.gp_kernel) != 3 or any(k not in ("eq", "deq") for k in inference.gp_kernel):
         raise ScenarioError(f"inference.gp_kernel: expected three of 'eq', 'deq' (radial, along-track, "
                             f"cross-track), got {list(inference.gp_kernel)}")

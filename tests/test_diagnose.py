@@ -6,6 +6,13 @@ Moon is detectable at its natural strength on long arcs, so it is itself a hidde
 here: see the moon case).  Model: degree-30 gravity, constant drag, GP noise (seed 000
 Table 3 kernels).  Arcs of 6 h (12 h for the Moon), thrust 25 um/s^2 over the first half,
 measurements every 5 min, sigma 3.33 m.
+
+Strengths: a 20 deg yaw and a firing that ends 20 min late bias the base model's thrust by
+about 3 sigma (measured -3.07 and -3.16 sigma), and adding the named effect brings it
+within 0.2 sigma.  SRP (+1 m^2/kg), the Moon and a measurement bias leave the thrust
+within 0.5 sigma at every strength tried (SRP up to 6 m^2/kg, Moon x3, biases of 10 m:
+their accelerations average out over a revolution or do not accelerate at all), so for
+them the tests ask that the thrust stays unbiased and its error bar is not inflated.
 """
 
 from __future__ import annotations
@@ -23,10 +30,12 @@ QUIET = {"sun": False, "moon": False}
 CASES = {
     "srp": ({**QUIET, "extra_srp_area_to_mass_m2_kg": 1.0}, 6.0, "srp"),
     "moon": ({"sun": False}, 12.0, "third_body_moon"),
-    "crosstrack": ({**QUIET, "thrust_yaw_deg": 10.0}, 6.0, "thrust_misalignment_crosstrack"),
-    "timing": ({**QUIET, "thrust_end_offset_s": 600.0}, 6.0, "thrust_timing_offset"),
+    "crosstrack": ({**QUIET, "thrust_yaw_deg": 20.0}, 6.0, "thrust_misalignment_crosstrack"),
+    "timing": ({**QUIET, "thrust_end_offset_s": 1200.0}, 6.0, "thrust_timing_offset"),
     "bias": ({**QUIET, "measurement_bias_m": (8.0, -6.0, 5.0)}, 6.0, "measurement_bias"),
+    "drift": ({**QUIET, "thrust_drift_frac": 0.3}, 6.0, "thrust_drift"),
 }
+THRUST_COUPLED = ("crosstrack", "timing")  # base-model thrust bias > 2 sigma
 
 
 def scen(hours=6.0):
@@ -83,10 +92,32 @@ def test_hidden_effect_is_named_and_gap_closes(case):
     assert len(res["candidates"][0]["candidates"]) == 11  # all but gravity_harmonics (GP on)
 
 
+@pytest.mark.parametrize("case", THRUST_COUPLED)
+def test_thrust_bias_that_matters_is_removed(case):
+    """The hidden effect biases the base model's thrust by more than 2 sigma; with the
+    named effect added the bias is below 1 sigma (and the report shows both)."""
+    include, hours, _ = CASES[case]
+    res, _ = run(case, include, hours)
+    assert abs(res["thrust_before"]["a1"]["bias_over_sigma"]) > 2.0
+    assert abs(res["thrust_after"]["a1"]["bias_over_sigma"]) < 1.0
+
+
+@pytest.mark.parametrize("case", ["srp", "moon", "bias"])
+def test_thrust_stays_unbiased_for_effects_that_do_not_push_along_track(case):
+    include, hours, _ = CASES[case]
+    res, _ = run(case, include, hours)
+    b, a = res["thrust_before"]["a1"], res["thrust_after"]["a1"]
+    assert abs(a["bias_over_sigma"]) < 1.0
+    assert a["sigma_um_s2"] < 1.1 * b["sigma_um_s2"]
+
+
 def test_estimates_are_physical():
     res, _ = run("crosstrack", CASES["crosstrack"][0])
     p = res["final_parameters"]["thrust_misalignment_crosstrack.yaw_deg"]
-    assert abs(p["value"] - 10.0) < 3 * p["sigma"]
+    assert abs(p["value"] - 20.0) < 3 * p["sigma"]
+    res, _ = run("timing", CASES["timing"][0])
+    p = res["final_parameters"]["thrust_timing_offset.end_shift_s"]
+    assert abs(p["value"] - 1200.0) < 3 * p["sigma"] and p["sigma"] < 150.0
     res, _ = run("bias", CASES["bias"][0])
     for ax, true in zip("xyz", (8.0, -6.0, 5.0)):
         p = res["final_parameters"][f"measurement_bias.bias_{ax}_m"]
@@ -94,17 +125,12 @@ def test_estimates_are_physical():
 
 
 def test_two_hidden_effects_are_both_named_and_thrust_bias_falls():
-    res, _ = run("two", {**QUIET, "thrust_yaw_deg": 10.0, "measurement_bias_m": (8.0, -6.0, 5.0)})
+    res, _ = run("two", {**QUIET, "thrust_yaw_deg": 20.0, "measurement_bias_m": (8.0, -6.0, 5.0)})
     assert set(res["named_effects"]) == {"measurement_bias", "thrust_misalignment_crosstrack"}
     assert len(res["gap"]) == 3 and res["gap"][-1] <= res["gap_bounds"][1]
     before = abs(res["thrust_before"]["a1"]["bias_over_sigma"])
     after = abs(res["thrust_after"]["a1"]["bias_over_sigma"])
     assert after < before and after < 1.0
-
-
-def test_thrust_bias_falls_for_misalignment():
-    res, _ = run("crosstrack", CASES["crosstrack"][0])
-    assert abs(res["thrust_after"]["a1"]["bias_over_sigma"]) < abs(res["thrust_before"]["a1"]["bias_over_sigma"])
 
 
 def test_command_writes_outputs(tmp_path):

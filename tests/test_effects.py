@@ -80,7 +80,7 @@ def test_third_body_and_srp_match_brahe(bh):
     from inference.effects import EffectContext
 
     ctx = EffectContext(r=ca.DM(r), v=ca.DM([0, 7.6e3, 0]), t_s=0, R=None, S=None, W=None, thrust_m_s2=0,
-                        segment_fraction=0, firing_time_s=0, pulse_end_m_s2_per_s=0, pulse_start_m_s2_per_s=0,
+                        segment_fraction=0, firing_time_s=0, segment_accel_m_s2=0, since_start_s=0, since_end_s=0,
                         drag_m_s2=None, omega_eci=None, T_tt_centuries=ca.DM(T), duration_s=1.0)
     a = np.asarray(ca.DM(ctx_a(ctx, ca.DM([0.25])))).ravel()
     ab = np.asarray(bh.accel_solar_radiation_pressure(r, np.asarray(bh.sun_position(e)), 4.0, 1.0, 1.0, P_SUN_N_M2))
@@ -178,3 +178,30 @@ def test_truth_toggles_bias_and_timing():
     # 300 s more thrust: the along-track velocity gained is a dt = 7.5 mm/s (first order)
     dv = np.linalg.norm(c.states[-1, 3:] - a.states[-1, 3:])
     assert 5e-3 < dv < 5e-2  # 7.5 mm/s mixed by 30 min of orbital motion
+
+
+@pytest.mark.parametrize("shift_s", [600.0, -900.0])
+def test_timing_offset_equals_a_moved_switch(shift_s):
+    """The timing effect at end shift dt reproduces the base model whose segment simply
+    ends dt later (an independent path through the integrator: another grid and no
+    effect term), to the smoothing of the switch; the start shift has no effect on a
+    firing that starts at the epoch."""
+    from oed.scenario import scenario_from_dict
+
+    def scen(end_h):
+        return scenario_from_dict({"name": "t", "orbit": {"altitude_km": 410.0, "inclination_deg": 51.6},
+                                   "maneuver": {"duration_h": 3.0, "segments_h": [[0.0, end_h]],
+                                                "true_acceleration_um_s2": [25.0]},
+                                   "measurements": {"interval_min": 10.0, "sigma_m": 1.0}})
+    times = np.arange(0.0, 3 * 3600.0 + 1, 600.0)
+    lin = Linearization(scen(1.5), times, effects=("thrust_timing_offset",), degree=4, compiled=False)
+    moved = Linearization(scen(1.5 + shift_s / 3600.0), times, degree=4, compiled=False)
+    psi = lin.nominal_psi()
+    pos, _, Jt = lin.evaluate(psi, np.array([0.0, shift_s]))
+    ref = moved.evaluate(psi)[0]
+    base = lin.evaluate(psi, np.zeros(2))[0]
+    assert np.abs(base - ref).max() > 50.0          # the shift matters (tens of m)
+    assert np.abs(pos - ref).max() < 0.05           # and is reproduced to 5 cm
+    assert np.all(Jt[:, 0] == 0.0)                  # a start at the epoch is not observable
+    # zero is off
+    assert np.array_equal(base, Linearization(scen(1.5), times, degree=4, compiled=False).evaluate(psi)[0])

@@ -1,0 +1,158 @@
+"""Low-frequency band terms of the modelling error (the whole-model-error calibration of
+``thrust-oed calibrate --error full``): the sampler reproduces the band kernel, the
+step-average covariance matches a brute-force double integral, band variances are read
+off a known signal, scenarios round-trip the ``[[inference.gp_bands]]`` tables, and the
+calibration on brahe data finds the drag and Moon lines."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from inference.process_noise import Band, ProcessNoise, band_kernel, kernel, sample_autocovariance
+from inference.sensitivities import step_average_covariance
+
+F1 = 1.0 / 5600.0  # one cycle per 5600 s revolution
+
+
+def test_band_kernel_closed_form():
+    b = Band(F1, 5600.0, 0.7)
+    lags = np.array([0.0, 1400.0, 2800.0, 5600.0])
+    expected = 0.49 * np.exp(-0.5 * (lags / 5600.0) ** 2) * np.cos(2 * math.pi * lags / 5600.0)
+    np.testing.assert_allclose(band_kernel(lags, b), expected, rtol=1e-12, atol=1e-15)
+    # added to the short kernel
+    np.testing.assert_allclose(kernel("deq", lags, 2.0, 40.0, 0.0, (b,)),
+                               kernel("deq", lags, 2.0, 40.0) + expected, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("bad", [dict(frequency_hz=-1.0, length_s=1.0, scale_um_s2=1.0),
+                                 dict(frequency_hz=0.0, length_s=0.0, scale_um_s2=1.0),
+                                 dict(frequency_hz=0.0, length_s=1.0, scale_um_s2=-1.0)])
+def test_band_rejects_bad_values(bad):
+    with pytest.raises(ValueError, match="band"):
+        Band(**bad)
+
+
+def test_sampler_reproduces_band_covariance():
+    """Pooled sample autocovariance of band-only paths against the kernel at lags 0, P/4,
+    P/2, P: a 1 cpr band of length P (and a 0 cpr one on another axis)."""
+    t = np.arange(0.0, 4 * 5600.0, 100.0)
+    bands = ((F1, 5600.0, (0.0, 0.7, 0.0)), (0.0, 5600.0, (0.5, 0.0, 0.0)))
+    pn = ProcessNoise(t, (0.0, 0.0, 0.0), (30.0, 30.0, 30.0), dtype=np.float64, bands=bands)
+    x = pn.members(7, range(4000))
+    assert np.all(x[:, :, 2] == 0.0)
+    for axis, b in ((1, Band(F1, 5600.0, 0.7)), (0, Band(0.0, 5600.0, 0.5))):
+        lags = np.array([0.0, 1400.0, 2800.0, 5600.0])
+        j = np.round(lags / 100.0).astype(int)
+        c = sample_autocovariance(x[:, :, axis], int(j.max()))[j]
+        np.testing.assert_allclose(c, band_kernel(lags, b), atol=0.06 * b.scale_um_s2**2, err_msg=f"axis {axis}")
+
+
+def test_step_average_covariance_with_bands_matches_double_integral():
+    """Against a brute-force midpoint double integral of the kernel over each pair of
+    steps (200 sub-points per step): an independent NumPy reference."""
+    starts = np.array([0.0, 60.0, 120.0, 3000.0])
+    h = np.array([60.0, 60.0, 45.0, 60.0])
+    bands = (Band(0.0, 5600.0, 0.4), Band(2 * F1, 5600.0, 1.0))
+    C = step_average_covariance(starts, h, 2.0, 40.0, kind="deq", bands=bands)
+    n = 200
+    sub = [a + (np.arange(n) + 0.5) / n * hh for a, hh in zip(starts, h)]
+    ref = np.array([[np.mean(kernel("deq", si[:, None] - sj[None, :], 2.0, 40.0, 0.0, bands)) for sj in sub]
+                    for si in sub])
+    np.testing.assert_allclose(C, ref, rtol=2e-4, atol=2e-5)
+
+
+def test_band_variances_of_a_known_signal():
+    from inference.calibration import band_variances
+
+    step = 10.0
+    t = np.arange(0.0, 10 * 5600.0, step)
+    x = 0.3 + 0.8 * np.sin(2 * math.pi * F1 * t) + 0.5 * np.cos(2 * math.pi * 2 * F1 * t + 0.4) \
+        + 2.0 * np.sin(2 * math.pi * t / 60.0)
+    v, high = band_variances(x, step, F1, (0, 1, 2, 3))
+    np.testing.assert_allclose(v, [0.09, 0.32, 0.125, 0.0], atol=0.01)
+    # what is left is the 60 s term alone (variance 2)
+    assert np.var(high) == pytest.approx(2.0, rel=0.01)
+
+
+BANDS_TOML = """
+name = "with-bands"
+[orbit]
+altitude_km = 400.0
+inclination_deg = 51.6
+[maneuver]
+duration_h = 4.0
+segments_h = [[0.0, 2.0]]
+[measurements]
+interval_min = 10.0
+sigma_m = 3.3333333
+[inference]
+gp_kernel = ["deq", "deq", "deq"]
+[[inference.gp_bands]]
+frequency_cpr = 1
+length_s = 5600.0
+scale_um_s2 = [0.5, 0.7, 1.1]
+"""
+
+
+def test_scenario_gp_bands_round_trip(tmp_path):
+    import tomllib
+
+    from oed.scenario import ScenarioError, load_scenario, scenario_from_dict
+
+    p = tmp_path / "s.toml"
+    p.write_text(BANDS_TOML)
+    sc = load_scenario(p)
+    assert sc.inference.gp_bands == ((1.0, 5600.0, (0.5, 0.7, 1.1)),)
+    f_hz, L, scales = sc.inference.gp_bands_hz(sc.orbit)[0]
+    assert f_hz == pytest.approx(sc.orbit.mean_motion_rad_s / (2 * math.pi))
+    d = tomllib.loads(BANDS_TOML)
+    d["inference"]["gp_bands"][0]["scale_um_s2"] = [0.5, -0.7, 1.1]
+    with pytest.raises(ScenarioError, match=r"gp_bands\[0\].scale_um_s2"):
+        scenario_from_dict(d)
+    d = tomllib.loads(BANDS_TOML)
+    d["inference"]["gp_bands"][0]["width"] = 3.0
+    with pytest.raises(ScenarioError, match="width"):
+        scenario_from_dict(d)
+    d = tomllib.loads(BANDS_TOML)
+    del d["inference"]["gp_bands"][0]["length_s"]
+    with pytest.raises(ScenarioError, match="missing length_s"):
+        scenario_from_dict(d)
+
+
+def test_calibrate_full_on_brahe_data(tmp_path):
+    """4 h of the seed 000 orbit: the whole model error has brahe's drag varying once per
+    revolution along-track and the Sun/Moon tides at twice per revolution; the gravity
+    component equals the gravity-only series; the written scenario loads with its bands."""
+    import argparse
+    import json
+
+    from inference import commands
+    from inference.calibration import gravity_error_series
+    from oed.scenario import load_scenario
+
+    parser = argparse.ArgumentParser()
+    commands.register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["calibrate", "seed000-example", "--error", "full", "--hours", "4", "--step", "10",
+                              "--bands", "0,1,2", "--out", str(tmp_path)])
+    assert args.handler(args) == 0
+    data = json.loads((tmp_path / "gp_kernel.json").read_text())
+    assert data["error"] == "full" and data["kinds"] == ["deq", "deq", "deq"]
+    comp = data["components"]
+    assert set(comp) == {"gravity", "sun", "moon", "srp", "drag"}
+    assert 0.3 < comp["drag"]["std_um_s2"][1] < 2.0      # NRLMSISE-00 day/night variation
+    assert comp["drag"]["std_um_s2"][0] < 0.01           # drag has no radial part
+    assert 0.3 < comp["moon"]["std_um_s2"][0] < 1.5      # the Moon's tide, ~1 um/s^2
+    assert 2.0 < data["mean_drag_um_s2"] < 2.6
+    grav = gravity_error_series(load_scenario("seed000-example"), hours=4.0, step_s=10.0)
+    np.testing.assert_allclose(comp["gravity"]["std_um_s2"], grav.error_rtn_um_s2.std(0), rtol=0.02)
+    rows = {(r["axis"], r["frequency_cpr"]): r for r in data["band_variances"]}
+    # along-track: the once-per-revolution drag line dominates the lowest band
+    assert rows[("along_track", 1)]["measured_um2_s4"] > 5 * rows[("along_track", 0)]["measured_um2_s4"]
+    sc = load_scenario(tmp_path / "scenario_calibrated.toml")
+    assert sc.name == "seed000-example-calibrated"
+    assert sc.inference.gp_kernel == ("deq", "deq", "deq")
+    assert len(sc.inference.gp_bands) >= 2
+    assert sc.inference.gp_scale_um_s2 == pytest.approx(tuple(data["gp_scale_um_s2"]), rel=1e-3)
