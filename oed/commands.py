@@ -42,7 +42,7 @@ def _trade(args) -> int:
 
     params = args.parameters.split(",") if args.parameters else None
     res = trade(args.scenario, args.vary, out=args.out, optimize=args.optimize, parameters=params,
-                infer=args.infer, ensemble_size=args.ensemble, seed=args.seed)
+                infer=args.infer, ensemble_size=args.ensemble, seed=args.seed, method=args.method)
     print(f"trade of {res['key']} for {res['scenario']} -> {args.out}/trade.json")
     for kind, fits in res["power_law"].items():
         for p, fit in fits.items():
@@ -82,6 +82,8 @@ def register(sub) -> None:
     t.add_argument("--infer", action="store_true", help="also run the full inference on brahe data at every point")
     t.add_argument("--ensemble", type=int, default=1000, help="ensemble size with --infer (default 1000)")
     t.add_argument("--seed", type=int, default=0, help="truth and ensemble seed with --infer")
+    t.add_argument("--method", default="ensemble", choices=("ensemble", "es-mda", "linearized", "batch"),
+                   help="inference method with --infer (default ensemble, seed 000's)")
     t.add_argument("--out", required=True, help="output folder")
     t.set_defaults(handler=_trade)
 

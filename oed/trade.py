@@ -93,18 +93,19 @@ def fit_power_law(x, y) -> dict:
     return {"exponent": float(k), "coefficient": float(np.exp(lc)), "r2": float(r2)}
 
 
-def _inferred_sigma(sc, ensemble_size: int, seed: int) -> dict:
+def _inferred_sigma(sc, ensemble_size: int, seed: int, method: str = "ensemble") -> dict:
     """Thrust/drag sigma of the full inference (seed 000) on brahe data for one point."""
     from inference.infer import infer
     from inference.truth import simulate_truth
 
     truth = simulate_truth(sc, seed=seed)
-    post = infer(sc, truth.measurements(), ensemble_size=ensemble_size, seed=seed, progress=False, residuals=False)
+    post = infer(sc, truth.measurements(), ensemble_size=ensemble_size, seed=seed, method=method, progress=False,
+                 residuals=False)
     return {p: post.estimate(p)[1] for p in post.parameters if p == "drag" or (p.startswith("a") and p[1:].isdigit())}
 
 
 def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None, progress: bool = True,
-          infer: bool = False, ensemble_size: int = 1000, seed: int = 0) -> dict:
+          infer: bool = False, ensemble_size: int = 1000, seed: int = 0, method: str = "ensemble") -> dict:
     """Sweep ``vary`` (``"KEY=V1,V2,..."``) with the analytic model (and, with ``infer``,
     the full inference of seed 000 on brahe data at every point: the trends of seed 000
     Figs. 11-13); write ``trade.json``, ``trade.csv`` and ``trade.png`` into ``out``."""
@@ -113,6 +114,11 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
     from .problem import design_problem
 
     t0 = time.perf_counter()
+    if infer:
+        from inference.infer import METHODS
+
+        if method not in METHODS:
+            raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
     sc = load_scenario(scenario)
     key, values = parse_vary(vary)
     points = []
@@ -128,7 +134,7 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
             row["solver_status"] = res.status
             row["gap"] = res.gap
         if infer:
-            row["sigma_inferred"] = _inferred_sigma(s, ensemble_size, seed)
+            row["sigma_inferred"] = _inferred_sigma(s, ensemble_size, seed, method)
         points.append(row)
     names = parameters or [p for p in points[0]["sigma_uniform"] if p.startswith("a") or p == "drag"]
     fits = {}

@@ -4,7 +4,8 @@ and against the measurement interval (Fig. 13: 16 h, 8 h firing; seed ~dt^0.05),
 against the true thrust (Fig. 11: constant).  The analytic (no modelling error) exponents are
 printed beside them.
 
-    python studies/seed000_trends.py [--ensemble 1000] [--out studies/out/seed000_trends]
+    python studies/seed000_trends.py [--ensemble 1000] [--method ensemble] [--intervals 5,10,20,40]
+        [--out studies/out/seed000_trends]
 """
 
 from __future__ import annotations
@@ -25,6 +26,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ensemble", type=int, default=1000)
     ap.add_argument("--out", default="studies/out/seed000_trends")
+    ap.add_argument("--method", default="ensemble", help="inference method (ensemble, es-mda, linearized)")
+    ap.add_argument("--intervals", default="5,10,20,40",
+                    help="measurement intervals, min (60 makes the single ensemble update diverge: use "
+                    "--method es-mda or linearized)")
     args = ap.parse_args(argv)
     base = load_scenario("seed000-example")
     raw50 = copy.deepcopy(base.raw)
@@ -33,13 +38,13 @@ def main(argv=None) -> int:
     raw50["measurements"]["min_spacing_min"] = 1.0  # 50 times over 2 h need < 5 min spacing
     sweeps = {
         "maneuver.duration_h": (scenario_from_dict(raw50), "2,4,8,12,16"),
-        "measurements.interval_min": (base, "5,10,20,40"),  # 60 min: see README
+        "measurements.interval_min": (base, args.intervals),
         "maneuver.true_acceleration_um_s2": (base, "5,10,20,40"),
     }
     report = {}
     for key, (sc, values) in sweeps.items():
         res = trade(sc, f"{key}={values}", out=Path(args.out) / key.replace(".", "_"), infer=True,
-                    ensemble_size=args.ensemble, parameters=["a1"], progress=True)
+                    ensemble_size=args.ensemble, parameters=["a1"], progress=True, method=args.method)
         inf = res["power_law"]["sigma_inferred"]["a1"]["exponent"]
         ana = res["power_law"]["sigma_uniform"]["a1"]["exponent"]
         sig = [round(p["sigma_inferred"]["a1"], 4) for p in res["points"]]

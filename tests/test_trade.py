@@ -48,3 +48,23 @@ def test_trade_cli(tmp_path, capsys):
     assert main(["trade", "seed000-example", "--vary", "measurements.count=25,50,100", "--out", str(tmp_path)]) == 0
     assert "sigma ~ x^" in capsys.readouterr().out
     assert main(["trade", "seed000-example", "--vary", "measurements.count", "--out", str(tmp_path)]) == 2
+
+
+def test_trade_with_linearized_inference_on_brahe_data(tmp_path):
+    """--infer --method linearized: the sigma at each point is the full (GP) inference's
+    on brahe data, flat in the true thrust (seed 000 Fig. 11), and well above the analytic
+    sigma without modelling error (the GP sets it)."""
+    from oed.scenario import scenario_from_dict
+
+    raw = load_scenario("seed000-example").raw
+    d = json.loads(json.dumps(raw, default=str))
+    d["maneuver"].update(duration_h=4.0, segments_h=[[0.0, 2.0]])
+    sc = scenario_from_dict(d)
+    res = trade(sc, "maneuver.true_acceleration_um_s2=10,30", out=tmp_path, progress=False, infer=True,
+                method="linearized", parameters=["a1"])
+    s = [p["sigma_inferred"]["a1"] for p in res["points"]]
+    assert s[1] == pytest.approx(s[0], rel=0.03)
+    assert all(si > 3 * p["sigma_uniform"]["a1"] for si, p in zip(s, res["points"]))
+    assert abs(res["power_law"]["sigma_inferred"]["a1"]["exponent"]) < 0.05
+    with pytest.raises(ValueError, match="method"):
+        trade(sc, "maneuver.true_acceleration_um_s2=10,20", out=tmp_path, progress=False, infer=True, method="mcmc")
