@@ -122,13 +122,17 @@ def two_point_velocity(r1_m, r2_m, dt_s: float, *, tol_m: float = 1e-6, max_iter
     no propulsive or atmospheric drag acceleration").
 
     Newton shooting on ``v1``: the start is the circular velocity in the plane of ``r1``
-    and ``r2``; the Jacobian ``d r(t2) / d v1`` comes from finite differences propagated
-    together with the nominal state.  Converges in 3-5 iterations for arcs well below
-    half an orbit.
+    and ``r2``, travelling the angle between them that is closest to what a circular orbit
+    of radius |r1| covers in ``dt_s`` (so a gap of more than half a revolution goes the
+    long way round, with the orbit normal reversed, and whole revolutions are added); the
+    Jacobian ``d r(t2) / d v1`` comes from finite differences propagated together with the
+    nominal state.  Converges in 3-6 iterations.
 
     Args:
         r1_m, r2_m: ``(3,)`` inertial positions, m.
-        dt_s: time from ``r1`` to ``r2``, s, positive and below ~40 % of the period.
+        dt_s: time from ``r1`` to ``r2``, s, positive.  The plane of the two positions
+            must be defined: they may not be within ~3 deg of parallel or anti-parallel
+            (a gap near half or a whole revolution).
         tol_m: convergence threshold on the miss distance at ``t2``, m.
 
     Returns:
@@ -139,14 +143,23 @@ def two_point_velocity(r1_m, r2_m, dt_s: float, *, tol_m: float = 1e-6, max_iter
     if not dt_s > 0:
         raise ValueError(f"dt_s: the two measurements must be in time order, got a spacing of {dt_s!r} s")
     h = np.cross(r1, r2)
-    if np.linalg.norm(h) < 1e-9 * np.linalg.norm(r1) * np.linalg.norm(r2):
-        raise ValueError("r1_m, r2_m: the two positions are (anti-)parallel; the orbit plane is undefined")
-    hhat = h / np.linalg.norm(h)
     r1n = np.linalg.norm(r1)
-    v = math.sqrt(GM_EARTH_M3_S2 / r1n) * np.cross(hhat, r1 / r1n)
-    # start from the circular speed, but tune the along-track phase to the measured angle
-    ang = math.atan2(np.linalg.norm(h), float(r1 @ r2))
-    v *= (ang / dt_s) / math.sqrt(GM_EARTH_M3_S2 / r1n**3)
+    if np.linalg.norm(h) < 0.05 * r1n * np.linalg.norm(r2):
+        raise ValueError(
+            f"r1_m, r2_m: the two positions {dt_s:g} s apart are within 3 deg of (anti-)parallel, so the orbit "
+            "plane is undefined (a gap near half or a whole revolution); use measurements closer in time")
+    hhat = h / np.linalg.norm(h)
+    ang = math.atan2(np.linalg.norm(h), float(r1 @ r2))  # in (0, pi)
+    n_circ = math.sqrt(GM_EARTH_M3_S2 / r1n**3)
+    expected = n_circ * dt_s
+    # the travelled angle is ang + 2 pi k (short way) or 2 pi - ang + 2 pi k (long way, normal reversed)
+    k = math.floor(expected / (2 * math.pi))
+    cands = [(abs(c - expected), c, sign) for kk in (k - 1, k, k + 1) if kk >= 0
+             for c, sign in ((ang + 2 * math.pi * kk, 1.0), (2 * math.pi * (kk + 1) - ang, -1.0))]
+    _, travelled, sign = min(cands)
+    hhat = sign * hhat
+    # start from the circular velocity, its speed tuned to the travelled angle
+    v = math.sqrt(GM_EARTH_M3_S2 / r1n) * np.cross(hhat, r1 / r1n) * (travelled / dt_s) / n_circ
     eps = 1e-3  # m/s finite-difference step
     for _ in range(max_iter):
         states = np.tile(np.concatenate([r1, v]), (4, 1))

@@ -38,6 +38,24 @@ def test_two_point_velocity_exact_for_two_body_j2():
     assert np.max(np.abs(v - x0[3:])) < 1e-6
 
 
+@pytest.mark.parametrize("dt_s", [1800.0, 3600.0, 4500.0, 7200.0])
+def test_two_point_velocity_long_gaps(dt_s):
+    """Gaps beyond half a revolution (period ~5560 s here) go the long way round, and beyond
+    one revolution add it: the shooting lands on the true two-body + J2 velocity."""
+    x0 = np.array([6.78e6, 0.0, 0.0, 5.0, 4763.0, 6008.0])  # near-circular, 51.6 deg
+    x1 = priors.propagate_two_body_j2(x0[None], dt_s)[0]
+    v = priors.two_point_velocity(x0[:3], x1[:3], dt_s)
+    assert np.max(np.abs(v - x0[3:])) < 1e-5
+
+
+def test_two_point_velocity_rejects_an_undefined_plane():
+    x0 = np.array([6.78e6, 0.0, 0.0, 5.0, 4763.0, 6008.0])
+    period = 2 * np.pi * np.sqrt(6.78e6**3 / 3.986004415e14)
+    x1 = priors.propagate_two_body_j2(x0[None], period)[0]  # a whole revolution: r2 ~ r1
+    with pytest.raises(ValueError, match="parallel"):
+        priors.two_point_velocity(x0[:3], x1[:3], period)
+
+
 def test_two_point_velocity_accuracy_on_brahe_orbit(brahe_arc):
     x0, x1, _ = brahe_arc
     v = priors.two_point_velocity(x0[:3], x1[:3], 600.0)
