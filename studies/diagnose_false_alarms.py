@@ -55,16 +55,20 @@ def main(argv=None) -> int:
         runs.append({"seed": seed, "raan_deg": raan, "added": added, "gap": res["gap"],
                      "bias_over_sigma": res["thrust_before"]["a1"]["bias_over_sigma"]})
         print(f"seed {seed:3d} raan {raan:6.1f}: added {added or '-'} gap {res['gap'][0]:.3f}", flush=True)
-    alarms = [r for r in runs if r["added"]]
+    real = ("third_body_sun", "third_body_moon") if args.with_third_bodies else ()
+    alarms = [r for r in runs if any(a not in real for a in r["added"])]
+    detections = {n: sum(n in r["added"] for r in runs) for n in real}
     z = np.array([r["bias_over_sigma"] for r in runs])
     out = {"seeds": args.seeds, "with_third_bodies": args.with_third_bodies,
            "false_alarm_rate": len(alarms) / len(runs), "alarms": alarms, "goal": 0.05,
+           "third_body_detections": detections,
            "gap_mean": float(np.mean([r["gap"][0] for r in runs])),
            "thrust_bias_over_sigma_mean": float(z.mean()), "thrust_bias_over_sigma_std": float(z.std()),
            "runs": runs, "wall_s": time.perf_counter() - t0}
     write_json(args.out, out)
     print(f"false-alarm rate {out['false_alarm_rate']:.3f} over {len(runs)} seeds "
-          f"(goal <= 0.05); mean gap {out['gap_mean']:.3f}; wrote {args.out}")
+          f"(goal <= 0.05); mean gap {out['gap_mean']:.3f}"
+          + (f"; third-body detections {detections}" if real else "") + f"; wrote {args.out}")
     return 0
 
 
