@@ -229,40 +229,25 @@ def gravity_error_series(
     """
     import brahe as bh
 
-    from .truth import _init_brahe, brahe_epoch, default_propagation_config, initial_state_gcrf, rtn_basis
+    from .model_error import brahe_orbit_samples
+    from .truth import _init_brahe, rtn_basis
 
     if not 2 <= degree < reference_degree <= 70:
         raise ValueError(f"degree: expected 2 <= degree < reference_degree <= 70, got {degree} and {reference_degree}")
     if hours <= 0 or step_s <= 0:
         raise ValueError("hours and step_s must be positive")
     _init_brahe(scenario.truth.f107, scenario.truth.f107a, scenario.truth.kp)
-    epoch = brahe_epoch(scenario.orbit.epoch)
-    x0 = initial_state_gcrf(scenario)
     fc = bh.ForceModelConfig(
         gravity=bh.GravityConfiguration(degree=reference_degree, order=reference_degree, model_type=bh.GravityModelType.JGM3)
     )
     sc = scenario.spacecraft
     params = np.array([sc.mass_kg, sc.drag_area_m2, sc.cd, sc.srp_area_m2, sc.cr])
-    prop = bh.NumericalOrbitPropagator(epoch, x0, default_propagation_config(), fc, params)
-    T = hours * 3600.0
-    prop.propagate_to(epoch + T)
-    times = np.arange(0.0, T + 1e-9, step_s)
+    _, times, states, Rot = brahe_orbit_samples(scenario, fc, params, hours, step_s, progress, "gravity error")
     model = bh.GravityModel.from_model_type(bh.GravityModelType.JGM3)
-    err = np.empty((times.size, 3))
-    states = np.empty((times.size, 6))
-    it = range(times.size)
-    if progress:
-        from tqdm import tqdm
-
-        it = tqdm(it, desc="gravity error", unit="pt")
-    for i in it:
-        e = epoch + float(times[i])
-        x = x0 if i == 0 else np.asarray(prop.state(e), dtype=float)[:6]
-        R = bh.rotation_eci_to_ecef(e)
-        a_n = bh.accel_gravity_spherical_harmonics(x[:3], R, model, degree, degree)
-        a_ref = bh.accel_gravity_spherical_harmonics(x[:3], R, model, reference_degree, reference_degree)
-        err[i] = np.asarray(a_n) - np.asarray(a_ref)
-        states[i] = x
+    err = np.array([np.asarray(bh.accel_gravity_spherical_harmonics(x[:3], R, model, degree, degree))
+                    - np.asarray(bh.accel_gravity_spherical_harmonics(x[:3], R, model, reference_degree,
+                                                                        reference_degree))
+                    for x, R in zip(states, Rot)])
     r_hat, t_hat, n_hat = rtn_basis(states[:, :3], states[:, 3:])
     rtn = np.stack([np.sum(err * r_hat, 1), np.sum(err * t_hat, 1), np.sum(err * n_hat, 1)], axis=1) / UM_S2
     return GravityErrorSeries(times, rtn, degree, reference_degree)

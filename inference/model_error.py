@@ -30,7 +30,7 @@ from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
 if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
 
-__all__ = ["COMPONENTS", "ModelErrorSeries", "model_error_series"]
+__all__ = ["COMPONENTS", "ModelErrorSeries", "model_error_series", "brahe_orbit_samples"]
 
 COMPONENTS = ("gravity", "sun", "moon", "srp", "drag")
 SRP_PRESSURE_N_M2 = 4.56e-6  # solar radiation pressure at 1 AU (brahe's P_SUN)
@@ -63,6 +63,39 @@ class ModelErrorSeries:
                 for k, v in self.components_rtn_um_s2.items()}
 
 
+def brahe_orbit_samples(scenario: "Scenario", force_config, params, hours: float, step_s: float,
+                        progress: bool = False, desc: str = "orbit"):
+    """Propagate the scenario's orbit with brahe under ``force_config`` and sample it.
+
+    Returns:
+        ``(epoch, times_s (m,), states (m, 6) GCRF m and m/s, rotations (m, 3, 3) GCRF to
+        ITRF)`` on ``0, step_s, ... <= hours``.
+    """
+    import brahe as bh
+
+    from .frames import brahe_epoch, initial_state_eci
+    from .truth import default_propagation_config
+
+    epoch = brahe_epoch(scenario.orbit.epoch)
+    x0 = initial_state_eci(scenario.orbit)
+    prop = bh.NumericalOrbitPropagator(epoch, x0, default_propagation_config(), force_config, params)
+    T = hours * 3600.0
+    prop.propagate_to(epoch + T)
+    times = np.arange(0.0, T + 1e-9, step_s)
+    X = np.empty((times.size, 6))
+    R = np.empty((times.size, 3, 3))
+    it = range(times.size)
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, desc=desc, unit="pt")
+    for i in it:
+        e = epoch + float(times[i])
+        X[i] = x0 if i == 0 else np.asarray(prop.state(e), dtype=float)[:6]
+        R[i] = bh.rotation_eci_to_ecef(e)
+    return epoch, times, X, R
+
+
 def model_error_series(scenario: "Scenario", *, degree: int | None = None, reference_degree: int | None = None,
                        hours: float = 16.0, step_s: float = 5.0, progress: bool = False) -> ModelErrorSeries:
     """Evaluate the truth-minus-model accelerations along the scenario's orbit.
@@ -80,8 +113,8 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
     """
     import brahe as bh
 
-    from .frames import brahe_epoch, initial_state_eci, rsw_basis
-    from .truth import ForceToggles, _force_config, _init_brahe, default_propagation_config
+    from .frames import rsw_basis
+    from .truth import ForceToggles, _force_config, _init_brahe
 
     degree = scenario.inference.gravity_degree if degree is None else int(degree)
     reference_degree = scenario.truth.gravity_degree if reference_degree is None else int(reference_degree)
@@ -91,30 +124,17 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
         raise ValueError(f"hours and step_s: expected positive values, got {hours} and {step_s}")
     tr = scenario.truth
     _init_brahe(tr.f107, tr.f107a, tr.kp)
-    epoch = brahe_epoch(scenario.orbit.epoch)
-    x0 = initial_state_eci(scenario.orbit)
     sc = scenario.spacecraft
     params = np.array([sc.mass_kg, sc.drag_area_m2, sc.cd, sc.srp_area_m2, sc.cr], dtype=float)
     forces = ForceToggles.from_scenario(scenario)
-    prop = bh.NumericalOrbitPropagator(epoch, x0, default_propagation_config(), _force_config(forces, params), params)
-    T = hours * 3600.0
-    prop.propagate_to(epoch + T)
-    times = np.arange(0.0, T + 1e-9, step_s)
-    X = np.empty((times.size, 6))
+    epoch, times, X, Rot = brahe_orbit_samples(scenario, _force_config(forces, params), params, hours, step_s,
+                                               progress, "model error")
     model = bh.GravityModel.from_model_type(bh.GravityModelType.JGM3)
     names = ["gravity"] + [b for b in ("sun", "moon") if b in tr.third_body] + (["srp"] if tr.srp else []) + (
         ["drag"] if tr.drag else [])
     acc = {k: np.zeros((times.size, 3)) for k in names}
-    it = range(times.size)
-    if progress:
-        from tqdm import tqdm
-
-        it = tqdm(it, desc="model error", unit="pt")
-    for i in it:
+    for i, (x, R) in enumerate(zip(X, Rot)):
         e = epoch + float(times[i])
-        x = x0 if i == 0 else np.asarray(prop.state(e), dtype=float)[:6]
-        X[i] = x
-        R = bh.rotation_eci_to_ecef(e)
         acc["gravity"][i] = (np.asarray(bh.accel_gravity_spherical_harmonics(x[:3], R, model, reference_degree,
                                                                              reference_degree))
                              - np.asarray(bh.accel_gravity_spherical_harmonics(x[:3], R, model, degree, degree)))
