@@ -10,7 +10,7 @@ measurements every 5 min, sigma 3.33 m.
 Strengths: a 20 deg yaw and a firing that ends 20 min late bias the base model's thrust by
 about 3 sigma (measured -3.07 and -3.16 sigma), and adding the named effect brings it
 within 0.2 sigma.  SRP (+1 m^2/kg), the Moon and a measurement bias leave the thrust
-within 0.5 sigma at every strength tried (SRP up to 6 m^2/kg, Moon x3, biases of 10 m:
+within 0.5 sigma at every strength tried (SRP up to 6 m^2/kg, Moon x3, a (8, -6, 5) m bias:
 their accelerations average out over a revolution or do not accelerate at all), so for
 them the tests ask that the thrust stays unbiased and its error bar is not inflated.
 """
