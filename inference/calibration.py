@@ -229,8 +229,9 @@ def gravity_error_series(
     """
     import brahe as bh
 
+    from .frames import inertial_to_rsw
     from .model_error import brahe_orbit_samples
-    from .truth import _init_brahe, rtn_basis
+    from .truth import _init_brahe
 
     if not 2 <= degree < reference_degree <= 70:
         raise ValueError(f"degree: expected 2 <= degree < reference_degree <= 70, got {degree} and {reference_degree}")
@@ -248,8 +249,7 @@ def gravity_error_series(
                     - np.asarray(bh.accel_gravity_spherical_harmonics(x[:3], R, model, reference_degree,
                                                                         reference_degree))
                     for x, R in zip(states, Rot)])
-    r_hat, t_hat, n_hat = rtn_basis(states[:, :3], states[:, 3:])
-    rtn = np.stack([np.sum(err * r_hat, 1), np.sum(err * t_hat, 1), np.sum(err * n_hat, 1)], axis=1) / UM_S2
+    rtn = inertial_to_rsw(states[:, :3], states[:, 3:], err) / UM_S2
     return GravityErrorSeries(times, rtn, degree, reference_degree)
 
 
@@ -526,20 +526,11 @@ def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, fi
     files = {"gp_kernel_json": write_json(out / "gp_kernel.json", cal.to_json_dict(orbit_frequency_hz))}
     if scenario is not None:
         path = out / "scenario_calibrated.toml"
-        path.write_text(tomli_w.dumps(_toml_ready(cal.calibrated_scenario(scenario))))
+        path.write_text(tomli_w.dumps(cal.calibrated_scenario(scenario)))
         files["scenario_toml"] = path
     if figure:
         files["gp_kernel_png"] = plot_calibration(cal, out / "gp_kernel.png")
     return files
-
-
-def _toml_ready(obj):
-    """datetimes stay (TOML has them), tuples become lists, None entries are dropped."""
-    if isinstance(obj, dict):
-        return {k: _toml_ready(v) for k, v in obj.items() if v is not None}
-    if isinstance(obj, (list, tuple)):
-        return [_toml_ready(v) for v in obj]
-    return obj
 
 
 def run_calibrate(args) -> int:

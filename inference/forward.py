@@ -66,7 +66,7 @@ from .dynamics import FRAME_SIZE, GAUSS_DEGREE, GRAVITY_MODES, METHODS, _gauss_t
 from .frames import EarthRotation, initial_state_eci
 from .gravity import _check_degree
 
-__all__ = ["DEFAULT_STEP_S", "IntegrationGrid", "integration_grid", "ForwardModel"]
+__all__ = ["DEFAULT_STEP_S", "IntegrationGrid", "integration_grid", "ForwardModel", "model_parameter_names"]
 
 DEFAULT_STEP_S = 60.0
 """Default maximum step (s) of the default DOP853 + ``gauss2`` integrator: 0.013 m from
@@ -74,6 +74,13 @@ brahe's RKN12(10) degree-30 arc over 16 h (0.06 m at 90 s, 0.28 m at 120 s); see
 benchmarks/bench_propagation.py."""
 
 _NODE_TOL_S = 1e-6
+
+
+def model_parameter_names(n_segments: int) -> list[str]:
+    """The models' parameter vector psi: initial GCRF state (m, m/s), drag and one thrust
+    per segment (um/s^2).  Drag is always a slot, fixed at zero when not estimated (see
+    :func:`inference.priors.parameter_names` for the estimated subset)."""
+    return ["x0", "y0", "z0", "vx0", "vy0", "vz0", "drag"] + [f"a{k + 1}" for k in range(n_segments)]
 
 
 @dataclass(frozen=True)
@@ -255,7 +262,7 @@ class ForwardModel:
     # ------------------------------------------------------------------ properties
     @property
     def parameter_names(self) -> list[str]:
-        return ["x0", "y0", "z0", "vx0", "vy0", "vz0", "drag"] + [f"a{k + 1}" for k in range(self.n_segments)]
+        return model_parameter_names(self.n_segments)
 
     @property
     def n_parameters(self) -> int:

@@ -226,11 +226,11 @@ def linearized(scenario, measurements, *, modelling_error: bool = True, degree: 
         "chi2_per_dof_bounds_95": [float(stats.chi2.ppf(0.025, dof) / dof), float(stats.chi2.ppf(0.975, dof) / dof)],
         "metric": "sigma^2 I + GP modelling error" if modelling_error else "sigma^2 I",
     }
-    from .frames import rsw_basis
+    from .frames import inertial_to_rsw
 
     states = lin.trajectory(psi)[lin.grid.measurement_index]
     r_xyz = res.extra["residual_m"].reshape(3, m).T           # Eq. 3 order -> (m, 3)
-    resid_rsw = np.einsum("mij,mj->mi", rsw_basis(states[:, :3], states[:, 3:]), r_xyz)
+    resid_rsw = inertial_to_rsw(states[:, :3], states[:, 3:], r_xyz)
     fit_stats["rms_rsw_m"] = np.sqrt(np.mean(resid_rsw**2, axis=0))
     wall = time.perf_counter() - t_start
     return Posterior(

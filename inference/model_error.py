@@ -113,7 +113,7 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
     """
     import brahe as bh
 
-    from .frames import rsw_basis
+    from .frames import inertial_to_rsw
     from .truth import ForceToggles, _force_config, _init_brahe
 
     degree = scenario.inference.gravity_degree if degree is None else int(degree)
@@ -157,6 +157,5 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
         u = -v_rel / np.linalg.norm(v_rel, axis=1)[:, None]
         mean_drag = float(np.mean(np.sum(acc["drag"] * u, axis=1)))
         acc["drag"] = acc["drag"] - mean_drag * u
-    B = rsw_basis(X[:, :3], X[:, 3:])
-    rtn = {k: np.einsum("mij,mj->mi", B, v) / UM_S2 for k, v in acc.items()}
+    rtn = {k: inertial_to_rsw(X[:, :3], X[:, 3:], v) / UM_S2 for k, v in acc.items()}
     return ModelErrorSeries(times, rtn, degree, reference_degree, mean_drag / UM_S2)

@@ -131,18 +131,9 @@ def kernel(kind: str, dt_s, scale_um_s2: float, length_s: float, floor_um_s2: fl
 
 
 def axis_bands(bands, axis: int) -> tuple:
-    """The per-axis :class:`Band` list from scenario-style band tuples
-    ``(frequency_hz, length_s, (scale_r, scale_t, scale_n))`` (or per-axis lists of
-    :class:`Band` already)."""
-    out = []
-    for b in bands or ():
-        if isinstance(b, Band):
-            out.append(b)
-        else:
-            f, L, scales = b
-            if scales[axis]:
-                out.append(Band(float(f), float(L), float(scales[axis])))
-    return tuple(out)
+    """The non-zero :class:`Band` terms of one axis from scenario-style band tuples
+    ``(frequency_hz, length_s, (scale_r, scale_t, scale_n))``."""
+    return tuple(Band(float(f), float(L), float(sc[axis])) for f, L, sc in bands or () if sc[axis])
 
 
 def _as_axes(values, name: str) -> np.ndarray:
@@ -248,7 +239,7 @@ class ProcessNoise:
         kind, floor = self.kinds[k], self.floor_um_s2[k]
         m = self.times_s.size
         bands = self.bands[k]
-        if tau == 0.0 and floor == 0.0 and not any(b.scale_um_s2 for b in bands):
+        if tau == 0.0 and floor == 0.0 and not bands:
             return _AxisFactor("zero")
         if self.uniform:
             c = self._cutoff(k)

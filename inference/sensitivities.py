@@ -66,7 +66,7 @@ from .effects import (
     check_effect_names,
     get_effect,
 )
-from .forward import DEFAULT_STEP_S, integration_grid
+from .forward import DEFAULT_STEP_S, integration_grid, model_parameter_names
 from .frames import EarthRotation, brahe_epoch, initial_state_eci, rsw_basis_sx
 from .gravity import MAX_DEGREE, _check_degree
 from .measurements import measurement_vector
@@ -411,7 +411,7 @@ class Linearization:
     # ------------------------------------------------------------------ names
     @property
     def psi_names(self) -> list[str]:
-        return ["x0", "y0", "z0", "vx0", "vy0", "vz0", "drag"] + [f"a{k + 1}" for k in range(self.n_segments)]
+        return model_parameter_names(self.n_segments)
 
     @property
     def n_psi(self) -> int:

@@ -620,16 +620,12 @@ def _parse_gp_bands(v) -> tuple:
         for k in ("frequency_cpr", "length_s", "scale_um_s2"):
             if k not in b:
                 raise ScenarioError(f"{key}: missing {k}")
-        f = _num(b["frequency_cpr"], f"{key}.frequency_cpr")
-        if f < 0:
-            raise ScenarioError(f"{key}.frequency_cpr: expected >= 0 cycles per revolution, got {f}")
+        f = _num(b["frequency_cpr"], f"{key}.frequency_cpr", nonneg=True)
         L = _num(b["length_s"], f"{key}.length_s", positive=True)
         sc = b["scale_um_s2"]
         if not isinstance(sc, (list, tuple)) or len(sc) != 3:
             raise ScenarioError(f"{key}.scale_um_s2: expected 3 numbers (radial, along-track, cross-track), got {sc!r}")
-        scales = tuple(_num(x, f"{key}.scale_um_s2[{j}]") for j, x in enumerate(sc))
-        if any(x < 0 for x in scales):
-            raise ScenarioError(f"{key}.scale_um_s2: expected values >= 0, got {list(scales)}")
+        scales = tuple(_num(x, f"{key}.scale_um_s2[{j}]", nonneg=True) for j, x in enumerate(sc))
         out.append((float(f), float(L), scales))
     return tuple(out)
 
