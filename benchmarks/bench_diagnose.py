@@ -20,9 +20,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "diagnose.json"))
     ap.add_argument("--hidden", default="srp", choices=["srp", "none"])
     args = ap.parse_args(argv)
-    from inference.diagnose import diagnose
-    from inference.sensitivities import Linearization
-    from inference.truth import simulate_truth
+    from inference.dynamics.linearization import Linearization
+    from inference.truth.simulate import simulate_truth
+    from inference.workflows.diagnose import diagnose
 
     s = load_scenario("seed000-example")
     include = {"sun": False, "moon": False}

@@ -24,8 +24,8 @@ import time
 import numpy as np
 from scipy.optimize import minimize
 
-from oed.design import optimize_design, solve_local
-from oed.problem import design_problem
+from oed.design.local import optimize_design, solve_local
+from oed.design.problem import design_problem
 from oed.results import write_json
 from oed.scenario import load_scenario
 

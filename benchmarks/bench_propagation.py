@@ -3,7 +3,7 @@
 Measures, for a 16-h LEO arc (the ``seed000-example`` scenario, 97 measurements every
 10 min, degree/order-30 JGM-3):
 
-* the build time of :class:`inference.forward.ForwardModel` (a compile on the first run,
+* the build time of :class:`inference.dynamics.propagator.ForwardModel` (a compile on the first run,
   a cache load afterwards);
 * the wall and CPU time per ensemble member, averaged over ``--batch`` members mapped
   on ``--threads`` threads, with a process-noise input of the real shape;
@@ -35,7 +35,7 @@ import numpy as np
 def _brahe_positions(scenario, times_s, degree, high_precision=True):
     import brahe
 
-    from inference.frames import brahe_epoch, initial_state_eci
+    from oed.frames import brahe_epoch, initial_state_eci
 
     brahe.initialize_eop()
     e0 = brahe_epoch(scenario.orbit.epoch)
@@ -75,10 +75,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--hours", type=float, default=16.0)
     args = ap.parse_args(argv)
 
+    from inference.dynamics.propagator import ForwardModel
+    from oed.frames import initial_state_eci
     from oed.scenario import load_scenario
-
-    from inference.forward import ForwardModel
-    from inference.frames import initial_state_eci
 
     scenario = load_scenario("seed000-example")
     times = np.arange(0.0, args.hours * 3600.0 + 1e-9, 600.0)

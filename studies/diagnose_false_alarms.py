@@ -40,8 +40,8 @@ def main(argv=None) -> int:
     ap.add_argument("--with-third-bodies", action="store_true")
     ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "diagnose_false_alarms.json"))
     args = ap.parse_args(argv)
-    from inference.diagnose import diagnose
-    from inference.truth import simulate_truth
+    from inference.truth.simulate import simulate_truth
+    from inference.workflows.diagnose import diagnose
 
     include = {} if args.with_third_bodies else {"sun": False, "moon": False}
     runs = []

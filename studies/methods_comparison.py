@@ -16,9 +16,9 @@ import sys
 import time
 from pathlib import Path
 
-from inference.infer import infer
-from inference.montecarlo import montecarlo
-from inference.truth import simulate_truth
+from inference.estimation.ensemble import infer
+from inference.truth.simulate import simulate_truth
+from inference.workflows.montecarlo import montecarlo
 from oed.results import write_json
 from oed.scenario import load_scenario
 

@@ -42,9 +42,9 @@ def main(argv=None) -> int:
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
 
-    from inference.infer import infer
-    from inference.plots import write_figures
-    from inference.truth import simulate_truth, write_truth_outputs
+    from inference.estimation.ensemble import infer
+    from inference.truth.simulate import simulate_truth, write_truth_outputs
+    from inference.workflows.plots import write_figures
 
     scenario = load_scenario("seed000-example")
     out = Path(args.out)

@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from inference.montecarlo import SEED000_MC, montecarlo
+from inference.workflows.montecarlo import SEED000_MC, montecarlo
 from oed.results import write_json
 
 

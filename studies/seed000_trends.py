@@ -15,9 +15,9 @@ import copy
 import sys
 from pathlib import Path
 
+from inference.workflows.trade import trade
 from oed.results import write_json
 from oed.scenario import load_scenario, scenario_from_dict
-from oed.trade import trade
 
 SEED = {"maneuver.duration_h": -0.8, "measurements.interval_min": 0.05, "maneuver.true_acceleration_um_s2": 0.0}
 

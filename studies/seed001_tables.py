@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from oed.design.schedule import schedule
 from oed.results import write_json
-from oed.schedule import schedule
 
 # seed 001 analytical prediction, um/s^2: (Constant, Optimized)
 SEED = {

@@ -15,7 +15,7 @@ import math
 import sys
 from pathlib import Path
 
-from inference.verify import verify
+from inference.workflows.verify import verify
 from oed.results import write_json
 
 # seed 001 numerical inference columns, um/s^2: (Constant, Optimized)

@@ -18,7 +18,7 @@ def square(sample):
 
 
 def run_cli(out, n, sleep):
-    from inference.campaign import run_campaign
+    from inference.workflows.campaign import run_campaign
 
     samples = [{"id": i, "seed": 100 + i, "x": i, "sleep": sleep} for i in range(n)]
     run_campaign(square, samples, Path(out), executor="serial", progress=False)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from inference.campaign import parse_executor, run_campaign
+from inference.workflows.campaign import parse_executor, run_campaign
 
 sys.path.insert(0, str(Path(__file__).parent))
 import campaign_tasks  # noqa: E402

@@ -22,8 +22,8 @@ import json
 import numpy as np
 import pytest
 
-from inference.diagnose import DiagnosisSettings, diagnose, holm, ljung_box
-from inference.truth import simulate_truth
+from inference.truth.simulate import simulate_truth
+from inference.workflows.diagnose import DiagnosisSettings, diagnose, holm, ljung_box
 from oed.scenario import scenario_from_dict
 
 QUIET = {"sun": False, "moon": False}
@@ -134,8 +134,8 @@ def test_two_hidden_effects_are_both_named_and_thrust_bias_falls():
 
 
 def test_command_writes_outputs(tmp_path):
-    from inference.measurements import write_measurements_csv
     from oed.cli import main
+    from oed.measurements import write_measurements_csv
 
     s = scen(6.0)
     tr = simulate_truth(s, seed=5, include=CASES["bias"][0])

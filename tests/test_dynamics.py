@@ -7,18 +7,17 @@ import pytest
 
 brahe = pytest.importorskip("brahe")
 
-from oed.scenario import load_scenario  # noqa: E402
-
-from inference.forward import ForwardModel, integration_grid  # noqa: E402
-from inference.frames import (  # noqa: E402
+from inference.dynamics.propagator import ForwardModel, integration_grid  # noqa: E402
+from oed.frames import (  # noqa: E402
     EarthRotation,
     brahe_epoch,
-    initial_state_eci,
     inertial_to_rsw,
+    initial_state_eci,
     rotation_model_error_rad,
     rsw_basis,
     rsw_to_inertial,
 )
+from oed.scenario import load_scenario  # noqa: E402
 
 H = 3600.0
 
@@ -237,8 +236,8 @@ def test_bad_inputs(gravity_only):
         ForwardModel(s, t, degree=2, compiled=False, gravity_mode="sometimes")
     with pytest.raises(ValueError, match="backend"):
         ForwardModel(s, t, degree=2, compiled=False, backend="gpu")
-    from inference.dynamics import rk_step_function
-    from inference.simd import simd_source
+    from inference.dynamics.simd import simd_source
+    from inference.dynamics.step import rk_step_function
 
     with pytest.raises(ValueError, match="width"):
         simd_source(rk_step_function(2), 3)
@@ -289,7 +288,7 @@ def test_compiled_cached_and_equal(compiled_models):
 def test_cache_refuses_repo_dir(monkeypatch):
     from pathlib import Path
 
-    from inference.codegen import cache_dir
+    from inference.dynamics.codegen import cache_dir
 
     monkeypatch.setenv("THRUST_OED_CACHE", str(Path(__file__).resolve().parents[1] / "build_cache"))
     with pytest.raises(ValueError, match="THRUST_OED_CACHE"):

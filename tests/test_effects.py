@@ -7,20 +7,24 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from inference.effects import (
+from inference.dynamics.effects import (
+    AU_M,
     EFFECT_NAMES,
     EFFECTS,
+    GM_MOON_M3_S2,
+    GM_SUN_M3_S2,
+    P_SUN_N_M2,
     get_effect,
     moon_position,
     shadow_fraction,
     sun_position,
     third_body_tidal_sx,
-    GM_MOON_M3_S2,
-    GM_SUN_M3_S2,
-    P_SUN_N_M2,
-    AU_M,
 )
-from inference.sensitivities import Linearization, measurement_vector, step_average_covariance
+from inference.dynamics.linearization import (
+    Linearization,
+    measurement_vector,
+    step_average_covariance,
+)
 from oed.scenario import load_scenario
 
 
@@ -77,7 +81,7 @@ def test_third_body_and_srp_match_brahe(bh):
     # SRP (cannonball) in full sunlight: position on the Sun side
     r = 6.78e6 * rs / np.linalg.norm(rs)
     ctx_a = get_effect("srp").accel
-    from inference.effects import EffectContext
+    from inference.dynamics.effects import EffectContext
 
     ctx = EffectContext(r=ca.DM(r), v=ca.DM([0, 7.6e3, 0]), t_s=0, R=None, S=None, W=None, thrust_m_s2=0,
                         segment_fraction=0, firing_time_s=0, segment_accel_m_s2=0, since_start_s=0, since_end_s=0,
@@ -163,7 +167,7 @@ def test_noise_jacobian_against_finite_differences(lin):
 
 
 def test_truth_toggles_bias_and_timing():
-    from inference.truth import simulate_truth
+    from inference.truth.simulate import simulate_truth
     from oed.scenario import scenario_from_dict
 
     s = scenario_from_dict({"name": "t", "orbit": {"altitude_km": 410.0, "inclination_deg": 51.6},

@@ -4,7 +4,7 @@ posterior of a linear-Gaussian problem."""
 import numpy as np
 import pytest
 
-from inference import enku
+from inference.estimation import enkf as enku
 
 
 def _problem(seed=0, p=4, d=12, sigma=0.5):

@@ -11,8 +11,14 @@ import math
 import numpy as np
 import pytest
 
-from inference.process_noise import Band, ProcessNoise, band_kernel, kernel, sample_autocovariance
-from inference.sensitivities import step_average_covariance
+from inference.noise.kernels import (
+    Band,
+    ProcessNoise,
+    band_kernel,
+    kernel,
+    sample_autocovariance,
+    step_average_covariance,
+)
 
 F1 = 1.0 / 5600.0  # one cycle per 5600 s revolution
 
@@ -65,7 +71,7 @@ def test_step_average_covariance_with_bands_matches_double_integral():
 
 
 def test_band_variances_of_a_known_signal():
-    from inference.calibration import band_variances
+    from inference.noise.calibration import band_variances
 
     step = 10.0
     t = np.arange(0.0, 10 * 5600.0, step)
@@ -129,8 +135,8 @@ def test_calibrate_full_on_brahe_data(tmp_path):
     import argparse
     import json
 
-    from inference import commands
-    from inference.calibration import gravity_error_series
+    from inference.noise.calibration import gravity_error_series
+    from oed.cli import inference_commands as commands
     from oed.scenario import load_scenario
 
     parser = argparse.ArgumentParser()
@@ -165,8 +171,8 @@ def test_ensemble_and_linearized_agree_with_bands():
     (the sigma without them is more than 20 % smaller)."""
     import copy
 
-    from inference.infer import infer
-    from inference.truth import simulate_truth
+    from inference.estimation.ensemble import infer
+    from inference.truth.simulate import simulate_truth
     from oed.scenario import load_scenario, scenario_from_dict
 
     d = copy.deepcopy(load_scenario("seed000-example").raw)

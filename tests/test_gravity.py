@@ -1,11 +1,11 @@
-"""JGM-3 spherical-harmonic gravity in CasADi (inference.gravity) against brahe."""
+"""JGM-3 spherical-harmonic gravity in CasADi (inference.dynamics.gravity) against brahe."""
 
 import numpy as np
 import pytest
 
 brahe = pytest.importorskip("brahe")
 
-from inference.gravity import (  # noqa: E402
+from inference.dynamics.gravity import (  # noqa: E402
     gravity_function,
     gravity_split_function,
     jgm3_coefficients,
@@ -50,8 +50,9 @@ def test_matches_brahe_ecef(model, degree):
 def test_matches_brahe_with_rotation(model):
     """brahe takes ECI position + R_eci->ecef and returns ECI acceleration: ours is
     Earth-fixed, so a_eci = R^T g(R r)."""
-    from inference.frames import EarthRotation
     from datetime import datetime, timezone
+
+    from oed.frames import EarthRotation
 
     R = EarthRotation.from_epoch(datetime(2022, 1, 1, 3, tzinfo=timezone.utc)).matrix(0.0)
     g = gravity_function(30)
@@ -104,7 +105,7 @@ def test_bad_degree(bad):
 def test_bad_part():
     import casadi as ca
 
-    from inference.gravity import sh_acceleration_sx
+    from inference.dynamics.gravity import sh_acceleration_sx
 
     with pytest.raises(ValueError, match="part"):
         sh_acceleration_sx(ca.SX.sym("r", 3), 4, "zonal")

@@ -1,7 +1,7 @@
 """Orchestration of the seed 000 inference (prior -> propagation -> ensemble Kalman update).
 
 * a fast consistency test with an exact numpy two-body + J2 forward model standing in for
-  :class:`inference.forward.ForwardModel` (the data come from the same model, so the
+  :class:`inference.dynamics.propagator.ForwardModel` (the data come from the same model, so the
   posterior must cover the truth);
 * an end-to-end run on brahe truth data with the real forward model (short arc, small
   ensemble);
@@ -13,17 +13,17 @@ import argparse
 import numpy as np
 import pytest
 
+from inference.estimation.ensemble import infer, measurement_vector
+from inference.estimation.posterior import read_posterior
+from inference.estimation.priors import two_body_j2_acceleration
+from oed.measurements import Measurements, write_measurements_csv
 from oed.results import read_json
 from oed.scenario import load_scenario
-from inference.infer import infer, measurement_vector
-from inference.measurements import Measurements, write_measurements_csv
-from inference.posterior import read_posterior
-from inference.priors import two_body_j2_acceleration
 
 
 class J2ForwardModel:
     """Vectorised RK4 two-body + J2 + constant drag (along -v) + thrust (along h x r) in
-    the inertial frame; no process noise.  Same API as inference.forward.ForwardModel."""
+    the inertial frame; no process noise.  Same API as inference.dynamics.propagator.ForwardModel."""
 
     def __init__(self, scenario, measurement_times_s, step_s=20.0):
         self.scenario = scenario
@@ -90,7 +90,7 @@ def _synthetic(scenario, psi_true, seed=5):
 
 
 def _true_psi(scenario):
-    from inference.frames import initial_state_eci
+    from oed.frames import initial_state_eci
 
     return np.concatenate([initial_state_eci(scenario.orbit), [3.0, 25.0]])
 
@@ -137,7 +137,7 @@ def test_posterior_files_roundtrip(tmp_path, short_scenario):
     back = read_posterior(tmp_path)
     assert np.allclose(back.ensemble, post.ensemble, rtol=0, atol=0)
     assert back.parameters == post.parameters
-    from inference.plots import write_figures
+    from inference.workflows.plots import write_figures
 
     figs = write_figures(post, tmp_path, truth={"a1": 25.0, "drag": 3.0}, sigma_m=3.3,
                          segments_s=sc.maneuver.segments_s)
@@ -171,14 +171,14 @@ def test_bad_inputs_name_the_input(short_scenario):
 
 def _real_forward_available():
     try:
-        import inference.forward  # noqa: F401
-        import inference.process_noise  # noqa: F401
+        import inference.dynamics.propagator  # noqa: F401
+        import inference.noise.kernels  # noqa: F401
     except ImportError:
         return False
     return True
 
 
-needs_forward = pytest.mark.skipif(not _real_forward_available(), reason="inference.forward not available")
+needs_forward = pytest.mark.skipif(not _real_forward_available(), reason="inference.dynamics.propagator not available")
 
 # degree 30: the Gaussian-process kernel of seed 000 Table 3 describes the 30-vs-70
 # truncation error; at degree 10 the model error is larger than the kernel and the NIS
@@ -189,7 +189,7 @@ E2E_STEP_S = 30.0
 
 @pytest.fixture(scope="module")
 def brahe_short_arc(short_scenario):
-    from inference.truth import simulate_truth
+    from inference.truth.simulate import simulate_truth
 
     sc = short_scenario.replace(truth=short_scenario.truth.__class__(seed=4))
     return sc, simulate_truth(sc)
@@ -211,7 +211,7 @@ def test_end_to_end_recovers_thrust_on_brahe_data(brahe_short_arc):
 
 @needs_forward
 def test_cli_infer_writes_files(tmp_path, brahe_short_arc):
-    from inference import commands
+    from oed.cli import inference_commands as commands
 
     sc, truth = brahe_short_arc
     toml = tmp_path / "short.toml"

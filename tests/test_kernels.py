@@ -5,8 +5,7 @@ density vanishes at zero frequency."""
 import numpy as np
 import pytest
 
-from inference.process_noise import ProcessNoise, kernel
-from inference.sensitivities import step_average_covariance
+from inference.noise.kernels import ProcessNoise, kernel, step_average_covariance
 
 
 def test_deq_samples_reproduce_kernel():

@@ -5,9 +5,9 @@ fit's over-confidence shows."""
 import numpy as np
 import pytest
 
-from inference.infer import infer
-from inference.linearized import damped_gauss_newton, linearized
-from inference.truth import simulate_truth
+from inference.estimation.ensemble import infer
+from inference.estimation.linearized import damped_gauss_newton, linearized
+from inference.truth.simulate import simulate_truth
 from oed.scenario import scenario_from_dict
 
 

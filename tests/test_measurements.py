@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from inference.measurements import (
+from oed.measurements import (
     MeasurementFileError,
     read_measurements,
     write_measurements_csv,

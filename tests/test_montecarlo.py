@@ -6,7 +6,11 @@ import json
 import numpy as np
 import pytest
 
-from inference.montecarlo import draw_samples, montecarlo, summarize_normalized_errors
+from inference.workflows.montecarlo import (
+    draw_samples,
+    montecarlo,
+    summarize_normalized_errors,
+)
 
 
 def test_summary_of_standard_normal_errors():

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from oed.cli import main
-from oed.design import optimize_design, solve_local
-from oed.problem import design_problem
-from oed.relaxation import relax
+from oed.design.local import optimize_design, solve_local
+from oed.design.problem import design_problem
+from oed.design.relaxation import relax
 from oed.scenario import ScenarioError, scenario_from_dict
 
 

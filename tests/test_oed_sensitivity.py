@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from oed.constants import GM_EARTH_M3_S2
-from oed.covariance import measurement_pseudoinverse, posterior_covariance
-from oed.sensitivity import measurement_matrix, sensitivity_model
+from oed.design.information import measurement_pseudoinverse, posterior_covariance
+from oed.design.linear_model import measurement_matrix, sensitivity_model
 
 R0 = 6378136.3 + 425e3
 

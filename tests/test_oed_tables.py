@@ -4,8 +4,8 @@ optimised designs at or below the seed's optimised values with a small certified
 import numpy as np
 import pytest
 
-from oed.problem import design_problem
-from oed.schedule import schedule
+from oed.design.problem import design_problem
+from oed.design.schedule import schedule
 from oed.scenario import load_scenario
 
 # seed 001: (Constant, Optimized) analytical columns, um/s^2

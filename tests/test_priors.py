@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from inference.estimation import priors
 from oed.scenario import load_scenario
-from inference import priors
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from inference.process_noise import (
+from inference.noise.kernels import (
     ProcessNoise,
     eq_kernel,
     process_noise_members,
@@ -145,7 +145,7 @@ BRAHE_REFERENCE = {"scale_um_s2": (7.39, 5.09, 5.34), "length_s": (28.8, 20.3, 4
 
 @pytest.fixture(scope="module")
 def short_calibration():
-    from inference.calibration import calibrate_gp
+    from inference.noise.calibration import calibrate_gp
     from oed.scenario import load_scenario
 
     return calibrate_gp(load_scenario("seed000-example"), degree=30, hours=1.5, step_s=5.0)
@@ -165,7 +165,7 @@ def test_calibration_short_arc_near_reference(short_calibration):
 
 
 def test_fit_eq_length_recovers_a_known_length():
-    from inference.calibration import autocorrelation, fit_eq_length
+    from inference.noise.calibration import autocorrelation, fit_eq_length
 
     t = np.arange(0.0, 20000.0, 5.0)
     x = sample_process_noise(t, 3.0, 30.0, 1, 11, dtype=np.float64)[0, :, 0]
@@ -178,7 +178,7 @@ def test_calibrate_command_writes_kernel(tmp_path):
     import argparse
     import json
 
-    from inference import commands
+    from oed.cli import inference_commands as commands
 
     parser = argparse.ArgumentParser()
     commands.register(parser.add_subparsers(dest="command"))

@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
+from inference.workflows.trade import fit_power_law, trade, vary_scenario
 from oed.cli import main
 from oed.scenario import ScenarioError, load_scenario
-from oed.trade import fit_power_law, trade, vary_scenario
 
 
 def test_sigma_scales_with_measurement_sigma_exactly_without_prior(tmp_path):

@@ -9,8 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from inference.measurements import read_measurements
-from inference.truth import (
+from inference.truth.simulate import (
     ForceToggles,
     kp_to_ap,
     load_times_file,
@@ -19,6 +18,7 @@ from inference.truth import (
     write_truth_outputs,
 )
 from oed.constants import GM_EARTH_M3_S2
+from oed.measurements import read_measurements
 from oed.scenario import load_scenario, scenario_from_dict
 
 HOURS = 2.0
@@ -196,7 +196,7 @@ def test_missing_true_acceleration():
 def test_simulate_command(tmp_path):
     import argparse
 
-    from inference import commands
+    from oed.cli import inference_commands as commands
 
     toml = tmp_path / "short.toml"
     toml.write_text(

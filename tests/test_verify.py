@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from inference.verify import verify
+from inference.workflows.verify import verify
+from oed.design.schedule import schedule
 from oed.scenario import load_scenario, scenario_from_dict
-from oed.schedule import schedule
 
 DEGREE = 8  # model and truth gravity share the degree so the test checks the sigmas, not truncation
 

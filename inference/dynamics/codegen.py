@@ -1,0 +1,144 @@
+"""Compile CasADi functions to a shared library once and cache it on disk.
+
+The C source comes from ``casadi.CodeGenerator``; the library is built with the system C
+compiler (``$CC`` or ``gcc``) and loaded with ``casadi.external``.  The cache key is the
+SHA-256 of the generated source, the compiler command line, the compiler's version and
+the CPU flags (``-march=native`` code must not run on another CPU), so a second run with
+the same functions loads the library in milliseconds instead of rebuilding it.
+
+Cache directory: ``$THRUST_OED_CACHE`` if set, else ``~/.cache/thrust-oed/casadi``.  It
+must lie outside the source repository (compiled artefacts never go into the repo);
+:func:`cache_dir` raises ``ValueError`` otherwise.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
+import casadi as ca
+
+__all__ = ["cache_dir", "compile_functions", "compile_source", "DEFAULT_FLAGS"]
+
+DEFAULT_FLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
+_LOADED: dict = {}
+_REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def cache_dir() -> Path:
+    """The compile cache directory (created if missing)."""
+    env = os.environ.get("THRUST_OED_CACHE")
+    path = Path(env).expanduser() if env else Path.home() / ".cache" / "thrust-oed" / "casadi"
+    path = path.resolve()
+    if path == _REPO_ROOT or _REPO_ROOT in path.parents:
+        raise ValueError(
+            f"THRUST_OED_CACHE: {path} lies inside the source repository {_REPO_ROOT}; "
+            "compiled libraries must be cached outside it"
+        )
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+@lru_cache(maxsize=None)
+def _toolchain_id(cc: str) -> str:
+    try:
+        version = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError) as exc:
+        raise RuntimeError(f"C compiler {cc!r} not usable: {exc}") from None
+    flags = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("flags"):
+                flags = line
+                break
+    except OSError:  # pragma: no cover - non-Linux
+        pass
+    return version + "\n" + flags
+
+
+def compile_functions(name: str, functions, flags=DEFAULT_FLAGS, verbose: bool = False):
+    """Generate C for ``functions``, compile (or reuse the cached build) and load them.
+
+    Args:
+        name: library base name (a C identifier prefix).
+        functions: list of ``casadi.Function`` to put in one library.
+        flags: compiler flags (the cache key includes them).
+        verbose: print when compiling.
+
+    Returns:
+        ``(externals, so_path, compiled_now)``: the loaded ``casadi.external`` functions
+        in the order given, the library path, and whether this call ran the compiler.
+    """
+    if not name.isidentifier():
+        raise ValueError(f"name: expected a C identifier, got {name!r}")
+    if not functions:
+        raise ValueError("functions: expected at least one casadi.Function")
+    # in-process memo: the same Function objects (built once, lru-cached by their makers)
+    # need neither code generation (~1 s at degree 30) nor a second load
+    key = (name, tuple(id(f) for f in functions), tuple(flags))
+    hit = _LOADED.get(key)
+    if hit is not None and all(a is b for a, b in zip(hit[0], functions)):
+        return list(hit[1]), hit[2], False
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False, "verbose": False})
+        for f in functions:
+            cg.add(f)
+        cg.generate(tmp + os.sep)
+        source = Path(tmp, f"{name}.c").read_text()
+    so_path, compiled_now = compile_source(name, source, flags, verbose)
+    externals = [ca.external(f.name(), str(so_path)) for f in functions]
+    _LOADED[key] = (list(functions), externals, so_path)  # holding the functions keeps their ids unique
+    return externals, so_path, compiled_now
+
+
+def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = False):
+    """Compile C ``source`` to a shared library in the cache (or reuse the cached one).
+
+    Args:
+        name: library base name (a C identifier prefix).
+        source: the C source text.
+        flags: compiler flags (part of the cache key).
+        verbose: print when compiling.
+
+    Returns:
+        ``(so_path, compiled_now)``.
+    """
+    if not name.isidentifier():
+        raise ValueError(f"name: expected a C identifier, got {name!r}")
+    cc = os.environ.get("CC", "gcc")
+    key = hashlib.sha256(
+        "\n".join([source, cc, " ".join(flags), _toolchain_id(cc)]).encode()
+    ).hexdigest()[:20]
+    root = cache_dir()
+    so_path = root / f"{name}_{key}.so"
+    if so_path.exists():
+        return so_path, False
+    c_path = root / f"{name}_{key}.c"
+    c_path.write_text(source)
+    fd, tmp_so = tempfile.mkstemp(suffix=".so", dir=root)
+    os.close(fd)
+    if verbose:
+        print(f"compiling {c_path.name} ({len(source) / 1e6:.1f} MB of C) ...", flush=True)
+    try:
+        subprocess.run([cc, *flags, str(c_path), "-o", tmp_so, "-lm"], check=True,
+                       capture_output=True, text=True)
+    except subprocess.CalledProcessError as exc:
+        os.unlink(tmp_so)
+        raise RuntimeError(f"compiling {c_path} failed:\n{exc.stderr[-4000:]}") from None
+    os.replace(tmp_so, so_path)  # atomic: concurrent runs never load a partial file
+    return so_path, True
+
+
+def clear_cache() -> None:
+    """Delete every cached library and source (the directory itself is kept)."""
+    root = cache_dir()
+    for p in root.iterdir():
+        if p.is_file() and p.suffix in (".so", ".c"):
+            p.unlink()
+        elif p.is_dir():  # pragma: no cover
+            shutil.rmtree(p)

@@ -1,0 +1,179 @@
+"""The result of ``thrust-oed infer``: the posterior ensemble of seed 000's Algorithm 1 and
+its summaries, written as ``posterior.json`` and ``posterior_ensemble.csv``.
+
+``posterior.json`` holds (units follow seed 000 Eq. 4: m, m/s, um/s^2):
+
+* ``scenario``, ``method``, ``seed``, ``ensemble_size``, ``measurement_count``,
+  ``wall_time_s`` and ``timings_s`` (prior, propagation, update);
+* ``parameters`` (names), ``units``, ``mean``, ``sigma``, ``covariance``, ``correlation``,
+  ``quantiles`` (levels 2.5/16/50/84/97.5 % and per level one value per parameter),
+  ``estimates`` (per parameter: mean, sigma and the quantiles, for reading by eye);
+* ``nis``: normalised innovation squared of the prior-predictive ensemble-mean with its
+  chi-square acceptance interval (:func:`inference.estimation.enkf.nis`);
+* ``prior``: kind, mean, sigma, bounds per parameter;
+* ``fit``: residuals of the posterior-mean trajectory (RMS per RSW axis, chi-square)
+  when the inference computed them.
+
+``posterior_ensemble.csv`` has one column per parameter (header = names) and one row per
+posterior member.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from inference.estimation.enkf import EnsembleSummary, NISResult, summarize
+from oed.parameters import parameter_unit
+from oed.results import read_json, write_json
+
+__all__ = ["Posterior", "read_posterior", "read_ensemble_csv", "write_ensemble_csv",
+           "POSTERIOR_JSON", "ENSEMBLE_CSV"]
+
+POSTERIOR_JSON = "posterior.json"
+ENSEMBLE_CSV = "posterior_ensemble.csv"
+
+
+@dataclass
+class Posterior:
+    """Posterior ensemble and summaries (seed 000, Algorithm 1 output).
+
+    Attributes:
+        scenario_name: the scenario's name.
+        parameters: parameter names (seed 000 Eq. 4 order).
+        ensemble: ``(N, p)`` posterior members (m, m/s, um/s^2).
+        summary: mean, sigma, covariance, correlation, quantiles of ``ensemble``.
+        nis: prior-predictive consistency diagnostic.
+        seed: the seed that reproduces the run.
+        method: inference method (``"ensemble"``).
+        wall_time_s: total wall time of the inference, s.
+        measurement_count: number of measurement times m (d = 3m).
+        prior: the prior's description (:meth:`inference.estimation.priors.PriorSpec.to_dict`).
+        timings_s: wall time of the stages, s.
+        fit: residual statistics of the posterior-mean trajectory.
+        residuals: arrays for plotting (``times_s``, ``residual_rsw_m`` (m, 3)), not in JSON.
+        extra: anything else to record (e.g. truth values).
+    """
+
+    scenario_name: str
+    parameters: list[str]
+    ensemble: np.ndarray
+    summary: EnsembleSummary
+    nis: NISResult | None
+    seed: int
+    method: str
+    wall_time_s: float
+    measurement_count: int
+    prior: dict = field(default_factory=dict)
+    timings_s: dict = field(default_factory=dict)
+    fit: dict = field(default_factory=dict)
+    residuals: dict = field(default_factory=dict, repr=False)
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def ensemble_size(self) -> int:
+        return int(self.ensemble.shape[0])
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self.summary.mean
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return self.summary.sigma
+
+    def index(self, name: str) -> int:
+        try:
+            return self.parameters.index(name)
+        except ValueError:
+            raise KeyError(f"parameter {name!r}: not in this posterior ({', '.join(self.parameters)})") from None
+
+    def estimate(self, name: str) -> tuple[float, float]:
+        """``(mean, sigma)`` of one parameter."""
+        i = self.index(name)
+        return float(self.summary.mean[i]), float(self.summary.sigma[i])
+
+    def to_dict(self) -> dict[str, Any]:
+        s = self.summary
+        estimates = {}
+        for i, n in enumerate(self.parameters):
+            estimates[n] = {
+                "mean": s.mean[i],
+                "sigma": s.sigma[i],
+                "unit": parameter_unit(n),
+                **{f"q{100 * lv:g}": s.quantiles[k, i] for k, lv in enumerate(s.quantile_levels)},
+            }
+        return {
+            "scenario": self.scenario_name,
+            "method": self.method,
+            "seed": self.seed,
+            "ensemble_size": self.ensemble_size,
+            "measurement_count": self.measurement_count,
+            "wall_time_s": self.wall_time_s,
+            "timings_s": self.timings_s,
+            "parameters": self.parameters,
+            "units": [parameter_unit(n) for n in self.parameters],
+            "mean": s.mean,
+            "sigma": s.sigma,
+            "covariance": s.covariance,
+            "correlation": s.correlation,
+            "quantiles": {"levels": list(s.quantile_levels), "values": s.quantiles},
+            "estimates": estimates,
+            "nis": None if self.nis is None else self.nis.to_dict(),
+            "prior": self.prior,
+            "fit": self.fit,
+            **({"extra": self.extra} if self.extra else {}),
+        }
+
+    def write(self, out_dir: str | Path) -> dict[str, Path]:
+        """Write ``posterior.json`` and ``posterior_ensemble.csv`` into ``out_dir``."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        return {
+            "posterior": write_json(out / POSTERIOR_JSON, self.to_dict()),
+            "ensemble": write_ensemble_csv(out / ENSEMBLE_CSV, self.parameters, self.ensemble),
+        }
+
+
+def write_ensemble_csv(path: str | Path, names: list[str], ensemble) -> Path:
+    """One column per parameter, one row per member, 17 significant digits."""
+    E = np.asarray(ensemble, dtype=float)
+    if E.ndim != 2 or E.shape[1] != len(names):
+        raise ValueError(f"ensemble: expected shape (N, {len(names)}), got {E.shape}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    np.savetxt(tmp, E, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+    tmp.replace(path)
+    return path
+
+
+def read_ensemble_csv(path: str | Path) -> tuple[list[str], np.ndarray]:
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"ensemble file {path}: no such file")
+    with path.open() as fh:
+        names = fh.readline().strip().split(",")
+    E = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if E.shape[1] != len(names):
+        raise ValueError(f"{path}: {E.shape[1]} columns but {len(names)} names in the header")
+    return names, E
+
+
+def read_posterior(out_dir: str | Path) -> Posterior:
+    """Load a :class:`Posterior` written by :meth:`Posterior.write` (summaries are
+    recomputed from the ensemble; NIS, prior, fit and timings come from the JSON)."""
+    out = Path(out_dir)
+    d = read_json(out / POSTERIOR_JSON)
+    names, E = read_ensemble_csv(out / ENSEMBLE_CSV)
+    if names != d["parameters"]:
+        raise ValueError(f"{out}: ensemble columns {names} differ from posterior.json parameters {d['parameters']}")
+    n = d.get("nis")
+    nis = None if n is None else NISResult(n["value"], n["dof"], n["lower"], n["upper"], n["confidence"],
+                                           n["raw"], n["members"])
+    return Posterior(d["scenario"], names, E, summarize(E), nis, d["seed"], d["method"], d["wall_time_s"],
+                     d["measurement_count"], d.get("prior", {}), d.get("timings_s", {}), d.get("fit", {}),
+                     {}, d.get("extra", {}))

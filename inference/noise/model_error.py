@@ -1,0 +1,161 @@
+"""The whole modelling error along an orbit: the truth's forces minus the inference model's.
+
+Seed 000 calibrates its Gaussian process on the gravity-truncation error alone (Section 5).
+The truth (:mod:`inference.truth.simulate`, brahe) also has the Sun's and the Moon's attraction,
+solar radiation pressure with eclipses and NRLMSISE-00 drag, which varies around the orbit,
+while the model (Eq. 9 of seed 000) has a constant drag magnitude.  This module evaluates,
+along a brahe trajectory of the scenario's orbit with the truth's force model, each of
+those differences with brahe's own acceleration functions, in radial / along-track /
+cross-track (Eq. 11 of seed 000):
+
+* ``gravity``: degree-``reference`` minus degree-``degree`` spherical harmonics;
+* ``sun``, ``moon``: third-body accelerations (low-precision ephemerides), when the truth
+  has them;
+* ``srp``: cannonball SRP (``cr``, ``srp_area_m2``, conical eclipse), when the truth has it;
+* ``drag``: NRLMSISE-00 drag minus ``a_d (-v_rel / |v_rel|)`` with ``a_d`` the arc mean of
+  its component along ``-v_rel`` (what the estimated constant drag absorbs).
+
+The thrust is not a modelling error (both sides have it) and is left out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oed.scenario import Scenario
+
+__all__ = ["COMPONENTS", "ModelErrorSeries", "model_error_series", "brahe_orbit_samples"]
+
+COMPONENTS = ("gravity", "sun", "moon", "srp", "drag")
+SRP_PRESSURE_N_M2 = 4.56e-6  # solar radiation pressure at 1 AU (brahe's P_SUN)
+
+
+@dataclass
+class ModelErrorSeries:
+    """Per-component acceleration error (truth minus model) along an orbit.
+
+    Attributes:
+        times_s: (m,) s since the epoch, uniform.
+        components_rtn_um_s2: name -> (m, 3) radial / along-track / cross-track, um/s^2.
+        degree, reference_degree: model and truth gravity degree.
+        mean_drag_um_s2: the constant drag the model would fit (subtracted from ``drag``).
+    """
+
+    times_s: np.ndarray
+    components_rtn_um_s2: dict
+    degree: int
+    reference_degree: int
+    mean_drag_um_s2: float
+
+    @property
+    def total_rtn_um_s2(self) -> np.ndarray:
+        return sum(self.components_rtn_um_s2.values())
+
+    def summary(self) -> dict:
+        """Per component and axis: mean and standard deviation, um/s^2."""
+        return {k: {"mean_um_s2": v.mean(0).tolist(), "std_um_s2": v.std(0).tolist()}
+                for k, v in self.components_rtn_um_s2.items()}
+
+
+def brahe_orbit_samples(scenario: "Scenario", force_config, params, hours: float, step_s: float,
+                        progress: bool = False, desc: str = "orbit"):
+    """Propagate the scenario's orbit with brahe under ``force_config`` and sample it.
+
+    Returns:
+        ``(epoch, times_s (m,), states (m, 6) GCRF m and m/s, rotations (m, 3, 3) GCRF to
+        ITRF)`` on ``0, step_s, ... <= hours``.
+    """
+    import brahe as bh
+
+    from inference.truth.simulate import default_propagation_config
+    from oed.frames import brahe_epoch, initial_state_eci
+
+    epoch = brahe_epoch(scenario.orbit.epoch)
+    x0 = initial_state_eci(scenario.orbit)
+    prop = bh.NumericalOrbitPropagator(epoch, x0, default_propagation_config(), force_config, params)
+    T = hours * 3600.0
+    prop.propagate_to(epoch + T)
+    times = np.arange(0.0, T + 1e-9, step_s)
+    X = np.empty((times.size, 6))
+    R = np.empty((times.size, 3, 3))
+    it = range(times.size)
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, desc=desc, unit="pt")
+    for i in it:
+        e = epoch + float(times[i])
+        X[i] = x0 if i == 0 else np.asarray(prop.state(e), dtype=float)[:6]
+        R[i] = bh.rotation_eci_to_ecef(e)
+    return epoch, times, X, R
+
+
+def model_error_series(scenario: "Scenario", *, degree: int | None = None, reference_degree: int | None = None,
+                       hours: float = 16.0, step_s: float = 5.0, progress: bool = False) -> ModelErrorSeries:
+    """Evaluate the truth-minus-model accelerations along the scenario's orbit.
+
+    Args:
+        scenario: orbit, epoch, spacecraft and the ``[truth]`` force model.
+        degree: the model's gravity degree (default ``inference.dynamics.gravity_degree``).
+        reference_degree: the truth's (default ``truth.gravity_degree``).
+        hours: arc length, h.
+        step_s: sampling interval, s.
+        progress: tqdm bar over the samples.
+
+    Returns:
+        :class:`ModelErrorSeries`.
+    """
+    import brahe as bh
+
+    from inference.truth.simulate import ForceToggles, _force_config, _init_brahe
+    from oed.frames import inertial_to_rsw
+
+    degree = scenario.inference.gravity_degree if degree is None else int(degree)
+    reference_degree = scenario.truth.gravity_degree if reference_degree is None else int(reference_degree)
+    if not 2 <= degree < reference_degree <= 70:
+        raise ValueError(f"degree: expected 2 <= degree < reference_degree <= 70, got {degree} and {reference_degree}")
+    if not (hours > 0 and step_s > 0):
+        raise ValueError(f"hours and step_s: expected positive values, got {hours} and {step_s}")
+    tr = scenario.truth
+    _init_brahe(tr.f107, tr.f107a, tr.kp)
+    sc = scenario.spacecraft
+    params = np.array([sc.mass_kg, sc.drag_area_m2, sc.cd, sc.srp_area_m2, sc.cr], dtype=float)
+    forces = ForceToggles.from_scenario(scenario)
+    epoch, times, X, Rot = brahe_orbit_samples(scenario, _force_config(forces, params), params, hours, step_s,
+                                               progress, "model error")
+    model = bh.GravityModel.from_model_type(bh.GravityModelType.JGM3)
+    names = ["gravity"] + [b for b in ("sun", "moon") if b in tr.third_body] + (["srp"] if tr.srp else []) + (
+        ["drag"] if tr.drag else [])
+    acc = {k: np.zeros((times.size, 3)) for k in names}
+    for i, (x, R) in enumerate(zip(X, Rot)):
+        e = epoch + float(times[i])
+        acc["gravity"][i] = (np.asarray(bh.accel_gravity_spherical_harmonics(x[:3], R, model, reference_degree,
+                                                                             reference_degree))
+                             - np.asarray(bh.accel_gravity_spherical_harmonics(x[:3], R, model, degree, degree)))
+        if "sun" in acc:
+            acc["sun"][i] = bh.accel_third_body_sun(e, x[:3])
+        if "moon" in acc:
+            acc["moon"][i] = bh.accel_third_body_moon(e, x[:3])
+        if "srp" in acc:
+            r_sun = bh.sun_position(e)
+            acc["srp"][i] = (np.asarray(bh.accel_solar_radiation_pressure(x[:3], r_sun, sc.mass_kg, sc.cr,
+                                                                          sc.srp_area_m2, SRP_PRESSURE_N_M2))
+                             * bh.eclipse_conical(x[:3], r_sun))
+        if "drag" in acc:
+            rho = bh.density_nrlmsise00(e, R @ x[:3])
+            acc["drag"][i] = bh.accel_drag(x, rho, sc.mass_kg, sc.drag_area_m2, sc.cd, R)
+    mean_drag = 0.0
+    if "drag" in acc:
+        omega = np.array([0.0, 0.0, OMEGA_EARTH_RAD_S])
+        v_rel = X[:, 3:] - np.cross(omega, X[:, :3])
+        u = -v_rel / np.linalg.norm(v_rel, axis=1)[:, None]
+        mean_drag = float(np.mean(np.sum(acc["drag"] * u, axis=1)))
+        acc["drag"] = acc["drag"] - mean_drag * u
+    rtn = {k: inertial_to_rsw(X[:, :3], X[:, 3:], v) / UM_S2 for k, v in acc.items()}
+    return ModelErrorSeries(times, rtn, degree, reference_degree, mean_drag / UM_S2)

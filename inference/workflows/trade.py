@@ -1,0 +1,190 @@
+"""``thrust-oed trade``: sweep one scenario quantity and see how the thrust sigma scales.
+
+Each point is the scenario with one key changed and re-validated; the analytic posterior
+sigma (seed 001, Eq. 6) is computed at the scenario's uniform schedule and, with
+``optimize=True``, at the optimised one.  A power law ``sigma = c * x^k`` is fitted on
+log-log axes (seed 000, Figs. 11-13 report k ~ -0.8 for the maneuver length and ~0.05 for
+the measurement interval).
+
+Keys are dotted TOML keys (``maneuver.duration_h``, ``measurements.count``,
+``measurements.interval_min``, ``measurements.sigma_m``, ``measurements.min_spacing_min``,
+``orbit.altitude_km``, ``maneuver.true_acceleration_um_s2``) plus two derived ones:
+
+* ``maneuver.duration_h``: the segments scale with the period (same fractions), as in
+  seed 000 Section 7.2 where the thruster is on for the first half whatever the length;
+* ``maneuver.segments``: the thrust-on span is split into that many equal segments.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from pathlib import Path
+
+import numpy as np
+
+from oed.parameters import parameter_group
+from oed.results import output_dir, write_json
+from oed.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
+
+__all__ = ["parse_vary", "vary_scenario", "trade", "fit_power_law"]
+
+
+def parse_vary(spec: str) -> tuple[str, list[float]]:
+    """``"KEY=V1,V2,..."`` -> (key, values)."""
+    if "=" not in spec:
+        raise ScenarioError(f"--vary: expected KEY=V1,V2,..., got {spec!r}")
+    key, vals = spec.split("=", 1)
+    try:
+        values = [float(v) for v in vals.split(",") if v.strip()]
+    except ValueError:
+        raise ScenarioError(f"--vary {key}: values must be numbers, got {vals!r}") from None
+    if len(values) < 2:
+        raise ScenarioError(f"--vary {key}: give at least two values")
+    return key.strip(), values
+
+
+def vary_scenario(sc: Scenario, key: str, value: float) -> Scenario:
+    """The scenario with ``key`` set to ``value``, re-validated."""
+    raw = copy.deepcopy(sc.raw)
+    if not raw:
+        raise ScenarioError("trade: the scenario has no TOML document to vary (load it with load_scenario)")
+    if key == "maneuver.segments":
+        n = int(value)
+        if n != value or n < 1:
+            raise ScenarioError(f"--vary maneuver.segments: expected whole numbers >= 1, got {value}")
+        segs = sc.maneuver.segments_h
+        a, b = segs[0][0], segs[-1][1]
+        edges = np.linspace(a, b, n + 1)
+        raw["maneuver"]["segments_h"] = [[float(edges[i]), float(edges[i + 1])] for i in range(n)]
+        true = sc.maneuver.true_acceleration_um_s2
+        if true is not None:
+            raw["maneuver"]["true_acceleration_um_s2"] = [float(true[0])] * n
+        return scenario_from_dict(raw, source=sc.source)
+    if "." not in key:
+        raise ScenarioError(f"--vary: expected a dotted key such as maneuver.duration_h, got {key!r}")
+    table, name = key.split(".", 1)
+    if table not in raw or not isinstance(raw[table], dict):
+        raw.setdefault(table, {})
+    if key == "maneuver.duration_h":
+        old = sc.maneuver.duration_h
+        raw["maneuver"]["segments_h"] = [[s * value / old, e * value / old] for s, e in sc.maneuver.segments_h]
+        if "measurements" in raw and "times_s" in raw["measurements"]:
+            raise ScenarioError("--vary maneuver.duration_h: the scenario lists explicit times_s; use count or interval_min")
+    if key == "maneuver.true_acceleration_um_s2":
+        raw["maneuver"][name] = [value] * sc.maneuver.n_segments
+    elif key in ("measurements.count", "measurements.interval_min"):
+        for other in ("count", "interval_min", "times_s"):
+            raw["measurements"].pop(other, None)
+        raw["measurements"][name] = int(value) if name == "count" else value
+    elif key == "orbit.altitude_km" and "altitude_km" not in raw["orbit"]:
+        raise ScenarioError("--vary orbit.altitude_km: the scenario's orbit is Keplerian; vary orbit.semi_major_axis_km")
+    else:
+        cur = raw[table].get(name)
+        raw[table][name] = int(value) if isinstance(cur, int) and not isinstance(cur, bool) and value == int(value) else value
+    return scenario_from_dict(raw, source=sc.source)
+
+
+def fit_power_law(x, y) -> dict:
+    """Least-squares fit of log y = log c + k log x; returns k, c and the fit's R^2."""
+    lx, ly = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
+    k, lc = np.polyfit(lx, ly, 1)
+    resid = ly - (lc + k * lx)
+    r2 = 1.0 - resid.var() / ly.var() if ly.var() > 0 else 1.0
+    return {"exponent": float(k), "coefficient": float(np.exp(lc)), "r2": float(r2)}
+
+
+def _inferred_sigma(sc, ensemble_size: int, seed: int, method: str = "ensemble") -> dict:
+    """Thrust/drag sigma of the full inference (seed 000) on brahe data for one point."""
+    from inference.estimation.ensemble import infer
+    from inference.truth.simulate import simulate_truth
+
+    truth = simulate_truth(sc, seed=seed)
+    post = infer(sc, truth.measurements(), ensemble_size=ensemble_size, seed=seed, method=method, progress=False,
+                 residuals=False)
+    return {p: post.estimate(p)[1] for p in post.parameters if parameter_group(p) in ("drag", "thrust")}
+
+
+def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None, progress: bool = True,
+          infer: bool = False, ensemble_size: int = 1000, seed: int = 0, method: str = "ensemble") -> dict:
+    """Sweep ``vary`` (``"KEY=V1,V2,..."``) with the analytic model (and, with ``infer``,
+    the full inference of seed 000 on brahe data at every point: the trends of seed 000
+    Figs. 11-13); write ``trade.json``, ``trade.csv`` and ``trade.png`` into ``out``."""
+    from tqdm.auto import tqdm
+
+    from oed.design.problem import design_problem
+
+    t0 = time.perf_counter()
+    if infer:
+        from inference.estimation.ensemble import METHODS
+
+        if method not in METHODS:
+            raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    sc = load_scenario(scenario)
+    key, values = parse_vary(vary)
+    points = []
+    for v in tqdm(values, desc=f"trade {key}", disable=not progress):
+        s = vary_scenario(sc, key, v)
+        pr = design_problem(s)
+        row = {"value": v, "sigma_uniform": pr.sigma(pr.tau_nominal_s), "measurements": pr.m}
+        if optimize:
+            from oed.design.local import optimize_design
+
+            res = optimize_design(pr)
+            row["sigma_optimized"] = pr.sigma(res.tau_s, res.segments_s)
+            row["solver_status"] = res.status
+            row["gap"] = res.gap
+        if infer:
+            row["sigma_inferred"] = _inferred_sigma(s, ensemble_size, seed, method)
+        points.append(row)
+    names = parameters or [p for p in points[0]["sigma_uniform"] if parameter_group(p) in ("drag", "thrust")]
+    fits = {}
+    for kind in ("sigma_uniform", "sigma_optimized", "sigma_inferred"):
+        if kind not in points[0]:
+            continue
+        fits[kind] = {}
+        for p in names:
+            if all(p in r[kind] for r in points) and all(r["value"] > 0 for r in points):
+                fits[kind][p] = fit_power_law([r["value"] for r in points], [r[kind][p] for r in points])
+    result = {"scenario": sc.name, "key": key, "values": values, "points": points, "power_law": fits,
+              "wall_time_s": time.perf_counter() - t0}
+    if out is not None:
+        d = output_dir(out)
+        write_json(d / "trade.json", result)
+        cols = [(kind, p) for kind in fits for p in names]
+        with open(d / "trade.csv", "w") as f:
+            f.write(",".join([key] + [f"{kind}_{p}" for kind, p in cols]) + "\n")
+            for r in points:
+                f.write(",".join([repr(r["value"])] + [repr(r[kind][p]) for kind, p in cols]) + "\n")
+        _plot(d / "trade.png", result, names)
+    return result
+
+
+def _plot(path: Path, result: dict, names) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    x = np.array(result["values"])
+    for kind, style in (("sigma_uniform", "o-"), ("sigma_optimized", "s--"), ("sigma_inferred", "^-.")):
+        if kind not in result["power_law"]:
+            continue
+        for i, p in enumerate(names):
+            y = np.array([r[kind][p] for r in result["points"]])
+            fit = result["power_law"][kind].get(p)
+            label = f"{p} ({kind.split('_')[1]})"
+            if fit:
+                label += f": ~x^{fit['exponent']:.2f}"
+                ax.plot(x, fit["coefficient"] * x ** fit["exponent"], ":", color=f"C{i}", lw=1)
+            ax.plot(x, y, style, color=f"C{i}", ms=4, label=label)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(result["key"])
+    ax.set_ylabel("posterior sigma [um/s$^2$]")
+    ax.set_title(f"{result['scenario']}: analytic sigma vs {result['key']}", fontsize=10)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

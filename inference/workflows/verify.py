@@ -1,0 +1,232 @@
+"""``thrust-oed verify``: check the designer's predicted posterior against full inference
+on brahe truth data (seed 001, Tables 1-3 "Numerical Inference" columns; Figs. 1 and 3).
+
+For the uniform and the optimised schedule, brahe simulates the measured positions and an
+ensemble Kalman update (seed 000, Algorithm 1) over the full CasADi dynamics infers the
+parameters.  To compare like with like, the inference uses the information the analytic
+prediction (seed 001, Eq. 6) assumes:
+
+* a Gaussian prior of seed 001 Eq. 8 on the initial radial/along-track position and
+  velocity deviations (the same sigmas on the cross-track ones, which decouple) in the
+  rotating local frame about the true initial state, and on drag and each thrust about
+  their true values;
+* measurement noise Sigma_y = sigma^2 I on every axis;
+* no Gaussian-process modelling error (the linear model has none).
+
+What still differs, and is what the check measures: the linear model's Clohessy-Wiltshire
+and Eq. 4-5 sensitivities against the nonlinear J2..J30 dynamics, the inertial 3-axis
+measurements against radial/along-track deviations (the cross-track axis only informs the
+cross-track state), the truth's varying drag against a constant one, and the ensemble's
+Monte Carlo error (~1/sqrt(2N) relative on a sigma).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from oed.design.problem import design_problem
+from oed.frames import rsw_basis
+from oed.parameters import parameter_group
+from oed.results import output_dir, write_json
+from oed.scenario import Scenario, load_scenario
+
+__all__ = ["verification_prior", "numerical_posterior", "numerical_measurement_matrix", "verify"]
+
+
+def verification_prior(scenario: Scenario, x0_true, accelerations_um_s2, drag_um_s2, n: int, rng):
+    """Seed 001 Eq. 8 prior as an ensemble in the inference parameters.
+
+    Returns ``(Psi (n, 7+k), local (n, 6+1+k))`` where ``local`` holds the deviations
+    ``[dr0, ds0, dw0, dvr0, dvs0, dvw0, drag, a1..ak]`` in the rotating local frame (the
+    velocity deviations are rates seen in the frame rotating with the orbit, as in CW).
+    """
+    pr = scenario.prior
+    sp, sv, sa = pr.position_sigma_m, pr.velocity_sigma_m_s, pr.acceleration_sigma_um_s2
+    sd = pr.drag_sigma_um_s2 if pr.drag_sigma_um_s2 is not None else sa
+    if None in (sp, sv, sa, sd):
+        raise ValueError("prior: verify needs a Gaussian prior on position, velocity and accelerations "
+                         "(prior.position_sigma_m, velocity_sigma_m_s, acceleration_sigma_um_s2)")
+    k = scenario.maneuver.n_segments
+    r0, v0 = np.asarray(x0_true[:3]), np.asarray(x0_true[3:6])
+    M = rsw_basis(r0, v0)                               # rows R, S, W
+    omega = np.cross(r0, v0) / np.dot(r0, r0)      # orbit-frame rotation rate
+    dpos = rng.standard_normal((n, 3)) * sp
+    dvel = rng.standard_normal((n, 3)) * sv
+    drag = drag_um_s2 + rng.standard_normal(n) * sd
+    acc = np.asarray(accelerations_um_s2)[None, :] + rng.standard_normal((n, k)) * sa
+    dr_i = dpos @ M                                # local -> inertial
+    dv_i = dvel @ M + np.cross(omega, dr_i)        # rotating-frame rate -> inertial velocity
+    Psi = np.hstack([r0 + dr_i, v0 + dv_i, drag[:, None], acc])
+    local = np.hstack([dpos, dvel, drag[:, None], acc])
+    return Psi, local
+
+
+def numerical_measurement_matrix(fm, Psi, local, positions, psi_ref):
+    """The linear model estimated from the prior ensemble (seed 001, Figs. 1 and 3): the
+    radial/along-track deviations of each member from the reference trajectory regressed on
+    its local-frame parameter deviations.  Returns ``H_num`` (2m, 4+1+k) in seed 001's
+    parameter order ``[dr0, ds0, dvr0, dvs0, drag, a1..ak]``."""
+    traj = fm.trajectory(psi_ref)
+    idx = fm.grid.measurement_index
+    ref = traj[idx]
+    M = rsw_basis(ref[:, :3], ref[:, 3:])               # (m, 3, 3)
+    d = positions - ref[None, :, :3]               # (N, m, 3)
+    loc = np.einsum("mij,nmj->nmi", M, d)          # (N, m, [R, S, W])
+    Y = np.concatenate([loc[:, :, 0], loc[:, :, 1]], axis=1)   # (N, 2m)
+    X = local - local.mean(axis=0)
+    Yc = Y - Y.mean(axis=0)
+    coef, *_ = np.linalg.lstsq(X, Yc, rcond=None)  # (q, 2m)
+    H = coef.T                                     # columns: dr, ds, dw, dvr, dvs, dvw, drag, a...
+    keep = [0, 1, 3, 4] + list(range(6, H.shape[1]))
+    return H[:, keep]
+
+
+def numerical_posterior(scenario: Scenario, times_s, measured_positions, x0_true, accelerations_um_s2,
+                        drag_um_s2, ensemble_size: int = 2500, seed: int = 0, degree: int | None = None,
+                        step_s: float | None = None, compiled: bool = True, progress: bool = False) -> dict:
+    """Ensemble Kalman update with the verification prior (see module doc)."""
+    from inference.dynamics.propagator import ForwardModel
+    from inference.estimation import enkf as enku
+
+    rng = np.random.default_rng(seed)
+    fm = ForwardModel(scenario, times_s, degree=degree, step_s=step_s, compiled=compiled)
+    Psi, local = verification_prior(scenario, x0_true, accelerations_um_s2, drag_um_s2, ensemble_size, rng)
+    t0 = time.perf_counter()
+    pos = fm.propagate(Psi)
+    prop = time.perf_counter() - t0
+    sigma = scenario.measurements.sigma_m
+
+    names = fm.parameter_names
+    psi_ref = Psi.mean(axis=0)
+    # seed 001 Eq. 2: radial and along-track deviations from the reference trajectory
+    # (the prior mean), in the reference's local frame; the noise stays sigma^2 I
+    ref = fm.trajectory(psi_ref)[fm.grid.measurement_index]
+    M = rsw_basis(ref[:, :3], ref[:, 3:])
+
+    def vec(p):
+        loc = np.einsum("mij,...mj->...mi", M, np.asarray(p) - ref[:, :3])
+        return np.concatenate([loc[..., 0], loc[..., 1]], axis=-1)
+
+    pred = vec(pos)
+    Lam = enku.perturb(pred, sigma, rng)
+    post = enku.enkf_update(Psi, Lam, vec(measured_positions), noise_sigma_m=sigma, predicted=pred, method="svd")
+    H_num = numerical_measurement_matrix(fm, Psi, local, pos, psi_ref)
+    return {
+        "names": names,
+        "mean": post.mean(axis=0),
+        "sigma": post.std(axis=0, ddof=1),
+        "H_numerical": H_num,
+        "propagation_s": prop,
+    }
+
+
+def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_size: int = 5000, seed: int = 0,
+           degree: int | None = None, step_s: float | None = None, compiled: bool = True,
+           progress: bool = True) -> dict:
+    """Analytic (Eq. 6 of seed 001) against numerical (ensemble) sigmas for the uniform and
+    the optimised schedule; writes ``verify.json`` and ``pseudoinverse_check.png``."""
+    from inference.truth.simulate import simulate_truth
+    from oed.design.information import measurement_pseudoinverse
+    from oed.design.schedule import schedule
+
+    t_start = time.perf_counter()
+    sc = load_scenario(scenario)
+    if schedule_result is None:
+        schedule_result = schedule(sc, out=None, figures=False)
+    problem = design_problem(sc)
+    tau = {"uniform": problem.tau_nominal_s, "optimized": np.asarray(schedule_result["measurement_times_s"])}
+    seg_opt = np.asarray(schedule_result.get("segments_h", sc.maneuver.segments_h)) * 3600.0
+    segs = {"uniform": problem.segments_s, "optimized": seg_opt}
+    if not np.allclose(seg_opt, problem.segments_s):
+        sc_opt = sc.replace(maneuver=sc.maneuver.__class__(
+            sc.maneuver.duration_h, tuple(map(tuple, seg_opt / 3600.0)), sc.maneuver.true_acceleration_um_s2,
+            sc.maneuver.estimate_drag))
+    else:
+        sc_opt = sc
+    scen = {"uniform": sc, "optimized": sc_opt}
+    analytic, numerical, H_an, H_nu, truths = {}, {}, {}, {}, {}
+    for kind in ("uniform", "optimized"):
+        truth = simulate_truth(scen[kind], times_s=tau[kind], seed=sc.truth.seed + (kind == "optimized"))
+        truths[kind] = truth
+        drag_true = float(truth.mean_along_track_drag_um_s2)
+        num = numerical_posterior(scen[kind], tau[kind], truth.measured_positions_m, truth.initial_state,
+                                  truth.accelerations_um_s2, drag_true, ensemble_size=ensemble_size, seed=seed,
+                                  degree=degree, step_s=step_s, compiled=compiled, progress=progress)
+        numerical[kind] = num
+        analytic[kind] = problem.sigma(tau[kind], segs[kind])
+        H_an[kind] = measurement_pseudoinverse(problem.H(tau[kind], segs[kind]))
+        H_nu[kind] = measurement_pseudoinverse(num["H_numerical"])
+    rows = {}
+    inf_names = numerical["uniform"]["names"]
+    for p in [q for q in problem.names if parameter_group(q) in ("drag", "thrust")]:
+        j = inf_names.index(p)
+        r = {
+            "sigma_analytic_uniform": analytic["uniform"][p],
+            "sigma_numerical_uniform": float(numerical["uniform"]["sigma"][j]),
+            "sigma_analytic_optimized": analytic["optimized"][p],
+            "sigma_numerical_optimized": float(numerical["optimized"]["sigma"][j]),
+        }
+        r["change_analytic_percent"] = 100 * (r["sigma_analytic_optimized"] / r["sigma_analytic_uniform"] - 1)
+        r["change_numerical_percent"] = 100 * (r["sigma_numerical_optimized"] / r["sigma_numerical_uniform"] - 1)
+        r["agreement_uniform_percent"] = 100 * (r["sigma_numerical_uniform"] / r["sigma_analytic_uniform"] - 1)
+        r["agreement_optimized_percent"] = 100 * (r["sigma_numerical_optimized"] / r["sigma_analytic_optimized"] - 1)
+        r["mean_numerical_uniform"] = float(numerical["uniform"]["mean"][j])
+        r["mean_numerical_optimized"] = float(numerical["optimized"]["mean"][j])
+        rows[p] = r
+    result = {
+        "scenario": sc.name,
+        "criterion": schedule_result["criterion"],
+        "ensemble_size": ensemble_size,
+        "seed": seed,
+        "rows": rows,
+        "true_drag_um_s2": {k: float(t.mean_along_track_drag_um_s2) for k, t in truths.items()},
+        "true_acceleration_um_s2": list(map(float, truths["uniform"].accelerations_um_s2)),
+        "inference": "ensemble Kalman update, Gaussian prior of seed 001 Eq. 8, no GP modelling error",
+        "wall_time_s": time.perf_counter() - t_start,
+    }
+    if out is not None:
+        d = output_dir(out)
+        write_json(d / "verify.json", result)
+        _plot(d / "pseudoinverse_check.png", problem, tau, segs, H_an, H_nu, sc.name)
+        result["figures"] = ["pseudoinverse_check.png"]
+    return result
+
+
+def _plot(path: Path, problem, tau, segs, H_an, H_nu, title):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [i for i, p in enumerate(problem.names) if parameter_group(p) in ("drag", "thrust")]
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True)
+    for ax, kind in zip(axes, ("uniform", "optimized")):
+        m = tau[kind].size
+        for c, i in enumerate(rows):
+            ax.plot(tau[kind] / 3600, H_an[kind][i, m:] * 1e3, "-", color=f"C{c}", lw=1.2,
+                    label=f"{problem.names[i]} analytical")
+            ax.plot(tau[kind] / 3600, H_nu[kind][i, m:] * 1e3, "o", color=f"C{c}", ms=3,
+                    label=f"{problem.names[i]} numerical")
+        for k, (a, b) in enumerate(segs[kind]):
+            ax.axvspan(a / 3600, b / 3600, color=f"C{k + 1}", alpha=0.1, lw=0)
+        ax.set_ylabel("along-track H$^+$ [(um/s$^2$)/km]")
+        ax.set_title(f"{title}: {kind} schedule", fontsize=10)
+        ax.legend(fontsize=7, ncol=2)
+    axes[-1].set_xlabel("time [h]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def format_verify(result: dict) -> str:
+    lines = [f"{'':6s} {'analytic':>20s} {'numerical':>20s} {'change %':>16s}",
+             f"{'':6s} {'uniform':>9s} {'optimized':>10s} {'uniform':>9s} {'optimized':>10s} "
+             f"{'analytic':>8s} {'numer.':>7s}"]
+    for p, r in result["rows"].items():
+        lines.append(f"{p:6s} {r['sigma_analytic_uniform']:9.4f} {r['sigma_analytic_optimized']:10.4f} "
+                     f"{r['sigma_numerical_uniform']:9.4f} {r['sigma_numerical_optimized']:10.4f} "
+                     f"{r['change_analytic_percent']:8.1f} {r['change_numerical_percent']:7.1f}")
+    return "\n".join(lines)

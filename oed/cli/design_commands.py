@@ -1,0 +1,92 @@
+"""Sub-commands of ``thrust-oed`` provided by the designer package."""
+
+from __future__ import annotations
+
+import sys
+
+from oed.scenario import CRITERIA, OPTIMIZE
+
+
+def _schedule(args) -> int:
+    from oed.design.schedule import format_table, schedule
+
+    params = args.parameters.split(",") if args.parameters else None
+    result = schedule(args.scenario, out=args.out, criterion=args.criterion, parameters=params,
+                      optimize=args.optimize, seed=args.seed, multistart=args.multistart,
+                      figures=not args.no_figures)
+    print(f"scenario {result['scenario']}: optimised {result['optimize']} -> {args.out}/result.json")
+    print(format_table(result))
+    if not result["success"]:
+        print(f"warning: the optimiser did not converge: {result['solver_status']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _scenarios(args) -> int:
+    from oed.scenario import BUILTIN_SCENARIOS, load_scenario
+
+    if args.name:
+        if args.name not in BUILTIN_SCENARIOS:
+            load_scenario(args.name)  # raises the clear error
+        print(BUILTIN_SCENARIOS[args.name].strip())
+        return 0
+    for name in BUILTIN_SCENARIOS:
+        sc = load_scenario(name)
+        print(f"{name:18s} T = {sc.maneuver.duration_h:g} h, segments {list(map(list, sc.maneuver.segments_h))} h, "
+              f"{sc.measurement_count} measurements")
+    return 0
+
+
+def _trade(args) -> int:
+    from inference.workflows.trade import trade
+
+    params = args.parameters.split(",") if args.parameters else None
+    res = trade(args.scenario, args.vary, out=args.out, optimize=args.optimize, parameters=params,
+                infer=args.infer, ensemble_size=args.ensemble, seed=args.seed, method=args.method)
+    print(f"trade of {res['key']} for {res['scenario']} -> {args.out}/trade.json")
+    for kind, fits in res["power_law"].items():
+        for p, fit in fits.items():
+            print(f"  {kind:16s} {p:5s} sigma ~ x^{fit['exponent']:+.3f}  (R^2 = {fit['r2']:.3f})")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "schedule",
+        help="optimise measurement times and/or thrust-segment timing (seed 001)",
+        description="Minimise the posterior uncertainty of the thrust (seed 001, Eqs. 6-7) over the "
+        "measurement times and/or the thrust-segment timing, with a certified lower bound.",
+    )
+    p.add_argument("scenario", help="scenario TOML file or built-in name (see `thrust-oed scenarios`)")
+    p.add_argument("--criterion", choices=CRITERIA, help="A (trace), D (log det) or variance (one parameter)")
+    p.add_argument("--parameters", help="comma-separated parameters the criterion covers (default: all thrust "
+                   "segments), e.g. a2")
+    p.add_argument("--optimize", choices=OPTIMIZE, help="what to optimise (default: the scenario's design.optimize)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random multistarts")
+    p.add_argument("--multistart", type=int, help="number of random starts (default: design.multistart)")
+    p.add_argument("--no-figures", action="store_true", help="write result.json only")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(handler=_schedule)
+
+    t = sub.add_parser(
+        "trade",
+        help="sweep a scenario quantity and fit sigma ~ x^k (seed 000, Figs. 11-13)",
+        description="Sweep one scenario key (maneuver.duration_h, measurements.count, measurements.interval_min, "
+        "maneuver.segments, orbit.altitude_km, measurements.sigma_m, measurements.min_spacing_min, "
+        "maneuver.true_acceleration_um_s2, ...) with the analytic model and fit a power law on log-log axes.",
+    )
+    t.add_argument("scenario", help="scenario TOML file or built-in name")
+    t.add_argument("--vary", required=True, metavar="KEY=V1,V2,...", help="the key and its values")
+    t.add_argument("--optimize", action="store_true", help="also optimise the schedule at every point")
+    t.add_argument("--parameters", help="comma-separated parameters to report (default: drag and thrusts)")
+    t.add_argument("--infer", action="store_true", help="also run the full inference on brahe data at every point")
+    t.add_argument("--ensemble", type=int, default=1000, help="ensemble size with --infer (default 1000)")
+    t.add_argument("--seed", type=int, default=0, help="truth and ensemble seed with --infer")
+    t.add_argument("--method", default="ensemble", choices=("ensemble", "es-mda", "linearized", "batch"),
+                   help="inference method with --infer (default ensemble, seed 000's)")
+    t.add_argument("--out", required=True, help="output folder")
+    t.set_defaults(handler=_trade)
+
+    q = sub.add_parser("scenarios", help="list the built-in scenarios or print one as TOML")
+    q.add_argument("name", nargs="?", help="print this built-in scenario as TOML")
+    q.set_defaults(handler=_scenarios)

@@ -1,0 +1,216 @@
+"""Command handlers: turn the parsed command line into calls of the workflows and print the
+terminal summary.  The only code besides :mod:`oed.cli` that reads ``argparse`` results."""
+
+from __future__ import annotations
+
+import math
+
+from inference.estimation.ensemble import infer
+from inference.noise.calibration import (
+    SEED000_TABLE3,
+    calibrate_gp,
+    write_calibration_outputs,
+)
+from inference.truth.simulate import (
+    load_times_file,
+    simulate_truth,
+    write_truth_outputs,
+)
+from inference.workflows.demo import demo
+from inference.workflows.diagnose import DiagnosisSettings, diagnose
+from inference.workflows.montecarlo import montecarlo
+from inference.workflows.verify import format_verify, verify
+from oed.parameters import model_parameters, parameter_group, thrust_name
+from oed.results import output_dir
+from oed.scenario import load_scenario
+
+
+def run_calibrate(args) -> int:
+    """Handler of ``thrust-oed calibrate``."""
+    from oed.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    cal = calibrate_gp(
+        scenario,
+        degree=args.degree,
+        reference_degree=args.reference_degree,
+        hours=args.hours,
+        step_s=args.step,
+        max_lag_s=args.max_lag,
+        progress=True,
+        error=args.error,
+        bands_cpr=_int_list(args.bands, "--bands"),
+        kinds=_kinds_arg(args.kernel),
+    )
+    f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
+    files = write_calibration_outputs(cal, args.out, orbit_frequency_hz=f_orb, scenario=scenario)
+    print(f"calibrate {scenario.name}: degree {cal.series.degree} vs {cal.series.reference_degree}, "
+          f"{cal.hours:g} h at {cal.step_s:g} s ({cal.series.times_s.size} samples), {cal.runtime_s:.1f} s")
+    for f, (ts, tl) in zip(cal.fits, zip(*SEED000_TABLE3.values())):
+        print(f"  {f.axis:12s} scale {f.scale_um_s2:6.3f} um/s^2  length {f.length_s:5.1f} s   "
+              f"(seed 000 Table 3: {ts:.3f} / {tl:.1f} s)")
+    if cal.error == "gravity":
+        for axis, b in cal.orbital_band_power(f_orb).items():
+            print(f"  {axis:12s} near the orbital frequencies the EQ kernel has {b['eq_over_measured']:.1f}x the "
+                  "measured power")
+    else:
+        print(f"  short kernels {', '.join(cal.kinds)}; low-frequency bands (scale um/s^2, R/T/N):")
+        for f, L, sc in cal.bands:
+            print(f"    {f:g} cpr (length {L:.0f} s): " + " / ".join(f"{x:.3f}" for x in sc))
+    print(cal.toml_snippet().rstrip())
+    for p in files.values():
+        print(f"  wrote {p}")
+    return 0
+
+
+def _int_list(text: str, name: str) -> list[int]:
+    try:
+        vals = [int(x) for x in str(text).split(",") if x.strip() != ""]
+    except ValueError:
+        raise ValueError(f"{name}: expected comma-separated integers (cycles per revolution), got {text!r}") from None
+    if not vals:
+        raise ValueError(f"{name}: expected at least one band, got {text!r}")
+    return vals
+
+
+def _kinds_arg(text: str):
+    if text == "auto":
+        return "auto"
+    kinds = tuple(x.strip() for x in str(text).split(","))
+    if len(kinds) != 3 or any(k not in ("eq", "deq") for k in kinds):
+        raise ValueError(f"--kernel: expected 'auto' or three of eq/deq separated by commas (R,T,N), got {text!r}")
+    return kinds
+
+
+def run_demo(args) -> int:
+    demo(args.scenario, out=args.out, ensemble_size=args.ensemble, seed=args.seed)
+    return 0
+
+
+def run_diagnose(args) -> int:
+    """``thrust-oed diagnose SCENARIO MEASUREMENTS --out DIR``."""
+    from oed.measurements import read_measurements
+    from oed.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    meas = read_measurements(args.measurements, scenario)
+    out = output_dir(args.out)
+    settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps)
+    true = scenario.maneuver.true_acceleration_um_s2 if getattr(args, "truth_thrust", False) else None
+    result, _ = diagnose(scenario, meas.times_s, meas.positions_m, out, settings=settings, degree=args.degree,
+                         step_s=args.step, true_thrust_um_s2=true, verbose=True)
+    named = ", ".join(result["named_effects"]) or "none"
+    print(f"named effects: {named}; unexplained: {', '.join(result['unexplained']) or 'none'}; "
+          f"gap chi2/dof: {' -> '.join(f'{g:.3f}' for g in result['gap'])} "
+          f"(bounds {result['gap_bounds'][0]:.3f}..{result['gap_bounds'][1]:.3f}); wrote {out}")
+    return 0
+
+
+def run_infer(args) -> int:
+    """Handler of ``thrust-oed infer``: writes posterior.json, posterior_ensemble.csv and
+    the figures into ``--out``."""
+
+    from inference.workflows.plots import write_figures
+    from oed.measurements import read_measurements
+
+    scenario = load_scenario(args.scenario)
+    if args.ensemble is not None and args.ensemble < 2:
+        raise ValueError(f"--ensemble: an ensemble needs at least 2 members, got {args.ensemble}")
+    if args.iterations < 1:
+        raise ValueError(f"--iterations: expected at least 1, got {args.iterations}")
+    if args.seed is not None and args.seed < 0:
+        raise ValueError(f"--seed: expected a non-negative integer, got {args.seed}")
+    out = output_dir(args.out)
+    meas = read_measurements(args.measurements, scenario)
+    post = infer(scenario, meas, ensemble_size=args.ensemble, seed=args.seed, method=args.method,
+                 progress=not args.no_progress, degree=args.degree, step_s=args.step,
+                 chunk_size=args.chunk, iterations=args.iterations)
+    files = post.write(out)
+    truth = _truth_values(args, scenario)
+    files.update(write_figures(post, out, truth=truth, sigma_m=scenario.measurements.sigma_m,
+                               segments_s=scenario.maneuver.segments_s))
+    how = (f"Gauss-Newton, {post.extra.get('iterations')} iterations" if post.method in ("linearized", "batch")
+           else f"{post.ensemble_size} members")
+    print(f"infer {scenario.name} ({post.method}): {how}, {post.measurement_count} measurements, "
+          f"seed {post.seed}, {post.wall_time_s:.1f} s")
+    for n in post.parameters:
+        if parameter_group(n) in ("drag", "thrust"):
+            mu, sd = post.estimate(n)
+            print(f"  {n:>5s} = {mu:8.3f} +/- {sd:.3f} um/s^2")
+    if post.nis is not None:
+        nd = post.nis
+        print(f"  NIS = {nd.value:.1f} (d = {nd.dof}, {100 * nd.confidence:g}% interval "
+              f"[{nd.lower:.1f}, {nd.upper:.1f}]{'' if nd.consistent else ', INCONSISTENT'})")
+    for p in files.values():
+        print(f"  wrote {p}")
+    return 0
+
+
+def _truth_values(args, scenario) -> dict | None:
+    """True values for the figures: ``--truth truth.json`` or the scenario's true thrust."""
+    truth: dict = {}
+    acc = scenario.maneuver.true_acceleration_um_s2
+    if acc is not None:
+        truth.update({thrust_name(k): float(a) for k, a in enumerate(acc)})
+    path = getattr(args, "truth", None)
+    if path:
+        from oed.results import read_json
+
+        t = read_json(path)
+        if "true_mean_along_track_drag_um_s2" in t:
+            truth["drag"] = float(t["true_mean_along_track_drag_um_s2"])
+        if "true_acceleration_um_s2" in t:
+            truth.update({thrust_name(k): float(a) for k, a in enumerate(t["true_acceleration_um_s2"])})
+        if "initial_state" in t:
+            x = list(t["initial_state"]["position_m"]) + list(t["initial_state"]["velocity_m_s"])
+            truth.update(dict(zip(model_parameters(0).names[:6], x)))
+    return truth or None
+
+
+def run_montecarlo(args) -> int:
+    res = montecarlo(args.scenario, variant=args.variant, samples=args.samples, out=args.out,
+                     ensemble_size=args.ensemble, seed=args.seed, executor=args.executor, workers=args.workers,
+                     method=args.method)
+    s = res["summary"]
+    print(f"montecarlo {res['variant']} ({s.get('count', 0)} of {res['samples_requested']} samples, "
+          f"{res['computed_now']} computed now, {res['reused']} resumed) -> {args.out}/montecarlo.json")
+    if s.get("count"):
+        print(f"normalised error: mean {s['mean']:+.3f}, std {s['std']:.3f} (seed 000: {res['seed000']['mean']:+.3f}, "
+              f"{res['seed000']['std']:.3f}); coverage 1/2/3 sigma "
+              + ", ".join(f"{s['coverage'][k]:.3f}" for k in ('1sigma', '2sigma', '3sigma')))
+    if res["failed"]:
+        print(f"failed samples (id: seed): {res['failed']}")
+        return 1
+    return 0
+
+
+def run_simulate(args) -> int:
+    """Handler of ``thrust-oed simulate``."""
+    from oed.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    times = None
+    sched = getattr(args, "schedule", None) or getattr(args, "times", None)
+    if sched:
+        times = load_times_file(sched, scenario)
+    truth = simulate_truth(scenario, times_s=times, seed=args.seed)
+    files = write_truth_outputs(truth, args.out)
+    print(
+        f"simulate {scenario.name}: {truth.times_s.size} measurements over {truth.duration_s / 3600:.3g} h, "
+        f"sigma {truth.noise_sigma_m:.4g} m/axis, seed {truth.seed}; "
+        f"true mean along-track drag {truth.mean_along_track_drag_um_s2:.3f} um/s^2; "
+        f"propagation {truth.runtime_s:.1f} s"
+    )
+    for p in files.values():
+        print(f"  wrote {p}")
+    return 0
+
+
+def run_verify(args) -> int:
+    from oed.results import read_json
+
+    sched = read_json(args.schedule) if args.schedule else None
+    res = verify(args.scenario, schedule_result=sched, out=args.out, ensemble_size=args.ensemble, seed=args.seed)
+    print(f"verify {res['scenario']} ({res['ensemble_size']} members) -> {args.out}/verify.json  [um/s^2]")
+    print(format_verify(res))
+    return 0

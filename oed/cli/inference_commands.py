@@ -1,0 +1,219 @@
+"""Sub-commands of ``thrust-oed`` provided by the inference package.
+
+Each ``add_*`` function declares its arguments; the handler imports the heavy modules
+only when the command runs.
+"""
+
+from __future__ import annotations
+
+
+def _run_simulate(args) -> int:
+    from oed.cli.handlers import run_simulate
+
+    return run_simulate(args)
+
+
+def add_simulate(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="simulate GPS position measurements with the high-fidelity brahe truth model",
+        description="Propagate the scenario with brahe (JGM-3 70x70, NRLMSISE-00, SRP with eclipses, Sun, "
+        "Moon, the thrust along h x r; seed 000 Section 4) and write noisy GCRF positions "
+        "(measurements.csv, measurements.oem), truth.json (incl. the true along-track-averaged drag) "
+        "and truth.png.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument(
+        "--schedule",
+        metavar="FILE",
+        help="measurement times: a result.json with 'measurement_times_s', or a text file of times in s "
+        "(default: the scenario's uniform schedule)",
+    )
+    group.add_argument("--times", metavar="FILE", help="alias of --schedule")
+    p.add_argument("--seed", type=int, default=None, help="noise seed (default: the scenario's truth.seed)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(handler=_run_simulate)
+
+
+def _run_calibrate(args) -> int:
+    from oed.cli.handlers import run_calibrate
+
+    return run_calibrate(args)
+
+
+def add_calibrate(sub) -> None:
+    p = sub.add_parser(
+        "calibrate",
+        help="fit the Gaussian-process kernels of the modelling error (seed 000 Sections 5-6)",
+        description="Propagate a nearby orbit with brahe (degree-70 gravity), compute the acceleration error of "
+        "a degree-N field against degree 70 along it in radial / along-track / cross-track, and fit the "
+        "exponentiated-quadratic kernel (Eq. 10 of seed 000) per axis. Writes gp_kernel.json and gp_kernel.png.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
+    p.add_argument("--degree", type=int, default=None, help="degree of the inference model's gravity "
+                   "(default: the scenario's inference.dynamics.gravity_degree, 30)")
+    p.add_argument("--reference-degree", type=int, default=70, help="degree of the reference field (default 70)")
+    p.add_argument("--hours", type=float, default=None,
+                   help="length of the calibration arc, h (default: the maneuver duration)")
+    p.add_argument("--step", type=float, default=5.0, help="sampling interval of the error, s (default 5)")
+    p.add_argument("--max-lag", type=float, default=60.0, help="largest lag used in the kernel fit, s (default 60)")
+    p.add_argument("--error", choices=("gravity", "full"), default="gravity",
+                   help="what to calibrate on: 'gravity' (seed 000: the truncation error only) or 'full' (the "
+                   "whole model error: truncation, Sun, Moon, SRP and drag varying around the orbit, with "
+                   "low-frequency band terms; writes scenario_calibrated.toml)")
+    p.add_argument("--kernel", default="deq,deq,deq", help="--error full: short kernel per axis, three of eq/deq "
+                   "as R,T,N (default deq,deq,deq: the bands alone carry the power below the top band), or 'auto' "
+                   "(deq where an EQ kernel overstates the lowest band twofold)")
+    p.add_argument("--bands", default="0,1,2,3", help="--error full: band centres in cycles per revolution "
+                   "(default 0,1,2,3)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(handler=_run_calibrate)
+
+
+def _run_infer(args) -> int:
+    from oed.cli.handlers import run_infer
+
+    return run_infer(args)
+
+
+def add_infer(sub) -> None:
+    p = sub.add_parser(
+        "infer",
+        help="infer thrust, drag and the initial state from position measurements (ensemble Kalman update)",
+        description="Seed 000 Algorithm 1: sample the Section 6 prior, propagate every member with the "
+        "low-fidelity dynamics (truncated gravity, constant drag, thrust, Gaussian-process modelling error), "
+        "update with the ensemble Kalman gain. Writes posterior.json, posterior_ensemble.csv, "
+        "posterior_marginals.png, thrust_drag_scatter.png and fit_residuals.png.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
+    p.add_argument("measurements", metavar="MEASUREMENTS", help="measurements.csv (time_s,x_m,y_m,z_m) or CCSDS OEM")
+    p.add_argument("--ensemble", type=int, default=None, metavar="N",
+                   help="ensemble size (default: the scenario's inference.ensemble_size, 2500)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's inference.seed)")
+    p.add_argument("--method", choices=["ensemble", "es-mda", "linearized", "batch"], default="ensemble",
+                   help="ensemble: the single ensemble Kalman update of seed 000 (default); es-mda: "
+                   "iterated updates with inflated noise (ES-MDA), more robust to nonlinearity")
+    p.add_argument("--iterations", type=int, default=4, help="ES-MDA updates (default 4)")
+    p.add_argument("--degree", type=int, default=None, help="gravity degree of the forward model "
+                   "(default: inference.dynamics.gravity_degree)")
+    p.add_argument("--step", type=float, default=None, metavar="S", help="integration step, s (default: inference.step_s)")
+    p.add_argument("--chunk", type=int, default=None, metavar="N", help="members per propagation batch "
+                   "(default: inference.chunk_size)")
+    p.add_argument("--truth", metavar="TRUTH.json", default=None, help="truth.json of 'thrust-oed simulate', "
+                   "to mark the true values in the figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(handler=_run_infer)
+
+
+def _run_verify(args) -> int:
+    from oed.cli.handlers import run_verify
+
+    return run_verify(args)
+
+
+def add_verify(sub) -> None:
+    p = sub.add_parser(
+        "verify",
+        help="check the designer's predicted sigmas against full inference on brahe data (seed 001 Tables 1-3)",
+        description="Simulate brahe truth data at the uniform and the optimised schedules, run the ensemble "
+        "Kalman update on each with the information the analytic model assumes (Gaussian prior of seed 001 "
+        "Eq. 8, radial/along-track deviations, no modelling error) and print analytical beside numerical sigmas. "
+        "Writes verify.json and pseudoinverse_check.png.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
+    p.add_argument("--schedule", metavar="RESULT_JSON", help="result.json of `thrust-oed schedule` "
+                   "(default: optimise now)")
+    p.add_argument("--ensemble", type=int, default=5000, help="ensemble size (default 5000: at 2500 the Monte "
+                   "Carlo error of a reduction is ~2 percentage points)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the ensemble")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(handler=_run_verify)
+
+
+def _run_demo(args) -> int:
+    from oed.cli.handlers import run_demo
+
+    return run_demo(args)
+
+
+def add_demo(sub) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="the whole story on a built-in scenario: optimise, simulate, infer, compare",
+        description="Optimise the schedule, simulate brahe truth data for the uniform and the optimised "
+        "schedules, infer the thrust on both and print predicted vs inferred; writes figures and report.md.",
+    )
+    p.add_argument("scenario", nargs="?", default="single-segment", metavar="SCENARIO",
+                   help="scenario TOML file or built-in name (default single-segment)")
+    p.add_argument("--ensemble", type=int, default=1000, help="ensemble size (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the ensemble")
+    p.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
+    p.set_defaults(handler=_run_demo)
+
+
+def _run_diagnose(args) -> int:
+    from oed.cli.handlers import run_diagnose
+
+    return run_diagnose(args)
+
+
+def add_diagnose(sub) -> None:
+    p = sub.add_parser(
+        "diagnose",
+        help="find the missing effect: fit the base model, screen candidate effects, confirm and add them",
+        description="Gauss-Newton fit of the seed 000 low-fidelity model in the metric of measurement noise plus "
+        "GP modelling error; the gap (chi^2/dof, whiteness, R/S/W residuals and periodogram); score-test screening "
+        "of the registered candidate effects (inference.dynamics.effects) with Holm correction; confirmation by likelihood "
+        "ratio, BIC, plausibility, correlation and held-out prediction; loop until the gap closes. Writes "
+        "diagnosis.json, report.md, residuals.png, periodogram.png and gap.png.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
+    p.add_argument("measurements", metavar="MEASUREMENTS", help="measurement file (CSV time_s,x_m,y_m,z_m or CCSDS OEM)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--alpha", type=float, default=0.01, help="family-wise significance level (default 0.01)")
+    p.add_argument("--max-steps", type=int, default=4, help="most effects added (default 4)")
+    p.add_argument("--degree", type=int, default=None, help="model gravity degree (default: the scenario's)")
+    p.add_argument("--step", type=float, default=None, help="maximum integration step, s (default 60)")
+    p.add_argument("--truth-thrust", action="store_true",
+                   help="report bias/sigma against the scenario's maneuver.true_acceleration_um_s2")
+    p.set_defaults(handler=_run_diagnose)
+
+
+def _run_montecarlo(args) -> int:
+    from oed.cli.handlers import run_montecarlo
+
+    return run_montecarlo(args)
+
+
+def add_montecarlo(sub) -> None:
+    p = sub.add_parser(
+        "montecarlo",
+        help="calibration of the thrust error bar by Monte Carlo (seed 000, Section 7.1)",
+        description="Draw maneuver lengths U(2, 16) h (thrust on for the first half) and thrusts U(0, 40) um/s^2 "
+        "(and the RAAN with --variant raan), simulate brahe data, infer, and compare the normalised errors with a "
+        "standard normal. Resumable: finished samples are kept in OUT/campaign/samples.",
+    )
+    p.add_argument("scenario", nargs="?", default="seed000-example", metavar="SCENARIO",
+                   help="base scenario (default seed000-example)")
+    p.add_argument("--variant", choices=("fixed", "raan"), default="fixed")
+    p.add_argument("--samples", type=int, default=500)
+    p.add_argument("--ensemble", type=int, default=None, help="ensemble size (default inference.ensemble_size)")
+    p.add_argument("--method", default="ensemble", help="inference method (default ensemble)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sample draws")
+    p.add_argument("--executor", default="local", help="local, serial, dask or dask=SCHEDULER_ADDRESS")
+    p.add_argument("--workers", type=int, default=None, help="local processes or LocalCluster workers")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (re-use it to resume)")
+    p.set_defaults(handler=_run_montecarlo)
+
+
+def register(sub) -> None:
+    """Add this package's sub-commands to the ``thrust-oed`` parser."""
+    add_simulate(sub)
+    add_calibrate(sub)
+    add_infer(sub)
+    add_verify(sub)
+    add_demo(sub)
+    add_montecarlo(sub)
+    add_diagnose(sub)

@@ -1,0 +1,1 @@
+"""oed.design.local."""

@@ -1,0 +1,71 @@
+"""Figures of the designer: the along-track measurement pseudoinverse (seed 001, Figs. 1-5)
+and the information-gain function over time."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from oed.design.information import measurement_pseudoinverse  # noqa: E402
+from oed.parameters import parameter_group
+
+__all__ = ["plot_pseudoinverse", "plot_information_gain"]
+
+_COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def _shade_segments(ax, segments_s):
+    for k, (a, b) in enumerate(np.asarray(segments_s)):
+        ax.axvspan(a / 3600, b / 3600, color=_COLORS[(k + 1) % len(_COLORS)], alpha=0.12, lw=0)
+
+
+def plot_pseudoinverse(path, problem, schedules: dict, segments_s=None, title: str = "") -> Path:
+    """Along-track elements of H^+ (seed 001, Eq. 10) for drag and each segment, one panel
+    per schedule (e.g. ``{"constant": tau_u, "optimised": tau_o}``); markers at the
+    measurement times, shading where each acceleration is active."""
+    seg_default = problem.segments_s if segments_s is None else segments_s
+    fig, axes = plt.subplots(len(schedules), 1, figsize=(8, 3.2 * len(schedules)), sharex=True, squeeze=False)
+    rows = [i for i, p in enumerate(problem.names) if parameter_group(p) in ("drag", "thrust")]
+    for ax, (label, item) in zip(axes[:, 0], schedules.items()):
+        tau, seg = (item if isinstance(item, tuple) else (item, seg_default))
+        tau = np.asarray(tau)
+        Hp = measurement_pseudoinverse(problem.H(tau, seg))
+        m = tau.size
+        for c, i in enumerate(rows):
+            ax.plot(tau / 3600, Hp[i, m:] * 1e3, "-o", ms=3, lw=1, color=_COLORS[c % len(_COLORS)],
+                    label=problem.names[i])
+        _shade_segments(ax, seg)
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_ylabel("along-track H$^+$ [(um/s$^2$)/km]")
+        ax.set_title(f"{label} schedule" + (f" - {title}" if title else ""), fontsize=10)
+        ax.legend(fontsize=8, ncol=len(rows))
+    axes[-1, 0].set_xlabel("time [h]")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_information_gain(path, t_s, gain, tau_s, segments_s, criterion: str) -> Path:
+    """Information-gain function (decrease of the criterion per unit measurement weight)
+    over time with the optimised measurement times marked."""
+    fig, ax = plt.subplots(figsize=(8, 3.4))
+    ax.plot(np.asarray(t_s) / 3600, gain, lw=1.2, label="information gain $-\\partial J/\\partial w(t)$")
+    g_at = np.interp(tau_s, t_s, gain)
+    ax.plot(np.asarray(tau_s) / 3600, g_at, "v", ms=5, color="C3", label="optimised measurement times")
+    _shade_segments(ax, segments_s)
+    ax.set_xlabel("time [h]")
+    ax.set_ylabel(f"gain in {criterion}-criterion")
+    ax.set_yscale("log")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
