@@ -34,6 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "CSV_HEADER",
     "MeasurementFileError",
+    "check_times",
     "Measurements",
     "read_measurements",
     "write_measurements_csv",
@@ -89,6 +90,60 @@ def measurement_vector(positions_m) -> np.ndarray:
 # --------------------------------------------------------------------------------------
 
 
+def check_times(times_s, name: str = "times_s", *, min_count: int = 1, duration_s: float | None = None,
+                nonnegative: bool = True, where=None, error: type = ValueError) -> np.ndarray:
+    """The one validator of measurement times (s since the scenario epoch).
+
+    Checks, in this order: convertible to a 1-D float array, at least ``min_count``
+    entries, finite, ``>= 0``, strictly increasing, and (with ``duration_s``) inside the
+    maneuver ``[0, duration_s]`` (tolerance :data:`TIME_TOLERANCE_S`).
+
+    Args:
+        times_s: the times.
+        name: what to call them in messages (a key, an option or a file name).
+        min_count: fewest times accepted.
+        nonnegative: reject times before the epoch (off for files read without a scenario).
+        duration_s: the maneuver length T, or ``None`` for no upper limit.
+        where: optional per-entry labels for messages (e.g. ``["line 2", ...]``).
+        error: exception class raised (a ``ValueError`` subclass).
+
+    Returns:
+        The times as a float array of shape ``(m,)``.
+
+    Example:
+        >>> check_times([0.0, 600.0, 600.0])
+        Traceback (most recent call last):
+        ...
+        ValueError: times_s: entry 3: duplicate time: 600 s after 600 s (times must be strictly increasing)
+    """
+    try:
+        t = np.asarray(times_s, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise error(f"{name}: expected an array of times in seconds, got {times_s!r}") from None
+    label = (lambda i: where[i]) if where is not None else (lambda i: f"entry {i + 1}")
+    if t.size < min_count:
+        raise error(f"{name}: {t.size} time(s); at least {min_count} are needed")
+    bad = np.nonzero(~np.isfinite(t))[0]
+    if bad.size:
+        raise error(f"{name}: {label(int(bad[0]))}: NaN or infinite time")
+    neg = np.nonzero(t < -TIME_TOLERANCE_S)[0] if nonnegative else ()
+    if len(neg):
+        i = int(neg[0])
+        raise error(f"{name}: {label(i)}: time {t[i]:g} s is before the scenario epoch (times must be >= 0 s)")
+    gaps = np.diff(t)
+    back = np.nonzero(gaps <= 0.0)[0]
+    if back.size:
+        i = int(back[0]) + 1
+        kind = "duplicate time" if gaps[i - 1] == 0.0 else "time goes backwards"
+        raise error(f"{name}: {label(i)}: {kind}: {t[i]:g} s after {t[i - 1]:g} s (times must be strictly increasing)")
+    if duration_s is not None:
+        out = np.nonzero(t > duration_s + TIME_TOLERANCE_S)[0]
+        if out.size:
+            i = int(out[0])
+            raise error(f"{name}: {label(i)}: time {t[i]:g} s lies outside the maneuver [0, {duration_s:g}] s")
+    return t
+
+
 def _validate(
     times_s: np.ndarray,
     positions_m: np.ndarray,
@@ -104,17 +159,15 @@ def _validate(
             f"{source}: only {n} measurement row(s); at least {min_rows} are needed"
         )
     for i in range(n):
-        if not math.isfinite(times_s[i]) or not np.all(np.isfinite(positions_m[i])):
+        if not np.all(np.isfinite(positions_m[i])):
             raise MeasurementFileError(f"{source}: {where[i]}: NaN or infinite value")
-    gaps = np.diff(times_s)
-    bad = np.nonzero(gaps <= 0.0)[0]
-    if bad.size:
-        i = int(bad[0]) + 1
-        kind = "duplicate time" if gaps[i - 1] == 0.0 else "time goes backwards"
-        raise MeasurementFileError(
-            f"{source}: {where[i]}: {kind}: {times_s[i]!r} s after {times_s[i - 1]!r} s "
-            f"(times must be strictly increasing)"
-        )
+    try:
+        check_times(times_s, source, min_count=min_rows, where=where, nonnegative=scenario is not None,
+                    duration_s=None if scenario is None else scenario.maneuver.duration_s, error=MeasurementFileError)
+    except MeasurementFileError as exc:
+        if scenario is not None and "outside the maneuver" in str(exc):
+            raise MeasurementFileError(f"{exc} of scenario '{scenario.name}'") from None
+        raise
     norms = np.linalg.norm(positions_m, axis=1)
     km = np.nonzero(norms < KM_LIKE_NORM_M)[0]
     if km.size:
@@ -129,15 +182,6 @@ def _validate(
         raise MeasurementFileError(
             f"{source}: {where[i]}: |r| = {norms[i]:.6g} m is inside the Earth"
         )
-    if scenario is not None:
-        T = scenario.maneuver.duration_s
-        out = np.nonzero((times_s < -TIME_TOLERANCE_S) | (times_s > T + TIME_TOLERANCE_S))[0]
-        if out.size:
-            i = int(out[0])
-            raise MeasurementFileError(
-                f"{source}: {where[i]}: time {times_s[i]!r} s lies outside the maneuver [0, {T}] s "
-                f"of scenario '{scenario.name}'"
-            )
 
 
 # --------------------------------------------------------------------------------------
