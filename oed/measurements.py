@@ -35,7 +35,7 @@ __all__ = [
     "CSV_HEADER",
     "MeasurementFileError",
     "check_times",
-    "Measurements",
+    "MeasuredPositions",
     "read_measurements",
     "write_measurements_csv",
     "write_measurements_oem",
@@ -54,7 +54,7 @@ class MeasurementFileError(ValueError):
 
 
 @dataclass(frozen=True)
-class Measurements:
+class MeasuredPositions:
     """Position measurements (Eq. 3 of seed 000).
 
     Attributes:
@@ -296,7 +296,7 @@ def _read_oem(path: Path, text: str, scenario: "Scenario | None"):
 
 def read_measurements(
     path: str | Path, scenario: "Scenario | None" = None, *, min_rows: int = MIN_ROWS
-) -> Measurements:
+) -> MeasuredPositions:
     """Read position measurements from the native CSV or a CCSDS OEM file.
 
     Args:
@@ -307,7 +307,7 @@ def read_measurements(
         min_rows: fewest measurements accepted (default 2).
 
     Returns:
-        :class:`Measurements` with ``times_s`` (m,) in s and ``positions_m`` (m, 3) in m.
+        :class:`MeasuredPositions` with ``times_s`` (m,) in s and ``positions_m`` (m, 3) in m.
 
     Raises:
         FileNotFoundError: no such file.
@@ -334,7 +334,7 @@ def read_measurements(
     _validate(times, pos, where, str(path), scenario, min_rows)
     if scenario is not None:
         epoch = scenario.orbit.epoch
-    return Measurements(times, pos, str(path), epoch)
+    return MeasuredPositions(times, pos, str(path), epoch)
 
 
 def _check_arrays(times_s, positions_m) -> tuple[np.ndarray, np.ndarray]:

@@ -16,7 +16,7 @@ import pytest
 from inference.estimation.ensemble import infer, measurement_vector
 from inference.estimation.posterior import read_posterior
 from inference.estimation.priors import two_body_j2_acceleration
-from oed.measurements import Measurements, write_measurements_csv
+from oed.measurements import MeasuredPositions, write_measurements_csv
 from oed.results import read_json
 from oed.scenario import load_scenario
 
@@ -86,7 +86,7 @@ def _synthetic(scenario, psi_true, seed=5):
     fm = J2ForwardModel(scenario, times)
     pos = fm.propagate(np.asarray(psi_true)[None])[0]
     rng = np.random.default_rng(seed)
-    return fm, Measurements(times, pos + rng.normal(0.0, scenario.measurements.sigma_m, pos.shape), "synthetic")
+    return fm, MeasuredPositions(times, pos + rng.normal(0.0, scenario.measurements.sigma_m, pos.shape), "synthetic")
 
 
 def _true_psi(scenario):
@@ -98,7 +98,7 @@ def _true_psi(scenario):
 def test_measurement_vector_order_is_eq3():
     P = np.arange(12.0).reshape(1, 4, 3)  # one member, 4 times, xyz
     assert measurement_vector(P)[0].tolist() == [0, 3, 6, 9, 1, 4, 7, 10, 2, 5, 8, 11]
-    m = Measurements(np.arange(4.0), P[0])
+    m = MeasuredPositions(np.arange(4.0), P[0])
     assert np.array_equal(measurement_vector(P[0]), m.measurement_vector())
 
 
@@ -159,7 +159,7 @@ def test_bad_inputs_name_the_input(short_scenario):
     with pytest.raises(ValueError, match="another scenario"):
         infer(other, meas, ensemble_size=10, forward=fm, progress=False)
     # times beyond the maneuver
-    late = Measurements(meas.times_s + 3 * 3600.0, meas.positions_m, "late")
+    late = MeasuredPositions(meas.times_s + 3 * 3600.0, meas.positions_m, "late")
     with pytest.raises(ValueError, match="outside the maneuver"):
         infer(sc, late, ensemble_size=10, forward=fm, progress=False)
 

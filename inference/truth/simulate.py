@@ -277,10 +277,10 @@ class TruthResult:
         return self.states[:, :3]
 
     def measurements(self):
-        """The noisy positions as :class:`oed.measurements.Measurements`."""
-        from oed.measurements import Measurements
+        """The noisy positions as :class:`oed.measurements.MeasuredPositions`."""
+        from oed.measurements import MeasuredPositions
 
-        return Measurements(self.times_s.copy(), self.measured_positions_m.copy(), f"truth:{self.scenario_name}", self.epoch)
+        return MeasuredPositions(self.times_s.copy(), self.measured_positions_m.copy(), f"truth:{self.scenario_name}", self.epoch)
 
     def to_json_dict(self) -> dict:
         return {

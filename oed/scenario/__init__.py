@@ -31,7 +31,7 @@ __all__ = [
     "Orbit",
     "Spacecraft",
     "Maneuver",
-    "Measurements",
+    "MeasurementPlan",
     "Prior",
     "Design",
     "InferenceSettings",
@@ -202,7 +202,7 @@ class Maneuver:
 
 
 @dataclass(frozen=True)
-class Measurements:
+class MeasurementPlan:
     """Measurement plan: exactly one of ``count`` (uniform, both ends included),
     ``interval_min`` (every interval from t = 0 up to T) or ``times_s`` (explicit)."""
 
@@ -323,7 +323,7 @@ class Scenario:
     orbit: Orbit
     spacecraft: Spacecraft
     maneuver: Maneuver
-    measurements: Measurements
+    measurements: MeasurementPlan
     prior: Prior
     design: Design = field(default_factory=Design)
     inference: InferenceSettings = field(default_factory=InferenceSettings)
@@ -516,7 +516,7 @@ def _parse_maneuver(t: dict) -> Maneuver:
     return Maneuver(T, segs, true_acc, estimate_drag)
 
 
-def _parse_measurements(t: dict, T_h: float) -> Measurements:
+def _parse_measurements(t: dict, T_h: float) -> MeasurementPlan:
     _check_keys(t, {"count", "interval_min", "times_s", "min_spacing_min", "sigma_m", "blackout_h"}, "measurements.")
     given = [k for k in ("count", "interval_min", "times_s") if k in t]
     if len(given) != 1:
@@ -568,7 +568,7 @@ def _parse_measurements(t: dict, T_h: float) -> Measurements:
                 f"measurements.times_s[{i + 1}]: {arr[i + 1]} s follows {arr[i]} s by {gaps[i]:.3f} s, "
                 f"less than min_spacing_min = {spacing} min (times must be increasing)"
             )
-    return Measurements(sigma, spacing, count, interval, times, blackout)
+    return MeasurementPlan(sigma, spacing, count, interval, times, blackout)
 
 
 def _parse_prior(t: dict) -> Prior:
