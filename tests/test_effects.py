@@ -23,8 +23,8 @@ from inference.dynamics.effects import (
 from inference.dynamics.linearization import (
     Linearization,
     measurement_vector,
-    step_average_covariance,
 )
+from inference.noise.kernels import AxisKernel
 from oed.scenario import load_scenario
 
 
@@ -113,7 +113,7 @@ def test_shadow_matches_brahe_conical(bh):
 def test_step_average_covariance_closed_form():
     t0 = np.array([0.0, 60.0, 120.0, 200.0])
     h = np.array([60.0, 60.0, 80.0, 40.0])
-    C = step_average_covariance(t0, h, 4.0, 25.0)
+    C = AxisKernel("eq", 4.0, 25.0).step_average_covariance(t0, h)
     # brute-force double average of the Eq. 10 kernel
     q = (np.arange(400) + 0.5) / 400
     for i in range(4):

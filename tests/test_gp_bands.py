@@ -11,14 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from inference.noise.kernels import (
-    Band,
-    ProcessNoise,
-    band_kernel,
-    kernel,
-    sample_autocovariance,
-    step_average_covariance,
-)
+from inference.noise.kernels import AxisKernel, Band, axis_kernels, scenario_kernels
+from inference.noise.sampling import ProcessNoise, sample_autocovariance
 
 F1 = 1.0 / 5600.0  # one cycle per 5600 s revolution
 
@@ -27,10 +21,10 @@ def test_band_kernel_closed_form():
     b = Band(F1, 5600.0, 0.7)
     lags = np.array([0.0, 1400.0, 2800.0, 5600.0])
     expected = 0.49 * np.exp(-0.5 * (lags / 5600.0) ** 2) * np.cos(2 * math.pi * lags / 5600.0)
-    np.testing.assert_allclose(band_kernel(lags, b), expected, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(b.value(lags), expected, rtol=1e-12, atol=1e-15)
     # added to the short kernel
-    np.testing.assert_allclose(kernel("deq", lags, 2.0, 40.0, 0.0, (b,)),
-                               kernel("deq", lags, 2.0, 40.0) + expected, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(AxisKernel("deq", 2.0, 40.0, 0.0, (b,)).value(lags),
+                               AxisKernel("deq", 2.0, 40.0).value(lags) + expected, rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("bad", [dict(frequency_hz=-1.0, length_s=1.0, scale_um_s2=1.0),
@@ -46,14 +40,14 @@ def test_sampler_reproduces_band_covariance():
     P/2, P: a 1 cpr band of length P (and a 0 cpr one on another axis)."""
     t = np.arange(0.0, 4 * 5600.0, 100.0)
     bands = ((F1, 5600.0, (0.0, 0.7, 0.0)), (0.0, 5600.0, (0.5, 0.0, 0.0)))
-    pn = ProcessNoise(t, (0.0, 0.0, 0.0), (30.0, 30.0, 30.0), dtype=np.float64, bands=bands)
+    pn = ProcessNoise(t, axis_kernels((0.0, 0.0, 0.0), (30.0, 30.0, 30.0), bands=bands), dtype=np.float64)
     x = pn.members(7, range(4000))
     assert np.all(x[:, :, 2] == 0.0)
     for axis, b in ((1, Band(F1, 5600.0, 0.7)), (0, Band(0.0, 5600.0, 0.5))):
         lags = np.array([0.0, 1400.0, 2800.0, 5600.0])
         j = np.round(lags / 100.0).astype(int)
         c = sample_autocovariance(x[:, :, axis], int(j.max()))[j]
-        np.testing.assert_allclose(c, band_kernel(lags, b), atol=0.06 * b.scale_um_s2**2, err_msg=f"axis {axis}")
+        np.testing.assert_allclose(c, b.value(lags), atol=0.06 * b.scale_um_s2**2, err_msg=f"axis {axis}")
 
 
 def test_step_average_covariance_with_bands_matches_double_integral():
@@ -62,10 +56,11 @@ def test_step_average_covariance_with_bands_matches_double_integral():
     starts = np.array([0.0, 60.0, 120.0, 3000.0])
     h = np.array([60.0, 60.0, 45.0, 60.0])
     bands = (Band(0.0, 5600.0, 0.4), Band(2 * F1, 5600.0, 1.0))
-    C = step_average_covariance(starts, h, 2.0, 40.0, kind="deq", bands=bands)
+    ker = AxisKernel("deq", 2.0, 40.0, 0.0, bands)
+    C = ker.step_average_covariance(starts, h)
     n = 200
     sub = [a + (np.arange(n) + 0.5) / n * hh for a, hh in zip(starts, h)]
-    ref = np.array([[np.mean(kernel("deq", si[:, None] - sj[None, :], 2.0, 40.0, 0.0, bands)) for sj in sub]
+    ref = np.array([[np.mean(ker.value(si[:, None] - sj[None, :])) for sj in sub]
                     for si in sub])
     np.testing.assert_allclose(C, ref, rtol=2e-4, atol=2e-5)
 
@@ -114,6 +109,9 @@ def test_scenario_gp_bands_round_trip(tmp_path):
     assert sc.inference.gp_bands == ((1.0, 5600.0, (0.5, 0.7, 1.1)),)
     f_hz, L, scales = sc.inference.gp_bands_hz(sc.orbit)[0]
     assert f_hz == pytest.approx(sc.orbit.mean_motion_rad_s / (2 * math.pi))
+    kernels = scenario_kernels(sc)
+    assert [k.kind for k in kernels] == ["deq", "deq", "deq"]
+    assert [k.bands for k in kernels] == [(Band(f_hz, 5600.0, s),) for s in (0.5, 0.7, 1.1)]
     d = tomllib.loads(BANDS_TOML)
     d["inference"]["gp_bands"][0]["scale_um_s2"] = [0.5, -0.7, 1.1]
     with pytest.raises(ScenarioError, match=r"gp_bands\[0\].scale_um_s2"):
@@ -135,7 +133,7 @@ def test_calibrate_full_on_brahe_data(tmp_path):
     import argparse
     import json
 
-    from inference.noise.calibration import gravity_error_series
+    from inference.truth.model_error import gravity_error_series
     from oed.cli import inference_commands as commands
     from oed.scenario import load_scenario
 

@@ -8,9 +8,9 @@ import time
 import numpy as np
 import pytest
 
-from inference.noise.kernels import (
+from inference.noise.kernels import AxisKernel, axis_kernels
+from inference.noise.sampling import (
     ProcessNoise,
-    eq_kernel,
     process_noise_members,
     sample_autocovariance,
     sample_process_noise,
@@ -19,6 +19,10 @@ from inference.noise.kernels import (
 SCALES = (6.780, 4.763, 4.788)
 LENGTHS = (20.0, 10.0, 40.0)  # lags L/2, L, 2L fall on the 1 s grid
 TIMES = np.arange(0.0, 600.0, 1.0)
+
+
+def eq_kernel(dt_s, tau, L):
+    return AxisKernel("eq", tau, L).value(dt_s)
 
 
 def test_eq_kernel_values():
@@ -43,7 +47,7 @@ def _check_kernel(x, dt_s, rel_tol=0.03):
 def test_circulant_covariance_matches_kernel():
     x = sample_process_noise(TIMES, SCALES, LENGTHS, 1500, np.random.default_rng(1), dtype=np.float64)
     assert x.shape == (1500, TIMES.size, 3)
-    assert ProcessNoise(TIMES, SCALES, LENGTHS).uniform
+    assert ProcessNoise(TIMES, axis_kernels(SCALES, LENGTHS)).uniform
     _check_kernel(x, 1.0)
     # mean zero, axes independent
     assert np.abs(x.mean(axis=(0, 1))).max() < 0.05 * min(SCALES)
@@ -60,7 +64,7 @@ def test_cholesky_fallback_for_irregular_times():
     rng = np.random.default_rng(3)
     t = np.sort(rng.uniform(0.0, 300.0, 120))
     t = t[np.concatenate([[True], np.diff(t) > 1e-3])]
-    pn = ProcessNoise(t, SCALES, LENGTHS, dtype=np.float64)
+    pn = ProcessNoise(t, axis_kernels(SCALES, LENGTHS), dtype=np.float64)
     assert not pn.uniform
     x = pn.sample(6000, np.random.default_rng(4))
     for k, (tau, L) in enumerate(zip(SCALES, LENGTHS)):
@@ -74,7 +78,7 @@ def test_lattice_subset_uses_the_embedding():
     """Times on a uniform lattice with points missing: exact circulant path on the full grid."""
     rng = np.random.default_rng(8)
     t = np.sort(rng.choice(np.arange(0.0, 400.0, 2.0), 90, replace=False))
-    pn = ProcessNoise(t, SCALES, LENGTHS, dtype=np.float64)
+    pn = ProcessNoise(t, axis_kernels(SCALES, LENGTHS), dtype=np.float64)
     assert pn.uniform and pn.dt_s == pytest.approx(min(np.diff(t)))
     for x in (pn.sample(6000, np.random.default_rng(9)), pn.members(2, range(6000))):
         for k, (tau, L) in enumerate(zip(SCALES, LENGTHS)):
@@ -93,7 +97,7 @@ def test_reproducible_from_seed():
 
 
 def test_member_paths_do_not_depend_on_the_batch():
-    pn = ProcessNoise(TIMES, SCALES, LENGTHS)
+    pn = ProcessNoise(TIMES, axis_kernels(SCALES, LENGTHS))
     batch = pn.members(9, [0, 1, 2, 3, 10])
     np.testing.assert_array_equal(pn.member(9, 10), batch[4])
     np.testing.assert_array_equal(pn.members(9, [3, 1])[0], batch[3])
@@ -106,11 +110,13 @@ def test_zero_scale_axis_and_validation():
     x = sample_process_noise(TIMES, (1.0, 0.0, 1.0), LENGTHS, 3, 0)
     assert np.all(x[:, :, 1] == 0.0)
     with pytest.raises(ValueError, match="scale_um_s2"):
-        ProcessNoise(TIMES, (1.0, 2.0), LENGTHS)
+        axis_kernels((1.0, 2.0), LENGTHS)
     with pytest.raises(ValueError, match="length_s"):
-        ProcessNoise(TIMES, SCALES, (1.0, 0.0, 1.0))
+        axis_kernels(SCALES, (1.0, 0.0, 1.0))
     with pytest.raises(ValueError, match="increasing"):
-        ProcessNoise([0.0, 2.0, 1.0], SCALES, LENGTHS)
+        ProcessNoise([0.0, 2.0, 1.0], axis_kernels(SCALES, LENGTHS))
+    with pytest.raises(ValueError, match="kernels"):
+        ProcessNoise(TIMES, axis_kernels(SCALES, LENGTHS)[:2])
 
 
 def test_sixteen_hour_grid_is_fast():
@@ -145,7 +151,7 @@ BRAHE_REFERENCE = {"scale_um_s2": (7.39, 5.09, 5.34), "length_s": (28.8, 20.3, 4
 
 @pytest.fixture(scope="module")
 def short_calibration():
-    from inference.noise.calibration import calibrate_gp
+    from inference.workflows.calibrate import calibrate_gp
     from oed.scenario import load_scenario
 
     return calibrate_gp(load_scenario("seed000-example"), degree=30, hours=1.5, step_s=5.0)
@@ -165,12 +171,12 @@ def test_calibration_short_arc_near_reference(short_calibration):
 
 
 def test_fit_eq_length_recovers_a_known_length():
-    from inference.noise.calibration import autocorrelation, fit_eq_length
+    from inference.noise.calibration import autocorrelation, fit_length
 
     t = np.arange(0.0, 20000.0, 5.0)
     x = sample_process_noise(t, 3.0, 30.0, 1, 11, dtype=np.float64)[0, :, 0]
     rho = autocorrelation(x, 12)
-    L, _ = fit_eq_length(np.arange(13) * 5.0, rho, 60.0)
+    L, _ = fit_length(np.arange(13) * 5.0, rho, 60.0)
     assert L == pytest.approx(30.0, rel=0.1)
 
 

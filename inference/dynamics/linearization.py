@@ -25,7 +25,7 @@ the number of thrust segments) and the loop over steps is a CasADi ``mapaccum`` 
 ``scenario.inference.gp_scale_um_s2`` / ``gp_length_s``) enters as its average over each
 step (as :class:`inference.estimation.ensemble.StepNoise` samples it); the covariance of two step
 averages of the exponentiated-quadratic kernel is exact in closed form
-(:func:`inference.noise.kernels.step_average_covariance`).  By the discrete chain rule
+(:meth:`inference.noise.kernels.AxisKernel.step_average_covariance`).  By the discrete chain rule
 ``dx_i/dn_k = Phi(t_i, t_{k+1}) G_k`` with ``Phi`` the product of the ``A``'s (a backward
 recursion, no inverses, no sampling), so the covariance of the measured positions is
 
@@ -76,7 +76,7 @@ from inference.dynamics.step import (
     omega_earth_eci,
     rk_combine,
 )
-from inference.noise.kernels import axis_bands, step_average_covariance
+from inference.noise.kernels import scenario_kernels
 from oed.constants import GM_EARTH_M3_S2, UM_S2
 from oed.frames import EarthRotation, brahe_epoch, initial_state_eci, rsw_basis_sx
 from oed.measurements import measurement_vector
@@ -499,13 +499,8 @@ class Linearization:
         """Per-axis (K, K) covariances of the step-averaged GP noise, computed once per
         instance (they depend on the grid and the kernels only, not on psi)."""
         if getattr(self, "_axis_cov", None) is None:
-            s = self.scenario.inference
             t0, h = self.grid.nodes_s[:-1], self.grid.step_s
-            bands = s.gp_bands_hz(self.scenario.orbit)
-            self._axis_cov = [step_average_covariance(t0, h, s.gp_scale_um_s2[j], s.gp_length_s[j],
-                                                      kind=s.gp_kernel[j], floor_um_s2=s.gp_floor_um_s2[j],
-                                                      bands=axis_bands(bands, j))
-                              for j in range(3)]
+            self._axis_cov = [k.step_average_covariance(t0, h) for k in scenario_kernels(self.scenario)]
         return self._axis_cov
 
     def noise_step_covariance(self) -> np.ndarray:

@@ -107,7 +107,7 @@ class StepNoise:
     the difference of the path's cumulative trapezoid integral at the step's ends.
 
     Member ``i`` of draw ``stream`` comes from its own generator
-    (:meth:`inference.noise.kernels.ProcessNoise.members`), so a run is reproducible
+    (:meth:`inference.noise.sampling.ProcessNoise.members`), so a run is reproducible
     whatever the chunk size.
 
     Args:
@@ -118,7 +118,8 @@ class StepNoise:
     """
 
     def __init__(self, fm, scenario: Scenario, seed: int, substeps: int | None = None):
-        from inference.noise.kernels import ProcessNoise
+        from inference.noise.kernels import scenario_kernels
+        from inference.noise.sampling import ProcessNoise
 
         s = scenario.inference
         t0 = np.asarray(fm.noise_times_s(), dtype=float)
@@ -131,9 +132,7 @@ class StepNoise:
         self.dt_s = float(self.grid_s[1] - self.grid_s[0])
         self.n_steps = t0.size
         self.seed = int(seed)
-        self._gp = ProcessNoise(self.grid_s, s.gp_scale_um_s2, s.gp_length_s, dtype=np.float64,
-                                kinds=s.gp_kernel, floor_um_s2=s.gp_floor_um_s2,
-                                bands=s.gp_bands_hz(scenario.orbit))
+        self._gp = ProcessNoise(self.grid_s, scenario_kernels(scenario), dtype=np.float64)
         self._h = h
 
         def locate(t):

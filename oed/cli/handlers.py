@@ -6,16 +6,13 @@ from __future__ import annotations
 import math
 
 from inference.estimation.ensemble import infer
-from inference.noise.calibration import (
-    SEED000_TABLE3,
-    calibrate_gp,
-    write_calibration_outputs,
-)
+from inference.noise.calibration import SEED000_TABLE3
 from inference.truth.simulate import (
     load_times_file,
     simulate_truth,
     write_truth_outputs,
 )
+from inference.workflows.calibrate import calibrate_gp, write_calibration_outputs
 from inference.workflows.demo import demo
 from inference.workflows.diagnose import DiagnosisSettings, diagnose
 from inference.workflows.montecarlo import montecarlo

@@ -1,7 +1,13 @@
-"""The whole modelling error along an orbit: the truth's forces minus the inference model's.
+"""Modelling-error series along an orbit sampled with brahe, the data of the Gaussian-process
+calibration (:mod:`inference.workflows.calibrate`, statistics in :mod:`inference.noise.calibration`).
 
-Seed 000 calibrates its Gaussian process on the gravity-truncation error alone (Section 5).
-The truth (:mod:`inference.truth.simulate`, brahe) also has the Sun's and the Moon's attraction,
+:func:`gravity_error_series`: seed 000 calibrates its Gaussian process on the
+gravity-truncation error alone (Section 5, Fig. 1): along the orbit propagated with the
+degree-70 JGM-3 field, the acceleration of the inference model's truncated field (degree
+N, default 30) minus degree 70's, ``brahe.accel_gravity_spherical_harmonics``, projected on
+radial, along-track (h_hat x r_hat, Eq. 11 of seed 000) and cross-track.
+
+:func:`model_error_series`: the whole modelling error.  The truth (:mod:`inference.truth.simulate`, brahe) also has the Sun's and the Moon's attraction,
 solar radiation pressure with eclipses and NRLMSISE-00 drag, which varies around the orbit,
 while the model (Eq. 9 of seed 000) has a constant drag magnitude.  This module evaluates,
 along a brahe trajectory of the scenario's orbit with the truth's force model, each of
@@ -25,12 +31,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from inference.noise.calibration import GravityErrorSeries
+from inference.truth.simulate import ForceToggles, _force_config, _init_brahe, default_propagation_config
 from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
+from oed.frames import brahe_epoch, inertial_to_rsw, initial_state_eci
 
 if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
 
-__all__ = ["COMPONENTS", "ModelErrorSeries", "model_error_series", "brahe_orbit_samples"]
+__all__ = ["COMPONENTS", "ModelErrorSeries", "model_error_series", "gravity_error_series", "brahe_orbit_samples"]
 
 COMPONENTS = ("gravity", "sun", "moon", "srp", "drag")
 SRP_PRESSURE_N_M2 = 4.56e-6  # solar radiation pressure at 1 AU (brahe's P_SUN)
@@ -73,9 +82,6 @@ def brahe_orbit_samples(scenario: "Scenario", force_config, params, hours: float
     """
     import brahe as bh
 
-    from inference.truth.simulate import default_propagation_config
-    from oed.frames import brahe_epoch, initial_state_eci
-
     epoch = brahe_epoch(scenario.orbit.epoch)
     x0 = initial_state_eci(scenario.orbit)
     prop = bh.NumericalOrbitPropagator(epoch, x0, default_propagation_config(), force_config, params)
@@ -113,31 +119,19 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
     """
     import brahe as bh
 
-    from inference.truth.simulate import ForceToggles, _force_config, _init_brahe
-    from oed.frames import inertial_to_rsw
-
     degree = scenario.inference.gravity_degree if degree is None else int(degree)
     reference_degree = scenario.truth.gravity_degree if reference_degree is None else int(reference_degree)
-    if not 2 <= degree < reference_degree <= 70:
-        raise ValueError(f"degree: expected 2 <= degree < reference_degree <= 70, got {degree} and {reference_degree}")
-    if not (hours > 0 and step_s > 0):
-        raise ValueError(f"hours and step_s: expected positive values, got {hours} and {step_s}")
-    tr = scenario.truth
-    _init_brahe(tr.f107, tr.f107a, tr.kp)
-    sc = scenario.spacecraft
-    params = np.array([sc.mass_kg, sc.drag_area_m2, sc.cd, sc.srp_area_m2, sc.cr], dtype=float)
+    params = _prepare(scenario, degree, reference_degree, hours, step_s)
+    tr, sc = scenario.truth, scenario.spacecraft
     forces = ForceToggles.from_scenario(scenario)
     epoch, times, X, Rot = brahe_orbit_samples(scenario, _force_config(forces, params), params, hours, step_s,
                                                progress, "model error")
-    model = bh.GravityModel.from_model_type(bh.GravityModelType.JGM3)
     names = ["gravity"] + [b for b in ("sun", "moon") if b in tr.third_body] + (["srp"] if tr.srp else []) + (
         ["drag"] if tr.drag else [])
     acc = {k: np.zeros((times.size, 3)) for k in names}
+    acc["gravity"] = _gravity_difference(X, Rot, reference_degree, degree)
     for i, (x, R) in enumerate(zip(X, Rot)):
         e = epoch + float(times[i])
-        acc["gravity"][i] = (np.asarray(bh.accel_gravity_spherical_harmonics(x[:3], R, model, reference_degree,
-                                                                             reference_degree))
-                             - np.asarray(bh.accel_gravity_spherical_harmonics(x[:3], R, model, degree, degree)))
         if "sun" in acc:
             acc["sun"][i] = bh.accel_third_body_sun(e, x[:3])
         if "moon" in acc:
@@ -159,3 +153,63 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
         acc["drag"] = acc["drag"] - mean_drag * u
     rtn = {k: inertial_to_rsw(X[:, :3], X[:, 3:], v) / UM_S2 for k, v in acc.items()}
     return ModelErrorSeries(times, rtn, degree, reference_degree, mean_drag / UM_S2)
+
+
+def gravity_error_series(
+    scenario: "Scenario",
+    *,
+    degree: int = 30,
+    reference_degree: int = 70,
+    hours: float = 6.0,
+    step_s: float = 5.0,
+    progress: bool = False,
+) -> GravityErrorSeries:
+    """Acceleration error of the degree-``degree`` field against ``reference_degree`` along
+    the scenario orbit propagated with the reference field (seed 000, Section 5, Fig. 1).
+
+    Args:
+        scenario: gives the initial orbit and epoch.
+        degree: truncated (inference-model) degree and order.
+        reference_degree: reference degree and order (<= 70, JGM-3).
+        hours: arc length, h.
+        step_s: sampling interval, s.
+        progress: show a tqdm bar over the samples.
+
+    Returns:
+        :class:`inference.noise.calibration.GravityErrorSeries` (error = a_degree -
+        a_reference, um/s^2, RTN).
+    """
+    import brahe as bh
+
+    params = _prepare(scenario, degree, reference_degree, hours, step_s)
+    fc = bh.ForceModelConfig(
+        gravity=bh.GravityConfiguration(degree=reference_degree, order=reference_degree, model_type=bh.GravityModelType.JGM3)
+    )
+    _, times, states, Rot = brahe_orbit_samples(scenario, fc, params, hours, step_s, progress, "gravity error")
+    err = _gravity_difference(states, Rot, degree, reference_degree)
+    rtn = inertial_to_rsw(states[:, :3], states[:, 3:], err) / UM_S2
+    return GravityErrorSeries(times, rtn, degree, reference_degree)
+
+
+def _prepare(scenario: "Scenario", degree: int, reference_degree: int, hours: float, step_s: float) -> np.ndarray:
+    """Check the degrees and the arc, initialise brahe's EOP and space weather (the truth's),
+    and return the spacecraft parameters ``[mass, drag area, cd, srp area, cr]``."""
+    if not 2 <= degree < reference_degree <= 70:
+        raise ValueError(f"degree: expected 2 <= degree < reference_degree <= 70, got {degree} and {reference_degree}")
+    if not (hours > 0 and step_s > 0):
+        raise ValueError(f"hours and step_s: expected positive values, got {hours:g} and {step_s:g}")
+    tr = scenario.truth
+    _init_brahe(tr.f107, tr.f107a, tr.kp)
+    sc = scenario.spacecraft
+    return np.array([sc.mass_kg, sc.drag_area_m2, sc.cd, sc.srp_area_m2, sc.cr], dtype=float)
+
+
+def _gravity_difference(states: np.ndarray, rotations: np.ndarray, degree_a: int, degree_b: int) -> np.ndarray:
+    """(m, 3) JGM-3 acceleration to degree and order ``degree_a`` minus ``degree_b`` at
+    ``states`` (m, 6) GCRF with the GCRF-to-ITRF ``rotations`` (m, 3, 3), m/s^2 GCRF."""
+    import brahe as bh
+
+    model = bh.GravityModel.from_model_type(bh.GravityModelType.JGM3)
+    return np.array([np.asarray(bh.accel_gravity_spherical_harmonics(x[:3], R, model, degree_a, degree_a))
+                     - np.asarray(bh.accel_gravity_spherical_harmonics(x[:3], R, model, degree_b, degree_b))
+                     for x, R in zip(states, rotations)])

@@ -1,0 +1,173 @@
+"""``thrust-oed calibrate``: fit the Gaussian-process modelling-error kernels of a scenario
+(seed 000, Sections 5-6).
+
+A nearby orbit (the scenario's) is sampled with brahe (:mod:`inference.truth.model_error`):
+``error="gravity"`` the gravity-truncation error of seed 000 (degree N, default 30, against
+degree 70; Fig. 1), ``error="full"`` the whole truth-minus-model error (gravity truncation,
+Sun, Moon, SRP and drag varying around the orbit).  The per-axis kernels of Eq. 10 of seed
+000 (and, with ``"full"``, the low-frequency band terms) are fitted to it by
+:mod:`inference.noise.calibration`; :func:`write_calibration_outputs` writes
+``gp_kernel.json``, the figure (seed 000 Figs. 1, 3) and the calibrated scenario.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from inference.noise.calibration import (
+    CalibrationResult,
+    GravityErrorSeries,
+    check_full_options,
+    fit_full_kernels,
+    fit_gravity_kernels,
+)
+from inference.truth.model_error import gravity_error_series, model_error_series
+from oed.results import output_dir, write_json
+from oed.scenario import Scenario
+
+__all__ = ["calibrate_gp", "plot_calibration", "write_calibration_outputs"]
+
+
+def calibrate_gp(
+    scenario: Scenario,
+    *,
+    degree: int | None = None,
+    reference_degree: int = 70,
+    hours: float | None = None,
+    step_s: float = 5.0,
+    max_lag_s: float = 60.0,
+    plot_max_lag_s: float = 600.0,
+    progress: bool = False,
+    error: str = "gravity",
+    bands_cpr=(0, 1, 2, 3),
+    band_length_orbits: float = 1.0,
+    kinds: str | tuple = ("deq", "deq", "deq"),
+) -> CalibrationResult:
+    """Fit the per-axis kernels of Eq. 10 of seed 000 to the modelling error along the orbit.
+
+    Args:
+        scenario: the orbit to calibrate on (seed 000: a nearby orbit suffices).
+        degree: inference-model degree; default ``scenario.inference.gravity_degree``.
+        reference_degree: the "true" field's degree (70).
+        hours: arc length, h; default the maneuver duration.
+        step_s: sample interval, s.
+        max_lag_s: lags used in the length fit, s (seed 000: about one minute).
+        plot_max_lag_s: lags kept for the figure, s.
+        progress: tqdm progress bar.
+        error: ``"gravity"`` (seed 000: truncation error only, EQ kernels, no bands) or
+            ``"full"`` (the whole model error, short kernels fitted above the bands and
+            :class:`~inference.noise.kernels.Band` terms at ``bands_cpr`` cycles per
+            revolution, :func:`inference.noise.calibration.fit_full_kernels`).
+        bands_cpr: ``"full"``: band centres, cycles per revolution (distinct integers >= 0).
+        band_length_orbits: ``"full"``: length of every band's envelope, orbital periods
+            (spectral width 1 / (2 pi length), 0.16 cpr for one period).
+        kinds: ``"full"``: the short kernel per axis, three of ``"eq"``/``"deq"`` (default
+            ``"deq"``: no power in the bands, so the spectrum below the top band is the
+            bands' alone), or ``"auto"`` (``"deq"`` only where an EQ kernel would put more
+            than twice the measured power in the lowest band).
+
+    Returns:
+        :class:`~inference.noise.calibration.CalibrationResult`; ``scale_um_s2`` = per-axis
+        standard deviation, ``length_s`` = fitted L.
+
+    Example:
+        >>> cal = calibrate_gp(load_scenario("seed000-example"))   # 16 h, 5 s  # doctest: +SKIP
+        >>> cal.scale_um_s2, cal.length_s   # measured (7.27, 4.92, 5.34), (29.4, 21.0, 49.9)
+    """
+    t0 = time.perf_counter()
+    degree = scenario.inference.gravity_degree if degree is None else int(degree)
+    hours = scenario.maneuver.duration_h if hours is None else float(hours)
+    if error not in ("gravity", "full"):
+        raise ValueError(f"error: expected 'gravity' or 'full', got {error!r}")
+    if error == "gravity":
+        series = gravity_error_series(scenario, degree=degree, reference_degree=reference_degree, hours=hours,
+                                      step_s=step_s, progress=progress)
+        fits = fit_gravity_kernels(series, step_s, max_lag_s, plot_max_lag_s)
+        return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0)
+    bands_cpr, band_length_orbits, kinds = check_full_options(bands_cpr, band_length_orbits, kinds)
+    me = model_error_series(scenario, degree=degree, reference_degree=reference_degree, hours=hours,
+                            step_s=step_s, progress=progress)
+    series = GravityErrorSeries(me.times_s, me.total_rtn_um_s2, me.degree, me.reference_degree)
+    f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
+    fits, bands, table = fit_full_kernels(series, step_s, f_orb, bands_cpr=bands_cpr,
+                                          band_length_orbits=band_length_orbits, kinds=kinds, max_lag_s=max_lag_s,
+                                          plot_max_lag_s=plot_max_lag_s)
+    return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",
+                             bands=bands, band_table=table, component_summary=me.summary(),
+                             mean_drag_um_s2=me.mean_drag_um_s2)
+
+
+def plot_calibration(cal: CalibrationResult, path: str | Path) -> Path:
+    """Sample autocorrelation per axis with the fitted short kernel's (seed 000 Fig. 3) and
+    the error series (Fig. 1).
+
+    Args:
+        cal: the calibration.
+        path: the PNG file to write.
+
+    Returns:
+        ``path``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6))
+    s = cal.series
+    for k, f in enumerate(cal.fits):
+        ax = axes[0, k]
+        ax.plot(f.lags_s, f.autocorrelation, ".", ms=3, label="sample autocorrelation")
+        tt = np.linspace(0, f.lags_s[-1], 400)
+        ax.plot(tt, f.kernel.correlation(tt), "-", label=f"{f.kind.upper()} fit, L = {f.length_s:.1f} s")
+        ax.axvline(f.fit_max_lag_s, color="0.6", ls=":", lw=1)
+        ax.set_title(f"{f.axis.replace('_', '-')}: tau = {f.scale_um_s2:.2f} um/s^2")
+        ax.set_xlabel("lag [s]")
+        ax.set_ylabel("autocorrelation")
+        ax.legend(fontsize=7)
+        ax2 = axes[1, k]
+        sel = s.times_s <= min(s.times_s[-1], 3 * 3600.0)
+        ax2.plot(s.times_s[sel] / 3600.0, s.error_rtn_um_s2[sel, k], lw=0.5)
+        ax2.set_xlabel("time [h]")
+        ax2.set_ylabel(f"{f.axis.replace('_', '-')} error [um/s^2]")
+    what = "gravity error" if cal.error == "gravity" else "whole model error"
+    fig.suptitle(f"{cal.scenario_name}: degree {s.degree} vs {s.reference_degree} {what} (seed 000 Figs. 1, 3)")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, figure: bool = True,
+                              orbit_frequency_hz: float | None = None, scenario: Scenario | None = None
+                              ) -> dict[str, Path]:
+    """Write ``gp_kernel.json`` (and ``gp_kernel.png``) to ``out_dir``; with ``scenario``,
+    also ``scenario_calibrated.toml``, the scenario with the fitted ``[inference]`` kernel
+    (ready for ``infer``, ``montecarlo`` and the others).
+
+    Args:
+        cal: the calibration.
+        out_dir: output directory (created).
+        figure: also write the figure.
+        orbit_frequency_hz: adds the orbital-band power comparison to the JSON, Hz.
+        scenario: the calibrated scenario to write with the fitted kernel.
+
+    Returns:
+        ``{"gp_kernel_json": path, ["scenario_toml": path,] ["gp_kernel_png": path]}``.
+    """
+    import tomli_w
+
+    out = output_dir(out_dir)
+    files = {"gp_kernel_json": write_json(out / "gp_kernel.json", cal.to_json_dict(orbit_frequency_hz))}
+    if scenario is not None:
+        path = out / "scenario_calibrated.toml"
+        path.write_text(tomli_w.dumps(cal.calibrated_scenario(scenario)))
+        files["scenario_toml"] = path
+    if figure:
+        files["gp_kernel_png"] = plot_calibration(cal, out / "gp_kernel.png")
+    return files
