@@ -38,7 +38,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "AXES",
     "SEED000_TABLE3",
-    "GravityErrorSeries",
+    "ErrorSeries",
     "KernelFit",
     "CalibrationResult",
     "autocorrelation",
@@ -55,7 +55,7 @@ SEED000_TABLE3 = {"scale_um_s2": (6.780, 4.763, 4.788), "length_s": (26.8, 20.7,
 
 
 @dataclass
-class GravityErrorSeries:
+class ErrorSeries:
     """Modelling error along an orbit (the gravity-truncation error a_N - a_ref, or with
     ``error="full"`` the whole truth-minus-model error).
 
@@ -99,7 +99,7 @@ class CalibrationResult:
     give the ``[inference]`` settings and the ``gp_kernel.json`` document."""
 
     scenario_name: str
-    series: GravityErrorSeries
+    series: ErrorSeries
     fits: list[KernelFit]
     hours: float
     step_s: float
@@ -321,7 +321,7 @@ def _lags(step_s: float, n: int, max_lag_s: float, plot_max_lag_s: float) -> np.
     return np.arange(max_j + 1) * step_s
 
 
-def fit_gravity_kernels(series: GravityErrorSeries, step_s: float, max_lag_s: float = 60.0,
+def fit_gravity_kernels(series: ErrorSeries, step_s: float, max_lag_s: float = 60.0,
                         plot_max_lag_s: float = 600.0) -> list[KernelFit]:
     """Seed 000's calibration of one series: per axis tau = standard deviation, L = the
     least-squares EQ length (:func:`fit_length`) over lags <= ``max_lag_s``.
@@ -359,7 +359,7 @@ def check_full_options(bands_cpr, band_length_orbits: float, kinds) -> tuple[lis
     return bands_cpr, float(band_length_orbits), kinds
 
 
-def fit_full_kernels(series: GravityErrorSeries, step_s: float, orbit_frequency_hz: float, *,
+def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: float, *,
                      bands_cpr=(0, 1, 2, 3), band_length_orbits: float = 1.0, kinds="auto",
                      max_lag_s: float = 60.0, plot_max_lag_s: float = 600.0) -> tuple[list, tuple, list]:
     """Short kernels above the bands and :class:`~inference.noise.kernels.Band` terms in

@@ -43,7 +43,7 @@ a_s = dU/ds = (1/v) dU/dt, so its power near the orbital frequencies, which is w
 the trajectory, is 60-250x below the EQ fit's (measured on seed000-example, degree 30
 vs 70), while radial and cross-track match the EQ fit within 30 %."""
 
-STEP_CUTOFF_LENGTHS = 13.0  # exp(-0.5 * 13^2) = 2e-37: step pairs further apart are independent
+TRUNCATION_LENGTHS = 13.0  # exp(-0.5 * 13^2) = 2e-37: a kernel component is negligible beyond 13 lengths
 BAND_QUADRATURE_POINTS = 401  # trapezoid points of the band-variance integral
 
 
@@ -201,7 +201,7 @@ class AxisKernel:
 
     # -- step averages --------------------------------------------------------------------
 
-    def step_average_covariance(self, starts_s, lengths_s, *, cutoff: float = STEP_CUTOFF_LENGTHS) -> np.ndarray:
+    def step_average_covariance(self, starts_s, lengths_s, *, cutoff: float = TRUNCATION_LENGTHS) -> np.ndarray:
         """Covariance of the averages of the process over steps (exact for the short kernel,
         the floor and zero-frequency bands).
 

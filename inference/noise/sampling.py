@@ -28,11 +28,10 @@ import numpy as np
 import scipy.fft
 import scipy.linalg
 
-from inference.noise.kernels import AxisKernel, axis_kernels
+from inference.noise.kernels import TRUNCATION_LENGTHS, AxisKernel, axis_kernels
 
 __all__ = ["ProcessNoise", "sample_process_noise", "process_noise_members", "sample_autocovariance"]
 
-TRUNCATION_LENGTHS = 13.0  # exp(-0.5 * 13^2) = 2e-37
 UNIFORM_RTOL = 1e-9
 CHOLESKY_MAX_TIMES = 6000
 CHOLESKY_JITTER = 1e-10  # relative to k(0)

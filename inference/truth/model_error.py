@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from inference.noise.calibration import GravityErrorSeries
+from inference.noise.calibration import ErrorSeries
 from inference.truth.simulate import ForceToggles, _force_config, _init_brahe, default_propagation_config
 from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
 from oed.frames import brahe_epoch, inertial_to_rsw, initial_state_eci
@@ -163,7 +163,7 @@ def gravity_error_series(
     hours: float = 6.0,
     step_s: float = 5.0,
     progress: bool = False,
-) -> GravityErrorSeries:
+) -> ErrorSeries:
     """Acceleration error of the degree-``degree`` field against ``reference_degree`` along
     the scenario orbit propagated with the reference field (seed 000, Section 5, Fig. 1).
 
@@ -176,7 +176,7 @@ def gravity_error_series(
         progress: show a tqdm bar over the samples.
 
     Returns:
-        :class:`inference.noise.calibration.GravityErrorSeries` (error = a_degree -
+        :class:`inference.noise.calibration.ErrorSeries` (error = a_degree -
         a_reference, um/s^2, RTN).
     """
     import brahe as bh
@@ -188,7 +188,7 @@ def gravity_error_series(
     _, times, states, Rot = brahe_orbit_samples(scenario, fc, params, hours, step_s, progress, "gravity error")
     err = _gravity_difference(states, Rot, degree, reference_degree)
     rtn = inertial_to_rsw(states[:, :3], states[:, 3:], err) / UM_S2
-    return GravityErrorSeries(times, rtn, degree, reference_degree)
+    return ErrorSeries(times, rtn, degree, reference_degree)
 
 
 def _prepare(scenario: "Scenario", degree: int, reference_degree: int, hours: float, step_s: float) -> np.ndarray:

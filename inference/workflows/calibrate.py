@@ -20,7 +20,7 @@ import numpy as np
 
 from inference.noise.calibration import (
     CalibrationResult,
-    GravityErrorSeries,
+    ErrorSeries,
     check_full_options,
     fit_full_kernels,
     fit_gravity_kernels,
@@ -91,7 +91,7 @@ def calibrate_gp(
     bands_cpr, band_length_orbits, kinds = check_full_options(bands_cpr, band_length_orbits, kinds)
     me = model_error_series(scenario, degree=degree, reference_degree=reference_degree, hours=hours,
                             step_s=step_s, progress=progress)
-    series = GravityErrorSeries(me.times_s, me.total_rtn_um_s2, me.degree, me.reference_degree)
+    series = ErrorSeries(me.times_s, me.total_rtn_um_s2, me.degree, me.reference_degree)
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
     fits, bands, table = fit_full_kernels(series, step_s, f_orb, bands_cpr=bands_cpr,
                                           band_length_orbits=band_length_orbits, kinds=kinds, max_lag_s=max_lag_s,
