@@ -271,7 +271,7 @@ def sample_process_noise(
     Example:
         >>> x = sample_process_noise(np.arange(0, 57601, 5.0), (6.78, 4.763, 4.788),
         ...                          (26.8, 20.7, 42.4), 2500, np.random.default_rng(0))  # doctest: +SKIP
-        >>> x.shape, x.dtype
+        >>> x.shape, x.dtype  # doctest: +SKIP
         ((2500, 11521, 3), dtype('float32'))
     """
     if not isinstance(rng, np.random.Generator):

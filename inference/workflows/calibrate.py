@@ -75,8 +75,9 @@ def calibrate_gp(
         standard deviation, ``length_s`` = fitted L.
 
     Example:
+        >>> from oed.scenario import load_scenario
         >>> cal = calibrate_gp(load_scenario("seed000-example"))   # 16 h, 5 s  # doctest: +SKIP
-        >>> cal.scale_um_s2, cal.length_s   # measured (7.27, 4.92, 5.34), (29.4, 21.0, 49.9)
+        >>> cal.scale_um_s2, cal.length_s   # measured (7.27, 4.92, 5.34), (29.4, 21.0, 49.9)  # doctest: +SKIP
     """
     t0 = time.perf_counter()
     degree = scenario.inference.gravity_degree if degree is None else int(degree)
