@@ -104,7 +104,8 @@ def check_times(times_s, name: str = "times_s", *, min_count: int = 1, duration_
         min_count: fewest times accepted.
         nonnegative: reject times before the epoch (off for files read without a scenario).
         duration_s: the maneuver length T, or ``None`` for no upper limit.
-        where: optional per-entry labels for messages (e.g. ``["line 2", ...]``).
+        where: optional per-entry labels for messages (e.g. ``["line 2", ...]``, giving
+            ``"NAME: line 2: ..."``); default ``NAME[i]`` (0-based, as a TOML key).
         error: exception class raised (a ``ValueError`` subclass).
 
     Returns:
@@ -114,33 +115,33 @@ def check_times(times_s, name: str = "times_s", *, min_count: int = 1, duration_
         >>> check_times([0.0, 600.0, 600.0])
         Traceback (most recent call last):
         ...
-        ValueError: times_s: entry 3: duplicate time: 600 s after 600 s (times must be strictly increasing)
+        ValueError: times_s[2]: duplicate time: 600 s after 600 s (times must be strictly increasing)
     """
     try:
         t = np.asarray(times_s, dtype=float).reshape(-1)
     except (TypeError, ValueError):
         raise error(f"{name}: expected an array of times in seconds, got {times_s!r}") from None
-    label = (lambda i: where[i]) if where is not None else (lambda i: f"entry {i + 1}")
+    label = (lambda i: f"{name}: {where[i]}") if where is not None else (lambda i: f"{name}[{i}]")
     if t.size < min_count:
         raise error(f"{name}: {t.size} time(s); at least {min_count} are needed")
     bad = np.nonzero(~np.isfinite(t))[0]
     if bad.size:
-        raise error(f"{name}: {label(int(bad[0]))}: NaN or infinite time")
+        raise error(f"{label(int(bad[0]))}: NaN or infinite time")
     neg = np.nonzero(t < -TIME_TOLERANCE_S)[0] if nonnegative else ()
     if len(neg):
         i = int(neg[0])
-        raise error(f"{name}: {label(i)}: time {t[i]:g} s is before the scenario epoch (times must be >= 0 s)")
+        raise error(f"{label(i)}: time {t[i]:g} s is before the scenario epoch (times must be >= 0 s)")
     gaps = np.diff(t)
     back = np.nonzero(gaps <= 0.0)[0]
     if back.size:
         i = int(back[0]) + 1
         kind = "duplicate time" if gaps[i - 1] == 0.0 else "time goes backwards"
-        raise error(f"{name}: {label(i)}: {kind}: {t[i]:g} s after {t[i - 1]:g} s (times must be strictly increasing)")
+        raise error(f"{label(i)}: {kind}: {t[i]:g} s after {t[i - 1]:g} s (times must be strictly increasing)")
     if duration_s is not None:
         out = np.nonzero(t > duration_s + TIME_TOLERANCE_S)[0]
         if out.size:
             i = int(out[0])
-            raise error(f"{name}: {label(i)}: time {t[i]:g} s lies outside the maneuver [0, {duration_s:g}] s")
+            raise error(f"{label(i)}: time {t[i]:g} s lies outside the maneuver [0, {duration_s:g}] s")
     return t
 
 

@@ -116,21 +116,78 @@ def test_unreadable_and_missing_files(tmp_path):
 
 
 def test_times_s_validation():
-    base = load_scenario("single-segment").to_dict()
+    """measurements.times_s goes through oed.measurements.check_times: the message names
+    the entry as a key and prints plain numbers."""
     d = {
         "orbit": {"altitude_km": 425.0, "inclination_deg": 52.0},
         "maneuver": {"duration_h": 1.0, "segments_h": [[0.0, 0.5]]},
         "measurements": {"times_s": [0.0, 100.0, 50.0], "sigma_m": 1.0},
     }
-    with pytest.raises(ScenarioError, match=r"measurements.times_s\[2\]"):
+    with pytest.raises(ScenarioError, match=r"^measurements.times_s\[2\]: time goes backwards: 50 s after 100 s"):
         scenario_from_dict(d)
     d["measurements"]["times_s"] = [0.0, 100.0, 4000.0]
-    with pytest.raises(ScenarioError, match="outside the period"):
+    with pytest.raises(ScenarioError, match=r"^measurements.times_s\[2\]: time 4000 s lies outside the maneuver "
+                                            r"\[0, 3600\] s$"):
         scenario_from_dict(d)
-    d["measurements"]["times_s"] = [0.0, 100.0, 3000.0]
+    d["measurements"]["times_s"] = [0.0, 100.0, 100.0]
+    with pytest.raises(ScenarioError, match=r"^measurements.times_s\[2\]: duplicate time"):
+        scenario_from_dict(d)
+    d["measurements"]["times_s"] = [-1.0, 100.0]
+    with pytest.raises(ScenarioError, match=r"^measurements.times_s\[0\]: time -1 s is before the scenario epoch"):
+        scenario_from_dict(d)
+    d["measurements"]["times_s"] = [0.0, "100"]
+    with pytest.raises(ScenarioError, match=r"^measurements.times_s\[1\]: expected a number"):
+        scenario_from_dict(d)
+    d["measurements"]["times_s"] = [0.0, 100.0, 200.0]
+    d["measurements"]["min_spacing_min"] = 2.0
+    with pytest.raises(ScenarioError, match=r"^measurements.times_s\[1\]: 100 s follows 0 s by 100 s, less than "
+                                            r"min_spacing_min = 2 min$"):
+        scenario_from_dict(d)
+    d["measurements"]["times_s"] = [0.0, 120.0, 3000.0]
     sc = scenario_from_dict(d)
-    np.testing.assert_array_equal(sc.uniform_times_s(), [0.0, 100.0, 3000.0])
-    assert base["name"] == "single-segment"
+    np.testing.assert_array_equal(sc.uniform_times_s(), [0.0, 120.0, 3000.0])
+
+
+def test_builtins_are_the_packaged_toml_files():
+    """Every file in oed/scenario/builtin is a listed built-in and vice versa; each file's
+    text is what `thrust-oed scenarios NAME` prints and parses to that scenario."""
+    import tomllib
+    from importlib import resources
+
+    from oed.scenario import BUILTIN_SCENARIOS, builtin_toml
+
+    files = {p.name for p in resources.files("oed.scenario").joinpath("builtin").iterdir()}
+    assert files == {f"{n}.toml" for n in BUILTIN_SCENARIOS}
+    for name in BUILTIN_SCENARIOS:
+        text = builtin_toml(name)
+        assert tomllib.loads(text)["name"] == name
+        sc = load_scenario(name)
+        assert sc.source == f"builtin:{name}"
+        assert sc == scenario_from_dict(tomllib.loads(text), source=f"builtin:{name}")
+    a2 = load_scenario("three-segment-a2")
+    assert (a2.design.criterion, a2.design.parameters) == ("variance", ("a2",))
+    assert a2.measurements.sigma_m == pytest.approx(100.0 / 3.0, rel=1e-15)  # seed 001, Eq. 9
+    with pytest.raises(ScenarioError, match="'nope': not a built-in scenario"):
+        builtin_toml("nope")
+
+
+def test_scenarios_command_prints_the_toml(capsys):
+    from oed.scenario import builtin_toml
+
+    assert main(["scenarios"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines == [
+        "single-segment     T = 10 h, segments [[0.0, 5.0]] h, 50 measurements",
+        "three-segment      T = 16 h, segments [[0.0, 4.0], [4.0, 8.0], [8.0, 12.0]] h, 50 measurements",
+        "three-segment-a2   T = 16 h, segments [[0.0, 4.0], [4.0, 8.0], [8.0, 12.0]] h, 50 measurements",
+        "seed000-example    T = 16 h, segments [[0.0, 8.0]] h, 97 measurements",
+    ]
+    assert main(["scenarios", "seed000-example"]) == 0
+    out = capsys.readouterr().out
+    assert out == builtin_toml("seed000-example").strip() + "\n"
+    assert "interval_min = 10.0" in out and out.startswith('name = "seed000-example"')
+    assert main(["scenarios", "nope"]) == 2
+    assert "not a built-in scenario" in capsys.readouterr().err
 
 
 def test_cli_reports_scenario_errors(tmp_path, capsys):

@@ -23,12 +23,10 @@ def _schedule(args) -> int:
 
 
 def _scenarios(args) -> int:
-    from oed.scenario import BUILTIN_SCENARIOS, load_scenario
+    from oed.scenario import BUILTIN_SCENARIOS, builtin_toml, load_scenario
 
     if args.name:
-        if args.name not in BUILTIN_SCENARIOS:
-            load_scenario(args.name)  # raises the clear error
-        print(BUILTIN_SCENARIOS[args.name].strip())
+        print(builtin_toml(args.name).strip())
         return 0
     for name in BUILTIN_SCENARIOS:
         sc = load_scenario(name)
