@@ -43,7 +43,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from inference.estimation.ensemble import infer
-    from inference.truth.simulate import simulate_truth, write_truth_outputs
+    from inference.truth.io import write_truth_outputs
+    from inference.truth.simulate import simulate_truth
     from inference.workflows.plots import write_figures
 
     scenario = load_scenario("seed000-example")

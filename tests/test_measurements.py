@@ -8,6 +8,7 @@ import pytest
 
 from oed.measurements import (
     MeasurementFileError,
+    check_times,
     read_measurements,
     write_measurements_csv,
     write_measurements_oem,
@@ -187,3 +188,25 @@ def test_oem_garbage(tmp_path):
 def test_writer_shape_check(tmp_path):
     with pytest.raises(ValueError, match="positions_m"):
         write_measurements_csv(tmp_path / "x.csv", [0.0, 1.0], np.zeros((3, 3)))
+
+
+def test_check_times_messages():
+    """The one time validator: entries labelled NAME[i] (0-based) or by the caller's labels,
+    plain numbers, the first offending entry reported."""
+    np.testing.assert_array_equal(check_times([0, 600, 1200.5]), [0.0, 600.0, 1200.5])
+    cases = [
+        (([0.0, 600.0, 600.0],), {}, r"^times_s\[2\]: duplicate time: 600 s after 600 s"),
+        (([0.0, 600.0, 300.0],), {"name": "k"}, r"^k\[2\]: time goes backwards: 300 s after 600 s"),
+        (([0.0, float("nan")],), {}, r"^times_s\[1\]: NaN or infinite time$"),
+        (([-1.0, 5.0],), {}, r"^times_s\[0\]: time -1 s is before the scenario epoch"),
+        (([0.0, 7200.5],), {"duration_s": 7200.0}, r"^times_s\[1\]: time 7200.5 s lies outside the maneuver \[0, 7200\] s$"),
+        (([0.0],), {"min_count": 2}, r"^times_s: 1 time\(s\); at least 2 are needed$"),
+        (([0.0, 5.0, 1.0],), {"name": "f.csv", "where": ["line 2", "line 3", "line 4"]},
+         r"^f.csv: line 4: time goes backwards"),
+    ]
+    for args, kw, msg in cases:
+        with pytest.raises(ValueError, match=msg):
+            check_times(*args, **kw)
+    assert check_times([-1.0, 5.0], nonnegative=False).tolist() == [-1.0, 5.0]
+    with pytest.raises(MeasurementFileError):
+        check_times([1.0, 1.0], error=MeasurementFileError)

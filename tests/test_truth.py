@@ -9,15 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from inference.truth.simulate import (
-    ForceToggles,
-    kp_to_ap,
-    load_times_file,
-    rtn_basis,
-    simulate_truth,
-    write_truth_outputs,
-)
+from inference.truth.forces import ForceToggles, kp_to_ap
+from inference.truth.io import load_times_file, write_truth_outputs
+from inference.truth.simulate import simulate_truth
 from oed.constants import GM_EARTH_M3_S2
+from oed.frames import rsw_basis
 from oed.measurements import read_measurements
 from oed.scenario import load_scenario, scenario_from_dict
 
@@ -46,9 +42,10 @@ def along_track_offsets(ref, other):
     along-track as the in-plane angle times the reference radius."""
     r0, v0 = ref.dense_states[:, :3], ref.dense_states[:, 3:]
     r1 = other.dense_states[:, :3]
-    r_hat, t_hat, _ = rtn_basis(r0, v0)
+    basis = rsw_basis(r0, v0)
+    r_hat, s_hat = basis[:, 0], basis[:, 1]
     rn = np.linalg.norm(r0, axis=1)
-    angle = np.arctan2(np.sum(r1 * t_hat, axis=1), np.sum(r1 * r_hat, axis=1))
+    angle = np.arctan2(np.sum(r1 * s_hat, axis=1), np.sum(r1 * r_hat, axis=1))
     return angle * rn, np.linalg.norm(r1, axis=1) - rn
 
 
@@ -70,7 +67,7 @@ def runs():
         "drag": simulate_truth(sc, include={"thrust": False, "srp": False}, **base),
         "yaw": simulate_truth(sc, include={**quiet, "thrust_yaw_deg": 90.0}, **base),
         "extra": simulate_truth(
-            sc, include={**quiet, "thrust": False, "extra_acceleration_rtn_um_s2": (0.0, 25.0, 0.0)}, **base
+            sc, include={**quiet, "thrust": False, "extra_acceleration_rsw_um_s2": (0.0, 25.0, 0.0)}, **base
         ),
     }
 
@@ -108,7 +105,7 @@ def test_thrust_along_track_matches_cw(runs):
     assert dr[-1] == pytest.approx(x_cw, rel=0.05)
 
 
-def test_extra_rtn_acceleration_equals_thrust(runs):
+def test_extra_rsw_acceleration_equals_thrust(runs):
     np.testing.assert_allclose(runs["extra"].dense_states[:, :3], runs["thrust"].dense_states[:, :3], atol=1e-3)
 
 
@@ -184,6 +181,16 @@ def test_schedule_times(tmp_path):
         load_times_file(p, sc)
     truth = simulate_truth(sc, times_s=[0.0, 100.0, 3000.0], include={"drag": False}, dense_step_s=60.0)
     assert truth.states.shape == (3, 6)
+    # schedule times go through oed.measurements.check_times: file and entry named, plain numbers
+    p.write_text(json.dumps({"measurement_times_s": [0.0, 100.0, 100.0]}))
+    with pytest.raises(ValueError, match=r"result.json: measurement_times_s\[2\]: duplicate time: 100 s after 100 s"):
+        load_times_file(p, sc)
+    q.write_text("time_s\n-5\n50\n")
+    with pytest.raises(ValueError, match=r"times.txt: line 2: time -5 s is before the scenario epoch"):
+        load_times_file(q, sc)
+    np.testing.assert_array_equal(load_times_file(q), [-5.0, 50.0])  # no scenario: no epoch to be before
+    with pytest.raises(ValueError, match=r"^times_s\[1\]: time goes backwards: 50 s after 100 s"):
+        simulate_truth(sc, times_s=[100.0, 50.0])
 
 
 def test_missing_true_acceleration():

@@ -230,14 +230,14 @@ def gravity_error_series(
     import brahe as bh
 
     from inference.noise.model_error import brahe_orbit_samples
-    from inference.truth.simulate import _init_brahe
+    from inference.truth.forces import set_space_weather
     from oed.frames import inertial_to_rsw
 
     if not 2 <= degree < reference_degree <= 70:
         raise ValueError(f"degree: expected 2 <= degree < reference_degree <= 70, got {degree} and {reference_degree}")
     if hours <= 0 or step_s <= 0:
         raise ValueError("hours and step_s must be positive")
-    _init_brahe(scenario.truth.f107, scenario.truth.f107a, scenario.truth.kp)
+    set_space_weather(scenario.truth.f107, scenario.truth.f107a, scenario.truth.kp)
     fc = bh.ForceModelConfig(
         gravity=bh.GravityConfiguration(degree=reference_degree, order=reference_degree, model_type=bh.GravityModelType.JGM3)
     )

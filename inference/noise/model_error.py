@@ -1,7 +1,7 @@
 """The whole modelling error along an orbit: the truth's forces minus the inference model's.
 
 Seed 000 calibrates its Gaussian process on the gravity-truncation error alone (Section 5).
-The truth (:mod:`inference.truth.simulate`, brahe) also has the Sun's and the Moon's attraction,
+The truth (:mod:`inference.truth.forces`, brahe) also has the Sun's and the Moon's attraction,
 solar radiation pressure with eclipses and NRLMSISE-00 drag, which varies around the orbit,
 while the model (Eq. 9 of seed 000) has a constant drag magnitude.  This module evaluates,
 along a brahe trajectory of the scenario's orbit with the truth's force model, each of
@@ -73,7 +73,7 @@ def brahe_orbit_samples(scenario: "Scenario", force_config, params, hours: float
     """
     import brahe as bh
 
-    from inference.truth.simulate import default_propagation_config
+    from inference.truth.forces import default_propagation_config
     from oed.frames import brahe_epoch, initial_state_eci
 
     epoch = brahe_epoch(scenario.orbit.epoch)
@@ -113,7 +113,7 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
     """
     import brahe as bh
 
-    from inference.truth.simulate import ForceToggles, _force_config, _init_brahe
+    from inference.truth.forces import ForceToggles, force_model_config, set_space_weather
     from oed.frames import inertial_to_rsw
 
     degree = scenario.inference.gravity_degree if degree is None else int(degree)
@@ -123,11 +123,11 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
     if not (hours > 0 and step_s > 0):
         raise ValueError(f"hours and step_s: expected positive values, got {hours} and {step_s}")
     tr = scenario.truth
-    _init_brahe(tr.f107, tr.f107a, tr.kp)
+    set_space_weather(tr.f107, tr.f107a, tr.kp)
     sc = scenario.spacecraft
     params = np.array([sc.mass_kg, sc.drag_area_m2, sc.cd, sc.srp_area_m2, sc.cr], dtype=float)
     forces = ForceToggles.from_scenario(scenario)
-    epoch, times, X, Rot = brahe_orbit_samples(scenario, _force_config(forces, params), params, hours, step_s,
+    epoch, times, X, Rot = brahe_orbit_samples(scenario, force_model_config(forces, params), params, hours, step_s,
                                                progress, "model error")
     model = bh.GravityModel.from_model_type(bh.GravityModelType.JGM3)
     names = ["gravity"] + [b for b in ("sun", "moon") if b in tr.third_body] + (["srp"] if tr.srp else []) + (

@@ -11,11 +11,8 @@ from inference.noise.calibration import (
     calibrate_gp,
     write_calibration_outputs,
 )
-from inference.truth.simulate import (
-    load_times_file,
-    simulate_truth,
-    write_truth_outputs,
-)
+from inference.truth.io import load_times_file, write_truth_outputs
+from inference.truth.simulate import simulate_truth
 from inference.workflows.demo import demo
 from inference.workflows.diagnose import DiagnosisSettings, diagnose
 from inference.workflows.montecarlo import montecarlo

@@ -1,0 +1,360 @@
+"""The truth's force model: which forces brahe applies, and the thrust as a control input.
+
+The stand-in for the GMAT model of seed 000, Section 4: JGM-3 gravity to degree/order 70,
+NRLMSISE-00 drag with static space weather (F10.7 = F10.7a = 150, Kp = 3, Section 6),
+cannonball solar radiation pressure with conical eclipses, Sun and Moon point masses
+(brahe's low-precision analytic ephemerides: no network), and the thrust along the
+along-track unit vector S of Eq. 11 of seed 000 (``S = W x R`` of :func:`oed.frames.rsw_basis`,
+h = r x v from the inertial state).
+
+:class:`ForceToggles` switches each force off or perturbs it (SRP area-to-mass, thrust
+misalignment, timing, drift and mass depletion, a constant RSW acceleration, a stronger
+third body, a measurement bias) so that tests and studies can hide or add effects.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from oed.constants import UM_S2
+from oed.frames import rsw_to_inertial
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oed.scenario import Scenario
+
+__all__ = [
+    "ForceToggles",
+    "kp_to_ap",
+    "set_space_weather",
+    "default_propagation_config",
+    "force_model_config",
+    "thrust_control",
+    "drag_accelerations",
+]
+
+# Kp (0, 0+, 1-, 1o, ..., 9) -> ap, the standard conversion table
+_AP_TABLE = np.array(
+    [0, 2, 3, 4, 5, 6, 7, 9, 12, 15, 18, 22, 27, 32, 39, 48, 56, 67, 80, 94, 111, 132, 154, 179, 207, 236, 300, 400],
+    dtype=float,
+)
+_DRAG_MODELS = ("nrlmsise00", "harris_priester")
+_ECLIPSE_MODELS = ("conical", "cylindrical", "none")
+
+
+def kp_to_ap(kp: float) -> float:
+    """The 3-hourly ap index for a Kp value (standard table, linear between thirds).
+
+    Args:
+        kp: planetary Kp index, 0..9.
+
+    Returns:
+        ap (Kp = 3 gives 15).
+    """
+    if not 0.0 <= kp <= 9.0:
+        raise ValueError(f"kp: expected 0..9, got {kp:g}")
+    # the table runs 0o, 0+, 1-, 1o, 1+, ..., 9-, 9o: steps of 1/3 from 0 to 9 (28 entries)
+    grid = np.arange(_AP_TABLE.size) / 3.0
+    return float(np.interp(kp, grid, _AP_TABLE))
+
+
+@dataclass(frozen=True)
+class ForceToggles:
+    """What the truth propagator includes.  Defaults are seed 000's high-fidelity model.
+
+    Attributes:
+        gravity_degree: JGM-3 spherical-harmonic degree (and order unless ``gravity_order``);
+            0 or 1 means point-mass gravity.
+        gravity_order: order, default = degree.
+        drag: atmospheric drag on/off.
+        drag_model: ``"nrlmsise00"`` (static space weather) or ``"harris_priester"``.
+        drag_scale: multiplies Cd (1 = the scenario's spacecraft).
+        srp: cannonball solar radiation pressure with eclipses on/off.
+        eclipse: ``"conical"``, ``"cylindrical"`` or ``"none"``.
+        extra_srp_area_to_mass_m2_kg: added to the SRP area-to-mass ratio (m^2/kg), e.g. an
+            unmodelled solar panel; applies even when ``srp`` is off.
+        sun, moon: third-body point masses (low-precision ephemerides).
+        relativity: brahe's relativistic correction.
+        thrust: the scenario's thrust on/off.
+        thrust_scale: multiplies every segment's acceleration.
+        thrust_pitch_deg: constant in-plane misalignment, rotating the thrust from the
+            along-track direction toward radial (deg).
+        thrust_yaw_deg: constant out-of-plane misalignment, toward the orbit normal (deg).
+        extra_acceleration_rsw_um_s2: constant (radial R, along-track S, cross-track W)
+            acceleration over the whole arc, um/s^2 (an unmodelled force).
+        thrust_start_offset_s, thrust_end_offset_s: every segment starts / ends this much
+            later than planned (s; negative = earlier): a thrust timing error.
+        thrust_drift_frac: the thrust changes linearly over each segment,
+            ``a_k (1 + d (tau - 1/2))`` with tau the elapsed fraction of the (flown)
+            segment (a_k stays the segment mean).
+        thrust_mass_depletion_per_h: propellant use, ``a_k / (1 - q t_f)`` with q = mdot/m0
+            (1/h) and t_f the cumulative firing time (a_k is the initial acceleration).
+        measurement_bias_m: constant (x, y, z) GCRF offset added to every measured
+            position, m (a measurement-model error; the states are unaffected).
+        sun_gm_scale, moon_gm_scale: multiply the Sun's / Moon's tidal acceleration when
+            ``sun`` / ``moon`` is on (a test device to hide a stronger third body; the
+            extra ``(scale - 1)`` part is brahe's low-precision ``accel_third_body_*``
+            applied through the control input).
+    """
+
+    gravity_degree: int = 70
+    gravity_order: int | None = None
+    drag: bool = True
+    drag_model: str = "nrlmsise00"
+    drag_scale: float = 1.0
+    srp: bool = True
+    eclipse: str = "conical"
+    extra_srp_area_to_mass_m2_kg: float = 0.0
+    sun: bool = True
+    moon: bool = True
+    relativity: bool = False
+    thrust: bool = True
+    thrust_scale: float = 1.0
+    thrust_pitch_deg: float = 0.0
+    thrust_yaw_deg: float = 0.0
+    extra_acceleration_rsw_um_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    thrust_start_offset_s: float = 0.0
+    thrust_end_offset_s: float = 0.0
+    thrust_drift_frac: float = 0.0
+    thrust_mass_depletion_per_h: float = 0.0
+    measurement_bias_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    sun_gm_scale: float = 1.0
+    moon_gm_scale: float = 1.0
+
+    def __post_init__(self):
+        if self.gravity_degree < 0 or self.gravity_degree > 70:
+            raise ValueError(f"gravity_degree: JGM-3 has degrees 0..70, got {self.gravity_degree}")
+        order = self.order
+        if order < 0 or order > self.gravity_degree:
+            raise ValueError(f"gravity_order: expected 0..{self.gravity_degree}, got {order}")
+        if self.drag_model not in _DRAG_MODELS:
+            raise ValueError(f"drag_model: expected one of {', '.join(_DRAG_MODELS)}, got {self.drag_model!r}")
+        if self.eclipse not in _ECLIPSE_MODELS:
+            raise ValueError(f"eclipse: expected 'conical', 'cylindrical' or 'none', got {self.eclipse!r}")
+        if self.drag_scale < 0 or self.extra_srp_area_to_mass_m2_kg < 0:
+            raise ValueError("drag_scale and extra_srp_area_to_mass_m2_kg must be non-negative")
+        if len(self.extra_acceleration_rsw_um_s2) != 3:
+            raise ValueError("extra_acceleration_rsw_um_s2: expected 3 numbers (R, S, W), um/s^2")
+        if len(self.measurement_bias_m) != 3:
+            raise ValueError("measurement_bias_m: expected 3 numbers (x, y, z), m")
+        if not -1.0 < self.thrust_drift_frac * 0.5 < 1.0:
+            raise ValueError(f"thrust_drift_frac: expected |d| < 2, got {self.thrust_drift_frac:g}")
+        if self.thrust_mass_depletion_per_h < 0:
+            raise ValueError(f"thrust_mass_depletion_per_h: expected >= 0, got {self.thrust_mass_depletion_per_h:g}")
+
+    @property
+    def order(self) -> int:
+        """The gravity order used (``gravity_order``, default the degree)."""
+        return self.gravity_degree if self.gravity_order is None else self.gravity_order
+
+    @classmethod
+    def from_scenario(cls, scenario: "Scenario", **changes) -> "ForceToggles":
+        """The scenario's ``[truth]`` settings (degree, drag, srp, third bodies), then ``changes``.
+
+        Args:
+            scenario: the scenario.
+            **changes: fields of :class:`ForceToggles` to set on top.
+
+        Returns:
+            The toggles.
+        """
+        t = scenario.truth
+        base = cls(
+            gravity_degree=t.gravity_degree,
+            drag=t.drag,
+            srp=t.srp,
+            sun="sun" in t.third_body,
+            moon="moon" in t.third_body,
+        )
+        return dataclasses.replace(base, **changes)
+
+    def replace(self, **changes) -> "ForceToggles":
+        """A copy with the given fields replaced."""
+        return dataclasses.replace(self, **changes)
+
+
+_SPACE_WEATHER: tuple | None = None
+
+
+def set_space_weather(f107: float, f107a: float, kp: float) -> dict:
+    """Install brahe's static space-weather provider (once per set of values).
+
+    Args:
+        f107: daily F10.7 solar flux (sfu).
+        f107a: 81-day average F10.7 (sfu).
+        kp: planetary Kp index (ap from :func:`kp_to_ap`).
+
+    Returns:
+        ``{"f107_sfu", "f107a_sfu", "kp", "ap"}``, as recorded in ``truth.json``.
+    """
+    global _SPACE_WEATHER
+    import brahe
+
+    ap = kp_to_ap(kp)
+    key = (float(f107), float(f107a), float(kp), ap)
+    if _SPACE_WEATHER != key:
+        brahe.set_global_space_weather_provider(
+            brahe.StaticSpaceWeatherProvider.from_values(kp=float(kp), ap=ap, f107=float(f107), f107a=float(f107a), s=100)
+        )
+        _SPACE_WEATHER = key
+    return {"f107_sfu": f107, "f107a_sfu": f107a, "kp": kp, "ap": ap}
+
+
+def default_propagation_config():
+    """The truth integrator: RKF78 with abs_tol 1e-10, rel_tol 1e-13.
+
+    Measured with brahe 1.8 on this machine (two-body + the thrust of Eq. 11, 16 h, against
+    an independent scipy DOP853 integration at rtol 1e-13): RKF78 at these tolerances
+    agrees to 5 cm.  Not the default DP54: at its default tolerances (abs 1e-8, rel 1e-10)
+    brahe's DP54 applies a ``control_input`` acceleration ~9 % too strongly (a constant
+    acceleration over 2 h displaces the orbit by 1.09x the correct amount; RK4, RKF45,
+    RKF78, RKN1210 and DP54 at tight tolerances give 1.000).  Not RKN1210 with drag: it
+    disagrees by ~3 m over 16 h with drag on, RKF78 and RKF45 agree to 2 cm.  Tighter
+    RKF78 tolerances (1e-12/1e-15) are worse (2.6 m), presumably round-off.
+
+    Returns:
+        ``brahe.NumericalPropagationConfig``.
+    """
+    import brahe as bh
+
+    return (
+        bh.NumericalPropagationConfig.with_method(bh.IntegrationMethod.RKF78).with_abs_tol(1e-10).with_rel_tol(1e-13)
+    )
+
+
+def force_model_config(forces: ForceToggles, params: np.ndarray):
+    """brahe's force model for ``forces``.
+
+    Args:
+        forces: the toggles.
+        params: the propagator parameters ``[mass_kg, drag_area_m2, Cd, srp_area_m2, Cr]``
+            (the configuration points at indices 0..4); SRP is included when
+            ``srp_area_m2 > 0``.
+
+    Returns:
+        ``brahe.ForceModelConfig``.
+    """
+    import brahe as bh
+
+    P = bh.ParameterSource.parameter_index
+    kw: dict[str, Any] = {"mass": P(0)}
+    if forces.gravity_degree <= 1:
+        kw["gravity"] = bh.GravityConfiguration.point_mass()
+    else:
+        kw["gravity"] = bh.GravityConfiguration(
+            degree=forces.gravity_degree, order=forces.order, model_type=bh.GravityModelType.JGM3
+        )
+    if forces.drag and forces.drag_scale > 0:
+        model = bh.AtmosphericModel.NRLMSISE00 if forces.drag_model == "nrlmsise00" else bh.AtmosphericModel.HARRIS_PRIESTER
+        kw["drag"] = bh.DragConfiguration(model=model, area=P(1), cd=P(2))
+    if params[3] > 0:
+        eclipse = {"conical": bh.EclipseModel.CONICAL, "cylindrical": bh.EclipseModel.CYLINDRICAL, "none": bh.EclipseModel.NONE}[
+            forces.eclipse
+        ]
+        kw["srp"] = bh.SolarRadiationPressureConfiguration(area=P(3), cr=P(4), eclipse_model=eclipse)
+    bodies = []
+    if forces.sun:
+        bodies.append(bh.ThirdBodyConfiguration(bh.ThirdBody.SUN, ephemeris_source=bh.EphemerisSource.LowPrecision))
+    if forces.moon:
+        bodies.append(bh.ThirdBodyConfiguration(bh.ThirdBody.MOON, ephemeris_source=bh.EphemerisSource.LowPrecision))
+    if bodies:
+        kw["third_body"] = bodies
+    if forces.relativity:
+        kw["relativity"] = True
+    return bh.ForceModelConfig(**kw)
+
+
+def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: ForceToggles, epoch=None):
+    """The thrust (Eq. 11 of seed 000, plus the misalignment, timing, drift, depletion and
+    constant RSW terms of ``forces``) as brahe's ``control_input``.
+
+    Args:
+        segments_s: ``(k, 2)`` planned thrust-on intervals, s since the epoch.
+        accel_m_s2: ``(k,)`` acceleration per segment, m/s^2.
+        forces: the toggles (offsets, pitch/yaw, drift, depletion, extra RSW acceleration,
+            third-body scales).
+        epoch: brahe ``Epoch`` of t = 0; needed for the third-body scales.
+
+    Returns:
+        ``control(t, x, p) -> (6,)`` (zeros for position, the acceleration in m/s^2 for
+        velocity; t in s since the epoch), or ``None`` when there is nothing to apply.
+    """
+    # flown segments (thrust timing offsets applied) and the firing time before each
+    flown = [(float(a) + forces.thrust_start_offset_s, float(b) + forces.thrust_end_offset_s) for a, b in segments_s]
+    fired_before = np.concatenate([[0.0], np.cumsum([b - a for a, b in flown])[:-1]])
+    seg = [(a, b, float(acc), float(f0)) for (a, b), acc, f0 in zip(flown, accel_m_s2, fired_before) if acc != 0.0]
+    drift = float(forces.thrust_drift_frac)
+    q_mass = float(forces.thrust_mass_depletion_per_h) / 3600.0
+    cp, sp = math.cos(math.radians(forces.thrust_pitch_deg)), math.sin(math.radians(forces.thrust_pitch_deg))
+    cy, sy = math.cos(math.radians(forces.thrust_yaw_deg)), math.sin(math.radians(forces.thrust_yaw_deg))
+    # thrust direction in (R, S, W) components
+    u_rsw = np.array([cy * sp, cy * cp, sy])
+    extra = np.asarray(forces.extra_acceleration_rsw_um_s2, dtype=float) * UM_S2
+    has_extra = bool(np.any(extra != 0.0))
+    bodies = []
+    if epoch is not None:
+        import brahe as bh
+
+        if forces.sun and forces.sun_gm_scale != 1.0:
+            bodies.append((bh.accel_third_body_sun, forces.sun_gm_scale - 1.0))
+        if forces.moon and forces.moon_gm_scale != 1.0:
+            bodies.append((bh.accel_third_body_moon, forces.moon_gm_scale - 1.0))
+    if not seg and not has_extra and not bodies:
+        return None
+
+    def control(t, x, p):
+        mag = 0.0
+        for a, b, acc, f0 in seg:
+            if a <= t < b:
+                mag = acc
+                if drift:
+                    mag *= 1.0 + drift * ((t - a) / (b - a) - 0.5)
+                if q_mass:
+                    mag /= 1.0 - q_mass * (f0 + t - a)
+                break
+        out = np.zeros(6)
+        for fn, k in bodies:
+            out[3:] += k * np.asarray(fn(epoch + float(t), np.asarray(x[:3], dtype=float)), dtype=float)
+        if mag == 0.0 and not has_extra:
+            return out
+        out[3:] += rsw_to_inertial(x[:3], x[3:6], mag * u_rsw + extra)
+        return out
+
+    return control
+
+
+def drag_accelerations(epoch, times_s: np.ndarray, states: np.ndarray, mass_kg: float, area_m2: float, cd: float,
+                       model: str) -> np.ndarray:
+    """The drag acceleration the truth model applies at given states.
+
+    ``a_drag = -0.5 rho Cd A/m |v_rel| v_rel`` with v_rel the velocity relative to the
+    rotating atmosphere (``brahe.accel_drag`` with the ECI->ECEF rotation) and rho from
+    NRLMSISE-00 (``brahe.density_nrlmsise00``) or Harris-Priester.
+
+    Args:
+        epoch: brahe ``Epoch`` of t = 0.
+        times_s: ``(n,)`` s since the epoch.
+        states: ``(n, 6)`` GCRF states (m, m/s).
+        mass_kg, area_m2, cd: spacecraft mass, drag area and coefficient.
+        model: ``"nrlmsise00"`` or ``"harris_priester"``.
+
+    Returns:
+        ``(n, 3)`` GCRF accelerations, m/s^2.
+    """
+    import brahe as bh
+
+    out = np.empty((times_s.size, 3))
+    for i, (t, x) in enumerate(zip(times_s, states)):
+        e = epoch + float(t)
+        R = bh.rotation_eci_to_ecef(e)
+        if model == "nrlmsise00":
+            rho = bh.density_nrlmsise00(e, R @ x[:3])
+        else:
+            r_sun = bh.sun_position(e)
+            rho = bh.density_harris_priester(x[:3], r_sun)
+        out[i] = bh.accel_drag(x, rho, mass_kg, area_m2, cd, R)
+    return out
