@@ -21,7 +21,8 @@ trajectory by 0.35 m (the tilted J2 axis); the simplest ``R3(OMEGA t) M(t0)`` (r
 about the ITRF pole) is worse again, 2.6e-6 rad at 16 h.
 
 **RSW.** ``R = r/|r|``, ``W = h/|h|`` with ``h = r x v`` (inertial), ``S = W x R``
-(along-track, the thrust direction of seed 000 Eq. 11).
+(along-track, the thrust direction of seed 000 Eq. 11).  Other texts call this frame RTN
+(radial, transverse, normal); this project names it RSW only.
 """
 
 from __future__ import annotations
@@ -117,6 +118,9 @@ class EarthRotation:
             epoch: scenario epoch, timezone-aware datetime (UTC).
             drift: fit the precession-nutation drift ``q`` over one day (True) or
                 hold Q fixed (False).
+
+        Returns:
+            The :class:`EarthRotation`.
         """
         bh = _brahe()
         e = brahe_epoch(epoch)
@@ -163,11 +167,27 @@ class EarthRotation:
         return self.A @ _rz(self.omega_rad_s * t) @ self.B @ drift
 
     def to_ecef_sx(self, vec, t):
-        """``M(t) vec`` symbolically (CasADi expression of time ``t`` in s)."""
+        """``M(t) vec`` symbolically.
+
+        Args:
+            vec: inertial 3-vector (CasADi SX/MX/DM, any unit).
+            t: time since the epoch (s), CasADi scalar or number.
+
+        Returns:
+            The Earth-fixed components, a CasADi 3-vector.
+        """
         return _apply_sx(ca.DM(self.A), t, ca.DM(self.B), ca.DM(self.q_rad_s), vec, self.omega_rad_s)
 
     def to_eci_sx(self, vec, t):
-        """``M(t)^T vec`` symbolically."""
+        """``M(t)^T vec`` symbolically (the inverse of :meth:`to_ecef_sx`).
+
+        Args:
+            vec: Earth-fixed 3-vector (CasADi SX/MX/DM, any unit).
+            t: time since the epoch (s), CasADi scalar or number.
+
+        Returns:
+            The inertial components, a CasADi 3-vector.
+        """
         return _apply_t_sx(ca.DM(self.A), t, ca.DM(self.B), ca.DM(self.q_rad_s), vec, self.omega_rad_s)
 
 
@@ -255,6 +275,9 @@ def rsw_to_inertial(r, v, vec_rsw) -> np.ndarray:
         r: inertial position(s) (m), shape (..., 3).
         v: inertial velocity(ies) (m/s), same shape.
         vec_rsw: components (R, S, W), shape (..., 3) (any unit).
+
+    Returns:
+        Inertial components, shape (..., 3) (the unit of ``vec_rsw``).
     """
     basis = rsw_basis(r, v)
     vec = np.asarray(vec_rsw, dtype=float)
@@ -264,7 +287,16 @@ def rsw_to_inertial(r, v, vec_rsw) -> np.ndarray:
 
 
 def inertial_to_rsw(r, v, vec) -> np.ndarray:
-    """Components (R, S, W) of inertial vector(s) ``vec`` (shape (..., 3))."""
+    """Components (R, S, W) of inertial vector(s).
+
+    Args:
+        r: inertial position(s) (m), shape (..., 3).
+        v: inertial velocity(ies) (m/s), same shape.
+        vec: inertial vector(s), shape (..., 3) (any unit).
+
+    Returns:
+        ``(..., 3)`` radial, along-track, cross-track components (the unit of ``vec``).
+    """
     basis = rsw_basis(r, v)
     vec = np.asarray(vec, dtype=float)
     if vec.shape[-1:] != (3,):
@@ -273,7 +305,15 @@ def inertial_to_rsw(r, v, vec) -> np.ndarray:
 
 
 def rsw_basis_sx(r, v):
-    """``(R_hat, S_hat, W_hat)`` as CasADi 3-vectors from inertial ``r`` (m), ``v`` (m/s)."""
+    """The RSW unit vectors symbolically (the CasADi form of :func:`rsw_basis`).
+
+    Args:
+        r: inertial position (m), CasADi 3-vector.
+        v: inertial velocity (m/s), CasADi 3-vector.
+
+    Returns:
+        ``(R_hat, S_hat, W_hat)``, CasADi 3-vectors.
+    """
     h = ca.cross(r, v)
     R = r / ca.norm_2(r)
     W = h / ca.norm_2(h)
@@ -287,6 +327,9 @@ def initial_state_eci(orbit) -> np.ndarray:
     Args:
         orbit: :class:`oed.scenario.Orbit` (osculating Keplerian elements, angles in
             degrees), converted with ``brahe.state_koe_to_eci(..., AngleFormat.DEGREES)``.
+
+    Returns:
+        ``(6,)`` position (m) and velocity (m/s).
     """
     if not hasattr(orbit, "keplerian"):
         raise ValueError(f"orbit: expected an oed.scenario.Orbit, got {orbit!r}")

@@ -15,14 +15,16 @@ measurement times).  Every bad input raises :class:`MeasurementFileError` (a
 ``ValueError``) naming the file and, where there is one, the line: non-numeric or NaN
 values, a wrong header, unsorted or duplicate times, positions that look like kilometres,
 times outside the maneuver ``[0, T]`` and too few rows.  Nothing is silently dropped.
+
+:func:`check_times` is the one validator of measurement times, used for these files, for
+the scenario's ``measurements.times_s``, for schedule files and for the truth simulator.
 """
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -36,6 +38,7 @@ __all__ = [
     "MeasurementFileError",
     "check_times",
     "MeasuredPositions",
+    "measurement_vector",
     "read_measurements",
     "write_measurements_csv",
     "write_measurements_oem",
@@ -71,23 +74,29 @@ class MeasuredPositions:
 
     @property
     def count(self) -> int:
+        """Number of measurements m."""
         return int(self.times_s.size)
 
     def measurement_vector(self) -> np.ndarray:
-        """The stacked vector ``[x(t1..tm), y(t1..tm), z(t1..tm)]`` of Eq. 3 of seed 000, m."""
+        """The stacked vector ``[x(t1..tm), y(t1..tm), z(t1..tm)]`` of Eq. 3 of seed 000.
+
+        Returns:
+            ``(3m,)`` positions, m (:func:`measurement_vector`).
+        """
         return measurement_vector(self.positions_m)
 
 
 def measurement_vector(positions_m) -> np.ndarray:
-    """Stack ``(..., m, 3)`` positions into seed 000 Eq. 3 order ``(..., 3m)``:
-    ``[x(t1..tm), y(t1..tm), z(t1..tm)]`` (m)."""
+    """Stack positions into the measurement vector of seed 000 Eq. 3.
+
+    Args:
+        positions_m: ``(..., m, 3)`` positions, m.
+
+    Returns:
+        ``(..., 3m)`` in the order ``[x(t1..tm), y(t1..tm), z(t1..tm)]``, m.
+    """
     P = np.asarray(positions_m, dtype=float)
     return np.swapaxes(P, -1, -2).reshape(*P.shape[:-2], 3 * P.shape[-2])
-
-
-# --------------------------------------------------------------------------------------
-# validation shared by both formats
-# --------------------------------------------------------------------------------------
 
 
 def check_times(times_s, name: str = "times_s", *, min_count: int = 1, duration_s: float | None = None,
@@ -123,7 +132,7 @@ def check_times(times_s, name: str = "times_s", *, min_count: int = 1, duration_
         raise error(f"{name}: expected an array of times in seconds, got {times_s!r}") from None
     label = (lambda i: f"{name}: {where[i]}") if where is not None else (lambda i: f"{name}[{i}]")
     if t.size < min_count:
-        raise error(f"{name}: {t.size} time(s); at least {min_count} are needed")
+        raise error(f"{name}: only {t.size} time(s); at least {min_count} are needed")
     bad = np.nonzero(~np.isfinite(t))[0]
     if bad.size:
         raise error(f"{label(int(bad[0]))}: NaN or infinite time")
@@ -154,14 +163,9 @@ def _validate(
     min_rows: int,
 ) -> None:
     """Check the rows; ``where[i]`` names row ``i`` in messages (e.g. ``"line 7"``)."""
-    n = times_s.size
-    if n < min_rows:
-        raise MeasurementFileError(
-            f"{source}: only {n} measurement row(s); at least {min_rows} are needed"
-        )
-    for i in range(n):
-        if not np.all(np.isfinite(positions_m[i])):
-            raise MeasurementFileError(f"{source}: {where[i]}: NaN or infinite value")
+    bad = np.nonzero(~np.all(np.isfinite(positions_m), axis=1))[0]
+    if bad.size:
+        raise MeasurementFileError(f"{source}: {where[int(bad[0])]}: NaN or infinite position")
     try:
         check_times(times_s, source, min_count=min_rows, where=where, nonnegative=scenario is not None,
                     duration_s=None if scenario is None else scenario.maneuver.duration_s, error=MeasurementFileError)
@@ -183,11 +187,6 @@ def _validate(
         raise MeasurementFileError(
             f"{source}: {where[i]}: |r| = {norms[i]:.6g} m is inside the Earth"
         )
-
-
-# --------------------------------------------------------------------------------------
-# CSV
-# --------------------------------------------------------------------------------------
 
 
 def _read_csv(path: Path, text: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
@@ -216,8 +215,6 @@ def _read_csv(path: Path, text: str) -> tuple[np.ndarray, np.ndarray, list[str]]
             vals = [float(f) for f in fields]
         except ValueError:
             raise MeasurementFileError(f"{path}: line {lineno}: non-numeric value in {line!r}") from None
-        if not all(math.isfinite(v) for v in vals):
-            raise MeasurementFileError(f"{path}: line {lineno}: NaN or infinite value in {line!r}")
         times.append(vals[0])
         rows.append(vals[1:])
         where.append(f"line {lineno}")
@@ -238,17 +235,10 @@ def _looks_like_oem(text: str) -> bool:
     return "CCSDS_OEM_VERS" in head or head.startswith("<") or head.startswith("{")
 
 
-def _epoch_from_datetime(dt: datetime):
-    import brahe
-
-    dt = dt.astimezone(timezone.utc)
-    return brahe.Epoch.from_datetime(
-        dt.year, dt.month, dt.day, dt.hour, dt.minute, float(dt.second), dt.microsecond * 1e3, brahe.TimeSystem.UTC
-    )
-
-
 def _read_oem(path: Path, text: str, scenario: "Scenario | None"):
     from brahe.ccsds import OEM
+
+    from oed.frames import brahe_epoch  # lazily: frames imports casadi
 
     try:
         oem = OEM.from_str(text)
@@ -279,20 +269,13 @@ def _read_oem(path: Path, text: str, scenario: "Scenario | None"):
     if n == 0:
         return np.zeros(0), np.zeros((0, 3)), where, None
     if scenario is not None:
-        ref = _epoch_from_datetime(scenario.orbit.epoch)
+        ref = brahe_epoch(scenario.orbit.epoch)
         ref_dt = scenario.orbit.epoch
     else:
         ref = epochs[0]
-        ref_dt = ref.to_pydatetime() if hasattr(ref, "to_pydatetime") else None
-        if ref_dt is not None and ref_dt.tzinfo is None:
-            ref_dt = ref_dt.replace(tzinfo=timezone.utc)
+        ref_dt = ref.to_pydatetime()  # timezone-aware UTC
     times = np.array([float(e - ref) for e in epochs])
     return times, np.vstack(positions), where, ref_dt
-
-
-# --------------------------------------------------------------------------------------
-# public API
-# --------------------------------------------------------------------------------------
 
 
 def read_measurements(
@@ -396,12 +379,14 @@ def write_measurements_oem(
     """
     from brahe.ccsds import OEM
 
+    from oed.frames import brahe_epoch  # lazily: frames imports casadi
+
     t, p = _check_arrays(times_s, positions_m)
     if velocities_m_s is None:
         v = np.gradient(p, t, axis=0) if t.size > 1 else np.zeros_like(p)
     else:
         v = np.asarray(velocities_m_s, dtype=float).reshape(p.shape)
-    ref = _epoch_from_datetime(epoch)
+    ref = brahe_epoch(epoch)
     oem = OEM(originator=originator)
     oem.add_segment(
         object_name=object_name,

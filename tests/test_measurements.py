@@ -200,7 +200,7 @@ def test_check_times_messages():
         (([0.0, float("nan")],), {}, r"^times_s\[1\]: NaN or infinite time$"),
         (([-1.0, 5.0],), {}, r"^times_s\[0\]: time -1 s is before the scenario epoch"),
         (([0.0, 7200.5],), {"duration_s": 7200.0}, r"^times_s\[1\]: time 7200.5 s lies outside the maneuver \[0, 7200\] s$"),
-        (([0.0],), {"min_count": 2}, r"^times_s: 1 time\(s\); at least 2 are needed$"),
+        (([0.0],), {"min_count": 2}, r"^times_s: only 1 time\(s\); at least 2 are needed$"),
         (([0.0, 5.0, 1.0],), {"name": "f.csv", "where": ["line 2", "line 3", "line 4"]},
          r"^f.csv: line 4: time goes backwards"),
     ]

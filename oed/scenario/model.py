@@ -21,21 +21,6 @@ import numpy as np
 from oed.constants import GM_EARTH_M3_S2
 from oed.parameters import ParameterSet, design_parameters, model_parameters
 
-__all__ = [
-    "ScenarioError",
-    "CRITERIA",
-    "OPTIMIZE",
-    "Orbit",
-    "Spacecraft",
-    "Maneuver",
-    "MeasurementPlan",
-    "Prior",
-    "Design",
-    "InferenceSettings",
-    "TruthSettings",
-    "Scenario",
-]
-
 
 class ScenarioError(ValueError):
     """A scenario input is missing, misspelt, of the wrong type or out of range."""
