@@ -43,6 +43,8 @@ __all__ = [
     "rsw_to_inertial",
     "inertial_to_rsw",
     "rsw_basis_sx",
+    "to_ecef_sx",
+    "to_eci_sx",
     "initial_state_eci",
 ]
 
@@ -166,43 +168,37 @@ class EarthRotation:
         drift = np.eye(3) + t[..., None, None] * qx
         return self.A @ _rz(self.omega_rad_s * t) @ self.B @ drift
 
-    def to_ecef_sx(self, vec, t):
-        """``M(t) vec`` symbolically.
-
-        Args:
-            vec: inertial 3-vector (CasADi SX/MX/DM, any unit).
-            t: time since the epoch (s), CasADi scalar or number.
-
-        Returns:
-            The Earth-fixed components, a CasADi 3-vector.
-        """
-        return _apply_sx(ca.DM(self.A), t, ca.DM(self.B), ca.DM(self.q_rad_s), vec, self.omega_rad_s)
-
-    def to_eci_sx(self, vec, t):
-        """``M(t)^T vec`` symbolically (the inverse of :meth:`to_ecef_sx`).
-
-        Args:
-            vec: Earth-fixed 3-vector (CasADi SX/MX/DM, any unit).
-            t: time since the epoch (s), CasADi scalar or number.
-
-        Returns:
-            The inertial components, a CasADi 3-vector.
-        """
-        return _apply_t_sx(ca.DM(self.A), t, ca.DM(self.B), ca.DM(self.q_rad_s), vec, self.omega_rad_s)
-
 
 def _rz_apply(theta, v, sign=1.0):
     c, s = ca.cos(theta), sign * ca.sin(theta)
     return ca.vertcat(c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2])
 
 
-def _apply_sx(A, t, B, q, vec, omega):
-    """``A R3(omega t) B (vec + t q x vec)`` (matrix-vector products only)."""
+def to_ecef_sx(A, t, B, q, vec, omega):
+    """``M(t) vec = A R3(omega t) B (vec + t q x vec)`` symbolically (the ECI -> ECEF
+    rotation of :class:`EarthRotation`, matrix-vector products only).
+
+    Args:
+        A, B: the 3x3 matrices of :class:`EarthRotation` (CasADi DM/SX, e.g. reshaped from
+            :attr:`EarthRotation.frame_vector`).
+        t: time since the epoch (s), CasADi scalar.
+        q: precession-nutation drift rate (rad/s), CasADi 3-vector.
+        vec: inertial 3-vector (any unit).
+        omega: Earth rotation rate (rad/s).
+
+    Returns:
+        The Earth-fixed components, a CasADi 3-vector.
+    """
     return ca.mtimes(A, _rz_apply(omega * t, ca.mtimes(B, vec + t * ca.cross(q, vec))))
 
 
-def _apply_t_sx(A, t, B, q, vec, omega):
-    """``(I - t[q]x) B^T R3(-omega t) A^T vec``, the transpose of :func:`_apply_sx`."""
+def to_eci_sx(A, t, B, q, vec, omega):
+    """``M(t)^T vec = (I - t[q]x) B^T R3(-omega t) A^T vec``, the transpose of
+    :func:`to_ecef_sx` (ECEF -> ECI); arguments as there, ``vec`` Earth-fixed.
+
+    Returns:
+        The inertial components, a CasADi 3-vector.
+    """
     w = ca.mtimes(B.T, _rz_apply(omega * t, ca.mtimes(A.T, vec), sign=-1.0))
     return w - t * ca.cross(q, w)
 

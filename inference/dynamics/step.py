@@ -47,7 +47,7 @@ import numpy as np
 
 from inference.dynamics.gravity import _check_degree, sh_acceleration_sx
 from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
-from oed.frames import _apply_sx, _apply_t_sx, rsw_basis_sx
+from oed.frames import rsw_basis_sx, to_ecef_sx, to_eci_sx
 
 __all__ = [
     "GRAVITY_MODES",
@@ -91,8 +91,8 @@ def accel_gravity_eci(r, t, A, B, q, degree: int, part: str = "all", min_degree:
         part: ``"all"``, ``"central_j2"`` or ``"rest"`` (see :mod:`inference.dynamics.gravity`).
         min_degree: keep only the terms of degree >= ``min_degree``.
     """
-    r_ecef = _apply_sx(A, t, B, q, r, OMEGA_EARTH_RAD_S)
-    return _apply_t_sx(A, t, B, q, sh_acceleration_sx(r_ecef, degree, part, min_degree), OMEGA_EARTH_RAD_S)
+    r_ecef = to_ecef_sx(A, t, B, q, r, OMEGA_EARTH_RAD_S)
+    return to_eci_sx(A, t, B, q, sh_acceleration_sx(r_ecef, degree, part, min_degree), OMEGA_EARTH_RAD_S)
 
 
 def accel_drag(r, v, omega_eci, drag_m_s2):
