@@ -14,7 +14,14 @@ __all__ = ["to_jsonable", "write_json", "read_json", "output_dir"]
 
 def to_jsonable(obj: Any) -> Any:
     """Convert NumPy scalars/arrays (and tuples, Paths) into plain JSON types; NaN and
-    infinities become ``None`` so the file stays valid JSON."""
+    infinities become ``None`` so the file stays valid JSON.
+
+    Args:
+        obj: nested dicts, lists, tuples, arrays, scalars and paths.
+
+    Returns:
+        The same structure in plain Python types.
+    """
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -34,6 +41,15 @@ def to_jsonable(obj: Any) -> Any:
 
 
 def write_json(path: str | Path, obj: Any) -> Path:
+    """Write ``obj`` (through :func:`to_jsonable`) as indented JSON, atomically.
+
+    Args:
+        path: the file (its folder is created).
+        obj: the data.
+
+    Returns:
+        The path written.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
@@ -43,10 +59,22 @@ def write_json(path: str | Path, obj: Any) -> Path:
 
 
 def read_json(path: str | Path) -> Any:
+    """The parsed JSON document at ``path``."""
     return json.loads(Path(path).read_text())
 
 
 def output_dir(path: str | Path) -> Path:
+    """The ``--out`` folder of a command, created if missing.
+
+    Args:
+        path: the folder.
+
+    Returns:
+        It as a ``Path``.
+
+    Raises:
+        ValueError: ``path`` exists and is not a folder.
+    """
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise ValueError(f"--out: {p} exists and is not a folder")

@@ -373,7 +373,19 @@ def _parse_design(t: dict, scenario_params: list[str]) -> Design:
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
-    """Validate a parsed TOML document and build the :class:`Scenario`."""
+    """Validate a parsed TOML document and build the :class:`Scenario`.
+
+    Args:
+        data: the document (``tomllib.loads`` output, or an equivalent dict).
+        source: where it came from, for messages and ``Scenario.source``; a file's stem
+            names a scenario without a ``name`` key.
+
+    Returns:
+        The frozen :class:`Scenario` (``raw`` holds a deep copy of ``data``).
+
+    Raises:
+        ScenarioError: naming the key and what was expected.
+    """
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: expected a TOML table at top level")
     _check_keys(data, _TOP_KEYS, "")
