@@ -151,7 +151,7 @@ def test_calibrate_full_on_brahe_data(tmp_path):
     assert 0.3 < comp["moon"]["std_um_s2"][0] < 1.5      # the Moon's tide, ~1 um/s^2
     assert 2.0 < data["mean_drag_um_s2"] < 2.6
     grav = gravity_error_series(load_scenario("seed000-example"), hours=4.0, step_s=10.0)
-    np.testing.assert_allclose(comp["gravity"]["std_um_s2"], grav.error_rtn_um_s2.std(0), rtol=0.02)
+    np.testing.assert_allclose(comp["gravity"]["std_um_s2"], grav.error_rsw_um_s2.std(0), rtol=0.02)
     rows = {(r["axis"], r["frequency_cpr"]): r for r in data["band_variances"]}
     # along-track: the once-per-revolution drag line dominates the lowest band
     assert rows[("along_track", 1)]["measured_um2_s4"] > 5 * rows[("along_track", 0)]["measured_um2_s4"]

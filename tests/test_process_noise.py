@@ -159,7 +159,7 @@ def short_calibration():
 
 def test_calibration_short_arc_near_reference(short_calibration):
     cal = short_calibration
-    assert cal.series.error_rtn_um_s2.shape == (1081, 3)
+    assert cal.series.error_rsw_um_s2.shape == (1081, 3)
     for got, ref in zip(cal.scale_um_s2, BRAHE_REFERENCE["scale_um_s2"]):
         assert ref / 1.5 < got < ref * 1.5
     for got, ref in zip(cal.length_s, BRAHE_REFERENCE["length_s"]):

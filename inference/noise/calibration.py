@@ -61,12 +61,12 @@ class ErrorSeries:
 
     Attributes:
         times_s: (m,) s since the epoch, uniform.
-        error_rtn_um_s2: (m, 3) radial / along-track / cross-track error, um/s^2.
+        error_rsw_um_s2: (m, 3) radial / along-track / cross-track error, um/s^2.
         degree, reference_degree: the truncated and the reference degree.
     """
 
     times_s: np.ndarray
-    error_rtn_um_s2: np.ndarray
+    error_rsw_um_s2: np.ndarray
     degree: int
     reference_degree: int
 
@@ -170,7 +170,7 @@ class CalibrationResult:
         dt = float(t[1] - t[0])
         out = {}
         for k, f in enumerate(self.fits):
-            x = self.series.error_rtn_um_s2[:, k] - self.series.error_rtn_um_s2[:, k].mean()
+            x = self.series.error_rsw_um_s2[:, k] - self.series.error_rsw_um_s2[:, k].mean()
             pieces = np.array_split(x, segments)
             n = min(len(q) for q in pieces)
             w = np.hanning(n)
@@ -338,7 +338,7 @@ def fit_gravity_kernels(series: ErrorSeries, step_s: float, max_lag_s: float = 6
     lags = _lags(step_s, series.times_s.size, max_lag_s, plot_max_lag_s)
     fits = []
     for k, name in enumerate(AXES):
-        x = series.error_rtn_um_s2[:, k]
+        x = series.error_rsw_um_s2[:, k]
         rho = autocorrelation(x, lags.size - 1)
         L, res = fit_length(lags, rho, max_lag_s)
         fits.append(KernelFit(name, float(np.std(x)), L, float(np.mean(x)), lags, rho, max_lag_s, res))
@@ -384,7 +384,7 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
         and per band and axis the measured and short-kernel variances (um^2/s^4).
     """
     bands_cpr, band_length_orbits, kinds = check_full_options(bands_cpr, band_length_orbits, kinds)
-    total = series.error_rtn_um_s2
+    total = series.error_rsw_um_s2
     f_orb = orbit_frequency_hz
     lags = _lags(step_s, total.shape[0], max_lag_s, plot_max_lag_s)
     max_j = lags.size - 1

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from inference.noise.calibration import ErrorSeries
-from inference.truth.simulate import ForceToggles, _force_config, _init_brahe, default_propagation_config
+from inference.truth.forces import ForceToggles, default_propagation_config, force_model_config, set_space_weather
 from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
 from oed.frames import brahe_epoch, inertial_to_rsw, initial_state_eci
 
@@ -51,25 +51,25 @@ class ModelErrorSeries:
 
     Attributes:
         times_s: (m,) s since the epoch, uniform.
-        components_rtn_um_s2: name -> (m, 3) radial / along-track / cross-track, um/s^2.
+        components_rsw_um_s2: name -> (m, 3) radial / along-track / cross-track, um/s^2.
         degree, reference_degree: model and truth gravity degree.
         mean_drag_um_s2: the constant drag the model would fit (subtracted from ``drag``).
     """
 
     times_s: np.ndarray
-    components_rtn_um_s2: dict
+    components_rsw_um_s2: dict
     degree: int
     reference_degree: int
     mean_drag_um_s2: float
 
     @property
-    def total_rtn_um_s2(self) -> np.ndarray:
-        return sum(self.components_rtn_um_s2.values())
+    def total_rsw_um_s2(self) -> np.ndarray:
+        return sum(self.components_rsw_um_s2.values())
 
     def summary(self) -> dict:
         """Per component and axis: mean and standard deviation, um/s^2."""
         return {k: {"mean_um_s2": v.mean(0).tolist(), "std_um_s2": v.std(0).tolist()}
-                for k, v in self.components_rtn_um_s2.items()}
+                for k, v in self.components_rsw_um_s2.items()}
 
 
 def brahe_orbit_samples(scenario: "Scenario", force_config, params, hours: float, step_s: float,
@@ -124,7 +124,7 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
     params = _prepare(scenario, degree, reference_degree, hours, step_s)
     tr, sc = scenario.truth, scenario.spacecraft
     forces = ForceToggles.from_scenario(scenario)
-    epoch, times, X, Rot = brahe_orbit_samples(scenario, _force_config(forces, params), params, hours, step_s,
+    epoch, times, X, Rot = brahe_orbit_samples(scenario, force_model_config(forces, params), params, hours, step_s,
                                                progress, "model error")
     names = ["gravity"] + [b for b in ("sun", "moon") if b in tr.third_body] + (["srp"] if tr.srp else []) + (
         ["drag"] if tr.drag else [])
@@ -151,8 +151,8 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
         u = -v_rel / np.linalg.norm(v_rel, axis=1)[:, None]
         mean_drag = float(np.mean(np.sum(acc["drag"] * u, axis=1)))
         acc["drag"] = acc["drag"] - mean_drag * u
-    rtn = {k: inertial_to_rsw(X[:, :3], X[:, 3:], v) / UM_S2 for k, v in acc.items()}
-    return ModelErrorSeries(times, rtn, degree, reference_degree, mean_drag / UM_S2)
+    rsw = {k: inertial_to_rsw(X[:, :3], X[:, 3:], v) / UM_S2 for k, v in acc.items()}
+    return ModelErrorSeries(times, rsw, degree, reference_degree, mean_drag / UM_S2)
 
 
 def gravity_error_series(
@@ -187,8 +187,8 @@ def gravity_error_series(
     )
     _, times, states, Rot = brahe_orbit_samples(scenario, fc, params, hours, step_s, progress, "gravity error")
     err = _gravity_difference(states, Rot, degree, reference_degree)
-    rtn = inertial_to_rsw(states[:, :3], states[:, 3:], err) / UM_S2
-    return ErrorSeries(times, rtn, degree, reference_degree)
+    rsw = inertial_to_rsw(states[:, :3], states[:, 3:], err) / UM_S2
+    return ErrorSeries(times, rsw, degree, reference_degree)
 
 
 def _prepare(scenario: "Scenario", degree: int, reference_degree: int, hours: float, step_s: float) -> np.ndarray:
@@ -199,7 +199,7 @@ def _prepare(scenario: "Scenario", degree: int, reference_degree: int, hours: fl
     if not (hours > 0 and step_s > 0):
         raise ValueError(f"hours and step_s: expected positive values, got {hours:g} and {step_s:g}")
     tr = scenario.truth
-    _init_brahe(tr.f107, tr.f107a, tr.kp)
+    set_space_weather(tr.f107, tr.f107a, tr.kp)
     sc = scenario.spacecraft
     return np.array([sc.mass_kg, sc.drag_area_m2, sc.cd, sc.srp_area_m2, sc.cr], dtype=float)
 

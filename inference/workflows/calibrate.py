@@ -92,7 +92,7 @@ def calibrate_gp(
     bands_cpr, band_length_orbits, kinds = check_full_options(bands_cpr, band_length_orbits, kinds)
     me = model_error_series(scenario, degree=degree, reference_degree=reference_degree, hours=hours,
                             step_s=step_s, progress=progress)
-    series = ErrorSeries(me.times_s, me.total_rtn_um_s2, me.degree, me.reference_degree)
+    series = ErrorSeries(me.times_s, me.total_rsw_um_s2, me.degree, me.reference_degree)
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
     fits, bands, table = fit_full_kernels(series, step_s, f_orb, bands_cpr=bands_cpr,
                                           band_length_orbits=band_length_orbits, kinds=kinds, max_lag_s=max_lag_s,
@@ -132,7 +132,7 @@ def plot_calibration(cal: CalibrationResult, path: str | Path) -> Path:
         ax.legend(fontsize=7)
         ax2 = axes[1, k]
         sel = s.times_s <= min(s.times_s[-1], 3 * 3600.0)
-        ax2.plot(s.times_s[sel] / 3600.0, s.error_rtn_um_s2[sel, k], lw=0.5)
+        ax2.plot(s.times_s[sel] / 3600.0, s.error_rsw_um_s2[sel, k], lw=0.5)
         ax2.set_xlabel("time [h]")
         ax2.set_ylabel(f"{f.axis.replace('_', '-')} error [um/s^2]")
     what = "gravity error" if cal.error == "gravity" else "whole model error"

@@ -7,11 +7,8 @@ import math
 
 from inference.estimation.ensemble import infer
 from inference.noise.calibration import SEED000_TABLE3
-from inference.truth.simulate import (
-    load_times_file,
-    simulate_truth,
-    write_truth_outputs,
-)
+from inference.truth.io import load_times_file, write_truth_outputs
+from inference.truth.simulate import simulate_truth
 from inference.workflows.calibrate import calibrate_gp, write_calibration_outputs
 from inference.workflows.demo import demo
 from inference.workflows.diagnose import DiagnosisSettings, diagnose
