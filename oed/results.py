@@ -1,4 +1,5 @@
-"""Machine-readable results: JSON with NumPy values, one output folder per command."""
+"""Machine-readable results: JSON with NumPy values, flat CSV tables, one output folder per
+command.  Files are written atomically (a reader never sees half a file)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["to_jsonable", "write_json", "read_json", "output_dir"]
+__all__ = ["to_jsonable", "write_json", "read_json", "write_csv", "output_dir"]
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -39,6 +40,54 @@ def write_json(path: str | Path, obj: Any) -> Path:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(to_jsonable(obj), indent=2) + "\n")
     tmp.replace(path)  # atomic: a reader never sees half a file
+    return path
+
+
+def _csv_cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value))
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))  # shortest text that reads back to the same float
+    text = str(value)
+    if any(c in text for c in ',"\n'):
+        raise ValueError(f"CSV cell: {text!r} holds a comma, quote or newline")
+    return text
+
+
+def write_csv(path: str | Path, header, rows) -> Path:
+    r"""Write a table as CSV: one header line, one line per row.
+
+    Args:
+        path: output file (its folder is created).
+        header: column names.
+        rows: sequences of cells, as many as ``header``; ``None`` becomes an empty cell,
+            floats their shortest round-trip text (``repr``), integers and strings as is.
+
+    Returns:
+        The path written.
+
+    Example:
+        >>> import tempfile, pathlib
+        >>> p = write_csv(pathlib.Path(tempfile.mkdtemp()) / "t.csv", ["x", "y"], [[1, 0.1], [2, None]])
+        >>> p.read_text()
+        'x,y\n1,0.1\n2,\n'
+    """
+    header = [str(h) for h in header]
+    lines = [",".join(_csv_cell(h) for h in header)]
+    for i, row in enumerate(rows):
+        row = list(row)
+        if len(row) != len(header):
+            raise ValueError(f"rows: row {i + 1} has {len(row)} cells, the header {len(header)}")
+        lines.append(",".join(_csv_cell(v) for v in row))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(path)
     return path
 
 

@@ -23,7 +23,8 @@ import numpy as np
 import pytest
 
 from inference.truth.simulate import simulate_truth
-from inference.workflows.diagnose import DiagnosisSettings, diagnose, holm, ljung_box
+from inference.workflows.diagnose import DiagnosisSettings, diagnose
+from inference.workflows.diagnose_statistics import holm, ljung_box
 from oed.scenario import scenario_from_dict
 
 QUIET = {"sun": False, "moon": False}

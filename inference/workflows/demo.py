@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from oed.parameters import is_thrust
+from oed.parameters import is_thrust, thrust_index
 from oed.results import output_dir, write_json
 from oed.scenario import load_scenario
 
@@ -20,10 +20,24 @@ __all__ = ["demo"]
 
 
 def demo(scenario="single-segment", out="out/demo", ensemble_size: int = 1000, seed: int = 0) -> dict:
+    """Optimise, simulate, infer and compare on one scenario (module docstring); writes
+    ``schedule/``, ``verify/``, ``report.md`` and ``demo.json`` into ``out``.
+
+    Args:
+        scenario: scenario or built-in name.
+        out: output folder.
+        ensemble_size: members of each ensemble update (>= 2).
+        seed: seed of the ensembles.
+
+    Returns:
+        dict with the verify rows (sigmas and means, um/s^2) and the true accelerations.
+    """
     from inference.workflows.verify import format_verify, verify
     from oed.design.schedule import format_table, schedule
 
     t0 = time.perf_counter()
+    if not (isinstance(ensemble_size, int) and ensemble_size >= 2):
+        raise ValueError(f"ensemble_size: expected an integer >= 2, got {ensemble_size!r}")
     sc = load_scenario(scenario)
     d = output_dir(out)
     print(f"[1/3] optimising the measurement schedule of {sc.name} ...", flush=True)
@@ -41,7 +55,7 @@ def demo(scenario="single-segment", out="out/demo", ensemble_size: int = 1000, s
     ]
     for p in ["drag"] + thrust:
         r = ver["rows"][p]
-        tv = ver["true_drag_um_s2"]["uniform"] if p == "drag" else true[int(p[1:]) - 1]
+        tv = ver["true_drag_um_s2"]["uniform"] if p == "drag" else true[thrust_index(p)]
         lines.append(
             f"| {p} | {tv:.3f} | {r['sigma_analytic_uniform']:.4f} | {r['mean_numerical_uniform']:.3f} +/- "
             f"{r['sigma_numerical_uniform']:.4f} | {r['sigma_analytic_optimized']:.4f} | "

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from inference.workflows.figures import pyplot, save_figure
 from oed.results import write_json
 
 __all__ = ["periodogram", "write_outputs", "plot_residuals", "plot_periodogram", "plot_gap"]
@@ -26,52 +27,48 @@ def periodogram(times_s, series, period_s: float, max_cpr: float = 6.0, n: int =
     return cpr, P
 
 
-def _plt():
-    import matplotlib
+_STYLE = {".": {"ms": 3}, "-": {"lw": 1}}  # markers for residuals, lines for spectra
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    return plt
+def _rsw_panels(x, before, after, path, *, labels, style, ylabel, xlabel, title, mark):
+    """Three panels (R, S, W) of ``before`` and ``after`` (n, 3) against ``x``; ``mark(ax)``
+    draws the reference lines of a panel."""
+    plt = pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for j, ax in enumerate(axes):
+        ax.plot(x, before[:, j], style, color="C3", label=labels[0], **_STYLE[style])
+        ax.plot(x, after[:, j], style, color="C0", label=labels[1], **_STYLE[style])
+        mark(ax)
+        ax.set_ylabel(f"{'RSW'[j]} {ylabel}")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel(xlabel)
+    axes[0].set_title(title)
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_residuals(t_s, before, after, path, labels=("before", "after")):
-    plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    for j, ax in enumerate(axes):
-        ax.plot(t_s / 3600, before[:, j], ".", ms=3, color="C3", label=labels[0])
-        ax.plot(t_s / 3600, after[:, j], ".", ms=3, color="C0", label=labels[1])
-        ax.axhline(0, color="k", lw=0.5)
-        ax.set_ylabel(f"{'RSW'[j]} residual [m]")
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("time since epoch [h]")
-    axes[0].set_title("measured - model, radial / along-track / cross-track")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    """Residuals (measured - model, m) in R, S, W before and after, against time."""
+    return _rsw_panels(t_s / 3600, before, after, path, labels=labels, style=".", ylabel="residual [m]",
+                       xlabel="time since epoch [h]", title="measured - model, radial / along-track / cross-track",
+                       mark=lambda ax: ax.axhline(0, color="k", lw=0.5))
 
 
 def plot_periodogram(cpr, P_before, P_after, path):
-    plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    for j, ax in enumerate(axes):
-        ax.plot(cpr, P_before[:, j], color="C3", lw=1, label="base model")
-        ax.plot(cpr, P_after[:, j], color="C0", lw=1, label="final model")
+    """Lomb-Scargle power of the residuals of the base and the final model, with the
+    orbital harmonics marked."""
+    def harmonics(ax):
         for h in range(1, int(cpr.max()) + 1):
             ax.axvline(h, color="0.6", ls=":", lw=0.8)
-        ax.set_ylabel(f"{'RSW'[j]} power")
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("frequency [cycles per revolution] (dotted: orbital harmonics)")
-    axes[0].set_title("Lomb-Scargle periodogram of the residuals")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+
+    return _rsw_panels(cpr, P_before, P_after, path, labels=("base model", "final model"), style="-",
+                       ylabel="power", xlabel="frequency [cycles per revolution] (dotted: orbital harmonics)",
+                       title="Lomb-Scargle periodogram of the residuals", mark=harmonics)
 
 
 def plot_gap(result, path):
-    plt = _plt()
+    """chi^2/dof step by step within its acceptance band, and the thrust estimate of the
+    base and the final model (with the truth when known)."""
+    plt = pyplot()
     gaps = result["gap"]
     labels = ["base"] + ["+ " + s["added"] for s in result["candidates"] if s.get("added")]
     lo, hi = result["gap_bounds"]
@@ -91,10 +88,7 @@ def plot_gap(result, path):
     ax2.set_xticks([0, 1], ["base model", "final model"])
     ax2.set_ylabel("a1 [um/s^2] (1 sigma)")
     ax2.set_title("thrust estimate")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def _report_md(result) -> str:
@@ -153,9 +147,9 @@ def write_outputs(diag, result, out_dir, *, figures: bool = True) -> dict:
     paths = {"diagnosis": write_json(out / "diagnosis.json", result)}
     (out / "report.md").write_text(_report_md(result))
     paths["report"] = out / "report.md"
-    if figures and getattr(diag, "fits", None):
-        before = diag.residuals_rsw(diag.fits[0])
-        after = diag.residuals_rsw(diag.fits[-1])
+    if figures and diag.fits:
+        before = diag.problem.residuals_rsw(diag.fits[0])
+        after = diag.problem.residuals_rsw(diag.fits[-1])
         t = diag.times_s
         paths["residuals"] = plot_residuals(t, before, after, out / "residuals.png")
         period = diag.scenario.orbit.period_s

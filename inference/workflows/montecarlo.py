@@ -21,8 +21,9 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from inference.workflows.campaign import run_campaign
-from oed.results import output_dir, write_json
+from inference.workflows.campaign import parse_executor, run_campaign
+from inference.workflows.figures import pyplot, save_figure
+from oed.results import output_dir, write_csv, write_json
 from oed.scenario import load_scenario, scenario_from_dict
 
 __all__ = ["VARIANTS", "draw_samples", "run_sample", "summarize_normalized_errors", "montecarlo"]
@@ -37,6 +38,10 @@ def draw_samples(n: int, variant: str, seed: int = 0, duration_h=(2.0, 16.0), th
         raise ValueError(f"variant: expected one of {', '.join(VARIANTS)}, got {variant!r}")
     if not (isinstance(n, int) and n >= 1):
         raise ValueError(f"samples: expected a positive integer, got {n!r}")
+    for key, (lo, hi), low in (("duration_h", duration_h, 0.0), ("thrust_um_s2", thrust_um_s2, None)):
+        if not (lo <= hi and (low is None or lo > low)):
+            raise ValueError(f"{key}: expected a range low <= high" + (f" with low > {low:g}" if low is not None else "")
+                             + f", got ({lo:g}, {hi:g})")
     out = []
     for i in range(n):  # one stream per sample: the first k of n draws are the k draws
         rng = np.random.default_rng([seed, VARIANTS.index(variant), i])
@@ -107,7 +112,32 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
                ensemble_size: int | None = None, seed: int = 0, executor: str = "local", workers: int | None = None,
                method: str = "ensemble", progress: bool = True, duration_h=(2.0, 16.0)) -> dict:
     """Run (or resume) the study and write ``montecarlo.json``, ``samples.csv`` and
-    ``normalized_errors.png``."""
+    ``normalized_errors.png``.
+
+    Args:
+        scenario: base scenario or built-in name (orbit, measurements, priors).
+        variant: ``"fixed"`` (the scenario's orbit) or ``"raan"`` (RAAN drawn too).
+        samples: number of samples (the first k of n draws are the k draws).
+        out: output folder (re-use it to resume).
+        ensemble_size: members per inference (default ``inference.ensemble_size``), >= 2.
+        seed: seed of the draws.
+        executor, workers: see :func:`inference.workflows.campaign.run_campaign`.
+        method: inference method (``inference.estimation.ensemble.METHODS``).
+        duration_h: range of the drawn maneuver length, h.
+
+    Returns:
+        dict with the normalised-error summary (:func:`summarize_normalized_errors`),
+        seed 000's figures, failed samples and counts.
+    """
+    from inference.estimation.ensemble import METHODS
+
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    if ensemble_size is not None and not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
+        raise ValueError(f"ensemble_size: expected an integer >= 2, got {ensemble_size!r}")
+    if workers is not None and not (isinstance(workers, (int, np.integer)) and workers >= 1):
+        raise ValueError(f"workers: expected a positive integer, got {workers!r}")
+    parse_executor(executor)
     sc = load_scenario(scenario)
     d = output_dir(out)
     N = ensemble_size or sc.inference.ensemble_size
@@ -136,21 +166,14 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
               "computed_now": len(res.computed), "reused": len(res.reused), "wall_time_s": res.wall_time_s}
     write_json(d / "montecarlo.json", result)
     if rows:
-        keys = [k for k in rows[0] if k != "scenario_raw"]
-        with open(d / "samples.csv", "w") as f:
-            f.write(",".join(keys) + "\n")
-            for r in rows:
-                f.write(",".join("" if r[k] is None else repr(r[k]) for k in keys) + "\n")
+        keys = list(rows[0])
+        write_csv(d / "samples.csv", keys, ([r[k] for k in keys] for r in rows))
         _plot(d / "normalized_errors.png", [r["normalized_error"] for r in rows], summary, variant)
     return result
 
 
 def _plot(path: Path, z, summary, variant):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     z = np.asarray(z)
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.hist(z, bins=max(10, int(np.sqrt(z.size))), density=True, alpha=0.6, label="normalised error")
@@ -161,6 +184,4 @@ def _plot(path: Path, z, summary, variant):
                  f"(seed 000: {ref['mean']}, {ref['std']}), n = {summary['count']}", fontsize=9)
     ax.set_xlabel("(mean - true) / sigma of the thrust")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)

@@ -14,23 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from oed.parameters import is_thrust, parameter_group
+from inference.workflows.figures import pyplot, save_figure
+from oed.parameters import is_thrust, parameter_group, parameter_unit
 
 __all__ = ["plot_marginals", "plot_thrust_drag", "plot_residuals", "write_figures"]
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _label(name: str) -> str:
-    from oed.parameters import parameter_unit
-
     return f"{name} [{parameter_unit(name)}]"
 
 
@@ -42,7 +32,7 @@ def plot_marginals(posterior, path: str | Path, truth: dict | None = None, bins:
         path: output image.
         truth: optional ``{name: true value}`` drawn as a vertical line.
     """
-    plt = _plt()
+    plt = pyplot()
     names = posterior.parameters
     E = posterior.ensemble
     p = len(names)
@@ -67,16 +57,12 @@ def plot_marginals(posterior, path: str | Path, truth: dict | None = None, bins:
     for k in range(p, nrow * ncol):
         axes[k // ncol][k % ncol].axis("off")
     fig.suptitle(f"Posterior marginals, {posterior.scenario_name} (N = {posterior.ensemble_size})", fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_thrust_drag(posterior, path: str | Path, truth: dict | None = None, max_points: int = 5000) -> Path:
     """Scatter of each thrust segment's acceleration against drag (seed 000 Fig. 8)."""
-    plt = _plt()
+    plt = pyplot()
     names = posterior.parameters
     thrust = [n for n in names if is_thrust(n)]
     fig, axes = plt.subplots(1, max(1, len(thrust)), figsize=(4.2 * max(1, len(thrust)), 3.8), squeeze=False)
@@ -98,11 +84,7 @@ def plot_thrust_drag(posterior, path: str | Path, truth: dict | None = None, max
         ax.set_ylabel(_label(a))
     if not thrust:
         axes[0][0].text(0.5, 0.5, "no thrust segments", ha="center", transform=axes[0][0].transAxes)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_residuals(times_s, residual_rsw_m, path: str | Path, sigma_m: float | None = None,
@@ -115,7 +97,7 @@ def plot_residuals(times_s, residual_rsw_m, path: str | Path, sigma_m: float | N
         sigma_m: measurement 1-sigma per axis, m (drawn as a band).
         segments_s: ``(k, 2)`` thrust-on intervals, s (shaded).
     """
-    plt = _plt()
+    plt = pyplot()
     t_h = np.asarray(times_s, dtype=float) / 3600.0
     res = np.asarray(residual_rsw_m, dtype=float)
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True)
@@ -133,11 +115,7 @@ def plot_residuals(times_s, residual_rsw_m, path: str | Path, sigma_m: float | N
         ax.set_title(f"{lab}: RMS {rms:.2f} m", fontsize=9, loc="left")
     axes[-1].set_xlabel("time [h]")
     fig.suptitle(title or "Measurements minus posterior-mean trajectory", fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def write_figures(posterior, out_dir: str | Path, *, truth: dict | None = None, sigma_m: float | None = None,

@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from oed.parameters import parameter_group
-from oed.results import output_dir, write_json
+from inference.workflows.figures import pyplot, save_figure
+from oed.results import output_dir, write_csv, write_json
 from oed.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
 
 __all__ = ["parse_vary", "vary_scenario", "trade", "fit_power_law"]
@@ -105,11 +106,44 @@ def _inferred_sigma(sc, ensemble_size: int, seed: int, method: str = "ensemble")
     return {p: post.estimate(p)[1] for p in post.parameters if parameter_group(p) in ("drag", "thrust")}
 
 
+def _reported_parameters(scenarios, parameters, infer: bool) -> list[str]:
+    """The parameters the trade reports: ``parameters`` (checked: a parameter of every
+    point, and drag or a thrust with ``infer``) or the drag and thrusts of the first point."""
+    if not parameters:
+        return scenarios[0].design_parameters.accelerations
+    names = list(parameters)
+    for s in scenarios:
+        have = s.design_parameters.names
+        missing = [p for p in names if p not in have]
+        if missing:
+            raise ScenarioError(f"--parameters: {', '.join(missing)} not a parameter of every point "
+                                f"(a point has {', '.join(have)})")
+    if infer:
+        other = [p for p in names if parameter_group(p) not in ("drag", "thrust")]
+        if other:
+            raise ScenarioError(f"--parameters: with --infer only drag and thrusts are reported, got {', '.join(other)}")
+    return names
+
+
 def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None, progress: bool = True,
           infer: bool = False, ensemble_size: int = 1000, seed: int = 0, method: str = "ensemble") -> dict:
     """Sweep ``vary`` (``"KEY=V1,V2,..."``) with the analytic model (and, with ``infer``,
     the full inference of seed 000 on brahe data at every point: the trends of seed 000
-    Figs. 11-13); write ``trade.json``, ``trade.csv`` and ``trade.png`` into ``out``."""
+    Figs. 11-13); write ``trade.json``, ``trade.csv`` and ``trade.png`` into ``out``.
+
+    Args:
+        scenario: scenario or built-in name (with its TOML document, to vary).
+        vary: ``"KEY=V1,V2,..."`` (see the module docstring for the keys).
+        out: output folder, or ``None`` to write nothing.
+        optimize: also optimise the schedule at every point (seed 001 Eq. 7).
+        parameters: names reported and fitted (default: drag and the thrusts).
+        infer: also run the full inference on brahe data at every point.
+        ensemble_size, seed, method: of that inference.
+
+    Returns:
+        dict with the points (sigmas in the parameters' units, um/s^2 for accelerations)
+        and the power law ``sigma = c x^k`` fitted per kind and parameter.
+    """
     from tqdm.auto import tqdm
 
     from oed.design.problem import design_problem
@@ -120,11 +154,14 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
 
         if method not in METHODS:
             raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        if not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
+            raise ValueError(f"ensemble_size: expected an integer >= 2, got {ensemble_size!r}")
     sc = load_scenario(scenario)
     key, values = parse_vary(vary)
+    scenarios = [vary_scenario(sc, key, v) for v in values]  # every point validated before any solve
+    names = _reported_parameters(scenarios, parameters, infer)
     points = []
-    for v in tqdm(values, desc=f"trade {key}", disable=not progress):
-        s = vary_scenario(sc, key, v)
+    for v, s in tqdm(list(zip(values, scenarios)), desc=f"trade {key}", disable=not progress):
         pr = design_problem(s)
         row = {"value": v, "sigma_uniform": pr.sigma(pr.tau_nominal_s), "measurements": pr.m}
         if optimize:
@@ -137,7 +174,6 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
         if infer:
             row["sigma_inferred"] = _inferred_sigma(s, ensemble_size, seed, method)
         points.append(row)
-    names = parameters or [p for p in points[0]["sigma_uniform"] if parameter_group(p) in ("drag", "thrust")]
     fits = {}
     for kind in ("sigma_uniform", "sigma_optimized", "sigma_inferred"):
         if kind not in points[0]:
@@ -152,20 +188,14 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
         d = output_dir(out)
         write_json(d / "trade.json", result)
         cols = [(kind, p) for kind in fits for p in names]
-        with open(d / "trade.csv", "w") as f:
-            f.write(",".join([key] + [f"{kind}_{p}" for kind, p in cols]) + "\n")
-            for r in points:
-                f.write(",".join([repr(r["value"])] + [repr(r[kind][p]) for kind, p in cols]) + "\n")
+        write_csv(d / "trade.csv", [key] + [f"{kind}_{p}" for kind, p in cols],
+                  ([r["value"]] + [r[kind][p] for kind, p in cols] for r in points))
         _plot(d / "trade.png", result, names)
     return result
 
 
 def _plot(path: Path, result: dict, names) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
     x = np.array(result["values"])
     for kind, style in (("sigma_uniform", "o-"), ("sigma_optimized", "s--"), ("sigma_inferred", "^-.")):
@@ -185,6 +215,4 @@ def _plot(path: Path, result: dict, names) -> None:
     ax.set_ylabel("posterior sigma [um/s$^2$]")
     ax.set_title(f"{result['scenario']}: analytic sigma vs {result['key']}", fontsize=10)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)

@@ -22,18 +22,22 @@ Monte Carlo error (~1/sqrt(2N) relative on a sigma).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
 import numpy as np
 
+from inference.workflows.figures import pyplot, save_figure
 from oed.design.problem import design_problem
 from oed.frames import rsw_basis
+from oed.measurements import check_times
 from oed.parameters import parameter_group
 from oed.results import output_dir, write_json
 from oed.scenario import Scenario, load_scenario
 
-__all__ = ["verification_prior", "numerical_posterior", "numerical_measurement_matrix", "verify"]
+__all__ = ["verification_prior", "numerical_posterior", "numerical_measurement_matrix", "optimized_schedule",
+           "verify", "format_verify"]
 
 
 def verification_prior(scenario: Scenario, x0_true, accelerations_um_s2, drag_um_s2, n: int, rng):
@@ -123,27 +127,55 @@ def numerical_posterior(scenario: Scenario, times_s, measured_positions, x0_true
     }
 
 
+def optimized_schedule(scenario: Scenario, schedule_result: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The measurement times (s) and segments (s, (n, 2)) of a ``thrust-oed schedule``
+    result, checked against the scenario (times inside the maneuver, one segment per
+    thrust segment)."""
+    if "measurement_times_s" not in schedule_result:
+        raise ValueError("schedule: expected a result.json of `thrust-oed schedule` with 'measurement_times_s'")
+    tau = check_times(schedule_result["measurement_times_s"], "schedule measurement_times_s", min_count=2,
+                      duration_s=scenario.maneuver.duration_s)
+    seg = np.asarray(schedule_result.get("segments_h", scenario.maneuver.segments_h), dtype=float) * 3600.0
+    if seg.shape != scenario.maneuver.segments_s.shape:
+        raise ValueError(f"schedule segments_h: expected {scenario.maneuver.n_segments} segment(s) of "
+                         f"scenario '{scenario.name}', got an array of shape {seg.shape}")
+    return tau, seg
+
+
 def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_size: int = 5000, seed: int = 0,
            degree: int | None = None, step_s: float | None = None, compiled: bool = True,
            progress: bool = True) -> dict:
     """Analytic (Eq. 6 of seed 001) against numerical (ensemble) sigmas for the uniform and
-    the optimised schedule; writes ``verify.json`` and ``pseudoinverse_check.png``."""
+    the optimised schedule; writes ``verify.json`` and ``pseudoinverse_check.png``.
+
+    Args:
+        scenario: scenario or built-in name.
+        schedule_result: a ``thrust-oed schedule`` result (default: optimise now).
+        out: output folder, or ``None`` to write nothing.
+        ensemble_size: members of each ensemble update (>= 2).
+        seed: seed of the ensembles (the truth noise uses ``truth.seed``).
+        degree, step_s: forward-model gravity degree and integration step, s.
+
+    Returns:
+        dict with per drag/thrust parameter the analytic and numerical sigmas (um/s^2) of
+        both schedules and their changes in percent.
+    """
     from inference.truth.simulate import simulate_truth
     from oed.design.information import measurement_pseudoinverse
     from oed.design.schedule import schedule
 
     t_start = time.perf_counter()
+    if not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
+        raise ValueError(f"ensemble_size: expected an integer >= 2, got {ensemble_size!r}")
     sc = load_scenario(scenario)
     if schedule_result is None:
         schedule_result = schedule(sc, out=None, figures=False)
+    tau_opt, seg_opt = optimized_schedule(sc, schedule_result)
     problem = design_problem(sc)
-    tau = {"uniform": problem.tau_nominal_s, "optimized": np.asarray(schedule_result["measurement_times_s"])}
-    seg_opt = np.asarray(schedule_result.get("segments_h", sc.maneuver.segments_h)) * 3600.0
+    tau = {"uniform": problem.tau_nominal_s, "optimized": tau_opt}
     segs = {"uniform": problem.segments_s, "optimized": seg_opt}
     if not np.allclose(seg_opt, problem.segments_s):
-        sc_opt = sc.replace(maneuver=sc.maneuver.__class__(
-            sc.maneuver.duration_h, tuple(map(tuple, seg_opt / 3600.0)), sc.maneuver.true_acceleration_um_s2,
-            sc.maneuver.estimate_drag))
+        sc_opt = sc.replace(maneuver=dataclasses.replace(sc.maneuver, segments_h=tuple(map(tuple, seg_opt / 3600.0))))
     else:
         sc_opt = sc
     scen = {"uniform": sc, "optimized": sc_opt}
@@ -196,11 +228,7 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
 
 
 def _plot(path: Path, problem, tau, segs, H_an, H_nu, title):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     rows = [i for i, p in enumerate(problem.names) if parameter_group(p) in ("drag", "thrust")]
     fig, axes = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True)
     for ax, kind in zip(axes, ("uniform", "optimized")):
@@ -216,9 +244,7 @@ def _plot(path: Path, problem, tau, segs, H_an, H_nu, title):
         ax.set_title(f"{title}: {kind} schedule", fontsize=10)
         ax.legend(fontsize=7, ncol=2)
     axes[-1].set_xlabel("time [h]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def format_verify(result: dict) -> str:

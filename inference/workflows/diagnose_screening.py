@@ -1,0 +1,61 @@
+"""Screening of the candidate effects of ``thrust-oed diagnose`` by the score test.
+
+For each candidate not yet in the model, the score (Lagrange-multiplier) statistic of its
+parameters at zero is
+
+    LM = z^T P X (X^T P X)^+ X^T P z  ~  chi^2(rank)  under the null,
+
+with z the whitened augmented residual of the current fit (seed 000 Eq. 5 residuals in the
+metric of Eqs. 9-10, see :mod:`inference.workflows.diagnose_fit`), X the candidate's
+whitened sensitivity columns and P the projector orthogonal to the estimated parameters'
+columns.  p-values are Holm-corrected over the candidates of the step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats
+
+from inference.workflows.diagnose_statistics import holm
+
+__all__ = ["screen"]
+
+
+def _orthogonal(fit, X: np.ndarray) -> np.ndarray:
+    """``P X``: the columns X with the span of the fit's Jacobian removed."""
+    Q, _ = np.linalg.qr(fit.Jw)
+    return X - Q @ (Q.T @ X)
+
+
+def screen(problem, fit, candidates, alpha: float) -> list[dict]:
+    """Score test of every candidate effect at ``fit``.
+
+    Args:
+        problem: :class:`inference.workflows.diagnose_fit.WhitenedProblem`.
+        fit: the current :class:`inference.workflows.diagnose_fit.Fit`.
+        candidates: effect names to test (not in ``fit.active``).
+        alpha: family-wise significance level (Holm).
+
+    Returns:
+        One dict per candidate: ``name, statistic, df, p_value, observable, p_holm,
+        significant`` and, when observable, ``_basis`` (orthonormal basis of ``P X``,
+        used to compare candidates; not reported).
+    """
+    out = []
+    for name in candidates:
+        X = _orthogonal(fit, problem.candidate_columns(fit, name))
+        U, s, _ = np.linalg.svd(X, full_matrices=False)
+        keep = s > max(1e-8 * (s[0] if s.size else 0.0), 1e-10)
+        r = int(keep.sum())
+        if r == 0:
+            out.append({"name": name, "statistic": 0.0, "df": 0, "p_value": 1.0, "observable": False})
+            continue
+        u = U[:, keep].T @ fit.z
+        lm = float(u @ u)
+        out.append({"name": name, "statistic": lm, "df": r, "p_value": float(stats.chi2.sf(lm, r)),
+                    "observable": True, "_basis": U[:, keep]})
+    adj = holm([c["p_value"] for c in out])
+    for c, a in zip(out, adj):
+        c["p_holm"] = float(a)
+        c["significant"] = bool(a < alpha and c["observable"])
+    return out
