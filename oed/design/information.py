@@ -1,5 +1,5 @@
-"""Posterior covariance of the linear model (seed 001, Eq. 6) and the measurement
-pseudoinverse (seed 001, Eq. 10).
+"""Posterior covariance of the linear model (seed 001, Eq. 6), the measurement
+pseudoinverse (seed 001, Eq. 10) and the design criteria on it (seed 001, Eq. 7).
 
     Sigma_post = (Sigma_prior^-1 + H^T Sigma_y^-1 H)^-1                       (Eq. 6)
     H^+        = (H^T H)^-1 H^T                                                (Eq. 10)
@@ -7,23 +7,38 @@ pseudoinverse (seed 001, Eq. 10).
 "No prior information" is a zero prior precision (seed 001, Section IV), which this module
 represents directly as an information matrix so that it never inverts an infinite
 covariance.
+
+Criteria on the posterior covariance of a subset of parameters:
+
+* ``"A"``: trace of the subset's posterior covariance (seed 001, Eq. 7 uses the thrust
+  segments' block);
+* ``"D"``: log det of the subset's posterior covariance;
+* ``"variance"``: the posterior variance of one parameter (seed 001, Section IV.C).
+
+The optimisers work on an information matrix ``F`` (posterior precision) given in scaled
+coordinates ``F_s = D F D``; the subset's covariance block is then ``E^T F_s^-1 E`` with
+``E`` the scaled selection matrix (:func:`selection_matrix`).  :func:`block_criterion`
+evaluates a criterion on such a block for NumPy arrays and CasADi symbols alike, so the
+IPOPT problems and the NumPy checks evaluate the same formula.
 """
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
-from oed.design.linear_model import measurement_matrix
-from oed.parameters import parameter_group
-from oed.scenario import Scenario, ScenarioError
+from oed.parameters import is_thrust, parameter_group
+from oed.scenario import CRITERIA, ScenarioError
 
 __all__ = [
     "prior_information",
-    "measurement_weight",
     "posterior_covariance",
-    "posterior_sigma",
     "measurement_pseudoinverse",
-    "scenario_matrices",
+    "criterion_indices",
+    "selection_matrix",
+    "block_criterion",
+    "criterion_value",
+    "criterion_from_covariance",
 ]
 
 
@@ -46,13 +61,6 @@ def prior_information(names: list[str], position_sigma_m=None, velocity_sigma_m_
             raise ScenarioError(f"prior sigma for {p}: expected a positive number, got {s!r}")
         diag.append(0.0 if s is None else 1.0 / s**2)
     return np.diag(diag)
-
-
-def measurement_weight(sigma_m: float, m: int) -> np.ndarray:
-    """Sigma_y^-1 for i.i.d. noise, Sigma_y = sigma^2 I_2m (seed 001, Eq. 9)."""
-    if not sigma_m > 0:
-        raise ScenarioError(f"measurements.sigma_m: expected a positive number, got {sigma_m!r}")
-    return np.eye(2 * m) / sigma_m**2
 
 
 def posterior_covariance(H: np.ndarray, measurement_covariance: np.ndarray | float,
@@ -99,10 +107,6 @@ def posterior_covariance(H: np.ndarray, measurement_covariance: np.ndarray | flo
     return np.linalg.inv(scaled) / np.outer(d, d)
 
 
-def posterior_sigma(cov: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.diag(cov))
-
-
 def measurement_pseudoinverse(H: np.ndarray) -> np.ndarray:
     """H^+ = (H^T H)^-1 H^T (seed 001, Eq. 10), (p, 2m); columns m.. are along-track."""
     H = np.asarray(H, dtype=float)
@@ -111,17 +115,73 @@ def measurement_pseudoinverse(H: np.ndarray) -> np.ndarray:
     return np.linalg.solve(Hs.T @ Hs, Hs.T) / d[:, None]
 
 
-def scenario_matrices(scenario: Scenario, tau_s=None, segments_s=None):
-    """H, Sigma_y^-1 scalar variance and prior information for a scenario.
+def criterion_indices(names: list[str], criterion: str, parameters=None) -> list[int]:
+    """Indices of the parameters the criterion covers.
 
-    Returns ``(names, H, variance, prior_info)``.
+    Args:
+        names: the design parameters (:func:`oed.parameters.design_parameters` names).
+        criterion: one of :data:`oed.scenario.CRITERIA`.
+        parameters: names covered (default: all thrust segments; exactly one for ``"variance"``).
+
+    Returns:
+        Indices into ``names``.
     """
-    man = scenario.maneuver
-    tau = scenario.uniform_times_s() if tau_s is None else np.asarray(tau_s, dtype=float)
-    seg = man.segments_s if segments_s is None else np.asarray(segments_s, dtype=float)
-    names = scenario.design_parameters.names
-    H = measurement_matrix(tau, seg, man.duration_s, scenario.orbit.reference_radius_m, man.estimate_drag)
-    pr = scenario.prior
-    P0 = prior_information(names, pr.position_sigma_m, pr.velocity_sigma_m_s, pr.acceleration_sigma_um_s2,
-                           pr.drag_sigma_um_s2)
-    return names, H, scenario.measurements.sigma_m**2, P0
+    if criterion not in CRITERIA:
+        raise ScenarioError(f"criterion: expected one of {', '.join(CRITERIA)}, got {criterion!r}")
+    if parameters is None:
+        if criterion == "variance":
+            raise ScenarioError("criterion 'variance' needs exactly one parameter (e.g. --parameters a2)")
+        parameters = [p for p in names if is_thrust(p)]
+    parameters = list(parameters)
+    unknown = [p for p in parameters if p not in names]
+    if unknown:
+        raise ScenarioError(f"parameters: unknown {', '.join(unknown)} (this scenario has {', '.join(names)})")
+    if criterion == "variance" and len(parameters) != 1:
+        raise ScenarioError(f"criterion 'variance' takes exactly one parameter, got {parameters}")
+    if not parameters:
+        raise ScenarioError("parameters: the criterion needs at least one parameter")
+    return [names.index(p) for p in parameters]
+
+
+def selection_matrix(scale, idx: list[int]) -> np.ndarray:
+    """``E`` (p, k) with ``E[idx[j], j] = scale[idx[j]]``: ``E^T F_s^-1 E`` is the unscaled
+    covariance block of the parameters ``idx`` when ``F_s = D F D``, ``D = diag(scale)``."""
+    E = np.zeros((len(scale), len(idx)))
+    for j, i in enumerate(idx):
+        E[i, j] = scale[i]
+    return E
+
+
+def block_criterion(S, criterion: str):
+    """The criterion of a covariance block ``S`` (k, k): log det for ``"D"`` (``inf`` for a
+    NumPy block that is not positive definite), the trace otherwise.  NumPy in, float out;
+    CasADi in, CasADi expression out."""
+    if isinstance(S, np.ndarray):
+        if criterion == "D":
+            sign, logdet = np.linalg.slogdet(S)
+            return float(logdet) if sign > 0 else np.inf
+        return float(np.trace(S))
+    if criterion == "D":
+        return ca.log(ca.det(S))
+    return ca.trace(S)
+
+
+def criterion_value(F_scaled, scale, idx: list[int], criterion: str):
+    """Criterion of ``C = D F_s^-1 D`` restricted to ``idx`` (the IPOPT objectives).
+
+    Args:
+        F_scaled: scaled information matrix ``D F D`` (p x p), a CasADi symbol.
+        scale: the diagonal of D (length p).
+        idx: parameter indices of the subset.
+        criterion: ``"A"``, ``"D"`` or ``"variance"``.
+
+    Returns:
+        The criterion as a CasADi expression.
+    """
+    E = ca.DM(selection_matrix(scale, idx))
+    return block_criterion(ca.mtimes(E.T, ca.solve(F_scaled, E)), criterion)
+
+
+def criterion_from_covariance(cov: np.ndarray, idx: list[int], criterion: str) -> float:
+    """The same criterion evaluated on an (unscaled) covariance matrix."""
+    return block_criterion(cov[np.ix_(idx, idx)], criterion)

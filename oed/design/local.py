@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from oed.design.criteria import criterion_value
+from oed.design.information import criterion_value
 from oed.design.problem import DesignProblem
 from oed.design.relaxation import RelaxationResult, project_times, relax, round_weights
 

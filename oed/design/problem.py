@@ -9,8 +9,12 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from oed.design.criteria import criterion_from_covariance, criterion_indices
-from oed.design.information import posterior_covariance, prior_information
+from oed.design.information import (
+    criterion_from_covariance,
+    criterion_indices,
+    posterior_covariance,
+    prior_information,
+)
 from oed.design.linear_model import measurement_matrix, sensitivity_model
 from oed.scenario import Scenario, ScenarioError
 

@@ -30,7 +30,7 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
-from oed.design.criteria import criterion_value
+from oed.design.information import block_criterion, criterion_value, selection_matrix
 
 __all__ = ["RelaxationResult", "relax", "round_weights", "project_times", "information_gain"]
 
@@ -75,19 +75,14 @@ def _window_matrix(t: np.ndarray, spacing_s: float) -> sparse.csr_matrix:
 
 def _criterion_and_gradient(F: np.ndarray, G: np.ndarray, problem):
     """Criterion of F^-1 (scaled) and its gradient w.r.t. the weights (NumPy)."""
-    p = F.shape[0]
-    idx = problem.idx
-    E = np.zeros((p, len(idx)))
-    for j, i in enumerate(idx):
-        E[i, j] = problem.scale[i]
+    E = selection_matrix(problem.scale, problem.idx)
     X = np.linalg.solve(F, E)                   # F^-1 E  (p, k)
     S = E.T @ X
     # d f / d w_j = -tr(B X^T G_j G_j^T X) with B = I (A) or S^-1 (D)
-    B = np.linalg.inv(S) if problem.criterion == "D" else np.eye(len(idx))
+    B = np.linalg.inv(S) if problem.criterion == "D" else np.eye(len(problem.idx))
     Y = np.einsum("pk,npc->nkc", X, G)          # X^T G_j  (N, k, 2)
     grad = -np.einsum("nkc,kl,nlc->n", Y, B, Y)
-    value = float(np.linalg.slogdet(S)[1]) if problem.criterion == "D" else float(np.trace(S))
-    return value, grad
+    return block_criterion(S, problem.criterion), grad
 
 
 def information_gain(problem, t_s, tau_s, segments_s=None) -> np.ndarray:
