@@ -48,6 +48,12 @@ def test_tiny_study_runs_and_resumes(tmp_path):
                        progress=False, duration_h=(2.0, 3.0))
     assert again["computed_now"] == 0 and again["reused"] == 2
     assert (out / "normalized_errors.png").exists() and (out / "samples.csv").exists()
+    header, *lines = [line.split(",") for line in (out / "samples.csv").read_text().splitlines()]
+    assert header[:2] == ["id", "seed"] and len(lines) == 2
+    for line, r in zip(lines, rows):  # one row per sample, the JSON's values (None as an empty cell)
+        cells = dict(zip(header, line))
+        assert cells["id"] == r["id"] and cells["raan_deg"] == repr(r["raan_deg"])
+        assert float(cells["normalized_error"]) == r["normalized_error"] and int(cells["seed"]) == r["seed"]
 
 
 def test_draws_are_prefix_stable():

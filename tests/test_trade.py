@@ -24,6 +24,10 @@ def test_sigma_scales_with_measurement_sigma_exactly_without_prior(tmp_path):
     data = json.loads((tmp_path / "trade.json").read_text())
     assert data["key"] == "measurements.sigma_m"
     assert (tmp_path / "trade.png").exists() and (tmp_path / "trade.csv").read_text().count("\n") == 5
+    header, *rows = [line.split(",") for line in (tmp_path / "trade.csv").read_text().splitlines()]
+    assert header == ["measurements.sigma_m", "sigma_uniform_drag", "sigma_uniform_a1"]
+    for row, point in zip(rows, data["points"]):  # the CSV holds the JSON's numbers exactly
+        assert [float(x) for x in row] == [point["value"], point["sigma_uniform"]["drag"], point["sigma_uniform"]["a1"]]
 
 
 def test_count_scaling_and_derived_keys():

@@ -52,3 +52,19 @@ def test_means_recover_truth_and_files(result):
                 "sigma_numerical_optimized"):
         assert np.isfinite(data["rows"]["a1"][key])
     assert (out / "pseudoinverse_check.png").stat().st_size > 10_000
+
+
+def test_schedule_result_is_checked_against_the_scenario():
+    from inference.workflows.verify import optimized_schedule
+
+    sc = load_scenario("single-segment")  # T = 10 h, one segment
+    tau, seg = optimized_schedule(sc, {"measurement_times_s": [0.0, 600.0, 36000.0]})
+    assert tau.tolist() == [0.0, 600.0, 36000.0] and np.allclose(seg, sc.maneuver.segments_s)
+    with pytest.raises(ValueError, match="outside the maneuver"):
+        optimized_schedule(sc, {"measurement_times_s": [0.0, 600.0, 36001.0]})
+    with pytest.raises(ValueError, match="strictly increasing"):
+        optimized_schedule(sc, {"measurement_times_s": [0.0, 600.0, 600.0]})
+    with pytest.raises(ValueError, match="segments_h"):
+        optimized_schedule(sc, {"measurement_times_s": [0.0, 600.0], "segments_h": [[0.0, 1.0], [2.0, 3.0]]})
+    with pytest.raises(ValueError, match="measurement_times_s"):
+        optimized_schedule(sc, {"sigma_uniform": {}})

@@ -116,12 +116,12 @@ def _reported_parameters(scenarios, parameters, infer: bool) -> list[str]:
         have = s.design_parameters.names
         missing = [p for p in names if p not in have]
         if missing:
-            raise ScenarioError(f"--parameters: {', '.join(missing)} not a parameter of every point "
+            raise ValueError(f"--parameters: {', '.join(missing)} not a parameter of every point "
                                 f"(a point has {', '.join(have)})")
     if infer:
         other = [p for p in names if parameter_group(p) not in ("drag", "thrust")]
         if other:
-            raise ScenarioError(f"--parameters: with --infer only drag and thrusts are reported, got {', '.join(other)}")
+            raise ValueError(f"--parameters: with --infer only drag and thrusts are reported, got {', '.join(other)}")
     return names
 
 

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import sys
 
+from oed.cli.options import INFERENCE_METHODS, at_least, name_list
 from oed.scenario import CRITERIA, OPTIMIZE
 
 
 def _schedule(args) -> int:
     from oed.design.schedule import format_table, schedule
 
-    params = args.parameters.split(",") if args.parameters else None
+    params = name_list(args.parameters, "--parameters")
+    at_least(args.seed, "--seed", 0)
+    at_least(args.multistart, "--multistart", 0)
     result = schedule(args.scenario, out=args.out, criterion=args.criterion, parameters=params,
                       optimize=args.optimize, seed=args.seed, multistart=args.multistart,
                       figures=not args.no_figures)
@@ -27,7 +30,9 @@ def _scenarios(args) -> int:
 
     if args.name:
         if args.name not in BUILTIN_SCENARIOS:
-            load_scenario(args.name)  # raises the clear error
+            load_scenario(args.name)  # raises the clear error (with the nearest built-in name)
+            raise ValueError(f"NAME: {args.name} is a scenario file, not a built-in scenario "
+                             f"({', '.join(BUILTIN_SCENARIOS)})")
         print(BUILTIN_SCENARIOS[args.name].strip())
         return 0
     for name in BUILTIN_SCENARIOS:
@@ -40,7 +45,9 @@ def _scenarios(args) -> int:
 def _trade(args) -> int:
     from inference.workflows.trade import trade
 
-    params = args.parameters.split(",") if args.parameters else None
+    params = name_list(args.parameters, "--parameters")
+    at_least(args.seed, "--seed", 0)
+    at_least(args.ensemble, "--ensemble", 2)
     res = trade(args.scenario, args.vary, out=args.out, optimize=args.optimize, parameters=params,
                 infer=args.infer, ensemble_size=args.ensemble, seed=args.seed, method=args.method)
     print(f"trade of {res['key']} for {res['scenario']} -> {args.out}/trade.json")
@@ -82,7 +89,7 @@ def register(sub) -> None:
     t.add_argument("--infer", action="store_true", help="also run the full inference on brahe data at every point")
     t.add_argument("--ensemble", type=int, default=1000, help="ensemble size with --infer (default 1000)")
     t.add_argument("--seed", type=int, default=0, help="truth and ensemble seed with --infer")
-    t.add_argument("--method", default="ensemble", choices=("ensemble", "es-mda", "linearized", "batch"),
+    t.add_argument("--method", default="ensemble", choices=INFERENCE_METHODS,
                    help="inference method with --infer (default ensemble, seed 000's)")
     t.add_argument("--out", required=True, help="output folder")
     t.set_defaults(handler=_trade)

@@ -20,6 +20,7 @@ from inference.workflows.demo import demo
 from inference.workflows.diagnose import DiagnosisSettings, diagnose
 from inference.workflows.montecarlo import montecarlo
 from inference.workflows.verify import format_verify, verify
+from oed.cli.options import at_least, existing_file, int_list, json_file, positive
 from oed.parameters import model_parameters, parameter_group, thrust_name
 from oed.results import output_dir
 from oed.scenario import load_scenario
@@ -27,8 +28,14 @@ from oed.scenario import load_scenario
 
 def run_calibrate(args) -> int:
     """Handler of ``thrust-oed calibrate``."""
-    from oed.scenario import load_scenario
-
+    for option, value in (("--hours", args.hours), ("--step", args.step), ("--max-lag", args.max_lag)):
+        positive(value, option)
+    at_least(args.reference_degree, "--reference-degree", 2)
+    if args.degree is not None and not 2 <= args.degree < args.reference_degree:
+        raise ValueError(f"--degree: expected 2 <= degree < --reference-degree ({args.reference_degree}), "
+                         f"got {args.degree}")
+    bands = int_list(args.bands, "--bands")
+    kinds = _kinds_arg(args.kernel)
     scenario = load_scenario(args.scenario)
     cal = calibrate_gp(
         scenario,
@@ -39,8 +46,8 @@ def run_calibrate(args) -> int:
         max_lag_s=args.max_lag,
         progress=True,
         error=args.error,
-        bands_cpr=_int_list(args.bands, "--bands"),
-        kinds=_kinds_arg(args.kernel),
+        bands_cpr=bands,
+        kinds=kinds,
     )
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
     files = write_calibration_outputs(cal, args.out, orbit_frequency_hz=f_orb, scenario=scenario)
@@ -63,16 +70,6 @@ def run_calibrate(args) -> int:
     return 0
 
 
-def _int_list(text: str, name: str) -> list[int]:
-    try:
-        vals = [int(x) for x in str(text).split(",") if x.strip() != ""]
-    except ValueError:
-        raise ValueError(f"{name}: expected comma-separated integers (cycles per revolution), got {text!r}") from None
-    if not vals:
-        raise ValueError(f"{name}: expected at least one band, got {text!r}")
-    return vals
-
-
 def _kinds_arg(text: str):
     if text == "auto":
         return "auto"
@@ -83,6 +80,9 @@ def _kinds_arg(text: str):
 
 
 def run_demo(args) -> int:
+    """Handler of ``thrust-oed demo``."""
+    at_least(args.ensemble, "--ensemble", 2)
+    at_least(args.seed, "--seed", 0)
     demo(args.scenario, out=args.out, ensemble_size=args.ensemble, seed=args.seed)
     return 0
 
@@ -90,12 +90,13 @@ def run_demo(args) -> int:
 def run_diagnose(args) -> int:
     """``thrust-oed diagnose SCENARIO MEASUREMENTS --out DIR``."""
     from oed.measurements import read_measurements
-    from oed.scenario import load_scenario
 
+    existing_file(args.measurements, "MEASUREMENTS")
+    positive(args.step, "--step")
+    settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps)  # checks alpha, max_steps
     scenario = load_scenario(args.scenario)
     meas = read_measurements(args.measurements, scenario)
     out = output_dir(args.out)
-    settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps)
     true = scenario.maneuver.true_acceleration_um_s2 if getattr(args, "truth_thrust", False) else None
     result, _ = diagnose(scenario, meas.times_s, meas.positions_m, out, settings=settings, degree=args.degree,
                          step_s=args.step, true_thrust_um_s2=true, verbose=True)
@@ -168,6 +169,14 @@ def _truth_values(args, scenario) -> dict | None:
 
 
 def run_montecarlo(args) -> int:
+    """Handler of ``thrust-oed montecarlo``."""
+    from inference.workflows.campaign import parse_executor
+
+    at_least(args.samples, "--samples", 1)
+    at_least(args.ensemble, "--ensemble", 2)
+    at_least(args.seed, "--seed", 0)
+    at_least(args.workers, "--workers", 1)
+    parse_executor(args.executor)
     res = montecarlo(args.scenario, variant=args.variant, samples=args.samples, out=args.out,
                      ensemble_size=args.ensemble, seed=args.seed, executor=args.executor, workers=args.workers,
                      method=args.method)
@@ -186,13 +195,12 @@ def run_montecarlo(args) -> int:
 
 def run_simulate(args) -> int:
     """Handler of ``thrust-oed simulate``."""
-    from oed.scenario import load_scenario
-
-    scenario = load_scenario(args.scenario)
-    times = None
-    sched = getattr(args, "schedule", None) or getattr(args, "times", None)
+    at_least(args.seed, "--seed", 0)
+    option, sched = ("--schedule", args.schedule) if args.schedule else ("--times", args.times)
     if sched:
-        times = load_times_file(sched, scenario)
+        existing_file(sched, option)
+    scenario = load_scenario(args.scenario)
+    times = load_times_file(sched, scenario) if sched else None
     truth = simulate_truth(scenario, times_s=times, seed=args.seed)
     files = write_truth_outputs(truth, args.out)
     print(
@@ -207,9 +215,12 @@ def run_simulate(args) -> int:
 
 
 def run_verify(args) -> int:
-    from oed.results import read_json
-
-    sched = read_json(args.schedule) if args.schedule else None
+    """Handler of ``thrust-oed verify``."""
+    at_least(args.ensemble, "--ensemble", 2)
+    at_least(args.seed, "--seed", 0)
+    sched = json_file(args.schedule, "--schedule") if args.schedule else None
+    if sched is not None and not isinstance(sched, dict):
+        raise ValueError(f"--schedule: {args.schedule} is not a result.json of `thrust-oed schedule`")
     res = verify(args.scenario, schedule_result=sched, out=args.out, ensemble_size=args.ensemble, seed=args.seed)
     print(f"verify {res['scenario']} ({res['ensemble_size']} members) -> {args.out}/verify.json  [um/s^2]")
     print(format_verify(res))

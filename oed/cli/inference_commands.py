@@ -6,11 +6,19 @@ only when the command runs.
 
 from __future__ import annotations
 
+from oed.cli.options import INFERENCE_METHODS
 
-def _run_simulate(args) -> int:
-    from oed.cli.handlers import run_simulate
 
-    return run_simulate(args)
+def _handler(name: str):
+    """The handler ``oed.cli.handlers.<name>``, imported when the command runs."""
+
+    def run(args) -> int:
+        from oed.cli import handlers
+
+        return getattr(handlers, name)(args)
+
+    run.__name__ = name
+    return run
 
 
 def add_simulate(sub) -> None:
@@ -33,13 +41,7 @@ def add_simulate(sub) -> None:
     group.add_argument("--times", metavar="FILE", help="alias of --schedule")
     p.add_argument("--seed", type=int, default=None, help="noise seed (default: the scenario's truth.seed)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.set_defaults(handler=_run_simulate)
-
-
-def _run_calibrate(args) -> int:
-    from oed.cli.handlers import run_calibrate
-
-    return run_calibrate(args)
+    p.set_defaults(handler=_handler("run_simulate"))
 
 
 def add_calibrate(sub) -> None:
@@ -68,13 +70,7 @@ def add_calibrate(sub) -> None:
     p.add_argument("--bands", default="0,1,2,3", help="--error full: band centres in cycles per revolution "
                    "(default 0,1,2,3)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.set_defaults(handler=_run_calibrate)
-
-
-def _run_infer(args) -> int:
-    from oed.cli.handlers import run_infer
-
-    return run_infer(args)
+    p.set_defaults(handler=_handler("run_calibrate"))
 
 
 def add_infer(sub) -> None:
@@ -91,7 +87,7 @@ def add_infer(sub) -> None:
     p.add_argument("--ensemble", type=int, default=None, metavar="N",
                    help="ensemble size (default: the scenario's inference.ensemble_size, 2500)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's inference.seed)")
-    p.add_argument("--method", choices=["ensemble", "es-mda", "linearized", "batch"], default="ensemble",
+    p.add_argument("--method", choices=INFERENCE_METHODS, default="ensemble",
                    help="ensemble: the single ensemble Kalman update of seed 000 (default); es-mda: "
                    "iterated updates with inflated noise (ES-MDA), more robust to nonlinearity")
     p.add_argument("--iterations", type=int, default=4, help="ES-MDA updates (default 4)")
@@ -104,13 +100,7 @@ def add_infer(sub) -> None:
                    "to mark the true values in the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.set_defaults(handler=_run_infer)
-
-
-def _run_verify(args) -> int:
-    from oed.cli.handlers import run_verify
-
-    return run_verify(args)
+    p.set_defaults(handler=_handler("run_infer"))
 
 
 def add_verify(sub) -> None:
@@ -129,13 +119,7 @@ def add_verify(sub) -> None:
                    "Carlo error of a reduction is ~2 percentage points)")
     p.add_argument("--seed", type=int, default=0, help="seed of the ensemble")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.set_defaults(handler=_run_verify)
-
-
-def _run_demo(args) -> int:
-    from oed.cli.handlers import run_demo
-
-    return run_demo(args)
+    p.set_defaults(handler=_handler("run_verify"))
 
 
 def add_demo(sub) -> None:
@@ -150,13 +134,7 @@ def add_demo(sub) -> None:
     p.add_argument("--ensemble", type=int, default=1000, help="ensemble size (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the ensemble")
     p.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
-    p.set_defaults(handler=_run_demo)
-
-
-def _run_diagnose(args) -> int:
-    from oed.cli.handlers import run_diagnose
-
-    return run_diagnose(args)
+    p.set_defaults(handler=_handler("run_demo"))
 
 
 def add_diagnose(sub) -> None:
@@ -178,13 +156,7 @@ def add_diagnose(sub) -> None:
     p.add_argument("--step", type=float, default=None, help="maximum integration step, s (default 60)")
     p.add_argument("--truth-thrust", action="store_true",
                    help="report bias/sigma against the scenario's maneuver.true_acceleration_um_s2")
-    p.set_defaults(handler=_run_diagnose)
-
-
-def _run_montecarlo(args) -> int:
-    from oed.cli.handlers import run_montecarlo
-
-    return run_montecarlo(args)
+    p.set_defaults(handler=_handler("run_diagnose"))
 
 
 def add_montecarlo(sub) -> None:
@@ -200,12 +172,13 @@ def add_montecarlo(sub) -> None:
     p.add_argument("--variant", choices=("fixed", "raan"), default="fixed")
     p.add_argument("--samples", type=int, default=500)
     p.add_argument("--ensemble", type=int, default=None, help="ensemble size (default inference.ensemble_size)")
-    p.add_argument("--method", default="ensemble", help="inference method (default ensemble)")
+    p.add_argument("--method", default="ensemble", choices=INFERENCE_METHODS,
+                   help="inference method (default ensemble)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample draws")
     p.add_argument("--executor", default="local", help="local, serial, dask or dask=SCHEDULER_ADDRESS")
     p.add_argument("--workers", type=int, default=None, help="local processes or LocalCluster workers")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (re-use it to resume)")
-    p.set_defaults(handler=_run_montecarlo)
+    p.set_defaults(handler=_handler("run_montecarlo"))
 
 
 def register(sub) -> None:
