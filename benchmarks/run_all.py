@@ -19,13 +19,15 @@ import sys
 import time
 from pathlib import Path
 
+from oed.results import read_json, write_json
+
 HERE = Path(__file__).parent
 
 
 def run(script: str, out: Path, *extra: str) -> dict:
     t0 = time.perf_counter()
     subprocess.run([sys.executable, str(HERE / script), "--out", str(out), *extra], check=True)
-    data = json.loads(out.read_text())
+    data = read_json(out)
     data["_wall_s"] = time.perf_counter() - t0
     return data
 
@@ -55,7 +57,7 @@ def main(argv=None) -> int:
         "montecarlo_parallel_efficiency": inf.get("montecarlo_parallel_efficiency"),
         "diagnose_16h_s": diag.get("diagnosis_wall_s"),
     }
-    Path(args.out).write_text(json.dumps(table, indent=2) + "\n")
+    write_json(args.out, table)
     print(json.dumps(table, indent=2))
     return 0
 

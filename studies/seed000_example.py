@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from oed.parameters import model_parameters
 from oed.results import write_json
 from oed.scenario import load_scenario
 
@@ -63,7 +64,7 @@ def main(argv=None) -> int:
                            "initial_state": truth.initial_state, "truth_seed": truth.seed}
     post.write(out)
     tv = {"a1": true_thrust, "drag": true_drag,
-          **dict(zip(["x0", "y0", "z0", "vx0", "vy0", "vz0"], truth.initial_state))}
+          **dict(zip(model_parameters(0).group("position", "velocity").names, truth.initial_state))}
     write_figures(post, out, truth=tv, sigma_m=scenario.measurements.sigma_m,
                   segments_s=scenario.maneuver.segments_s)
 

@@ -21,6 +21,7 @@ import json
 
 import numpy as np
 import pytest
+import tomli_w
 
 from inference.truth.simulate import simulate_truth
 from inference.workflows.diagnose import DiagnosisSettings, diagnose
@@ -142,26 +143,7 @@ def test_command_writes_outputs(tmp_path):
     tr = simulate_truth(s, seed=5, include=CASES["bias"][0])
     csv = write_measurements_csv(tmp_path / "m.csv", tr.times_s, tr.measured_positions_m)
     toml = tmp_path / "s.toml"
-    toml.write_text("""
-name = "diag"
-[orbit]
-epoch = "2022-01-01T00:00:00Z"
-semi_major_axis_km = 6789.0488
-eccentricity = 0.0003393
-inclination_deg = 51.6441
-raan_deg = 76.2242
-arg_perigee_deg = 119.8379
-mean_anomaly_deg = 30.2224
-[maneuver]
-duration_h = 6.0
-segments_h = [[0.0, 3.0]]
-true_acceleration_um_s2 = [25.0]
-[measurements]
-interval_min = 5.0
-sigma_m = 3.3333333333333335
-[prior]
-position_sigma_m = 3.3333333333333335
-""")
+    toml.write_text(tomli_w.dumps(s.raw))  # the same scenario as a TOML file
     rc = main(["diagnose", str(toml), str(csv), "--out", str(tmp_path / "out"), "--truth-thrust"])
     assert rc in (0, None)
     d = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
@@ -179,3 +161,11 @@ def test_bad_inputs():
         diagnose(s, np.arange(20) * 300.0, np.zeros((19, 3)))
     with pytest.raises(ValueError, match="alpha"):
         DiagnosisSettings(alpha=2.0)
+    with pytest.raises(ValueError, match="times_s: 5 time"):
+        diagnose(s, np.arange(5) * 300.0, np.zeros((5, 3)))
+    with pytest.raises(ValueError, match="times_s: entry 3: duplicate time: 300 s"):
+        diagnose(s, np.r_[0.0, 300.0, 300.0, np.arange(3, 20) * 300.0], np.zeros((20, 3)))
+    with pytest.raises(ValueError, match="true_thrust_um_s2: expected 1 value"):
+        diagnose(s, np.arange(20) * 300.0, np.full((20, 3), 7e6), true_thrust_um_s2=[25.0, 10.0])
+    with pytest.raises(ValueError, match="max_steps"):
+        DiagnosisSettings(max_steps=-1)

@@ -32,7 +32,6 @@ from inference.workflows.figures import pyplot, save_figure
 from oed.design.problem import design_problem
 from oed.frames import rsw_basis
 from oed.measurements import check_times
-from oed.parameters import parameter_group
 from oed.results import output_dir, write_json
 from oed.scenario import Scenario, load_scenario
 
@@ -193,7 +192,7 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
         H_nu[kind] = measurement_pseudoinverse(num["H_numerical"])
     rows = {}
     inf_names = numerical["uniform"]["names"]
-    for p in [q for q in problem.names if parameter_group(q) in ("drag", "thrust")]:
+    for p in [problem.names[i] for i in problem.acceleration_index]:
         j = inf_names.index(p)
         r = {
             "sigma_analytic_uniform": analytic["uniform"][p],
@@ -229,7 +228,7 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
 
 def _plot(path: Path, problem, tau, segs, H_an, H_nu, title):
     plt = pyplot()
-    rows = [i for i, p in enumerate(problem.names) if parameter_group(p) in ("drag", "thrust")]
+    rows = problem.acceleration_index
     fig, axes = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True)
     for ax, kind in zip(axes, ("uniform", "optimized")):
         m = tau[kind].size

@@ -12,7 +12,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from oed.design.information import measurement_pseudoinverse  # noqa: E402
-from oed.parameters import parameter_group
 
 __all__ = ["plot_pseudoinverse", "plot_information_gain"]
 
@@ -30,7 +29,7 @@ def plot_pseudoinverse(path, problem, schedules: dict, segments_s=None, title: s
     measurement times, shading where each acceleration is active."""
     seg_default = problem.segments_s if segments_s is None else segments_s
     fig, axes = plt.subplots(len(schedules), 1, figsize=(8, 3.2 * len(schedules)), sharex=True, squeeze=False)
-    rows = [i for i, p in enumerate(problem.names) if parameter_group(p) in ("drag", "thrust")]
+    rows = problem.acceleration_index
     for ax, (label, item) in zip(axes[:, 0], schedules.items()):
         tau, seg = (item if isinstance(item, tuple) else (item, seg_default))
         tau = np.asarray(tau)

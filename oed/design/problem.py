@@ -16,6 +16,7 @@ from oed.design.information import (
     prior_information,
 )
 from oed.design.linear_model import measurement_matrix, sensitivity_model
+from oed.parameters import parameter_group
 from oed.scenario import Scenario, ScenarioError
 
 __all__ = ["DesignProblem", "design_problem"]
@@ -50,6 +51,11 @@ class DesignProblem:
     multistart: int
     tau_nominal_s: np.ndarray
     measurement_covariance: np.ndarray | None = None
+
+    @property
+    def acceleration_index(self) -> list[int]:
+        """Indices in :attr:`names` of drag and the thrusts (the parameters a user reports)."""
+        return [i for i, p in enumerate(self.names) if parameter_group(p) in ("drag", "thrust")]
 
     # --- numeric evaluation ---------------------------------------------------------
 
