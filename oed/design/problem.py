@@ -9,9 +9,14 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from oed.design.criteria import criterion_from_covariance, criterion_indices
-from oed.design.information import posterior_covariance, prior_information
+from oed.design.information import (
+    criterion_from_covariance,
+    criterion_indices,
+    posterior_covariance,
+    prior_information,
+)
 from oed.design.linear_model import measurement_matrix, sensitivity_model
+from oed.parameters import parameter_group
 from oed.scenario import Scenario, ScenarioError
 
 __all__ = ["DesignProblem", "design_problem"]
@@ -46,6 +51,11 @@ class DesignProblem:
     multistart: int
     tau_nominal_s: np.ndarray
     measurement_covariance: np.ndarray | None = None
+
+    @property
+    def acceleration_index(self) -> list[int]:
+        """Indices in :attr:`names` of drag and the thrusts (the parameters a user reports)."""
+        return [i for i, p in enumerate(self.names) if parameter_group(p) in ("drag", "thrust")]
 
     # --- numeric evaluation ---------------------------------------------------------
 
