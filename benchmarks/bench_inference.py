@@ -15,7 +15,7 @@ import sys
 import tempfile
 import time
 
-from inference.estimation.ensemble import infer
+from inference.estimation.methods import infer
 from inference.truth.simulate import simulate_truth
 from inference.workflows.montecarlo import montecarlo
 from oed.results import write_json

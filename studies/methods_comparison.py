@@ -1,6 +1,7 @@
 """Ensemble vs linearised vs batch least squares on the same brahe data (issue 6).
 
-1. The seed 000 example: mean, sigma and wall time of the thrust and drag per method.
+1. The seed 000 example: mean, sigma and wall time of the thrust and drag per method
+   (:func:`inference.estimation.methods.estimate`, the same settings for every method).
 2. A Monte Carlo batch (seed 000 Section 7.1 draws, the same samples and truth seeds for
    every method): the std of the normalised error (mean - true) / sigma per method.  A
    calibrated method has std ~1; the batch fit, which ignores the modelling error, comes out
@@ -16,7 +17,8 @@ import sys
 import time
 from pathlib import Path
 
-from inference.estimation.ensemble import infer
+from inference.estimation.methods import estimate
+from inference.estimation.settings import EstimationSettings
 from inference.truth.simulate import simulate_truth
 from inference.workflows.montecarlo import montecarlo
 from oed.results import write_json
@@ -38,10 +40,12 @@ def main(argv=None) -> int:
     truth = simulate_truth(sc)
     example = {}
     print("seed000-example (true thrust 25, true average drag %.3f um/s^2)" % truth.mean_along_track_drag_um_s2)
+    warm_up = EstimationSettings(ensemble_size=64, progress=False, residuals=False)
+    settings = EstimationSettings(ensemble_size=args.ensemble, progress=False, residuals=False)
     for m in METHODS:
-        infer(sc, truth.measurements(), ensemble_size=64, method=m, progress=False, residuals=False)  # warm-up
+        estimate(sc, truth.measurements(), m, warm_up)
         t0 = time.perf_counter()
-        post = infer(sc, truth.measurements(), ensemble_size=args.ensemble, method=m, progress=False, residuals=False)
+        post = estimate(sc, truth.measurements(), m, settings)
         wall = time.perf_counter() - t0
         example[m] = {"a1": post.estimate("a1"), "drag": post.estimate("drag"), "wall_time_s": wall}
         (a, sa), (d, sd) = example[m]["a1"], example[m]["drag"]

@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
 
-    from inference.estimation.ensemble import infer
+    from inference.estimation.methods import infer
     from inference.truth.simulate import simulate_truth, write_truth_outputs
     from inference.workflows.plots import write_figures
 
@@ -91,9 +91,9 @@ def main(argv=None) -> int:
     if post.nis is not None:
         n = post.nis
         print(f"NIS = {n.value:.1f} (raw {n.raw:.1f}; d = {n.dof}, 95% [{n.lower:.1f}, {n.upper:.1f}])")
-    if post.fit:
+    if post.fit["chi2"] is not None:
         print(f"posterior-mean fit: RMS RSW = {np.round(post.fit['residual_rms_rsw_m'], 2)} m, "
-              f"chi2/component = {post.fit['chi2_per_measurement']:.2f}")
+              f"chi2/dof = {post.fit['chi2_per_dof']:.2f}")
     print(f"wall time: truth {t_truth:.1f} s, inference {post.wall_time_s:.1f} s "
           f"({', '.join(f'{k} {v:.1f}' for k, v in post.timings_s.items())})")
     print(f"criteria: thrust within 3 sigma and 0.15 <= sigma <= 0.45: {ok_thrust}; drag within 3 sigma: {ok_drag}")

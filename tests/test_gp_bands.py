@@ -171,7 +171,7 @@ def test_ensemble_and_linearized_agree_with_bands():
     (the sigma without them is more than 20 % smaller)."""
     import copy
 
-    from inference.estimation.ensemble import infer
+    from inference.estimation.methods import infer
     from inference.truth.simulate import simulate_truth
     from oed.scenario import load_scenario, scenario_from_dict
 

@@ -13,10 +13,10 @@ import argparse
 import numpy as np
 import pytest
 
-from inference.estimation.ensemble import infer, measurement_vector
+from inference.estimation.methods import infer
 from inference.estimation.posterior import read_posterior
 from inference.estimation.priors import two_body_j2_acceleration
-from oed.measurements import MeasuredPositions, write_measurements_csv
+from oed.measurements import MeasuredPositions, measurement_vector, write_measurements_csv
 from oed.results import read_json
 from oed.scenario import load_scenario
 
@@ -116,7 +116,7 @@ def test_exact_model_posterior_covers_truth(short_scenario):
     assert post.nis is not None and post.nis.dof == 3 * meas.count
     assert post.nis.lower * 0.7 < post.nis.value < post.nis.upper * 1.3
     # the posterior-mean fit is at the noise level
-    assert 0.5 < post.fit["chi2_per_measurement"] < 1.6
+    assert 0.5 < post.fit["chi2"] / post.fit["measurement_components"] < 1.6
     assert post.residuals["residual_rsw_m"].shape == (meas.count, 3)
     # reproducible
     again = infer(sc, meas, ensemble_size=600, seed=3, progress=False, forward=fm, chunk_size=200)
@@ -265,6 +265,6 @@ def test_es_mda_on_exact_model_covers_truth(short_scenario):
     z = (post.mean - psi_true) / post.sigma
     assert np.all(np.abs(z) < 3.5), z
     assert post.extra["iterations"] == 3 and "propagation_3_s" in post.timings_s
-    assert post.fit["chi2_per_measurement"] < 1.6
+    assert post.fit["chi2"] / post.fit["measurement_components"] < 1.6
     with pytest.raises(ValueError, match="iterations"):
         infer(sc, meas, ensemble_size=10, forward=fm, method="es-mda", iterations=0, progress=False)

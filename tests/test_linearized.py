@@ -5,8 +5,8 @@ fit's over-confidence shows."""
 import numpy as np
 import pytest
 
-from inference.estimation.ensemble import infer
-from inference.estimation.linearized import damped_gauss_newton, linearized
+from inference.estimation.gauss_newton import damped_gauss_newton
+from inference.estimation.methods import infer
 from inference.truth.simulate import simulate_truth
 from oed.scenario import scenario_from_dict
 
@@ -57,7 +57,7 @@ def arc():
 
 def test_linearized_equals_ensemble_on_short_arc(arc):
     sc, meas = arc
-    lin = linearized(sc, meas)
+    lin = infer(sc, meas, method="linearized")
     ens = infer(sc, meas, ensemble_size=4000, seed=2, progress=False, residuals=False)
     for p in ("a1", "drag"):
         ml, sl = lin.estimate(p)
@@ -71,8 +71,8 @@ def test_linearized_equals_ensemble_on_short_arc(arc):
 
 def test_batch_fit_is_over_confident(arc):
     sc, meas = arc
-    lin = linearized(sc, meas)
-    bat = linearized(sc, meas, modelling_error=False)
+    lin = infer(sc, meas, method="linearized")
+    bat = infer(sc, meas, method="batch")
     assert bat.method == "batch" and lin.method == "linearized"
     assert bat.estimate("a1")[1] < 0.5 * lin.estimate("a1")[1]
     # on 3 h the truncation error hides in the noise (both fits look consistent), yet the

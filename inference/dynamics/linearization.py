@@ -23,7 +23,7 @@ the number of thrust segments) and the loop over steps is a CasADi ``mapaccum`` 
 
 **Modelling-error covariance.**  The Gaussian-process noise (Eq. 10, kernels
 ``scenario.inference.gp_scale_um_s2`` / ``gp_length_s``) enters as its average over each
-step (as :class:`inference.estimation.ensemble.StepNoise` samples it); the covariance of two step
+step (as :class:`inference.noise.step_noise.StepNoise` samples it); the covariance of two step
 averages of the exponentiated-quadratic kernel is exact in closed form
 (:func:`inference.noise.kernels.step_average_covariance`).  By the discrete chain rule
 ``dx_i/dn_k = Phi(t_i, t_{k+1}) G_k`` with ``Phi`` the product of the ``A``'s (a backward

@@ -21,112 +21,33 @@ dominate and the difference to a flat-within-bounds prior is negligible.
 Orekit user runs when modelling error is ignored (seed 000 argues it is over-confident).
 
 Both return the :class:`inference.estimation.posterior.Posterior` of the ensemble method; its
-``ensemble`` is a seeded Gaussian sample of the posterior (for the figures and quantiles),
-while the mean, sigma and covariance are the exact Gauss-Newton ones.
+``ensemble`` is a seeded Gaussian sample of the posterior (for the figures) and its
+``ensemble_size`` is ``None``, while the mean, sigma, covariance and quantiles are the exact
+Gauss-Newton ones.  The solver is :func:`inference.estimation.gauss_newton.damped_gauss_newton`.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
 from scipy import stats
 
-from oed.scenario import load_scenario
+from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
+from inference.estimation.fit import fit_statistics
+from inference.estimation.gauss_newton import damped_gauss_newton
+from inference.estimation.observations import Observations
+from inference.estimation.posterior import Posterior
+from inference.estimation.priors import prior_spec
+from inference.estimation.settings import EstimationSettings
+from oed.measurements import measurement_vector
+from oed.scenario import Scenario
 
-__all__ = ["GaussNewtonResult", "damped_gauss_newton", "linearized"]
-
-
-@dataclass
-class GaussNewtonResult:
-    x: object
-    z: np.ndarray
-    Ja: np.ndarray
-    cost: float
-    extra: object
-    iterations: int
-    converged: bool
-    history: list = field(default_factory=list)
+__all__ = ["linearized", "batch"]
 
 
-def damped_gauss_newton(assemble, apply, x0, *, max_iter: int = 30, step_tol: float = 1e-5,
-                        cost_rtol: float = 1e-7, decrement_tol: float = 1e-4) -> GaussNewtonResult:
-    """Levenberg-Marquardt on a whitened least-squares problem ``min |z(x)|^2``.
-
-    Args:
-        assemble: ``x -> (z, Ja, cost, extra)``: whitened augmented residual, its Jacobian
-            with respect to the scaled parameters (``dz/ddelta`` with the sign such that
-            the Gauss-Newton step is ``solve(Ja^T Ja, Ja^T z)``), ``cost = z @ z`` (or the
-            part to minimise) and anything to carry along.
-        apply: ``(x, delta) -> x_new`` for a scaled step ``delta``.
-        x0: start.
-        max_iter: iteration limit (the result says whether it converged).
-        step_tol, cost_rtol: stop after a step below ``step_tol`` (scaled units) or a
-            relative cost decrease below ``cost_rtol``.
-        decrement_tol: stop before evaluating when the undamped Gauss-Newton step would
-            lower the cost by less than this (chi-square units: 1e-4 moves the estimate by
-            about 0.01 sigma), which saves the futile damped retries at the optimum.
-
-    Returns:
-        :class:`GaussNewtonResult` with the per-iteration history ``(cost, damping)``.
-    """
-    x = x0
-    z, Ja, cost, extra = assemble(x)
-    lam = 1e-3
-    history = [{"iteration": 0, "cost": cost, "damping": None}]
-    converged = False
-    it = 0
-    for it in range(1, max_iter + 1):
-        g = Ja.T @ z
-        H = Ja.T @ Ja
-        dH = np.diag(H).copy()
-        dH[dH <= 0] = 1.0
-        try:
-            full = np.linalg.solve(H, g)
-            if float(g @ full) < decrement_tol:
-                # at the optimum to within the tolerance: one undamped step lands on it (exactly
-                # for a linear model), then stop without the futile damped retries
-                x_n = apply(x, full)
-                z_n, Ja_n, cost_n, extra_n = assemble(x_n)
-                if cost_n <= cost:
-                    x, z, Ja, cost, extra = x_n, z_n, Ja_n, cost_n, extra_n
-                    history.append({"iteration": it, "cost": cost, "damping": 0.0,
-                                    "max_step": float(np.max(np.abs(full)))})
-                converged = True
-                break
-        except np.linalg.LinAlgError:
-            pass
-        improved = False
-        for _ in range(12):
-            try:
-                delta = np.linalg.solve(H + lam * np.diag(dH), g)
-            except np.linalg.LinAlgError:
-                lam *= 10.0
-                continue
-            x_n = apply(x, delta)
-            z_n, Ja_n, cost_n, extra_n = assemble(x_n)
-            if cost_n <= cost:
-                improved = True
-                break
-            lam *= 10.0
-        if not improved:
-            converged = True  # no decrease possible: at the minimum to rounding
-            break
-        dcost = cost - cost_n
-        x, z, Ja, cost, extra = x_n, z_n, Ja_n, cost_n, extra_n
-        history.append({"iteration": it, "cost": cost, "damping": lam, "max_step": float(np.max(np.abs(delta)))})
-        lam = max(lam / 10.0, 1e-9)
-        if np.max(np.abs(delta)) < step_tol or dcost < cost_rtol * max(cost, 1.0):
-            converged = True
-            break
-    return GaussNewtonResult(x, z, Ja, cost, extra, it, converged, history)
-
-
-def _gaussian_summary(mean, cov):
-    from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
-
+def _gaussian_summary(mean, cov) -> EnsembleSummary:
     sigma = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     corr = cov / np.outer(sigma, sigma)
     q = np.array([mean + stats.norm.ppf(lv) * sigma for lv in QUANTILE_LEVELS])
@@ -134,49 +55,51 @@ def _gaussian_summary(mean, cov):
                            quantile_levels=tuple(QUANTILE_LEVELS), quantiles=q)
 
 
-def linearized(scenario, measurements, *, modelling_error: bool = True, degree: int | None = None,
-               step_s: float | None = None, seed: int | None = None, samples: int = 2000,
-               max_iter: int = 30, linearization=None):
+def _linearization(scenario: Scenario, obs: Observations, settings: EstimationSettings, model):
+    from inference.dynamics.linearization import Linearization
+
+    if model is None:
+        return Linearization(scenario, obs.times_s, effects=(), degree=settings.degree, step_s=settings.step_s,
+                             compiled=settings.compiled)
+    if not isinstance(model, Linearization):
+        raise ValueError(f"model: the linearized and batch fits need an inference.dynamics.linearization."
+                         f"Linearization, got {type(model).__name__}")
+    if not np.allclose(model.times_s, obs.times_s):
+        raise ValueError("model: the linearization was built for other measurement times")
+    return model
+
+
+def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: EstimationSettings, model=None, *,
+                     modelling_error: bool) -> Posterior:
     """Linearised posterior (``modelling_error=True``) or batch least squares (``False``).
 
     Args:
-        scenario: :class:`oed.scenario.Scenario` or a name/path.
-        measurements: ``times_s`` (m,) and ``positions_m`` (m, 3) GCRF.
+        scenario: the scenario.
+        obs: checked observations (:func:`inference.estimation.observations.observations`).
+        settings: resolved settings (:meth:`EstimationSettings.resolved`): ``degree``,
+            ``step_s``, ``compiled``, ``max_iter``, and ``seed`` / ``samples`` of the Gaussian sample
+            stored as ``ensemble``.
+        model: a ready :class:`inference.dynamics.linearization.Linearization` for
+            ``obs.times_s`` (default: built from ``settings``).
         modelling_error: carry the GP modelling error in R (linearized) or not (batch).
-        degree, step_s: model gravity degree and step (default the scenario's).
-        seed: seed of the Gaussian sample stored as ``ensemble``.
-        samples: size of that sample.
-        max_iter: Gauss-Newton iterations per fit.
-        linearization: a ready :class:`inference.dynamics.linearization.Linearization` for these times.
 
     Returns:
-        :class:`inference.estimation.posterior.Posterior` (method ``"linearized"`` or ``"batch"``) with the
-        iteration history in ``extra["history"]``.
+        :class:`Posterior` (method ``"linearized"`` or ``"batch"``) with one Gauss-Newton
+        history per pass in ``history``.
     """
-    from inference.dynamics.linearization import Linearization
-    from inference.estimation.ensemble import check_measurements, measurement_vector
-    from inference.estimation.posterior import Posterior
-    from inference.estimation.priors import prior_spec
-
     t_start = time.perf_counter()
-    sc = load_scenario(scenario)
-    s = sc.inference
-    times = np.asarray(measurements.times_s, dtype=float).reshape(-1)
-    pos = np.asarray(measurements.positions_m, dtype=float)
-    check_measurements(sc, times, pos, getattr(measurements, "source", "measurements"))
-    sigma = float(sc.measurements.sigma_m)
+    sigma = obs.sigma_m
     timings = {}
     t0 = time.perf_counter()
-    lin = linearization or Linearization(sc, times, effects=(), degree=degree,
-                                         step_s=s.step_s if step_s is None else step_s)
+    lin = _linearization(scenario, obs, settings, model)
     timings["linearization_build_s"] = time.perf_counter() - t0
     names = list(lin.psi_names)
-    spec = prior_spec(sc, times, pos, names=names)
+    spec = prior_spec(scenario, obs.times_s, obs.positions_m, names=names)
     free = np.array([k != "fixed" for k in spec.kinds])
     fi = np.nonzero(free)[0]
     scales = spec.sigma[fi]
     mu, sd = spec.center.copy(), spec.sigma.copy()
-    y = measurement_vector(pos)
+    y = obs.vector_m
     method = "linearized" if modelling_error else "batch"
 
     def fit(psi0, L):
@@ -195,7 +118,7 @@ def linearized(scenario, measurements, *, modelling_error: bool = True, degree: 
             out[fi] += delta * scales
             return out
 
-        return damped_gauss_newton(assemble, apply, psi0, max_iter=max_iter)
+        return damped_gauss_newton(assemble, apply, psi0, max_iter=settings.max_iter)
 
     t0 = time.perf_counter()
     psi = spec.center.copy()
@@ -216,29 +139,45 @@ def linearized(scenario, measurements, *, modelling_error: bool = True, degree: 
     cov = np.zeros((len(names), len(names)))
     cov[np.ix_(fi, fi)] = cov_s * scales[:, None] * scales[None, :]
     summary = _gaussian_summary(psi, cov)
-    rng = np.random.default_rng(s.seed if seed is None else seed)
-    ens = rng.multivariate_normal(psi, cov, size=samples, method="cholesky") if samples else psi[None, :]
-    m = times.size
-    chi2 = res.extra["chi2"]
-    dof = 3 * m - fi.size
-    fit_stats = {
-        "chi2": chi2, "dof": dof, "chi2_per_dof": chi2 / dof,
-        "chi2_per_dof_bounds_95": [float(stats.chi2.ppf(0.025, dof) / dof), float(stats.chi2.ppf(0.975, dof) / dof)],
-        "metric": "sigma^2 I + GP modelling error" if modelling_error else "sigma^2 I",
-    }
-    from oed.frames import inertial_to_rsw
-
+    rng = np.random.default_rng(settings.seed)
+    ens = rng.multivariate_normal(psi, cov, size=settings.samples, method="cholesky")
+    m = obs.count
     states = lin.trajectory(psi)[lin.grid.measurement_index]
     r_xyz = res.extra["residual_m"].reshape(3, m).T           # Eq. 3 order -> (m, 3)
-    resid_rsw = inertial_to_rsw(states[:, :3], states[:, 3:], r_xyz)
-    fit_stats["rms_rsw_m"] = np.sqrt(np.mean(resid_rsw**2, axis=0))
-    wall = time.perf_counter() - t_start
+    fit_stats, resid = fit_statistics(obs.times_s, r_xyz, states, chi2=res.extra["chi2"], free_parameters=fi.size,
+                                      metric="sigma^2 I + GP modelling error" if modelling_error else "sigma^2 I")
+    prior = {**spec.to_dict(), "treatment": "uniform priors moment-matched to Gaussians", "ensemble_mean": None,
+             "ensemble_sigma": None}
     return Posterior(
-        scenario_name=sc.name, parameters=names, ensemble=ens, summary=summary, nis=None,
-        seed=int(s.seed if seed is None else seed), method=method, wall_time_s=wall, measurement_count=m,
-        prior={**spec.to_dict(), "treatment": "uniform priors moment-matched to Gaussians"},
-        timings_s=timings, fit=fit_stats, residuals={"times_s": times, "residual_rsw_m": resid_rsw},
-        extra={"history": histories, "converged": bool(res.converged), "iterations": res.iterations,
-               "gravity_degree": getattr(lin, "degree", degree), "process_noise_in_R": bool(modelling_error),
-               "noise_sigma_m": sigma},
+        scenario_name=scenario.name, parameters=names, ensemble=ens, summary=summary, method=method,
+        seed=settings.seed, ensemble_size=None, measurement_count=m, wall_time_s=time.perf_counter() - t_start,
+        nis=None, prior=prior, timings_s=timings, fit=fit_stats, history=histories, residuals=resid,
+        extra={"converged": bool(res.converged), "iterations": res.iterations,
+               "gravity_degree": getattr(lin, "degree", settings.degree), "process_noise_in_R": bool(modelling_error),
+               "noise_sigma_m": sigma, "gaussian_samples": settings.samples, "measurement_source": obs.source,
+               "nis_unavailable": "no ensemble: NIS is a diagnostic of the ensemble prior predictive"},
     )
+
+
+def linearized(scenario: Scenario, obs: Observations, settings: EstimationSettings, model=None) -> Posterior:
+    """The linearised posterior with the GP modelling error in R (:func:`gauss_newton_fit`).
+
+    Args:
+        scenario, obs, settings, model: see :func:`gauss_newton_fit`.
+
+    Returns:
+        :class:`Posterior` of method ``"linearized"``.
+    """
+    return gauss_newton_fit(scenario, obs, settings, model, modelling_error=True)
+
+
+def batch(scenario: Scenario, obs: Observations, settings: EstimationSettings, model=None) -> Posterior:
+    """The classical batch least squares, ``R = sigma^2 I`` (:func:`gauss_newton_fit`).
+
+    Args:
+        scenario, obs, settings, model: see :func:`gauss_newton_fit`.
+
+    Returns:
+        :class:`Posterior` of method ``"batch"``.
+    """
+    return gauss_newton_fit(scenario, obs, settings, model, modelling_error=False)

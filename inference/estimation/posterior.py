@@ -1,18 +1,27 @@
 """The result of ``thrust-oed infer``: the posterior ensemble of seed 000's Algorithm 1 and
 its summaries, written as ``posterior.json`` and ``posterior_ensemble.csv``.
 
-``posterior.json`` holds (units follow seed 000 Eq. 4: m, m/s, um/s^2):
+``posterior.json`` has the same keys for every method (units follow seed 000 Eq. 4: m,
+m/s, um/s^2):
 
-* ``scenario``, ``method``, ``seed``, ``ensemble_size``, ``measurement_count``,
-  ``wall_time_s`` and ``timings_s`` (prior, propagation, update);
+* ``scenario``, ``method`` (``ensemble``, ``es-mda``, ``linearized``, ``batch``), ``seed``,
+  ``ensemble_size`` (members of the ensemble methods; ``null`` for the Gauss-Newton fits,
+  whose ``posterior_ensemble.csv`` is a seeded Gaussian sample of the exact posterior),
+  ``measurement_count``, ``wall_time_s`` and ``timings_s`` (per stage);
 * ``parameters`` (names), ``units``, ``mean``, ``sigma``, ``covariance``, ``correlation``,
   ``quantiles`` (levels 2.5/16/50/84/97.5 % and per level one value per parameter),
   ``estimates`` (per parameter: mean, sigma and the quantiles, for reading by eye);
-* ``nis``: normalised innovation squared of the prior-predictive ensemble-mean with its
-  chi-square acceptance interval (:func:`inference.estimation.enkf.nis`);
-* ``prior``: kind, mean, sigma, bounds per parameter;
-* ``fit``: residuals of the posterior-mean trajectory (RMS per RSW axis, chi-square)
-  when the inference computed them.
+* ``nis``: normalised innovation squared of the prior-predictive ensemble mean with its
+  chi-square acceptance interval (:func:`inference.estimation.enkf.nis`), ``null`` where it
+  does not apply (Gauss-Newton fits, ensembles of at most d + 2 members);
+* ``prior``: kind, mean, sigma, bounds per parameter, the ``treatment`` of the priors and
+  the prior ensemble's mean and sigma (``null`` without an ensemble);
+* ``fit``: chi-square per degree of freedom of the estimate's residuals with its 95 % band
+  and the RMS residuals per RSW axis (:mod:`inference.estimation.fit`; ``null`` values when
+  the residuals were not computed);
+* ``history``: one entry per iteration (ES-MDA updates, Gauss-Newton passes), ``null`` for
+  the single ensemble Kalman update;
+* ``extra``: method details (gain, gravity degree, convergence, ...) and anything a caller adds.
 
 ``posterior_ensemble.csv`` has one column per parameter (header = names) and one row per
 posterior member.
@@ -26,56 +35,60 @@ from typing import Any
 
 import numpy as np
 
-from inference.estimation.enkf import EnsembleSummary, NISResult, summarize
+from inference.estimation.enkf import EnsembleSummary, NISResult
 from oed.parameters import parameter_unit
 from oed.results import read_json, write_json
 
 __all__ = ["Posterior", "read_posterior", "read_ensemble_csv", "write_ensemble_csv",
-           "POSTERIOR_JSON", "ENSEMBLE_CSV"]
+           "POSTERIOR_JSON", "ENSEMBLE_CSV", "POSTERIOR_KEYS"]
 
 POSTERIOR_JSON = "posterior.json"
 ENSEMBLE_CSV = "posterior_ensemble.csv"
+POSTERIOR_KEYS = ("scenario", "method", "seed", "ensemble_size", "measurement_count", "wall_time_s", "timings_s",
+                  "parameters", "units", "mean", "sigma", "covariance", "correlation", "quantiles", "estimates",
+                  "nis", "prior", "fit", "history", "extra")
+"""The keys of ``posterior.json``, the same for every method."""
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Posterior:
-    """Posterior ensemble and summaries (seed 000, Algorithm 1 output).
+    """Posterior of the seed 000 parameters from any estimation method.
 
     Attributes:
         scenario_name: the scenario's name.
         parameters: parameter names (seed 000 Eq. 4 order).
-        ensemble: ``(N, p)`` posterior members (m, m/s, um/s^2).
-        summary: mean, sigma, covariance, correlation, quantiles of ``ensemble``.
-        nis: prior-predictive consistency diagnostic.
+        ensemble: ``(N, p)`` posterior members or Gaussian samples (m, m/s, um/s^2).
+        summary: mean, sigma, covariance, correlation, quantiles of the posterior.
+        method: the estimation method (:data:`inference.estimation.methods.METHODS`).
         seed: the seed that reproduces the run.
-        method: inference method (``"ensemble"``).
-        wall_time_s: total wall time of the inference, s.
+        ensemble_size: members of an ensemble method, ``None`` for the Gauss-Newton fits.
         measurement_count: number of measurement times m (d = 3m).
+        wall_time_s: total wall time of the inference, s.
+        nis: prior-predictive consistency diagnostic, ``None`` where it does not apply.
         prior: the prior's description (:meth:`inference.estimation.priors.PriorSpec.to_dict`).
         timings_s: wall time of the stages, s.
-        fit: residual statistics of the posterior-mean trajectory.
+        fit: :func:`inference.estimation.fit.fit_statistics` of the estimate.
+        history: per-iteration records, ``None`` for a method without iterations.
         residuals: arrays for plotting (``times_s``, ``residual_rsw_m`` (m, 3)), not in JSON.
-        extra: anything else to record (e.g. truth values).
+        extra: anything else to record (method details, truth values).
     """
 
     scenario_name: str
     parameters: list[str]
     ensemble: np.ndarray
     summary: EnsembleSummary
-    nis: NISResult | None
-    seed: int
     method: str
-    wall_time_s: float
+    seed: int
+    ensemble_size: int | None
     measurement_count: int
+    wall_time_s: float
+    nis: NISResult | None = None
     prior: dict = field(default_factory=dict)
     timings_s: dict = field(default_factory=dict)
     fit: dict = field(default_factory=dict)
+    history: list | None = None
     residuals: dict = field(default_factory=dict, repr=False)
     extra: dict = field(default_factory=dict)
-
-    @property
-    def ensemble_size(self) -> int:
-        return int(self.ensemble.shape[0])
 
     @property
     def mean(self) -> np.ndarray:
@@ -125,7 +138,8 @@ class Posterior:
             "nis": None if self.nis is None else self.nis.to_dict(),
             "prior": self.prior,
             "fit": self.fit,
-            **({"extra": self.extra} if self.extra else {}),
+            "history": self.history,
+            "extra": self.extra,
         }
 
     def write(self, out_dir: str | Path) -> dict[str, Path]:
@@ -164,16 +178,26 @@ def read_ensemble_csv(path: str | Path) -> tuple[list[str], np.ndarray]:
 
 
 def read_posterior(out_dir: str | Path) -> Posterior:
-    """Load a :class:`Posterior` written by :meth:`Posterior.write` (summaries are
-    recomputed from the ensemble; NIS, prior, fit and timings come from the JSON)."""
+    """Load a :class:`Posterior` written by :meth:`Posterior.write` (the summaries, NIS,
+    prior, fit, history and timings come from the JSON, the members from the CSV)."""
     out = Path(out_dir)
     d = read_json(out / POSTERIOR_JSON)
+    missing = [k for k in POSTERIOR_KEYS if k not in d]
+    if missing:
+        raise ValueError(f"{out / POSTERIOR_JSON}: missing keys {', '.join(missing)} (expected the keys "
+                         "Posterior.write writes; was it written by an older version?)")
     names, E = read_ensemble_csv(out / ENSEMBLE_CSV)
     if names != d["parameters"]:
         raise ValueError(f"{out}: ensemble columns {names} differ from posterior.json parameters {d['parameters']}")
-    n = d.get("nis")
+    n = d["nis"]
     nis = None if n is None else NISResult(n["value"], n["dof"], n["lower"], n["upper"], n["confidence"],
                                            n["raw"], n["members"])
-    return Posterior(d["scenario"], names, E, summarize(E), nis, d["seed"], d["method"], d["wall_time_s"],
-                     d["measurement_count"], d.get("prior", {}), d.get("timings_s", {}), d.get("fit", {}),
-                     {}, d.get("extra", {}))
+    q = d["quantiles"]
+    summary = EnsembleSummary(np.asarray(d["mean"], dtype=float), np.asarray(d["sigma"], dtype=float),
+                              np.asarray(d["covariance"], dtype=float), np.asarray(d["correlation"], dtype=float),
+                              tuple(q["levels"]), np.asarray(q["values"], dtype=float))
+    return Posterior(scenario_name=d["scenario"], parameters=names, ensemble=E, summary=summary,
+                     method=d["method"], seed=d["seed"], ensemble_size=d["ensemble_size"],
+                     measurement_count=d["measurement_count"], wall_time_s=d["wall_time_s"], nis=nis,
+                     prior=d["prior"], timings_s=d["timings_s"], fit=d["fit"], history=d["history"],
+                     extra=d["extra"])

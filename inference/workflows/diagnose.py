@@ -54,7 +54,7 @@ from scipy import stats
 
 from inference.dynamics.effects import EFFECT_NAMES, check_effect_names, get_effect
 from inference.dynamics.linearization import Linearization, measurement_vector
-from inference.estimation.linearized import damped_gauss_newton
+from inference.estimation.gauss_newton import damped_gauss_newton
 from oed.parameters import thrust_name
 
 __all__ = ["Fit", "DiagnosisSettings", "Diagnosis", "diagnose", "holm", "ljung_box"]

@@ -66,7 +66,7 @@ def _threads_per_worker() -> int:
 
 def run_sample(sample: dict) -> dict:
     """One Monte Carlo sample (module level so process pools and Dask can ship it)."""
-    from inference.estimation.ensemble import infer
+    from inference.estimation.methods import infer
     from inference.truth.simulate import simulate_truth
 
     t0 = time.perf_counter()

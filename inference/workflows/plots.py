@@ -66,7 +66,7 @@ def plot_marginals(posterior, path: str | Path, truth: dict | None = None, bins:
         ax.set_yticks([])
     for k in range(p, nrow * ncol):
         axes[k // ncol][k % ncol].axis("off")
-    fig.suptitle(f"Posterior marginals, {posterior.scenario_name} (N = {posterior.ensemble_size})", fontsize=10)
+    fig.suptitle(f"Posterior marginals, {posterior.scenario_name} (N = {posterior.ensemble.shape[0]})", fontsize=10)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=120)

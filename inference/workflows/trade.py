@@ -96,7 +96,7 @@ def fit_power_law(x, y) -> dict:
 
 def _inferred_sigma(sc, ensemble_size: int, seed: int, method: str = "ensemble") -> dict:
     """Thrust/drag sigma of the full inference (seed 000) on brahe data for one point."""
-    from inference.estimation.ensemble import infer
+    from inference.estimation.methods import infer
     from inference.truth.simulate import simulate_truth
 
     truth = simulate_truth(sc, seed=seed)
@@ -116,7 +116,7 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
 
     t0 = time.perf_counter()
     if infer:
-        from inference.estimation.ensemble import METHODS
+        from inference.estimation.methods import METHODS
 
         if method not in METHODS:
             raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from inference.estimation.ensemble import infer
+from inference.estimation.methods import infer
 from inference.noise.calibration import (
     SEED000_TABLE3,
     calibrate_gp,
@@ -129,7 +129,7 @@ def run_infer(args) -> int:
     truth = _truth_values(args, scenario)
     files.update(write_figures(post, out, truth=truth, sigma_m=scenario.measurements.sigma_m,
                                segments_s=scenario.maneuver.segments_s))
-    how = (f"Gauss-Newton, {post.extra.get('iterations')} iterations" if post.method in ("linearized", "batch")
+    how = (f"Gauss-Newton, {post.extra['iterations']} iterations" if post.ensemble_size is None
            else f"{post.ensemble_size} members")
     print(f"infer {scenario.name} ({post.method}): {how}, {post.measurement_count} measurements, "
           f"seed {post.seed}, {post.wall_time_s:.1f} s")

@@ -1,0 +1,106 @@
+"""The estimation methods of the seed 000 parameters (Eq. 4) behind one signature.
+
+    estimate(scenario, measurements, method, settings) -> Posterior
+
+* ``"ensemble"``: the single ensemble Kalman update of seed 000 (Algorithm 1, Eqs. 7-8;
+  :func:`inference.estimation.ensemble.ensemble_kalman`);
+* ``"es-mda"``: the ensemble smoother with multiple data assimilation, ``settings.iterations``
+  updates with inflated noise (:func:`inference.estimation.es_mda.es_mda`);
+* ``"linearized"``: damped Gauss-Newton on the full dynamics with the Gaussian-process
+  modelling error of Section 5 in the measurement covariance
+  (:func:`inference.estimation.linearized.linearized`);
+* ``"batch"``: the same fit without the modelling error, the classical batch least squares
+  (:func:`inference.estimation.linearized.batch`).
+
+Every method returns a :class:`inference.estimation.posterior.Posterior`, written as
+``posterior.json`` with the same keys whatever the method.  This module only dispatches:
+the method modules never import it.
+"""
+
+from __future__ import annotations
+
+from inference.estimation.ensemble import ensemble_kalman
+from inference.estimation.es_mda import es_mda
+from inference.estimation.linearized import batch, linearized
+from inference.estimation.observations import observations
+from inference.estimation.posterior import Posterior
+from inference.estimation.settings import EstimationSettings
+from oed.scenario import Scenario, load_scenario
+
+__all__ = ["METHODS", "estimate", "infer"]
+
+_METHODS = {"ensemble": ensemble_kalman, "es-mda": es_mda, "linearized": linearized, "batch": batch}
+METHODS = tuple(_METHODS)
+"""Names of the estimation methods: ``ensemble``, ``es-mda``, ``linearized``, ``batch``."""
+
+
+def estimate(scenario: Scenario | str, measurements, method: str = "ensemble",
+             settings: EstimationSettings | None = None, *, model=None) -> Posterior:
+    """Estimate the parameters of seed 000 Eq. 4 from position measurements.
+
+    Args:
+        scenario: :class:`oed.scenario.Scenario` or a name/path for ``load_scenario``.
+        measurements: object with ``times_s`` (m,) s since the epoch and ``positions_m``
+            (m, 3) GCRF m (:func:`oed.measurements.read_measurements`, or a
+            ``TruthResult.measurements()``).
+        method: one of :data:`METHODS`.
+        settings: :class:`EstimationSettings` (default: all defaults, i.e. the scenario's).
+        model: a ready model for these times to reuse across runs: a
+            :class:`inference.dynamics.propagator.ForwardModel` for the ensemble methods, a
+            :class:`inference.dynamics.linearization.Linearization` for the Gauss-Newton fits.
+
+    Returns:
+        :class:`inference.estimation.posterior.Posterior`.
+
+    Raises:
+        ValueError: an unknown method, a bad setting, or measurements that do not belong to
+            the scenario (:func:`inference.estimation.observations.check_measurements`).
+    """
+    if method not in _METHODS:
+        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    sc = load_scenario(scenario)
+    resolved = (settings or EstimationSettings()).resolved(sc)
+    return _METHODS[method](sc, observations(sc, measurements), resolved, model)
+
+
+def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | None = None,
+          method: str = "ensemble", progress: bool = True, *, degree: int | None = None,
+          step_s: float | None = None, chunk_size: int | None = None, compiled: bool = True,
+          gain: str = "svd", forward=None, residuals: bool = True, iterations: int = 4,
+          threads: int | None = None) -> Posterior:
+    """Infer the thrust (and the initial state and drag) of seed 000 Eq. 4 from GPS
+    positions: :func:`estimate` with the settings as keywords.
+
+    Args:
+        scenario: :class:`oed.scenario.Scenario` or a name/path for ``load_scenario``.
+        measurements: ``times_s`` (m,) s since the epoch and ``positions_m`` (m, 3) GCRF m.
+        ensemble_size: members N (default ``scenario.inference.ensemble_size``, 2500).
+        seed: non-negative seed (default ``scenario.inference.seed``).
+        method: one of :data:`METHODS` (``"ensemble"``, ``"es-mda"``, ``"linearized"``, ``"batch"``).
+        progress: show a progress bar during the ensemble propagation.
+        degree, step_s: gravity degree and largest integration step (s) of the model.
+        chunk_size: members per propagation batch (default ``inference.chunk_size``).
+        compiled: use compiled CasADi code.
+        gain: Kalman-gain formulation (``"svd"``, ``"cholesky"``, ``"auto"``).
+        forward: a ready model for these times (see ``model`` of :func:`estimate`).
+        residuals: compute the fit statistics of the posterior mean (ensemble methods).
+        iterations: ES-MDA updates, >= 1.
+        threads: threads of the ensemble propagation (default 2).
+
+    Returns:
+        :class:`inference.estimation.posterior.Posterior`; ``posterior.write(out_dir)`` writes
+        ``posterior.json`` and ``posterior_ensemble.csv``.
+
+    Example:
+        >>> from inference import infer, simulate
+        >>> from oed import load_scenario
+        >>> sc = load_scenario("seed000-example")
+        >>> post = infer(sc, simulate(sc).measurements(), method="linearized", degree=10)  # doctest: +SKIP
+        >>> mean, sigma = post.estimate("a1")                                               # doctest: +SKIP
+        >>> print(f"thrust {mean:.1f} +/- {sigma:.1f} um/s^2")                              # doctest: +SKIP
+        thrust 25.0 +/- 0.3 um/s^2
+    """
+    settings = EstimationSettings(ensemble_size=ensemble_size, seed=seed, iterations=iterations, degree=degree,
+                                  step_s=step_s, chunk_size=chunk_size, threads=threads, compiled=compiled,
+                                  progress=progress, gain=gain, residuals=residuals)
+    return estimate(scenario, measurements, method, settings, model=forward)
