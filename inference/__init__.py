@@ -1,5 +1,45 @@
 """Full-dynamics thrust inference (seed 000): CasADi orbital dynamics with truncated
 spherical-harmonic gravity, drag, thrust and Gaussian-process modelling error inside an
-ensemble Kalman update; brahe provides the independent high-fidelity truth."""
+ensemble Kalman update; brahe provides the independent high-fidelity truth.
+
+Python API (loaded on first use, so ``import inference.dynamics`` stays cheap):
+
+* :func:`simulate` -- brahe truth and noisy GPS positions
+  (:func:`inference.truth.simulate.simulate_truth`);
+* :func:`infer` -- the posterior of the initial state, drag and thrust by any of the
+  methods ``ensemble``, ``es-mda``, ``linearized``, ``batch``
+  (:func:`inference.estimation.methods.infer`);
+* :func:`diagnose` -- which unmodelled effects the residuals call for
+  (:func:`inference.workflows.diagnose.diagnose`).
+
+Example (seed 000's example, fast settings)::
+
+    from oed import load_scenario
+    from inference import simulate, infer
+
+    sc = load_scenario("seed000-example")
+    truth = simulate(sc)                                    # brahe truth, 97 positions over 16 h
+    post = infer(sc, truth.measurements(), ensemble_size=500, seed=0, degree=20)
+    mean, sigma = post.estimate("a1")
+    print(f"thrust {mean:.2f} +/- {sigma:.2f} um/s^2 (true {truth.accelerations_um_s2[0]:g})")
+"""
 
 __version__ = "0.1.0"
+__all__ = ["simulate", "infer", "diagnose"]
+
+
+def __getattr__(name: str):
+    if name == "simulate":
+        from inference.truth.simulate import simulate_truth as value
+    elif name == "infer":
+        from inference.estimation.methods import infer as value
+    elif name == "diagnose":
+        from inference.workflows.diagnose import diagnose as value
+    else:
+        raise AttributeError(f"module 'inference' has no attribute {name!r} (the API is {', '.join(__all__)})")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

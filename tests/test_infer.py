@@ -268,3 +268,53 @@ def test_es_mda_on_exact_model_covers_truth(short_scenario):
     assert post.fit["chi2"] / post.fit["measurement_components"] < 1.6
     with pytest.raises(ValueError, match="iterations"):
         infer(sc, meas, ensemble_size=10, forward=fm, method="es-mda", iterations=0, progress=False)
+
+
+@needs_forward
+def test_every_method_writes_the_same_posterior_schema(tmp_path, brahe_short_arc):
+    from inference.estimation.fit import FIT_KEYS
+    from inference.estimation.methods import METHODS
+    from inference.estimation.posterior import POSTERIOR_KEYS
+
+    sc, truth = brahe_short_arc
+    meas = truth.measurements()
+    d3 = 3 * meas.count
+    docs, posts = {}, {}
+    for method in METHODS:
+        posts[method] = infer(sc, meas, ensemble_size=d3 + 20, seed=1, method=method, progress=False,
+                              degree=E2E_DEGREE, step_s=E2E_STEP_S, iterations=2)
+        docs[method] = read_json(posts[method].write(tmp_path / method)["posterior"])
+    assert set(METHODS) == {"ensemble", "es-mda", "linearized", "batch"}
+    for method, d in docs.items():
+        assert tuple(d) == POSTERIOR_KEYS, method
+        assert set(d["fit"]) == set(FIT_KEYS), method
+        assert set(d["prior"]) == set(docs["ensemble"]["prior"]), method
+        assert d["method"] == method
+        # chi^2 per degree of freedom and its band: dof = 3m - 8 free parameters
+        f = d["fit"]
+        assert f["dof"] == d3 - 8 and f["measurement_components"] == d3
+        assert f["chi2_per_dof"] == pytest.approx(f["chi2"] / f["dof"], rel=1e-12)
+        lo, hi = f["chi2_per_dof_bounds_95"]
+        half = 1.96 * np.sqrt(2.0 / f["dof"])  # normal approximation of the chi-square band
+        assert abs(lo - (1 - half)) < 0.03 and abs(hi - (1 + half)) < 0.05, (lo, hi)
+    # the ensemble methods: members and NIS; the Gauss-Newton fits: neither
+    assert docs["ensemble"]["ensemble_size"] == docs["es-mda"]["ensemble_size"] == d3 + 20
+    assert docs["linearized"]["ensemble_size"] is None and docs["batch"]["ensemble_size"] is None
+    assert docs["linearized"]["nis"] is None and docs["batch"]["nis"] is None
+    # both ensemble methods start from the same seeded prior predictive, so their NIS is the same
+    assert docs["ensemble"]["nis"]["value"] == docs["es-mda"]["nis"]["value"]
+    assert docs["ensemble"]["nis"]["dof"] == d3
+    # iteration history where there is one
+    assert docs["ensemble"]["history"] is None
+    assert [h["iteration"] for h in docs["es-mda"]["history"]] == [1, 2]
+    assert len(docs["linearized"]["history"]) == 2 and len(docs["batch"]["history"]) == 1
+    # chi^2 in the metric sigma^2 I, recomputed from the residual arrays
+    sigma = sc.measurements.sigma_m
+    for method in ("ensemble", "es-mda", "batch"):
+        r = posts[method].residuals["residual_m"]
+        assert docs[method]["fit"]["chi2"] == pytest.approx(np.sum((r / sigma) ** 2), rel=1e-9), method
+        assert docs[method]["fit"]["residual_rms_m"] == pytest.approx(np.sqrt(np.mean(r**2)), rel=1e-12)
+    # the Gauss-Newton posterior reads back with its exact (not sampled) moments
+    back = read_posterior(tmp_path / "linearized")
+    assert back.ensemble_size is None and back.history == docs["linearized"]["history"]
+    np.testing.assert_allclose(back.sigma, posts["linearized"].sigma, rtol=1e-12)

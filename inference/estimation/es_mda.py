@@ -32,11 +32,8 @@ def es_mda(scenario: Scenario, obs: Observations, settings: EstimationSettings, 
     """ES-MDA with ``settings.iterations`` updates.
 
     Args:
-        scenario: the scenario.
-        obs: checked observations (:func:`inference.estimation.observations.observations`).
-        settings: resolved settings (:meth:`EstimationSettings.resolved`).
-        model: a ready :class:`inference.dynamics.propagator.ForwardModel` for ``obs.times_s``
-            (default: built from ``settings``).
+        scenario, obs, settings, model: as for :func:`inference.estimation.ensemble.ensemble_kalman`
+            (``settings.iterations`` is ``n_a``).
 
     Returns:
         :class:`Posterior` of method ``"es-mda"``; ``history`` has one entry per update

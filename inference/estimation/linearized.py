@@ -160,24 +160,10 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
 
 
 def linearized(scenario: Scenario, obs: Observations, settings: EstimationSettings, model=None) -> Posterior:
-    """The linearised posterior with the GP modelling error in R (:func:`gauss_newton_fit`).
-
-    Args:
-        scenario, obs, settings, model: see :func:`gauss_newton_fit`.
-
-    Returns:
-        :class:`Posterior` of method ``"linearized"``.
-    """
+    """Method ``"linearized"``: :func:`gauss_newton_fit` with the GP modelling error in R."""
     return gauss_newton_fit(scenario, obs, settings, model, modelling_error=True)
 
 
 def batch(scenario: Scenario, obs: Observations, settings: EstimationSettings, model=None) -> Posterior:
-    """The classical batch least squares, ``R = sigma^2 I`` (:func:`gauss_newton_fit`).
-
-    Args:
-        scenario, obs, settings, model: see :func:`gauss_newton_fit`.
-
-    Returns:
-        :class:`Posterior` of method ``"batch"``.
-    """
+    """Method ``"batch"``: :func:`gauss_newton_fit` with ``R = sigma^2 I`` (batch least squares)."""
     return gauss_newton_fit(scenario, obs, settings, model, modelling_error=False)

@@ -524,7 +524,33 @@ def _canonical_corr(U1: np.ndarray, U2: np.ndarray) -> float:
 def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: DiagnosisSettings | None = None,
              degree=None, step_s=None, true_thrust_um_s2=None, figures: bool = True, verbose: bool = False):
     """Run the whole workflow; write ``diagnosis.json``, ``report.md`` and figures to
-    ``out_dir`` when given.  Returns ``(result dict, Diagnosis)``."""
+    ``out_dir`` when given.
+
+    Args:
+        scenario: :class:`oed.scenario.Scenario` (epoch, segments, priors, GP kernels, sigma).
+        times_s: (m,) measurement times, s since the epoch.
+        positions_m: (m, 3) measured GCRF positions, m.
+        out_dir: directory for the outputs, or ``None`` to write nothing.
+        settings: :class:`DiagnosisSettings` (significance ``alpha``, ``max_steps``, ...).
+        degree, step_s: model gravity degree and integration step, s (defaults: the scenario's).
+        true_thrust_um_s2: optional true thrust per segment, um/s^2 (bias/sigma in the report).
+        figures: write the figures with the outputs.
+        verbose: print the steps.
+
+    Returns:
+        ``(result, Diagnosis)``: ``result`` is the content of ``diagnosis.json``
+        (``named_effects``, ``unexplained``, ``gap`` (chi^2/dof per step) with ``gap_bounds``,
+        ``thrust_before`` / ``thrust_after``, ``candidates`` per step, ...).
+
+    Example:
+        >>> from inference import diagnose, simulate
+        >>> from oed import load_scenario
+        >>> sc = load_scenario("seed000-example")
+        >>> m = simulate(sc).measurements()                                            # doctest: +SKIP
+        >>> result, _ = diagnose(sc, m.times_s, m.positions_m, degree=20)               # doctest: +SKIP
+        >>> result["named_effects"], result["gap_closed"]                              # doctest: +SKIP
+        ([], True)
+    """
     d = Diagnosis(scenario, times_s, positions_m, settings, degree=degree, step_s=step_s,
                   true_thrust_um_s2=true_thrust_um_s2, verbose=verbose)
     result = d.run()
