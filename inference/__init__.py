@@ -19,9 +19,12 @@ Example (seed 000's example, fast settings)::
 
     sc = load_scenario("seed000-example")
     truth = simulate(sc)                                    # brahe truth, 97 positions over 16 h
-    post = infer(sc, truth.measurements(), ensemble_size=500, seed=0, degree=20)
+    post = infer(sc, truth.measurements(), ensemble_size=300, seed=0)   # ~10 s; default 2500 members
     mean, sigma = post.estimate("a1")
     print(f"thrust {mean:.2f} +/- {sigma:.2f} um/s^2 (true {truth.accelerations_um_s2[0]:g})")
+    # thrust 25.08 +/- 0.27 um/s^2 (true 25)
+
+(``tests/test_api.py`` runs it.)
 """
 
 __version__ = "0.1.0"

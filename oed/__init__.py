@@ -16,7 +16,7 @@ Example::
 
     from oed import design, load_scenario
 
-    result = design(load_scenario("single-segment"))      # ~10 s
+    result = design(load_scenario("single-segment"))      # ~15 s
     print(f"thrust sigma {result['sigma_uniform']['a1']:.3f} -> {result['sigma_optimized']['a1']:.3f} um/s^2")
     # thrust sigma 0.160 -> 0.126 um/s^2
 """

@@ -295,8 +295,9 @@ def test_every_method_writes_the_same_posterior_schema(tmp_path, brahe_short_arc
         assert f["dof"] == d3 - 8 and f["measurement_components"] == d3
         assert f["chi2_per_dof"] == pytest.approx(f["chi2"] / f["dof"], rel=1e-12)
         lo, hi = f["chi2_per_dof_bounds_95"]
-        half = 1.96 * np.sqrt(2.0 / f["dof"])  # normal approximation of the chi-square band
-        assert abs(lo - (1 - half)) < 0.03 and abs(hi - (1 + half)) < 0.05, (lo, hi)
+        k = f["dof"]  # Wilson-Hilferty: chi2_p / k ~ (1 - 2/(9k) + z_p sqrt(2/(9k)))^3
+        wh = [(1 - 2 / (9 * k) + z * np.sqrt(2 / (9 * k))) ** 3 for z in (-1.959964, 1.959964)]
+        np.testing.assert_allclose([lo, hi], wh, rtol=2e-3)
     # the ensemble methods: members and NIS; the Gauss-Newton fits: neither
     assert docs["ensemble"]["ensemble_size"] == docs["es-mda"]["ensemble_size"] == d3 + 20
     assert docs["linearized"]["ensemble_size"] is None and docs["batch"]["ensemble_size"] is None

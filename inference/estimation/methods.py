@@ -95,7 +95,7 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
         >>> from inference import infer, simulate
         >>> from oed import load_scenario
         >>> sc = load_scenario("seed000-example")
-        >>> post = infer(sc, simulate(sc).measurements(), method="linearized", degree=10)  # doctest: +SKIP
+        >>> post = infer(sc, simulate(sc).measurements(), method="linearized")             # doctest: +SKIP
         >>> mean, sigma = post.estimate("a1")                                               # doctest: +SKIP
         >>> print(f"thrust {mean:.1f} +/- {sigma:.1f} um/s^2")                              # doctest: +SKIP
         thrust 25.0 +/- 0.3 um/s^2

@@ -45,10 +45,12 @@ class StepNoise:
         seed: base seed of the noise streams (non-negative integer).
 
     Example:
+        >>> import numpy as np
         >>> from oed.scenario import load_scenario
-        >>> noise = StepNoise([0.0, 30.0, 60.0], [30.0, 30.0, 30.0], load_scenario("seed000-example"), 7)
-        >>> noise.members(range(2)).shape
-        (2, 3, 3)
+        >>> starts = np.arange(0.0, 3600.0, 60.0)                      # one hour of 60 s steps
+        >>> noise = StepNoise(starts, np.full(60, 60.0), load_scenario("seed000-example"), seed=7)
+        >>> noise.members(range(2)).shape                                # members x steps x RSW
+        (2, 60, 3)
     """
 
     def __init__(self, starts_s, lengths_s, scenario: Scenario, seed: int):

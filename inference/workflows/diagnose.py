@@ -547,9 +547,9 @@ def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: Diagnosi
         >>> from oed import load_scenario
         >>> sc = load_scenario("seed000-example")
         >>> m = simulate(sc).measurements()                                            # doctest: +SKIP
-        >>> result, _ = diagnose(sc, m.times_s, m.positions_m, degree=20)               # doctest: +SKIP
-        >>> result["named_effects"], result["gap_closed"]                              # doctest: +SKIP
-        ([], True)
+        >>> result, _ = diagnose(sc, m.times_s, m.positions_m)                          # doctest: +SKIP
+        >>> result["named_effects"], [round(g, 3) for g in result["gap"]]               # doctest: +SKIP
+        (['third_body_moon'], [0.876, 0.823])
     """
     d = Diagnosis(scenario, times_s, positions_m, settings, degree=degree, step_s=step_s,
                   true_thrust_um_s2=true_thrust_um_s2, verbose=verbose)
