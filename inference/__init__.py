@@ -1,5 +1,47 @@
 """Full-dynamics thrust inference (seed 000): CasADi orbital dynamics with truncated
 spherical-harmonic gravity, drag, thrust and Gaussian-process modelling error inside an
-ensemble Kalman update; brahe provides the independent high-fidelity truth."""
+ensemble Kalman update; brahe provides the independent high-fidelity truth.
 
-__version__ = "0.1.0"
+Python API (loaded on first use, so ``import inference.dynamics`` stays cheap):
+
+* :func:`simulate` -- brahe truth and noisy GPS positions
+  (:func:`inference.truth.simulate.simulate_truth`);
+* :func:`infer` -- the posterior of the initial state, drag and thrust by any of the
+  methods ``ensemble``, ``es-mda``, ``linearized``, ``batch``
+  (:func:`inference.estimation.methods.infer`);
+* :func:`diagnose` -- which unmodelled effects the residuals call for
+  (:func:`inference.workflows.diagnose.diagnose`).
+
+Example (seed 000's example, fast settings)::
+
+    from oed import load_scenario
+    from inference import simulate, infer
+
+    sc = load_scenario("seed000-example")
+    truth = simulate(sc)                                    # brahe truth, 97 positions over 16 h
+    post = infer(sc, truth.measurements(), ensemble_size=300, seed=0)   # ~10 s; default 2500 members
+    mean, sigma = post.estimate("a1")
+    print(f"thrust {mean:.2f} +/- {sigma:.2f} um/s^2 (true {truth.accelerations_um_s2[0]:g})")
+    # thrust 25.08 +/- 0.27 um/s^2 (true 25)
+
+(``tests/test_api.py`` runs it.)
+"""
+
+__all__ = ["simulate", "infer", "diagnose"]
+
+
+def __getattr__(name: str):
+    if name == "simulate":
+        from inference.truth.simulate import simulate_truth as value
+    elif name == "infer":
+        from inference.estimation.methods import infer as value
+    elif name == "diagnose":
+        from inference.workflows.diagnose import diagnose as value
+    else:
+        raise AttributeError(f"module 'inference' has no attribute {name!r} (the API is {', '.join(__all__)})")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

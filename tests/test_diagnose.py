@@ -161,9 +161,9 @@ def test_bad_inputs():
         diagnose(s, np.arange(20) * 300.0, np.zeros((19, 3)))
     with pytest.raises(ValueError, match="alpha"):
         DiagnosisSettings(alpha=2.0)
-    with pytest.raises(ValueError, match="times_s: 5 time"):
+    with pytest.raises(ValueError, match=r"times_s: only 5 time\(s\); at least 10"):
         diagnose(s, np.arange(5) * 300.0, np.zeros((5, 3)))
-    with pytest.raises(ValueError, match="times_s: entry 3: duplicate time: 300 s"):
+    with pytest.raises(ValueError, match=r"times_s\[2\]: duplicate time: 300 s after 300 s"):
         diagnose(s, np.r_[0.0, 300.0, 300.0, np.arange(3, 20) * 300.0], np.zeros((20, 3)))
     with pytest.raises(ValueError, match="true_thrust_um_s2: expected 1 value"):
         diagnose(s, np.arange(20) * 300.0, np.full((20, 3), 7e6), true_thrust_um_s2=[25.0, 10.0])

@@ -228,17 +228,29 @@ def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: Diagnosi
     ``out_dir`` when given.
 
     Args:
-        scenario: :class:`oed.scenario.Scenario`.
+        scenario: :class:`oed.scenario.Scenario` (epoch, segments, priors, GP kernels, sigma).
         times_s: (m,) measurement times, s since the epoch.
         positions_m: (m, 3) measured GCRF positions, m.
-        out_dir: output folder, or ``None`` to write nothing.
-        settings: :class:`DiagnosisSettings` (default: the defaults).
-        degree, step_s: model gravity degree and maximum integration step, s.
-        true_thrust_um_s2: true thrust per segment, um/s^2, for bias/sigma (optional).
-        figures: write the figures with the report.
+        out_dir: directory for the outputs, or ``None`` to write nothing.
+        settings: :class:`DiagnosisSettings` (significance ``alpha``, ``max_steps``, ...).
+        degree, step_s: model gravity degree and integration step, s (defaults: the scenario's).
+        true_thrust_um_s2: optional true thrust per segment, um/s^2 (bias/sigma in the report).
+        figures: write the figures with the outputs.
+        verbose: print the steps.
 
     Returns:
-        ``(result dict, Diagnosis)``.
+        ``(result, Diagnosis)``: ``result`` is the content of ``diagnosis.json``
+        (``named_effects``, ``unexplained``, ``gap`` (chi^2/dof per step) with ``gap_bounds``,
+        ``thrust_before`` / ``thrust_after``, ``candidates`` per step, ...).
+
+    Example:
+        >>> from inference import diagnose, simulate
+        >>> from oed import load_scenario
+        >>> sc = load_scenario("seed000-example")
+        >>> m = simulate(sc).measurements()                                            # doctest: +SKIP
+        >>> result, _ = diagnose(sc, m.times_s, m.positions_m)                          # doctest: +SKIP
+        >>> result["named_effects"], [round(g, 3) for g in result["gap"]]               # doctest: +SKIP
+        (['third_body_moon'], [0.876, 0.823])
     """
     d = Diagnosis(scenario, times_s, positions_m, settings, degree=degree, step_s=step_s,
                   true_thrust_um_s2=true_thrust_um_s2, verbose=verbose)

@@ -25,7 +25,7 @@ import scipy.linalg
 
 from inference.dynamics.effects import EFFECT_NAMES, check_effect_names, get_effect
 from inference.dynamics.linearization import Linearization
-from inference.estimation.linearized import damped_gauss_newton
+from inference.estimation.gauss_newton import damped_gauss_newton
 from inference.estimation.priors import prior_spec
 from oed.frames import inertial_to_rsw
 from oed.measurements import measurement_vector
