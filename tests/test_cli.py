@@ -24,7 +24,7 @@ def test_parser_imports_nothing_heavy():
 
 
 def test_method_choices_are_the_inference_methods():
-    from inference.estimation.ensemble import METHODS
+    from inference.estimation.methods import METHODS
     from oed.cli.options import INFERENCE_METHODS
 
     assert INFERENCE_METHODS == METHODS

@@ -129,7 +129,7 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
         dict with the normalised-error summary (:func:`summarize_normalized_errors`),
         seed 000's figures, failed samples and counts.
     """
-    from inference.estimation.ensemble import METHODS
+    from inference.estimation.methods import METHODS
 
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
