@@ -7,7 +7,9 @@ import pytest
 
 brahe = pytest.importorskip("brahe")
 
-from inference.dynamics.propagator import ForwardModel, integration_grid  # noqa: E402
+from inference.dynamics.grid import integration_grid  # noqa: E402
+from inference.dynamics.linearization import Linearization  # noqa: E402
+from inference.dynamics.propagator import ForwardModel  # noqa: E402
 from oed.frames import (  # noqa: E402
     EarthRotation,
     brahe_epoch,
@@ -91,15 +93,17 @@ def test_epoch_and_initial_state():
 
 # ------------------------------------------------------------------------------ grid
 def test_grid_hits_measurements_and_switches():
-    g = integration_grid([0.0, 700.0, 3000.0, 1234.5], [[100.0, 1000.0]], 60.0)
+    g = integration_grid([0.0, 700.0, 1234.5, 3000.0], [[100.0, 1000.0]], 60.0)
     assert g.nodes_s[0] == 0.0 and g.nodes_s[-1] == 3000.0
     assert np.all(g.step_s <= 60.0 + 1e-12) and np.all(g.step_s > 0)
-    np.testing.assert_allclose(g.nodes_s[g.measurement_index], [0.0, 700.0, 3000.0, 1234.5])
+    np.testing.assert_allclose(g.nodes_s[g.measurement_index], [0.0, 700.0, 1234.5, 3000.0])
     assert 100.0 in g.nodes_s and 1000.0 in g.nodes_s
     on_t = g.nodes_s[:-1][g.thrust_on[:, 0] == 1]
     assert on_t.min() == 100.0 and on_t.max() < 1000.0
     with pytest.raises(ValueError, match="measurement_times_s"):
         integration_grid([-1.0, 10.0], [[0, 1]], 60.0)
+    with pytest.raises(ValueError, match="measurement_times_s: entry 2: time goes backwards: 700 s after 3000 s"):
+        integration_grid([3000.0, 700.0], [[0, 1]], 60.0)
     with pytest.raises(ValueError, match="step_s"):
         integration_grid([10.0], [[0, 1]], 0.0)
 
@@ -243,6 +247,102 @@ def test_bad_inputs(gravity_only):
         simd_source(rk_step_function(2), 3)
 
 
+# ------------------------------------------------------------------------------ one step, one map
+def test_one_step_builder_one_map():
+    """The ensemble step and the variational step (with and without the candidate effects,
+    at zero) advance the state by the same discrete map; the sensitivity output is the
+    Jacobian of that map (against central differences)."""
+    from inference.dynamics.forces import BASE_FORCES, FORCES, active_forces
+    from inference.dynamics.step import effect_layout, rk_step_function
+
+    assert [f.name for f in active_forces(False)] == ["gravity", "drag", "thrust", "process_noise"]
+    assert len(FORCES) == len(BASE_FORCES) + len(effect_layout()[0]) and all(f.candidate for f in FORCES.values()
+                                                                              if f not in BASE_FORCES)
+    s = _scenario()
+    frame = EarthRotation.from_epoch(s.orbit.epoch).frame_vector
+    x0 = initial_state_eci(s.orbit)
+    h, t, thr, drag, noise = 60.0, 1800.0, 25.0, 3.0, np.array([1.0, -2.0, 0.5])
+    ens = np.array(rk_step_function(8)(x0, h, t, thr, drag, noise, frame)).ravel()
+    q_dyn = effect_layout()[1]
+    for effects, nq in ((False, 0), (True, q_dyn)):
+        var = rk_step_function(8, variational=True, effects=effects, n_segments=1)
+        P = 8 + nq
+        s0 = np.zeros((6, P))
+        s0[:, :6] = np.eye(6)
+        p = np.concatenate([[drag, thr], np.zeros(nq)])
+
+        def step(x, pp):
+            return var(x, s0.reshape(-1, order="F"), h, t, 1.0, 0.5, 1e-4, 600.0, 1.0, 1800.0, -1800.0, noise, pp,
+                       frame, [0.22, 57600.0])
+
+        x_next, s_next, A, _ = step(x0, p)
+        np.testing.assert_allclose(np.array(x_next).ravel(), ens, rtol=0, atol=1e-9)
+        S = np.array(s_next).reshape(P, 6).T
+        np.testing.assert_allclose(S[:, :6], np.array(A).reshape(6, 6).T, rtol=0, atol=0)
+        for j, d in ((0, 1.0), (4, 1e-3)):  # x0 and vy0 columns
+            e = np.zeros(6)
+            e[j] = d
+            fd = (np.array(step(x0 + e, p)[0]) - np.array(step(x0 - e, p)[0])).ravel() / (2 * d)
+            # the held Gauss-point gravity is a constant in the Jacobian: ~1e-6 relative per step
+            assert np.abs(fd - S[:, j]).max() < 1e-5 * np.abs(fd).max()
+        e = np.zeros(p.size)
+        e[1] = 1.0  # thrust a1: column 7 of [x0, drag, a1, theta]
+        fd = (np.array(step(x0, p + e)[0]) - np.array(step(x0, p - e)[0])).ravel() / 2
+        np.testing.assert_allclose(S[:, 7], fd, rtol=1e-6, atol=1e-12)
+
+
+@pytest.mark.parametrize("name,hours", [("seed000-example", 16.0), ("single-segment", 6.0)])
+def test_ensemble_and_linearization_trajectories_agree(name, hours):
+    """The issue's requirement: the ensemble's trajectory (ForwardModel, compiled, zero noise)
+    and the linearisation's (Linearization.evaluate) at the same psi agree to < 1 mm,
+    degree 30 over the arc; measured 5.4e-7 m (16 h) and 4.1e-7 m (6 h), rounding only
+    (before the one step builder: 6.5 mm and 4.9 mm, a second predictor)."""
+    s = load_scenario(name)
+    t = np.arange(0.0, hours * H + 1, 600.0)
+    fm = ForwardModel(s, t, degree=30, compiled=True)
+    lin = Linearization(s, t, degree=30, compiled=True)
+    assert fm.compiled and lin.compiled
+    psi = fm.nominal_psi()
+    psi[6] = 2.0  # drag on too
+    np.testing.assert_array_equal(psi, lin.nominal_psi() + np.eye(psi.size)[6] * 2.0)
+    d = np.linalg.norm(fm.propagate(psi[None])[0] - lin.evaluate(psi)[0], axis=1)
+    assert d.max() < 1e-4
+    assert np.linalg.norm(fm.propagate(psi[None])[0, -1] - fm.propagate(fm.nominal_psi()[None])[0, -1]) > 1.0
+
+
+# ------------------------------------------------------------------------------ no compiler
+def test_no_compiler_falls_back_to_the_vm_with_one_warning(monkeypatch, caplog, tmp_path):
+    """CC pointing at no compiler: one warning line naming the cost, the VM's (correct)
+    numbers, no traceback; THRUST_OED_COMPILE=0 is the silent switch."""
+    import logging
+
+    from inference.dynamics.codegen import COMPILE_ENV, VM_SLOWDOWN, compiler_ready
+
+    s = _scenario()
+    t = np.array([0.0, 600.0, 1800.0])
+    ref = ForwardModel(s, t, degree=2, compiled=False)
+    psi = np.concatenate([initial_state_eci(s.orbit), [3.0, 25.0]])[None]
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with caplog.at_level(logging.WARNING, logger="thrust_oed"):
+        fm = ForwardModel(s, t, degree=2, compiled=True)
+        lin = Linearization(s, t, degree=2, compiled=True)
+    warnings = [r.getMessage() for r in caplog.records]
+    assert len(warnings) == 1 and "\n" not in warnings[0], warnings
+    assert "no-such-cc" in warnings[0] and VM_SLOWDOWN in warnings[0] and COMPILE_ENV in warnings[0]
+    assert not fm.compiled and fm.backend == "casadi" and not lin.compiled and lin.library_path is None
+    np.testing.assert_array_equal(fm.propagate(psi), ref.propagate(psi))
+    np.testing.assert_allclose(lin.evaluate(psi[0])[0], ref.propagate(psi)[0], rtol=0, atol=1e-6)
+    monkeypatch.delenv("CC")
+    caplog.clear()
+    monkeypatch.setenv(COMPILE_ENV, "0")
+    with caplog.at_level(logging.WARNING, logger="thrust_oed"):
+        assert not ForwardModel(s, t, degree=2, compiled=True).compiled
+    assert caplog.records == []
+    monkeypatch.setenv(COMPILE_ENV, "sometimes")
+    with pytest.raises(ValueError, match="THRUST_OED_COMPILE: expected 0 or 1"):
+        compiler_ready()
+
+
 # ------------------------------------------------------------------------------ compiled path
 @pytest.fixture(scope="module")
 def compiled_models(tmp_path_factory):
@@ -251,7 +351,7 @@ def compiled_models(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setenv("THRUST_OED_CACHE", str(tmp_path_factory.mktemp("cache")))
     s = _scenario()
-    t = np.array([0.0, 900.0, 1800.0, 1800.0, 3600.0, 5400.0, 7200.0, 4000.0])  # a repeat, unordered
+    t = np.array([0.0, 900.0, 1800.0, 3600.0, 4000.0, 5400.0, 7200.0])
     models = {
         "simd": ForwardModel(s, t, degree=4, compiled=True),
         "simd_again": ForwardModel(s, t, degree=4, compiled=True),
@@ -280,7 +380,8 @@ def test_compiled_cached_and_equal(compiled_models):
     for key in ("simd_again", "casadi"):
         np.testing.assert_allclose(compiled_models[key].propagate(psi, noise, chunk=3), ref, rtol=0, atol=1e-5)
     np.testing.assert_allclose(second.propagate(psi), vm.propagate(psi), rtol=0, atol=1e-5)
-    np.testing.assert_allclose(ref[:, 2], ref[:, 3])  # repeated time
+    with pytest.raises(ValueError, match="measurement_times_s: entry 3: duplicate time: 900 s"):
+        ForwardModel(vm.scenario, [0.0, 900.0, 900.0], degree=4, compiled=False)  # one validator: check_times
     traj = second.trajectory(psi[2], noise[2])  # compiles the CasADi trajectory on first use
     np.testing.assert_allclose(traj[second.grid.measurement_index, :3], ref[2], rtol=0, atol=1e-5)
 

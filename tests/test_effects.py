@@ -7,24 +7,20 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from inference.dynamics.effects import (
+from inference.dynamics.effects import EFFECT_NAMES, EFFECTS, get_effect
+from inference.dynamics.ephemerides import (
     AU_M,
-    EFFECT_NAMES,
-    EFFECTS,
     GM_MOON_M3_S2,
     GM_SUN_M3_S2,
     P_SUN_N_M2,
-    get_effect,
     moon_position,
     shadow_fraction,
     sun_position,
     third_body_tidal_sx,
 )
-from inference.dynamics.linearization import (
-    Linearization,
-    measurement_vector,
-    step_average_covariance,
-)
+from inference.dynamics.linearization import Linearization
+from inference.noise.kernels import step_average_covariance
+from oed.measurements import measurement_vector
 from oed.scenario import load_scenario
 
 
@@ -81,11 +77,9 @@ def test_third_body_and_srp_match_brahe(bh):
     # SRP (cannonball) in full sunlight: position on the Sun side
     r = 6.78e6 * rs / np.linalg.norm(rs)
     ctx_a = get_effect("srp").accel
-    from inference.dynamics.effects import EffectContext
+    from inference.dynamics.forces import ForceContext
 
-    ctx = EffectContext(r=ca.DM(r), v=ca.DM([0, 7.6e3, 0]), t_s=0, R=None, S=None, W=None, thrust_m_s2=0,
-                        segment_fraction=0, firing_time_s=0, segment_accel_m_s2=0, since_start_s=0, since_end_s=0,
-                        drag_m_s2=None, omega_eci=None, T_tt_centuries=ca.DM(T), duration_s=1.0)
+    ctx = ForceContext(r=ca.DM(r), v=ca.DM([0, 7.6e3, 0]), T_tt_centuries=ca.DM(T))
     a = np.asarray(ca.DM(ctx_a(ctx, ca.DM([0.25])))).ravel()
     ab = np.asarray(bh.accel_solar_radiation_pressure(r, np.asarray(bh.sun_position(e)), 4.0, 1.0, 1.0, P_SUN_N_M2))
     # brahe omits the (AU/d)^2 factor? compare the direction always and the magnitude to the AU-scaled one

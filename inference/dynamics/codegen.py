@@ -9,11 +9,17 @@ the same functions loads the library in milliseconds instead of rebuilding it.
 Cache directory: ``$THRUST_OED_CACHE`` if set, else ``~/.cache/thrust-oed/casadi``.  It
 must lie outside the source repository (compiled artefacts never go into the repo);
 :func:`cache_dir` raises ``ValueError`` otherwise.
+
+**Without a compiler.**  ``THRUST_OED_COMPILE=0`` turns compilation off; when it is on
+(default) but ``$CC`` (or ``gcc``) cannot build a shared library, :func:`compiler_ready`
+logs one warning line and the models evaluate the same CasADi functions in CasADi's
+virtual machine instead (same numbers, :data:`VM_SLOWDOWN` slower).
 """
 
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import shutil
 import subprocess
@@ -23,11 +29,19 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["cache_dir", "compile_functions", "compile_source", "DEFAULT_FLAGS"]
+__all__ = ["cache_dir", "compile_functions", "compile_source", "compiler_ready", "COMPILE_ENV", "DEFAULT_FLAGS",
+           "VM_SLOWDOWN"]
 
 DEFAULT_FLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
+COMPILE_ENV = "THRUST_OED_COMPILE"
+"""Environment switch: ``0``/``false``/``no``/``off`` = never compile (default on)."""
+VM_SLOWDOWN = "~15-60x"
+"""Measured cost of CasADi's virtual machine against the compiled step at degree 30
+(see :func:`compiler_ready`)."""
 _LOADED: dict = {}
 _REPO_ROOT = Path(__file__).resolve().parents[2]
+_WARNED: set = set()
+_log = logging.getLogger("thrust_oed")
 
 
 def cache_dir() -> Path:
@@ -59,6 +73,51 @@ def _toolchain_id(cc: str) -> str:
     except OSError:  # pragma: no cover - non-Linux
         pass
     return version + "\n" + flags
+
+
+@lru_cache(maxsize=None)
+def _compiler_problem(cc: str) -> str | None:
+    """``None`` when ``cc`` builds a shared library from a one-line C file, else why not."""
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp, "probe.c")
+        src.write_text("double thrust_oed_probe(double x) { return 2.0 * x; }\n")
+        try:
+            run = subprocess.run([cc, "-fPIC", "-shared", str(src), "-o", str(Path(tmp, "probe.so"))],
+                                 capture_output=True, text=True)
+        except OSError as exc:
+            return f"C compiler {cc!r} not usable ({exc.strerror or exc})"
+        so = Path(tmp, "probe.so")
+        if run.returncode != 0 or not so.exists() or so.stat().st_size == 0:
+            return f"C compiler {cc!r} cannot build a shared library (exit {run.returncode})"
+    return None
+
+
+def compiler_ready() -> bool:
+    """Whether the models should compile their steps to C.
+
+    False when ``$THRUST_OED_COMPILE`` is ``0``/``false``/``no``/``off`` (silently: asked
+    for), or when the C compiler (``$CC``, default ``gcc``) cannot build a shared library:
+    then one warning line (once per compiler and process) says that CasADi's virtual
+    machine is used instead, :data:`VM_SLOWDOWN` slower (measured at degree 30: the SIMD
+    ensemble ~60x, the variational step ~15x).
+
+    Raises:
+        ValueError: ``$THRUST_OED_COMPILE`` holds something else.
+    """
+    flag = os.environ.get(COMPILE_ENV, "1").strip().lower()
+    if flag in ("0", "false", "no", "off"):
+        return False
+    if flag not in ("", "1", "true", "yes", "on"):
+        raise ValueError(f"{COMPILE_ENV}: expected 0 or 1 (false/true, no/yes, off/on), got {flag!r}")
+    cc = os.environ.get("CC", "gcc")
+    problem = _compiler_problem(cc)
+    if problem is None:
+        return True
+    if cc not in _WARNED:
+        _WARNED.add(cc)
+        _log.warning(f"thrust-oed: {problem}; evaluating the dynamics in CasADi's virtual machine instead, "
+                     f"{VM_SLOWDOWN} slower (set {COMPILE_ENV}=0 to choose this without the warning)")
+    return False
 
 
 def compile_functions(name: str, functions, flags=DEFAULT_FLAGS, verbose: bool = False):

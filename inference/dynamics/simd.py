@@ -1,6 +1,6 @@
 """SIMD-across-members propagation: the CasADi step function, vectorised over W members.
 
-CasADi generates scalar C for one Runge-Kutta step (:func:`dynamics.rk_step_function`).
+CasADi generates scalar C for one Runge-Kutta step (:func:`inference.dynamics.step.rk_step_function`).
 The step is straight-line arithmetic plus ``sqrt``, ``sin`` and ``cos``, so the same text
 runs W members at once when every local is a GCC vector of W doubles: this module rewrites
 the generated step in that way (``double`` -> ``vector_size(8 W)``, inputs and outputs as
@@ -71,8 +71,8 @@ def simd_source(step: ca.Function, width: int = 4) -> str:
     """C source of the W-wide vectorised ``step`` and its trajectory driver.
 
     Args:
-        step: an SX step function with the signature of :func:`dynamics.rk_step_function`
-            (7 dense inputs, one 6-vector output).
+        step: an SX step function with the ensemble signature of
+            :func:`inference.dynamics.step.rk_step_function` (7 dense inputs, one 6-vector output).
         width: members per vector (4 = AVX2, 8 = AVX-512).
 
     Raises:
@@ -131,10 +131,10 @@ class SimdPropagator:
     """Positions at the recorded grid nodes for many members, W at a time.
 
     Args:
-        step: the step function (:func:`dynamics.rk_step_function`).
+        step: the ensemble step (:func:`inference.dynamics.step.rk_step_function`).
         name: library base name (C identifier).
-        grid: :class:`forward.IntegrationGrid`.
-        frame: :attr:`frames.EarthRotation.frame_vector`.
+        grid: :class:`inference.dynamics.grid.IntegrationGrid`.
+        frame: :attr:`oed.frames.EarthRotation.frame_vector`.
         width: members per SIMD vector.
         threads: Python threads over member groups.
         verbose: print when compiling.
@@ -151,8 +151,7 @@ class SimdPropagator:
         self._f.restype = ctypes.c_int
         self._lib = lib
         self.K = grid.n_steps
-        nodes, inverse = np.unique(np.asarray(grid.measurement_index), return_inverse=True)
-        self._inverse = inverse.ravel()
+        nodes = np.asarray(grid.measurement_index)  # increasing: the times are
         self._nrec = nodes.size
         self._rec = -np.ones(self.K + 1, dtype=np.int32)
         self._rec[nodes] = np.arange(nodes.size, dtype=np.int32)
@@ -201,5 +200,4 @@ class SimdPropagator:
                 th.join()
         if errors:
             raise RuntimeError(f"traj_simd failed with code {errors[0]}")
-        pos = out.transpose(0, 3, 1, 2).reshape(G * W, self._nrec, 3)[:n]
-        return pos[:, self._inverse]
+        return out.transpose(0, 3, 1, 2).reshape(G * W, self._nrec, 3)[:n]

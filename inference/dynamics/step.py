@@ -1,41 +1,41 @@
-"""Low-fidelity dynamics of seed 000 (Eq. 9) and the fixed-step integrator step.
+"""The one fixed-step Runge-Kutta step of the Eq. 9 dynamics (seed 000), with or without
+its sensitivities and the candidate effects.
 
-Seed 000 writes the model in the Earth-fixed frame,
+The acceleration is the sum of the registered terms of :mod:`inference.dynamics.forces`
+(gravity, drag, thrust, process noise; with ``effects=True`` also every dynamics effect of
+:mod:`inference.dynamics.effects`), integrated with an explicit Runge-Kutta tableau
+(DOP853 by default) over one step of length h.  The process noise is held over the step.
 
-    a = g(r) + a_p u - a_d v_hat - 2 Omega x v - Omega x (Omega x r) + n(t)     (Eq. 9)
-
-We integrate the same model in the inertial frame (GCRF, :mod:`oed.frames`),
-where the Coriolis and centrifugal terms vanish:
-
-    r'' = M(t)^T g(M(t) r) + a_k S_hat - a_d v_rel/|v_rel| + [R_hat S_hat W_hat] n_rsw(t)
-
-* ``g``: JGM-3 truncated at degree/order N (default 30), evaluated Earth-fixed through
-  the constant-rate rotation ``M(t) = A R3(omega t) B (I + t[q]x)``
-  (:class:`frames.EarthRotation`);
-* drag of constant magnitude ``a_d`` opposite the Earth-relative velocity
-  ``v_rel = v - omega_E x r`` (the atmosphere co-rotates, seed 000 Section 4);
-* thrust of magnitude ``a_k`` (one parameter per thrust segment, known on/off times)
-  along ``S_hat = h_hat x r_hat``, ``h = r x v`` inertial (seed 000 Eq. 11);
-* process noise ``n_rsw`` given in RSW (radial, along-track, cross-track) and rotated to
-  the inertial frame with the current state (seed 000 Section 5).
-
-Each term is a plain function ``(r, v, ...) -> acceleration`` (m/s^2, inertial) on CasADi
-expressions; :func:`rk_step_function` sums them into one explicit Runge-Kutta step.
-
-**Split gravity (the speed lever).** The degree-3..N terms of the field ("rest", ~18k
+**Split gravity (the speed lever).**  The degree-3..N terms of the field ("rest", ~18k
 operations at N = 30) are > 95 % of the cost of a stage but only ~3e-5 of the
-acceleration.  The point-mass + J2 part is evaluated at every Runge-Kutta stage; the rest,
-with ``gravity_mode="gauss2"`` (default), only at the two Gauss-Legendre points
-``t + (1/2 -+ sqrt(3)/6) h`` of each step, and is taken linear in time in between.  The
-positions at the two points are predicted by one classical RK4 leg each of the point-mass
-+ J2 dynamics (the second leg adds the rest found at the first point), ~1 % of the cost.
-The linear interpolant through the Gauss points reproduces the velocity and the position
-increments of a forcing that is cubic in time, so the quadrature is fourth order; with
-the 12-stage DOP853 tableau a step costs 38k operations at N = 30 instead of ~230k
-with the full field at every stage.  Measured over 16 h at degree 30 against brahe's RKN12(10): 0.014 m at
-h = 60 s, 0.061 m at 90 s, 0.28 m at 120 s (full field at every stage: 0.006 m at 120 s).
+acceleration.  The point-mass + J2 part is evaluated at every stage; the rest, with
+``gravity_mode="gauss2"`` (default), only at the two Gauss-Legendre points
+``t + (1/2 -+ sqrt(3)/6) h`` of each step, linear in time in between.  The positions at the
+two points are predicted by one classical RK4 leg each of the point-mass + J2 dynamics
+(the second leg adds the rest found at the first point), ~1 % of the cost.  The linear
+interpolant through the Gauss points reproduces the velocity and the position increments
+of a forcing that is cubic in time, so the quadrature is fourth order; with the 12-stage
+DOP853 tableau a step costs ~38k operations at N = 30 instead of ~230k with the full field
+at every stage.  Measured over 16 h at degree 30 against brahe's RKN12(10): 0.013 m at
+h = 60 s, 0.06 m at 90 s, 0.28 m at 120 s (full field at every stage: 0.006 m at 120 s).
 ``"mid"`` holds one mid-step evaluation constant (second order; 4 m at 60 s) and
-``"stages"`` evaluates the full field at every stage (the textbook scheme).
+``"stages"`` evaluates the full field at every stage (the textbook scheme).  (Holding
+the high degrees once per step at the mid-step and only the low ones at both Gauss points
+is not accurate enough: degrees > 10 held gave 1.6 m over 16 h for a 1.5x speed-up.)
+The ``gravity_harmonics`` candidate (degrees N+1..M) is held at the same points.
+
+**Variational step** (``variational=True``).  The step also advances the sensitivity
+matrix ``S_k = dx_k/d[x0, p]`` (``p = [drag, a_1..a_n, theta_dynamics]``):
+
+    x_{k+1} = Phi_h(x_k; p, n_k),   S_{k+1} = A_k S_k + [0, B_k],
+    A_k = dx_{k+1}/dx_k,  B_k = dx_{k+1}/dp,  G_k = dx_{k+1}/dn_k,
+
+the discrete variational equations, exact for the discrete map except for one
+approximation: the held Gauss-point values enter the Jacobians as constants (symbols
+substituted after differentiation).  Their gradient is ~1e-6 of the central term's, so
+A_k changes by O(1e-6) per step, while differentiating the ~18k-operation recursion would
+make the step ~6x more expensive.  ``x_next`` itself is the same map as without
+sensitivities: the ensemble and the linearisation integrate one discrete model.
 """
 
 from __future__ import annotations
@@ -45,104 +45,23 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from inference.dynamics.gravity import _check_degree, sh_acceleration_sx
-from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
-from oed.frames import _apply_sx, _apply_t_sx, rsw_basis_sx
+from inference.dynamics.effects import DYNAMICS_EFFECTS, get_effect
+from inference.dynamics.forces import (
+    FRAME_SIZE,
+    ForceContext,
+    accel_gravity_eci,
+    active_forces,
+    frame_factors,
+)
+from inference.dynamics.gravity import MAX_DEGREE, _check_degree
 
-__all__ = [
-    "GRAVITY_MODES",
-    "accel_gravity_eci",
-    "accel_drag",
-    "accel_thrust",
-    "accel_noise",
-    "omega_earth_eci",
-    "METHODS",
-    "rk_step_function",
-]
+__all__ = ["GRAVITY_MODES", "METHODS", "AUX_SIZE", "effect_layout", "rk_step_function"]
 
 GRAVITY_MODES = ("gauss2", "mid", "stages")
 METHODS = ("rk4", "dp5", "dop853")
-
-
-FRAME_SIZE = 21
-"""Length of :attr:`frames.EarthRotation.frame_vector`, the ``frame`` input."""
-
-
-def _frame(frame):
-    """Split ``[A (row-major 9), B (row-major 9), q (3)]`` into 3x3, 3x3, 3-vector."""
-    A = ca.reshape(frame[0:9], 3, 3).T
-    B = ca.reshape(frame[9:18], 3, 3).T
-    return A, B, frame[18:21]
-
-
-def omega_earth_eci(B):
-    """Earth's angular velocity in the inertial frame: ``OMEGA_EARTH * B^T e_z`` (rad/s)."""
-    return OMEGA_EARTH_RAD_S * B[2, :].T
-
-
-def accel_gravity_eci(r, t, A, B, q, degree: int, part: str = "all", min_degree: int = 0):
-    """Gravity ``M(t)^T g(M(t) r)`` in the inertial frame (m/s^2); ``g`` of Eq. 9.
-
-    Args:
-        r: inertial position (m), 3-vector expression.
-        t: time since the scenario epoch (s).
-        A, B, q: the Earth-rotation factors of :class:`frames.EarthRotation`.
-        degree: truncation degree = order N.
-        part: ``"all"``, ``"central_j2"`` or ``"rest"`` (see :mod:`inference.dynamics.gravity`).
-        min_degree: keep only the terms of degree >= ``min_degree``.
-    """
-    r_ecef = _apply_sx(A, t, B, q, r, OMEGA_EARTH_RAD_S)
-    return _apply_t_sx(A, t, B, q, sh_acceleration_sx(r_ecef, degree, part, min_degree), OMEGA_EARTH_RAD_S)
-
-
-def accel_drag(r, v, omega_eci, drag_m_s2):
-    """Constant-magnitude drag ``-a_d v_rel/|v_rel|``, ``v_rel = v - omega x r`` (Eq. 9).
-
-    Args:
-        r, v: inertial position (m) and velocity (m/s).
-        omega_eci: Earth's angular velocity in the inertial frame (rad/s).
-        drag_m_s2: drag magnitude a_d (m/s^2).
-    """
-    v_rel = v - ca.cross(omega_eci, r)
-    return -drag_m_s2 * v_rel / ca.norm_2(v_rel)
-
-
-def accel_thrust(r, v, thrust_m_s2):
-    """Along-track thrust ``a_k (h_hat x r_hat)`` (seed 000 Eq. 11), m/s^2.
-
-    Args:
-        r, v: inertial position (m) and velocity (m/s).
-        thrust_m_s2: thrust magnitude (m/s^2), zero when the thruster is off.
-    """
-    _, S, _ = rsw_basis_sx(r, v)
-    return thrust_m_s2 * S
-
-
-def accel_noise(r, v, noise_rsw_m_s2):
-    """Process noise ``n(t)`` of Eq. 9 given in RSW, rotated to the inertial frame (m/s^2)."""
-    R, S, W = rsw_basis_sx(r, v)
-    return noise_rsw_m_s2[0] * R + noise_rsw_m_s2[1] * S + noise_rsw_m_s2[2] * W
-
-
-def _small_accels(r, v, omega_eci, drag_m_s2, thrust_m_s2, noise_rsw_m_s2):
-    """Drag + thrust + noise, sharing one RSW basis."""
-    R, S, W = rsw_basis_sx(r, v)
-    return (accel_drag(r, v, omega_eci, drag_m_s2) + thrust_m_s2 * S
-            + noise_rsw_m_s2[0] * R + noise_rsw_m_s2[1] * S + noise_rsw_m_s2[2] * W)
-
-
-def _rk4_leg(accel, r, v, t, s, extra, a_first=None):
-    """One classical RK4 step of ``r'' = accel(r, t) + extra`` over ``s`` seconds."""
-    a1 = (accel(r, t) if a_first is None else a_first) + extra
-    r2, v2 = r + 0.5 * s * v, v + 0.5 * s * a1
-    a2 = accel(r2, t + 0.5 * s) + extra
-    r3, v3 = r + 0.5 * s * v2, v + 0.5 * s * a2
-    a3 = accel(r3, t + 0.5 * s) + extra
-    r4, v4 = r + s * v3, v + s * a3
-    a4 = accel(r4, t + s) + extra
-    r_new = r + (s / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
-    v_new = v + (s / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    return r_new, v_new
+AUX_SIZE = 2
+"""Length of the ``aux`` input: [T0 (TT Julian centuries since J2000 at the epoch), arc (s)]."""
+_CENTURY_S = 86400.0 * 36525.0
 
 
 def _tableau(method: str):
@@ -162,22 +81,7 @@ def _tableau(method: str):
     raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
 
 
-GAUSS_DEGREE = None
-"""In ``gauss2`` mode, the degrees 3..gauss_degree go to the two Gauss points and the
-degrees above once per step at the mid-step; ``None`` (default) = all degrees at both
-points.  Holding the high degrees at the mid-step is not accurate enough: with
-gauss_degree = 10 (6) the 16-h error against brahe grows from 0.017 m to 1.6 m (2.9 m)
-at 60 s steps, for a 1.5x speed-up (the first moment of the held forcing is wrong by
-``h^3 d'/12`` per step, and d' is large for the high degrees)."""
-
-
-def _gauss_tag(gravity_mode: str, gauss_degree, degree: int) -> str:
-    if gravity_mode != "gauss2" or gauss_degree is None or gauss_degree >= degree:
-        return ""
-    return str(int(gauss_degree))
-
-
-def rk_combine(f, x, h, Ab, bb, cb):
+def _rk_combine(f, x, h, Ab, bb, cb):
     """One explicit Runge-Kutta step ``x + h sum_i b_i k_i`` of ``x' = f(x, c)`` with the
     Butcher tableau ``(Ab, bb, cb)`` (``c`` is the stage's fraction of the step); zero
     tableau entries add no terms to the expression."""
@@ -195,97 +99,178 @@ def rk_combine(f, x, h, Ab, bb, cb):
     return x + h * incr
 
 
+def _rk4_leg(accel, r, v, t, s, extra):
+    """One classical RK4 step of ``r'' = accel(r, t) + extra`` over ``s`` seconds."""
+    a1 = accel(r, t) + extra
+    r2, v2 = r + 0.5 * s * v, v + 0.5 * s * a1
+    a2 = accel(r2, t + 0.5 * s) + extra
+    r3, v3 = r + 0.5 * s * v2, v + 0.5 * s * a2
+    a3 = accel(r3, t + 0.5 * s) + extra
+    r4, v4 = r + s * v3, v + s * a3
+    a4 = accel(r4, t + s) + extra
+    r_new = r + (s / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
+    v_new = v + (s / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return r_new, v_new
+
+
+def effect_layout() -> tuple[list[tuple[str, int, int]], int]:
+    """``(name, offset, size)`` of every dynamics effect in ``theta_dynamics`` (registry
+    order, :data:`inference.dynamics.effects.DYNAMICS_EFFECTS`) and its total length."""
+    out, off = [], 0
+    for n in DYNAMICS_EFFECTS:
+        q = get_effect(n).n_parameters
+        out.append((n, off, q))
+        off += q
+    return out, off
+
+
 @lru_cache(maxsize=None)
-def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str = "gauss2",
-                     gauss_degree: int | None = GAUSS_DEGREE) -> ca.Function:
-    """One fixed explicit Runge-Kutta step of the Eq. 9 dynamics as an SX ``casadi.Function``.
-
-    Signature ``(x, h_s, t_s, thrust_um_s2, drag_um_s2, noise_rsw_um_s2, frame) -> x_next``:
-
-    Args (of the returned function):
-        x: inertial state ``[r (m), v (m/s)]`` at ``t_s``.
-        h_s: step length (s).
-        t_s: step start time since the epoch (s).
-        thrust_um_s2: thrust magnitude over the step (um/s^2; 0 when off).
-        drag_um_s2: drag magnitude a_d (um/s^2).
-        noise_rsw_um_s2: process noise (R, S, W) held constant over the step (um/s^2).
-        frame: :attr:`frames.EarthRotation.frame_vector` (21).
+def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str = "gauss2", *,
+                     variational: bool = False, effects: bool = False, n_segments: int = 1,
+                     harmonics_degree: int | None = None) -> ca.Function:
+    """One explicit Runge-Kutta step of the Eq. 9 dynamics as an SX ``casadi.Function``.
 
     Args:
         degree: gravity truncation degree = order N (0..70).
-        method: ``"rk4"`` (classical, 4 stages), ``"dp5"`` (Dormand-Prince 5th order,
-            6 stages) or ``"dop853"`` (Dormand-Prince 8th order, 12 stages; scipy's
-            tableau).
-        gravity_mode: how the non-(central + J2) part of the field enters, see the
-            module docstring: ``"gauss2"`` (two evaluations per step at the Gauss points,
-            linear in time between them), ``"mid"`` (one, held constant) or
-            ``"stages"`` (full field at every stage).
-        gauss_degree: in ``gauss2`` mode, the highest degree evaluated at both Gauss
-            points; the degrees above it are evaluated once, at the mid-step.  ``None``
-            (default): all degrees, see :data:`GAUSS_DEGREE`.
+        method: ``"rk4"`` (4 stages), ``"dp5"`` (Dormand-Prince 5th order, 6 stages) or
+            ``"dop853"`` (Dormand-Prince 8th order, 12 stages; scipy's tableau).
+        gravity_mode: ``"gauss2"``, ``"mid"`` or ``"stages"`` (module docstring).
+        variational: also return the sensitivity step and the Jacobians A, G.
+        effects: add every dynamics effect of the registry (each off at zero parameters).
+        n_segments: thrust segments (the ``on``/``p`` layout; ``variational`` or ``effects``).
+        harmonics_degree: top degree M of the ``gravity_harmonics`` candidate (default
+            min(70, N + 10); ``effects`` only).
+
+    Returns:
+        With ``variational`` and ``effects`` both off (the ensemble's step, 7 inputs)::
+
+            (x, h_s, t_s, thrust_um_s2, drag_um_s2, noise_rsw_um_s2, frame) -> x_next
+
+        ``x`` = inertial ``[r (m), v (m/s)]`` at ``t_s`` (s since the epoch), ``h_s`` the
+        step (s), ``thrust_um_s2`` the thrust magnitude over the step (0 when off),
+        ``drag_um_s2`` a_d, ``noise_rsw_um_s2`` the (R, S, W) noise over the step and
+        ``frame`` :attr:`oed.frames.EarthRotation.frame_vector`.  Otherwise::
+
+            (x, [s,] h_s, t_s, on, frac0, frac_rate, fire0, fire_rate, since_start,
+             since_end, noise_rsw_um_s2, p, frame, aux) -> x_next [, s_next, A, G]
+
+        with ``on`` (n_segments) the thrust flags of the step, ``frac0, frac_rate`` the
+        active segment's elapsed fraction at the step start and its rate (1/s), ``fire0,
+        fire_rate`` the cumulative firing time and its rate, ``since_start, since_end``
+        (n_segments) the time since each segment's planned start / end (s),
+        ``p = [drag, a_1..a_n (um/s^2), theta_dynamics]`` (:func:`effect_layout`; empty
+        without ``effects``), ``aux`` (:data:`AUX_SIZE`) = [T0, arc length (s)];
+        ``s`` (6 P, P = 6 + len(p)) the column-major ``dx/d[x0, p]``, ``s_next = A s +
+        [0, B]``, ``A`` (36) = dx_next/dx and ``G`` (18) = dx_next/dnoise, column-major.
     """
     degree = _check_degree(degree)
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
     if gravity_mode not in GRAVITY_MODES:
         raise ValueError(f"gravity_mode: expected one of {', '.join(GRAVITY_MODES)}, got {gravity_mode!r}")
+    if isinstance(n_segments, bool) or not isinstance(n_segments, int) or n_segments < 1:
+        raise ValueError(f"n_segments: expected a positive integer, got {n_segments!r}")
+    M = degree
+    if effects:
+        M = min(MAX_DEGREE, degree + 10) if harmonics_degree is None else _check_degree(harmonics_degree,
+                                                                                         "harmonics_degree")
+        if M <= degree:
+            raise ValueError(f"harmonics_degree: expected > degree = {degree}, got {M}")
+    full = variational or effects
+    ns = n_segments if full else 1
+    layout, q_dyn = effect_layout() if effects else ([], 0)
     Ab, bb, cb = _tableau(method)
+
     x = ca.SX.sym("x", 6)
-    h = ca.SX.sym("h_s")
-    t = ca.SX.sym("t_s")
-    thr = ca.SX.sym("thrust_um_s2")
-    drag = ca.SX.sym("drag_um_s2")
+    h, t = ca.SX.sym("h_s"), ca.SX.sym("t_s")
     noise = ca.SX.sym("noise_rsw_um_s2", 3)
     frame = ca.SX.sym("frame", FRAME_SIZE)
-    A, B, q = _frame(frame)
-    omega = omega_earth_eci(B)
-    thr_m, drag_m, noise_m = thr * UM_S2, drag * UM_S2, noise * UM_S2
+    F = frame_factors(frame)
+    if full:
+        on = ca.SX.sym("on", ns)
+        frac0, frac_rate = ca.SX.sym("frac0"), ca.SX.sym("frac_rate")
+        fire0, fire_rate = ca.SX.sym("fire0"), ca.SX.sym("fire_rate")
+        pstart, pend = ca.SX.sym("since_start", ns), ca.SX.sym("since_end", ns)
+        p = ca.SX.sym("p", 1 + ns + q_dyn)
+        aux = ca.SX.sym("aux", AUX_SIZE)
+        drag, acc = p[0], p[1:1 + ns]
+        thetas = {n: p[1 + ns + off:1 + ns + off + k] for n, off, k in layout}
+    else:
+        thrust, drag = ca.SX.sym("thrust_um_s2"), ca.SX.sym("drag_um_s2")
+        on, acc, thetas = ca.DM.ones(1), thrust, {}
     r0, v0 = x[0:3], x[3:6]
 
-    if gravity_mode == "stages" or degree <= 2:
-        def grav(r, tt, s):
-            return accel_gravity_eci(r, tt, A, B, q, degree, "all")
-    else:
-        a_cj2 = accel_gravity_eci(r0, t, A, B, q, degree, "central_j2")
+    # the held parts of the field at the nodes (fractions of the step), as symbols: they
+    # are replaced by their expressions after differentiation
+    split = gravity_mode != "stages" and degree > 2
+    nodes = ([0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0] if gravity_mode == "gauss2" else [0.5]) \
+        if split else []
+    held_sym, held_expr = [], []
+    rr, vv, c_prev, extra = r0, v0, 0.0, 0.0
 
-        def cj2(r, tt):
-            return accel_gravity_eci(r, tt, A, B, q, degree, "central_j2")
+    def cj2(r, tt):
+        return accel_gravity_eci(r, tt, F, degree, "central_j2")
 
-        if gravity_mode == "mid":
-            nodes, low_deg = [0.5], degree
-        else:
-            nodes = [0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0]
-            low_deg = degree if gauss_degree is None else min(degree, max(2, int(gauss_degree)))
-        # positions at the nodes: one RK4 step per leg of the point-mass + J2 (+ the rest
-        # found at the previous node) dynamics; ~1 % of the cost of one "rest" evaluation
-        rest = []
-        high = 0.0
-        rr, vv, c_prev, extra = r0, v0, 0.0, 0.0
-        for c in nodes:
-            rr, vv = _rk4_leg(cj2, rr, vv, t + c_prev * h, (c - c_prev) * h, extra,
-                              a_first=a_cj2 if c_prev == 0.0 else None)
-            rest.append(accel_gravity_eci(rr, t + c * h, A, B, q, low_deg, "rest"))
-            if low_deg < degree and c == nodes[0]:  # small high degrees: once per step
-                high = accel_gravity_eci(rr, t + c * h, A, B, q, degree, "rest", low_deg + 1)
-            c_prev, extra = c, rest[-1] + high
+    for c in nodes:  # one RK4 leg of the point-mass + J2 (+ the rest found so far) to each node
+        rr, vv = _rk4_leg(cj2, rr, vv, t + c_prev * h, (c - c_prev) * h, extra)
+        rest = accel_gravity_eci(rr, t + c * h, F, degree, "rest")
+        held_expr.append(rest)
+        held_sym.append(ca.SX.sym(f"g_rest_{len(held_sym)}", 3))
+        if effects:
+            held_expr.append(accel_gravity_eci(rr, t + c * h, F, M, "rest", degree + 1))
+            held_sym.append(ca.SX.sym(f"g_harm_{len(held_sym)}", 3))
+        c_prev, extra = c, rest
+    per_node = 2 if effects else 1
 
-        def grav(r, tt, c):
-            if len(rest) == 1:
-                d = rest[0]
-            else:  # linear through the two Gauss points: exact quadrature to O(h^4)
-                d = rest[0] + (rest[1] - rest[0]) * ((c - nodes[0]) / (nodes[1] - nodes[0]))
-            return accel_gravity_eci(r, tt, A, B, q, degree, "central_j2") + d + high
+    def held(k, c):
+        """Held part k (0 = rest, 1 = harmonics) at fraction c: linear through the nodes."""
+        v = [held_sym[i * per_node + k] for i in range(len(nodes))]
+        if len(v) == 1:
+            return v[0]
+        return v[0] + (v[1] - v[0]) * ((c - nodes[0]) / (nodes[1] - nodes[0]))
+
+    forces = active_forces(effects)
+    base_theta = {"gravity": (), "drag": [drag], "thrust": acc, "process_noise": noise}
 
     def f(xx, c):
         r, v = xx[0:3], xx[3:6]
-        return ca.vertcat(v, grav(r, t + c * h, c) + _small_accels(r, v, omega, drag_m, thr_m, noise_m))
+        tt = t + c * h
+        ctx = ForceContext(r=r, v=v, t_s=tt, frame=F, degree=degree, thrust_on=on, drag_um_s2=drag,
+                           segment_accel_um_s2=acc)
+        if nodes:
+            ctx.gravity_rest_m_s2 = held(0, c)
+        if effects:
+            ctx.harmonics_m_s2 = held(1, c) if nodes else accel_gravity_eci(r, tt, F, M, "rest", degree + 1)
+            ctx.segment_fraction = frac0 + c * h * frac_rate
+            ctx.firing_time_s = fire0 + c * h * fire_rate
+            ctx.since_start_s, ctx.since_end_s = pstart + c * h, pend + c * h
+            ctx.T_tt_centuries, ctx.duration_s = aux[0] + tt / _CENTURY_S, aux[1]
+        a = 0
+        for term in forces:
+            a = a + term.accel(ctx, thetas[term.name] if term.candidate else base_theta[term.name])
+        return ca.vertcat(v, a)
 
-    x_next = rk_combine(f, x, h, Ab, bb, cb)
-    return ca.Function(
-        f"rk_{method}_{gravity_mode}{_gauss_tag(gravity_mode, gauss_degree, degree)}_{degree}",
-        [x, h, t, thr, drag, noise, frame],
-        [x_next],
-        ["x", "h_s", "t_s", "thrust_um_s2", "drag_um_s2", "noise_rsw_um_s2", "frame"],
-        ["x_next"],
-        {"cse": True},
-    )
+    x_next = _rk_combine(f, x, h, Ab, bb, cb)
+    outs, out_names = [x_next], ["x_next"]
+    s = None
+    if variational:
+        P = 6 + p.numel()
+        s = ca.SX.sym("s", 6 * P)
+        Jx = ca.jacobian(x_next, x)
+        s_next = ca.mtimes(Jx, ca.reshape(s, 6, P)) + ca.horzcat(ca.SX.zeros(6, 6), ca.jacobian(x_next, p))
+        outs += [ca.vec(s_next), ca.vec(Jx), ca.vec(ca.jacobian(x_next, noise))]
+        out_names += ["s_next", "A", "G"]
+    if held_sym:
+        outs = ca.substitute(outs, held_sym, held_expr)
+    if full:
+        ins = [x] + ([s] if variational else []) + [h, t, on, frac0, frac_rate, fire0, fire_rate, pstart, pend,
+                                                    noise, p, frame, aux]
+        in_names = ["x"] + (["s"] if variational else []) + [
+            "h_s", "t_s", "on", "frac0", "frac_rate", "fire0", "fire_rate", "since_start", "since_end",
+            "noise_rsw_um_s2", "p", "frame", "aux"]
+        name = f"rk_{method}_{gravity_mode}_{degree}_{ns}{'_var' if variational else ''}{f'_fx{M}' if effects else ''}"
+    else:
+        ins = [x, h, t, thrust, drag, noise, frame]
+        in_names = ["x", "h_s", "t_s", "thrust_um_s2", "drag_um_s2", "noise_rsw_um_s2", "frame"]
+        name = f"rk_{method}_{gravity_mode}_{degree}"
+    return ca.Function(name, ins, outs, in_names, out_names, {"cse": True})

@@ -170,7 +170,7 @@ def linearized(scenario, measurements, *, modelling_error: bool = True, degree: 
     lin = linearization or Linearization(sc, times, effects=(), degree=degree,
                                          step_s=s.step_s if step_s is None else step_s)
     timings["linearization_build_s"] = time.perf_counter() - t0
-    names = list(lin.psi_names)
+    names = list(lin.parameter_names)
     spec = prior_spec(sc, times, pos, names=names)
     free = np.array([k != "fixed" for k in spec.kinds])
     fi = np.nonzero(free)[0]

@@ -53,8 +53,9 @@ import scipy.linalg
 from scipy import stats
 
 from inference.dynamics.effects import EFFECT_NAMES, check_effect_names, get_effect
-from inference.dynamics.linearization import Linearization, measurement_vector
+from inference.dynamics.linearization import Linearization
 from inference.estimation.linearized import damped_gauss_newton
+from oed.measurements import measurement_vector
 from oed.parameters import thrust_name
 
 __all__ = ["Fit", "DiagnosisSettings", "Diagnosis", "diagnose", "holm", "ljung_box"]
@@ -189,7 +190,7 @@ class Diagnosis:
         self.verbose = verbose
         self.lin = Linearization(scenario, t, effects=EFFECT_NAMES, degree=degree, step_s=step_s, verbose=verbose)
         self.y = measurement_vector(P)
-        spec = prior_spec(scenario, t, P, names=self.lin.psi_names)
+        spec = prior_spec(scenario, t, P, names=self.lin.parameter_names)
         self.prior_mean = spec.center.copy()
         self.prior_sigma = spec.sigma.copy()
         self.psi_free = np.array([k != "fixed" for k in spec.kinds])
@@ -220,7 +221,7 @@ class Diagnosis:
     def _param_layout(self, active):
         """(labels, scales, index into psi or theta) of the estimated parameters."""
         names, scales, where = [], [], []
-        for j, n in enumerate(self.lin.psi_names):
+        for j, n in enumerate(self.lin.parameter_names):
             if self.psi_free[j]:
                 names.append(n)
                 scales.append(self.prior_sigma[j])

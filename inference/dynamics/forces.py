@@ -1,0 +1,233 @@
+"""The acceleration terms of the Eq. 9 dynamics (seed 000): one registry, one signature.
+
+Seed 000 writes the low-fidelity model in the Earth-fixed frame,
+
+    a = g(r) + a_p u - a_d v_hat - 2 Omega x v - Omega x (Omega x r) + n(t)     (Eq. 9)
+
+We integrate it in the inertial frame (GCRF, :mod:`oed.frames`), where the Coriolis and
+centrifugal terms vanish, as the sum of registered terms (poliastro style: a term is a
+plain function, its docstring carries its formula):
+
+    accel(ctx: ForceContext, theta) -> 3x1 CasADi expression, m/s^2, inertial
+
+``ctx`` holds the symbolic state at one Runge-Kutta stage (position, velocity, time, the
+Earth-rotation factors, the RSW basis, the Sun and Moon, ...) and ``theta`` the term's own
+parameters in the units of their names.  The base terms (:data:`BASE_FORCES`):
+
+* ``gravity``, theta = (): ``M(t)^T g(M(t) r)``, JGM-3 to degree/order N through the
+  constant-rate rotation ``M(t) = A R3(omega t) B (I + t[q]x)``
+  (:class:`oed.frames.EarthRotation`); the point mass + J2 at the stage, the other terms
+  as the integrator supplies them (``ctx.gravity_rest_m_s2``, see
+  :mod:`inference.dynamics.step`);
+* ``drag``, theta = [a_d (um/s^2)]: ``-a_d v_rel/|v_rel|``, ``v_rel = v - omega_E x r``
+  (the atmosphere co-rotates, seed 000 Section 4);
+* ``thrust``, theta = [a_1..a_n (um/s^2)]: ``(sum_k on_k a_k) S_hat``,
+  ``S_hat = h_hat x r_hat``, ``h = r x v`` (seed 000 Eq. 11; known on/off times);
+* ``process_noise``, theta = [n_R, n_S, n_W] (um/s^2): ``[R_hat S_hat W_hat] n_rsw``, the
+  noise n(t) of Eq. 9 given in RSW (seed 000 Section 5).
+
+The candidate effects of :mod:`inference.dynamics.effects` (SRP, third bodies, thrust
+pointing and timing, ...) have the same signature and join :data:`FORCES` under their
+registry names; the step sums the terms that are switched on
+(:func:`active_forces`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Callable
+
+import casadi as ca
+
+from inference.dynamics.effects import DYNAMICS_EFFECTS, get_effect
+from inference.dynamics.ephemerides import moon_position_sx, sun_position_sx
+from inference.dynamics.gravity import sh_acceleration_sx
+from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
+from oed.frames import _apply_sx, _apply_t_sx, rsw_basis_sx
+
+__all__ = [
+    "FRAME_SIZE",
+    "frame_factors",
+    "accel_gravity_eci",
+    "ForceContext",
+    "accel_gravity",
+    "accel_drag",
+    "accel_thrust",
+    "accel_process_noise",
+    "Force",
+    "BASE_FORCES",
+    "FORCES",
+    "active_forces",
+]
+
+FRAME_SIZE = 21
+"""Length of :attr:`oed.frames.EarthRotation.frame_vector`, the ``frame`` input."""
+
+
+def frame_factors(frame):
+    """Split ``[A (row-major 9), B (row-major 9), q (3)]`` into ``(A, B, q)``: 3x3, 3x3, 3-vector."""
+    A = ca.reshape(frame[0:9], 3, 3).T
+    B = ca.reshape(frame[9:18], 3, 3).T
+    return A, B, frame[18:21]
+
+
+def accel_gravity_eci(r, t, frame, degree: int, part: str = "all", min_degree: int = 0):
+    """Gravity ``M(t)^T g(M(t) r)`` in the inertial frame (m/s^2); the ``g`` of Eq. 9.
+
+    Args:
+        r: inertial position (m), 3-vector expression.
+        t: time since the scenario epoch (s).
+        frame: ``(A, B, q)`` of :func:`frame_factors`.
+        degree: truncation degree = order N.
+        part: ``"all"``, ``"central_j2"`` or ``"rest"`` (see :mod:`inference.dynamics.gravity`).
+        min_degree: keep only the terms of degree >= ``min_degree``.
+    """
+    A, B, q = frame
+    r_ecef = _apply_sx(A, t, B, q, r, OMEGA_EARTH_RAD_S)
+    return _apply_t_sx(A, t, B, q, sh_acceleration_sx(r_ecef, degree, part, min_degree), OMEGA_EARTH_RAD_S)
+
+
+@dataclass
+class ForceContext:
+    """Symbolic state at one Runge-Kutta stage, shared by every term.
+
+    Attributes:
+        r, v: inertial position (m) and velocity (m/s).
+        t_s: time since the scenario epoch (s).
+        frame: Earth-rotation factors ``(A, B, q)`` (:func:`frame_factors`).
+        degree: gravity truncation degree N of the model.
+        gravity_rest_m_s2: the degree-3..N part of the field (and C21, S21, C22, S22) at
+            this stage as the integrator holds it, or ``None``: evaluate the full field here.
+        harmonics_m_s2: the degree N+1..M part (the ``gravity_harmonics`` candidate).
+        thrust_on: (n_segments) 1 where a thrust segment is on over the step, else 0.
+        drag_um_s2: the base model's drag magnitude a_d (um/s^2).
+        segment_accel_um_s2: (n_segments) the base model's thrust magnitudes a_k (um/s^2).
+        segment_fraction: elapsed fraction tau in [0, 1] of the active thrust segment.
+        firing_time_s: cumulative firing time since the first segment started (s).
+        since_start_s, since_end_s: (n_segments) time since each segment's planned start
+            / end (negative before), s.
+        T_tt_centuries: TT Julian centuries since J2000 at this stage.
+        duration_s: arc length T (s, for normalised time trends).
+
+    Derived (computed on first use): ``R, S, W`` (RSW basis), ``omega_eci``, ``r_sun``,
+    ``r_moon`` (m), ``thrust_m_s2`` (the along-track thrust magnitude, m/s^2) and
+    ``drag_m_s2`` (the base drag vector, m/s^2).
+    """
+
+    r: object
+    v: object
+    t_s: object = 0.0
+    frame: tuple | None = None
+    degree: int = 0
+    gravity_rest_m_s2: object = None
+    harmonics_m_s2: object = None
+    thrust_on: object = 0.0
+    drag_um_s2: object = 0.0
+    segment_accel_um_s2: object = 0.0
+    segment_fraction: object = 0.0
+    firing_time_s: object = 0.0
+    since_start_s: object = 0.0
+    since_end_s: object = 0.0
+    T_tt_centuries: object = 0.0
+    duration_s: object = 1.0
+
+    @cached_property
+    def _rsw(self):
+        return rsw_basis_sx(self.r, self.v)
+
+    @property
+    def R(self):
+        return self._rsw[0]
+
+    @property
+    def S(self):
+        return self._rsw[1]
+
+    @property
+    def W(self):
+        return self._rsw[2]
+
+    @cached_property
+    def omega_eci(self):
+        """Earth's angular velocity in the inertial frame, ``OMEGA_EARTH B^T e_z`` (rad/s)."""
+        return OMEGA_EARTH_RAD_S * self.frame[1][2, :].T
+
+    @cached_property
+    def r_sun(self):
+        return sun_position_sx(self.T_tt_centuries)
+
+    @cached_property
+    def r_moon(self):
+        return moon_position_sx(self.T_tt_centuries)
+
+    @cached_property
+    def thrust_m_s2(self):
+        return UM_S2 * ca.dot(self.segment_accel_um_s2, self.thrust_on)
+
+    @cached_property
+    def drag_m_s2(self):
+        return accel_drag(self, [self.drag_um_s2])
+
+
+def accel_gravity(ctx: ForceContext, theta=()):
+    """``M(t)^T g(M(t) r)``, JGM-3 to degree N (Eq. 9's ``g``): the point mass + J2 at the
+    stage plus ``ctx.gravity_rest_m_s2`` (the full field when that is ``None``)."""
+    if ctx.gravity_rest_m_s2 is None:
+        return accel_gravity_eci(ctx.r, ctx.t_s, ctx.frame, ctx.degree, "all")
+    return accel_gravity_eci(ctx.r, ctx.t_s, ctx.frame, ctx.degree, "central_j2") + ctx.gravity_rest_m_s2
+
+
+def accel_drag(ctx: ForceContext, theta):
+    """Constant-magnitude drag ``-a_d v_rel/|v_rel|``, ``v_rel = v - omega_E x r`` (Eq. 9);
+    theta = [a_d (um/s^2)]."""
+    v_rel = ctx.v - ca.cross(ctx.omega_eci, ctx.r)
+    return -(theta[0] * UM_S2) * v_rel / ca.norm_2(v_rel)
+
+
+def accel_thrust(ctx: ForceContext, theta):
+    """Along-track thrust ``(sum_k on_k a_k) S_hat`` (seed 000 Eq. 11); theta = [a_1..a_n]
+    (um/s^2), one per segment, ``on_k = ctx.thrust_on[k]``."""
+    return (UM_S2 * ca.dot(theta, ctx.thrust_on)) * ctx.S
+
+
+def accel_process_noise(ctx: ForceContext, theta):
+    """Process noise ``n(t)`` of Eq. 9 given in RSW, ``n_R R_hat + n_S S_hat + n_W W_hat``;
+    theta = [n_R, n_S, n_W] (um/s^2)."""
+    return UM_S2 * (theta[0] * ctx.R + theta[1] * ctx.S + theta[2] * ctx.W)
+
+
+@dataclass(frozen=True)
+class Force:
+    """One registered term.
+
+    Attributes:
+        name: registry name (the candidate effects keep their :data:`effects.EFFECTS` names).
+        accel: ``(ctx, theta) -> m/s^2``.
+        theta: what ``theta`` holds, with units.
+        candidate: a candidate effect of the discrepancy workflow (off unless switched on).
+    """
+
+    name: str
+    accel: Callable
+    theta: str
+    candidate: bool = False
+
+
+BASE_FORCES: tuple[Force, ...] = (
+    Force("gravity", accel_gravity, "()"),
+    Force("drag", accel_drag, "[a_d (um/s^2)]"),
+    Force("thrust", accel_thrust, "[a_1..a_n (um/s^2)]"),
+    Force("process_noise", accel_process_noise, "[n_R, n_S, n_W (um/s^2)]"),
+)
+
+FORCES: dict[str, Force] = {
+    **{f.name: f for f in BASE_FORCES},
+    **{n: Force(n, get_effect(n).accel, f"[{', '.join(get_effect(n).parameters)}]", candidate=True)
+       for n in DYNAMICS_EFFECTS},
+}
+
+
+def active_forces(effects: bool) -> tuple[Force, ...]:
+    """The terms the step sums: the base terms, and every candidate effect when ``effects``."""
+    return tuple(f for f in FORCES.values() if effects or not f.candidate)
