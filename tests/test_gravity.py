@@ -7,8 +7,8 @@ brahe = pytest.importorskip("brahe")
 
 from inference.dynamics.gravity import (  # noqa: E402
     gravity_function,
-    gravity_split_function,
     jgm3_coefficients,
+    sh_acceleration_sx,
     unnormalised_coefficients,
 )
 
@@ -62,14 +62,28 @@ def test_matches_brahe_with_rotation(model):
         assert np.linalg.norm(ours - ref) <= 1e-12 * np.linalg.norm(ref)
 
 
+def _parts(*specs):
+    """NumPy function of the field parts ``(degree, part, min_degree)`` at one position."""
+    import casadi as ca
+
+    r = ca.SX.sym("r", 3)
+    f = ca.Function("parts", [r], [sh_acceleration_sx(r, *spec) for spec in specs])
+    return lambda x: [np.array(v).ravel() for v in f.call([x])]
+
+
 def test_split_sums_to_full():
-    full, split = gravity_function(30), gravity_split_function(30)
+    full, split = gravity_function(30), _parts((30, "central_j2", 0), (30, "rest", 0))
+    # the step's split: 3..N held at the Gauss points, N+1..M (gravity_harmonics) likewise
+    harm = _parts((40, "rest", 31), (40, "rest", 0))
     for r in _positions():
-        cj2, rest = (np.array(x).ravel() for x in split(r))
+        cj2, rest = split(r)
         total = np.array(full(r)).ravel()
         assert np.linalg.norm(cj2 + rest - total) <= 2e-15 * np.linalg.norm(total)
         # the rest (C22, J3, ...) is ~1e-5 of the total at LEO: small, but not negligible
         assert 1e-7 < np.linalg.norm(rest) / np.linalg.norm(total) < 1e-4
+        high, rest40 = harm(r)
+        np.testing.assert_allclose(high + rest, rest40, rtol=0, atol=1e-15 * np.linalg.norm(total))
+        assert 1e-4 < np.linalg.norm(high) / np.linalg.norm(rest) < 0.1  # degrees 31..40: ~4 % at LEO
 
 
 def test_point_mass_and_j2_closed_form():
@@ -80,7 +94,7 @@ def test_point_mass_and_j2_closed_form():
     k = 1.5 * J2 * GM * R**2 / rn**5
     zz = 5 * r[2] ** 2 / rn**2
     a_ref = -GM * r / rn**3 + k * np.array([r[0] * (zz - 1), r[1] * (zz - 1), r[2] * (zz - 3)])
-    cj2 = np.array(gravity_split_function(30)(r)[0]).ravel()
+    cj2 = _parts((30, "central_j2", 0))(r)[0]
     np.testing.assert_allclose(cj2, a_ref, rtol=1e-14, atol=0)
 
 

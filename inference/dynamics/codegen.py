@@ -21,7 +21,6 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
-import shutil
 import subprocess
 import tempfile
 from functools import lru_cache
@@ -35,9 +34,10 @@ __all__ = ["cache_dir", "compile_functions", "compile_source", "compiler_ready",
 DEFAULT_FLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
 COMPILE_ENV = "THRUST_OED_COMPILE"
 """Environment switch: ``0``/``false``/``no``/``off`` = never compile (default on)."""
-VM_SLOWDOWN = "~15-60x"
-"""Measured cost of CasADi's virtual machine against the compiled step at degree 30
-(see :func:`compiler_ready`)."""
+VM_SLOWDOWN = "4-25x"
+"""Measured cost of CasADi's virtual machine against the compiled code, seed 000 example
+at degree 30 over 16 h: the ensemble 23x (229 against 9.9 ms per member), the
+linearisation 4x (0.56 against 0.14 s per evaluation)."""
 _LOADED: dict = {}
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 _WARNED: set = set()
@@ -98,8 +98,7 @@ def compiler_ready() -> bool:
     False when ``$THRUST_OED_COMPILE`` is ``0``/``false``/``no``/``off`` (silently: asked
     for), or when the C compiler (``$CC``, default ``gcc``) cannot build a shared library:
     then one warning line (once per compiler and process) says that CasADi's virtual
-    machine is used instead, :data:`VM_SLOWDOWN` slower (measured at degree 30: the SIMD
-    ensemble ~60x, the variational step ~15x).
+    machine is used instead, :data:`VM_SLOWDOWN` slower.
 
     Raises:
         ValueError: ``$THRUST_OED_COMPILE`` holds something else.
@@ -191,13 +190,3 @@ def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = 
         raise RuntimeError(f"compiling {c_path} failed:\n{exc.stderr[-4000:]}") from None
     os.replace(tmp_so, so_path)  # atomic: concurrent runs never load a partial file
     return so_path, True
-
-
-def clear_cache() -> None:
-    """Delete every cached library and source (the directory itself is kept)."""
-    root = cache_dir()
-    for p in root.iterdir():
-        if p.is_file() and p.suffix in (".so", ".c"):
-            p.unlink()
-        elif p.is_dir():  # pragma: no cover
-            shutil.rmtree(p)

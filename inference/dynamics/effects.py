@@ -53,7 +53,6 @@ __all__ = [
     "EFFECTS",
     "EFFECT_NAMES",
     "DYNAMICS_EFFECTS",
-    "MEASUREMENT_EFFECTS",
     "TIMING_SMOOTHING_S",
     "smooth_step",
     "get_effect",
@@ -285,7 +284,6 @@ _LIST = [
 EFFECTS: dict[str, Effect] = {e.name: e for e in _LIST}
 EFFECT_NAMES: tuple[str, ...] = tuple(EFFECTS)
 DYNAMICS_EFFECTS: tuple[str, ...] = tuple(n for n, e in EFFECTS.items() if e.kind == "dynamics")
-MEASUREMENT_EFFECTS: tuple[str, ...] = tuple(n for n, e in EFFECTS.items() if e.kind == "measurement")
 
 
 def get_effect(name: str) -> Effect:

@@ -49,7 +49,6 @@ __all__ = [
     "unnormalised_coefficients",
     "sh_acceleration_sx",
     "gravity_function",
-    "gravity_split_function",
 ]
 
 MAX_DEGREE = 70
@@ -224,25 +223,3 @@ def gravity_function(degree: int = DEFAULT_DEGREE) -> ca.Function:
     degree = _check_degree(degree)
     r = ca.SX.sym("r_ecef", 3)
     return ca.Function(f"gravity_{degree}", [r], [sh_acceleration_sx(r, degree)], ["r_ecef"], ["a_ecef"])
-
-
-@lru_cache(maxsize=None)
-def gravity_split_function(degree: int = DEFAULT_DEGREE) -> ca.Function:
-    """``(a_central_j2, a_rest) = g(r_ecef)``: the two parts of :func:`gravity_function`.
-
-    Args:
-        degree: truncation degree = order N (0..70).
-
-    Returns:
-        Function ``gravity_split_N: r_ecef (3, m) -> (a_central_j2, a_rest)``, both
-        Earth-fixed in m/s^2; their sum equals ``gravity_function(N)`` to rounding.
-    """
-    degree = _check_degree(degree)
-    r = ca.SX.sym("r_ecef", 3)
-    return ca.Function(
-        f"gravity_split_{degree}",
-        [r],
-        [sh_acceleration_sx(r, degree, "central_j2"), sh_acceleration_sx(r, degree, "rest")],
-        ["r_ecef"],
-        ["a_central_j2", "a_rest"],
-    )
