@@ -50,6 +50,12 @@ def test_registry_names_and_metadata():
         assert (e.accel is None) != (e.measure is None)
     assert get_effect("empirical_1cpr").reported_as == "unexplained"
     assert get_effect("measurement_bias").n_parameters == 3 and get_effect("empirical_1cpr").n_parameters == 6
+    for e in EFFECTS.values():  # each parameter is an oed.parameters.Parameter of group "effect"
+        ps = e.parameter_set()
+        assert ps.names == [f"{e.name}.{p}" for p in e.parameters] and ps.scales == list(e.scales)
+        assert all(p.group == "effect" and p.bounds == b for p, b in zip(ps, e.bounds))
+    srp = get_effect("srp").parameter_set()["srp.cr_area_to_mass_m2_kg"]
+    assert (srp.unit, srp.scale, srp.bounds) == ("m^2/kg", 0.02, (0.0, 2.0))
     with pytest.raises(ValueError, match="effect"):
         get_effect("solar_wind")
 
