@@ -323,6 +323,9 @@ def test_no_compiler_falls_back_to_the_vm_with_one_warning(monkeypatch, caplog, 
     ref = ForwardModel(s, t, degree=2, compiled=False)
     psi = np.concatenate([initial_state_eci(s.orbit), [3.0, 25.0]])[None]
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    # an earlier logging.config.dictConfig (import-linter's, in tests/test_architecture.py)
+    # disables existing loggers; a plain process has it enabled
+    monkeypatch.setattr(logging.getLogger("thrust_oed"), "disabled", False)
     with caplog.at_level(logging.WARNING, logger="thrust_oed"):
         fm = ForwardModel(s, t, degree=2, compiled=True)
         lin = Linearization(s, t, degree=2, compiled=True)
