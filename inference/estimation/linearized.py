@@ -93,7 +93,7 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     t0 = time.perf_counter()
     lin = _linearization(scenario, obs, settings, model)
     timings["linearization_build_s"] = time.perf_counter() - t0
-    names = list(lin.psi_names)
+    names = list(lin.parameter_names)
     spec = prior_spec(scenario, obs.times_s, obs.positions_m, names=names)
     free = np.array([k != "fixed" for k in spec.kinds])
     fi = np.nonzero(free)[0]

@@ -34,7 +34,7 @@ __all__ = ["plausible", "max_correlation_with", "confirm", "select_addition"]
 def plausible(fit, name: str) -> bool:
     """Every parameter of effect ``name`` within its bounds, or the bound within 2 sigma."""
     eff = get_effect(name)
-    for q, (lo, hi) in zip(eff.qualified_parameters(), eff.bounds):
+    for q, (lo, hi) in zip(eff.parameter_set().names, eff.bounds):
         v, s = fit.value(q), fit.sigma(q)
         if not (lo - 2 * s <= v <= hi + 2 * s):
             return False
@@ -46,8 +46,8 @@ def max_correlation_with(fit, name: str, others) -> float:
     effects ``others`` in ``fit``'s covariance (0 when either side is empty)."""
     sd = np.sqrt(np.maximum(np.diag(fit.cov), 1e-300))
     C = fit.cov / sd[:, None] / sd[None, :]
-    own = set(get_effect(name).qualified_parameters())
-    theirs_names = {q for o in others for q in get_effect(o).qualified_parameters()}
+    own = set(get_effect(name).parameter_set().names)
+    theirs_names = {q for o in others for q in get_effect(o).parameter_set().names}
     mine = [i for i, n in enumerate(fit.names) if n in own]
     theirs = [i for i, n in enumerate(fit.names) if n in theirs_names]
     if not mine or not theirs:
@@ -90,7 +90,7 @@ def confirm(problem, fit, name: str, train_base, train_idx, test_idx, *, alpha: 
         "uncorrelated": corr < max_correlation,
         "predicts_better": ho_new < ho_base,
     }
-    own = get_effect(name).qualified_parameters()
+    own = get_effect(name).parameter_set().names
     est = {q: {"value": f.value(q), "sigma": f.sigma(q)} for q in f.names if q in own}
     res = {"likelihood_ratio": LR, "df": df, "p_lr": p_lr, "delta_bic": dbic, "max_corr_accepted": corr,
            "holdout_chi2_before": ho_base, "holdout_chi2_after": ho_new, "checks": checks,

@@ -92,7 +92,7 @@ class WhitenedProblem:
         self.lin = Linearization(scenario, times_s, effects=EFFECT_NAMES, degree=degree, step_s=step_s,
                                  verbose=verbose)
         self.y = measurement_vector(positions_m)
-        spec = prior_spec(scenario, times_s, positions_m, names=self.lin.psi_names)
+        spec = prior_spec(scenario, times_s, positions_m, names=self.lin.parameter_names)
         self.prior_mean = spec.center.copy()
         self.prior_sigma = spec.sigma.copy()
         self.psi_free = np.array([k != "fixed" for k in spec.kinds])
@@ -125,7 +125,7 @@ class WhitenedProblem:
     def _param_layout(self, active):
         """(labels, scales, index into psi or theta) of the estimated parameters."""
         names, scales, where = [], [], []
-        for j, n in enumerate(self.lin.psi_names):
+        for j, n in enumerate(self.lin.parameter_names):
             if self.psi_free[j]:
                 names.append(n)
                 scales.append(self.prior_sigma[j])
@@ -133,7 +133,7 @@ class WhitenedProblem:
         for e in active:
             eff = get_effect(e)
             sl = self.theta_slices[e]
-            for k, (qn, sc) in enumerate(zip(eff.qualified_parameters(), eff.scales)):
+            for k, (qn, sc) in enumerate(zip(eff.parameter_set().names, eff.scales)):
                 names.append(qn)
                 scales.append(sc)
                 where.append(("theta", sl.start + k))
