@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 __all__ = [
     "GROUPS",
@@ -62,7 +62,7 @@ class Parameter:
 
     Args:
         name: identifier used in files and tables (``"a1"``, ``"drag"``, ``"x0"``,
-            ``"srp.cr_area_per_mass_m2_kg"``).
+            ``"srp.cr_area_to_mass_m2_kg"``).
         unit: unit of the value (``"m"``, ``"m/s"``, ``"um/s^2"``, ...).
         group: one of :data:`GROUPS`.
         scale: typical magnitude (same unit) used to scale solvers and information matrices.
@@ -179,15 +179,22 @@ def parameter_group(name: str) -> str:
 
 
 def parameter_unit(name: str) -> str:
-    """Unit of a base-model parameter (``m``, ``m/s`` or ``um/s^2``)."""
+    """Unit of a base-model parameter (``m``, ``m/s`` or ``um/s^2``).
+
+    Raises:
+        KeyError: ``name`` is not a base-model parameter; an effect parameter
+            (``"<effect>.<parameter>"``) carries its unit in its :class:`Parameter`
+            (``inference.dynamics.effects.Effect.parameter_set``).
+    """
     if name in _STATE_UNITS:
         return _STATE_UNITS[name][0]
-    parameter_group(name)  # raises for an unknown name
+    if parameter_group(name) == "effect":
+        raise KeyError(f"parameter {name!r}: an effect parameter; its unit is in the effect registry")
     return ACCEL_UNIT
 
 
 def _accelerations(n_segments: int, estimate_drag: bool, include_fixed_drag: bool) -> list[Parameter]:
-    if not (isinstance(n_segments, int) and n_segments >= 0):
+    if isinstance(n_segments, bool) or not (isinstance(n_segments, int) and n_segments >= 0):
         raise ValueError(f"n_segments: expected a non-negative integer, got {n_segments!r}")
     out = []
     if estimate_drag or include_fixed_drag:
@@ -214,7 +221,3 @@ def model_parameters(n_segments: int, estimate_drag: bool = True) -> ParameterSe
              for n in ("x0", "y0", "z0", "vx0", "vy0", "vz0")]
     return ParameterSet(state + _accelerations(n_segments, estimate_drag, True))
 
-
-def with_status(params: ParameterSet, name: str, status: str) -> ParameterSet:
-    """A copy of ``params`` with one parameter's status changed."""
-    return ParameterSet(replace(p, status=status) if p.name == name else p for p in params)
