@@ -10,23 +10,28 @@ from oed.cli import main
 from oed.design.local import optimize_design, solve_local
 from oed.design.problem import design_problem
 from oed.design.relaxation import relax
-from oed.scenario import ScenarioError, scenario_from_dict
+from oed.scenario import ScenarioError
 
 
-def small(**over):
-    d = {
-        "name": "small",
-        "orbit": {"altitude_km": 425.0, "inclination_deg": 52.0},
-        "maneuver": {"duration_h": 6.0, "segments_h": [[0.0, 3.0]]},
-        "measurements": {"count": 20, "min_spacing_min": 5.0, "sigma_m": 10.0},
-        "prior": {"position_sigma_m": 10.0, "velocity_sigma_m_s": 0.3, "acceleration_sigma_um_s2": 8.0},
-    }
-    for k, v in over.items():
-        d[k] = {**d.get(k, {}), **v}
-    return scenario_from_dict(d)
+# seed 001's single-segment orbit on a 6 h arc with 20 measurements (sigma 10 m)
+SMALL = {"maneuver.duration_h": 6.0, "maneuver.segments_h": [[0.0, 3.0]], "maneuver.true_acceleration_um_s2": None,
+         "measurements.count": 20, "measurements.sigma_m": 10.0,
+         "prior": {"position_sigma_m": 10.0, "velocity_sigma_m_s": 0.3, "acceleration_sigma_um_s2": 8.0}}
 
 
-def test_blackout_windows_are_respected():
+@pytest.fixture(scope="module")
+def small(make_scenario):
+    """``small(table={key: value, ...}, ...)``: the small design problem with keys of the
+    given tables set."""
+
+    def build(**tables):
+        keys = {f"{table}.{key}": value for table, values in tables.items() for key, value in values.items()}
+        return make_scenario("single-segment", name="small", **{**SMALL, **keys})
+
+    return build
+
+
+def test_blackout_windows_are_respected(small):
     sc = small(measurements={"blackout_h": [[1.0, 2.0], [4.5, 5.5]]})
     pr = design_problem(sc)
     res = optimize_design(pr, multistart=1)
@@ -40,7 +45,7 @@ def test_blackout_windows_are_respected():
     assert free.value <= res.value * (1 + 1e-9)
 
 
-def test_relaxation_bound_is_below_every_local_design():
+def test_relaxation_bound_is_below_every_local_design(small):
     pr = design_problem(small())
     rel = relax(pr)
     assert rel.success
@@ -51,7 +56,7 @@ def test_relaxation_bound_is_below_every_local_design():
         assert loc.value >= rel.bound * (1 - 1e-9)
 
 
-def test_segment_timing_respects_constraints_and_helps():
+def test_segment_timing_respects_constraints_and_helps(small):
     sc = small(maneuver={"segments_h": [[0.0, 1.5], [2.0, 3.5]]},
                design={"optimize": "segments", "min_segment_h": 0.5, "firing_budget_h": 3.0, "min_coast_h": 1.0})
     pr = design_problem(sc)
@@ -66,7 +71,7 @@ def test_segment_timing_respects_constraints_and_helps():
     assert res.lower_bound is None  # not convex: no bound claimed
 
 
-def test_joint_optimisation_beats_measurements_only():
+def test_joint_optimisation_beats_measurements_only(small):
     sc = small(design={"min_segment_h": 0.5, "firing_budget_h": 3.0, "min_coast_h": 1.0})
     pr = design_problem(sc)
     times_only = optimize_design(pr, mode="measurements", multistart=1)
@@ -77,7 +82,7 @@ def test_joint_optimisation_beats_measurements_only():
 
 
 @pytest.mark.parametrize("criterion,params", [("D", None), ("variance", ["drag"]), ("A", ["a1", "drag"])])
-def test_other_criteria(criterion, params):
+def test_other_criteria(criterion, params, small):
     pr = design_problem(small(), criterion=criterion, parameters=params)
     res = optimize_design(pr, multistart=1)
     assert res.success
@@ -85,7 +90,7 @@ def test_other_criteria(criterion, params):
     assert res.gap is not None and 0 <= res.gap < 0.02
 
 
-def test_bad_design_inputs():
+def test_bad_design_inputs(small):
     with pytest.raises(ScenarioError, match="criterion"):
         design_problem(small(), criterion="E")
     with pytest.raises(ScenarioError, match="unknown a9"):

@@ -26,7 +26,6 @@ import tomli_w
 from inference.truth.simulate import simulate_truth
 from inference.workflows.diagnose import DiagnosisSettings, diagnose
 from inference.workflows.diagnose_statistics import holm, ljung_box
-from oed.scenario import scenario_from_dict
 
 QUIET = {"sun": False, "moon": False}
 CASES = {
@@ -40,28 +39,34 @@ CASES = {
 THRUST_COUPLED = ("crosstrack", "timing")  # base-model thrust bias > 2 sigma
 
 
-def scen(hours=6.0):
-    return scenario_from_dict({
-        "name": f"diagnose-{hours:g}h",
-        "orbit": {"epoch": "2022-01-01T00:00:00Z", "semi_major_axis_km": 6789.0488, "eccentricity": 0.0003393,
-                  "inclination_deg": 51.6441, "raan_deg": 76.2242, "arg_perigee_deg": 119.8379,
-                  "mean_anomaly_deg": 30.2224},
-        "maneuver": {"duration_h": hours, "segments_h": [[0.0, hours / 2]], "true_acceleration_um_s2": [25.0]},
-        "measurements": {"interval_min": 5.0, "sigma_m": 10.0 / 3.0},
-        "prior": {"position_sigma_m": 10.0 / 3.0},
-    })
+@pytest.fixture(scope="module")
+def scen(make_scenario):
+    """``scen(hours)``: seed 000's orbit, 25 um/s^2 over the first half, every 5 min (no
+    minimum spacing), prior on the position only."""
+
+    def build(hours=6.0):
+        return make_scenario("seed000-example", name=f"diagnose-{hours:g}h", prior={"position_sigma_m": 10.0 / 3.0},
+                             **{"maneuver.duration_h": hours, "maneuver.segments_h": [[0.0, hours / 2]],
+                                "measurements.interval_min": 5.0, "measurements.min_spacing_min": None})
+
+    return build
 
 
-_CACHE: dict = {}
+@pytest.fixture(scope="module")
+def run(scen):
+    """``run(key, include, hours, seed)``: the diagnosis of brahe data with ``include``
+    hidden, computed once per key in this module."""
+    cache: dict = {}
 
+    def diagnosed(key, include, hours=6.0, seed=3):
+        k = (key, hours, seed)
+        if k not in cache:
+            s = scen(hours)
+            tr = simulate_truth(s, seed=seed, include=include)
+            cache[k] = diagnose(s, tr.times_s, tr.measured_positions_m, true_thrust_um_s2=[25.0])
+        return cache[k]
 
-def run(key, include, hours=6.0, seed=3):
-    k = (key, hours, seed)
-    if k not in _CACHE:
-        s = scen(hours)
-        tr = simulate_truth(s, seed=seed, include=include)
-        _CACHE[k] = diagnose(s, tr.times_s, tr.measured_positions_m, true_thrust_um_s2=[25.0])
-    return _CACHE[k]
+    return diagnosed
 
 
 def test_holm_and_ljung_box():
@@ -73,7 +78,7 @@ def test_holm_and_ljung_box():
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
-def test_no_false_alarm_on_data_with_nothing_hidden(seed):
+def test_no_false_alarm_on_data_with_nothing_hidden(seed, run):
     res, _ = run("null", QUIET, seed=seed)
     assert res["named_effects"] == [] and res["unexplained"] == []
     lo, hi = res["gap_bounds"]
@@ -82,7 +87,7 @@ def test_no_false_alarm_on_data_with_nothing_hidden(seed):
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_hidden_effect_is_named_and_gap_closes(case):
+def test_hidden_effect_is_named_and_gap_closes(case, run):
     include, hours, expected = CASES[case]
     res, _ = run(case, include, hours)
     found = set(res["named_effects"]) | {n for group in res["ambiguous"] for n in group}
@@ -95,7 +100,7 @@ def test_hidden_effect_is_named_and_gap_closes(case):
 
 
 @pytest.mark.parametrize("case", THRUST_COUPLED)
-def test_thrust_bias_that_matters_is_removed(case):
+def test_thrust_bias_that_matters_is_removed(case, run):
     """The hidden effect biases the base model's thrust by more than 2 sigma; with the
     named effect added the bias is below 1 sigma (and the report shows both)."""
     include, hours, _ = CASES[case]
@@ -105,7 +110,7 @@ def test_thrust_bias_that_matters_is_removed(case):
 
 
 @pytest.mark.parametrize("case", ["srp", "moon", "bias"])
-def test_thrust_stays_unbiased_for_effects_that_do_not_push_along_track(case):
+def test_thrust_stays_unbiased_for_effects_that_do_not_push_along_track(case, run):
     include, hours, _ = CASES[case]
     res, _ = run(case, include, hours)
     b, a = res["thrust_before"]["a1"], res["thrust_after"]["a1"]
@@ -113,7 +118,7 @@ def test_thrust_stays_unbiased_for_effects_that_do_not_push_along_track(case):
     assert a["sigma_um_s2"] < 1.1 * b["sigma_um_s2"]
 
 
-def test_estimates_are_physical():
+def test_estimates_are_physical(run):
     res, _ = run("crosstrack", CASES["crosstrack"][0])
     p = res["final_parameters"]["thrust_misalignment_crosstrack.yaw_deg"]
     assert abs(p["value"] - 20.0) < 3 * p["sigma"]
@@ -126,7 +131,7 @@ def test_estimates_are_physical():
         assert abs(p["value"] - true) < 3 * p["sigma"]
 
 
-def test_two_hidden_effects_are_both_named_and_thrust_bias_falls():
+def test_two_hidden_effects_are_both_named_and_thrust_bias_falls(run):
     res, _ = run("two", {**QUIET, "thrust_yaw_deg": 20.0, "measurement_bias_m": (8.0, -6.0, 5.0)})
     assert set(res["named_effects"]) == {"measurement_bias", "thrust_misalignment_crosstrack"}
     assert len(res["gap"]) == 3 and res["gap"][-1] <= res["gap_bounds"][1]
@@ -135,7 +140,7 @@ def test_two_hidden_effects_are_both_named_and_thrust_bias_falls():
     assert after < before and after < 1.0
 
 
-def test_command_writes_outputs(tmp_path):
+def test_command_writes_outputs(tmp_path, scen):
     from oed.cli import main
     from oed.measurements import write_measurements_csv
 
@@ -155,7 +160,7 @@ def test_command_writes_outputs(tmp_path):
         assert (tmp_path / "out" / fig).stat().st_size > 1000
 
 
-def test_bad_inputs():
+def test_bad_inputs(scen):
     s = scen(6.0)
     with pytest.raises(ValueError, match="positions_m"):
         diagnose(s, np.arange(20) * 300.0, np.zeros((19, 3)))

@@ -13,12 +13,6 @@ from oed.measurements import (
     write_measurements_csv,
     write_measurements_oem,
 )
-from oed.scenario import load_scenario
-
-
-@pytest.fixture(scope="module")
-def scenario():
-    return load_scenario("seed000-example")
 
 
 def _orbit_like(n=10, dt_s=600.0):
@@ -39,11 +33,11 @@ GOOD_ROWS = ["0.0,6789000.0,0.0,0.0", "600.0,6000000.0,3000000.0,1000000.0", "12
 HEADER = "time_s,x_m,y_m,z_m"
 
 
-def test_csv_round_trip_exact(tmp_path, scenario):
+def test_csv_round_trip_exact(tmp_path, seed000):
     t, p = _orbit_like()
     path = write_measurements_csv(tmp_path / "m.csv", t, p)
     assert path.read_text().splitlines()[0] == HEADER
-    m = read_measurements(path, scenario)
+    m = read_measurements(path, seed000)
     np.testing.assert_array_equal(m.times_s, t)
     np.testing.assert_array_equal(m.positions_m, p)
     assert m.positions_m.shape == (10, 3)
@@ -59,19 +53,19 @@ def test_csv_comments_and_blank_lines_skipped(tmp_path):
 
 
 @pytest.mark.parametrize("fmt", ["KVN", "XML", "JSON"])
-def test_oem_round_trip(tmp_path, scenario, fmt):
+def test_oem_round_trip(tmp_path, seed000, fmt):
     t, p = _orbit_like()
-    path = write_measurements_oem(tmp_path / f"m.{fmt.lower()}", t, p, scenario.orbit.epoch, fmt=fmt)
-    m = read_measurements(path, scenario)
+    path = write_measurements_oem(tmp_path / f"m.{fmt.lower()}", t, p, seed000.orbit.epoch, fmt=fmt)
+    m = read_measurements(path, seed000)
     np.testing.assert_allclose(m.times_s, t, atol=1e-6)
     # KVN stores km with 6 decimals (1 mm); XML/JSON at full precision
     np.testing.assert_allclose(m.positions_m, p, atol=1e-3)
-    assert m.epoch == scenario.orbit.epoch
+    assert m.epoch == seed000.orbit.epoch
 
 
-def test_oem_without_scenario_counts_from_first_state(tmp_path, scenario):
+def test_oem_without_scenario_counts_from_first_state(tmp_path, seed000):
     t, p = _orbit_like()
-    path = write_measurements_oem(tmp_path / "m.oem", t + 30.0, p, scenario.orbit.epoch)
+    path = write_measurements_oem(tmp_path / "m.oem", t + 30.0, p, seed000.orbit.epoch)
     m = read_measurements(path)
     np.testing.assert_allclose(m.times_s, t, atol=1e-6)
 
@@ -139,11 +133,11 @@ def test_position_inside_earth(tmp_path):
     _expect(tmp_path, HEADER + "\n" + "\n".join(rows), "line 3", "inside the Earth")
 
 
-def test_time_outside_maneuver(tmp_path, scenario):
-    rows = GOOD_ROWS + [f"{scenario.maneuver.duration_s + 1.0},0.0,6789000.0,5.0"]
-    _expect(tmp_path, HEADER + "\n" + "\n".join(rows), "line 5", "outside the maneuver", scenario=scenario)
+def test_time_outside_maneuver(tmp_path, seed000):
+    rows = GOOD_ROWS + [f"{seed000.maneuver.duration_s + 1.0},0.0,6789000.0,5.0"]
+    _expect(tmp_path, HEADER + "\n" + "\n".join(rows), "line 5", "outside the maneuver", scenario=seed000)
     rows = ["-5.0,6789000.0,0.0,0.0"] + GOOD_ROWS[1:]
-    _expect(tmp_path, HEADER + "\n" + "\n".join(rows), "line 2", "outside", scenario=scenario)
+    _expect(tmp_path, HEADER + "\n" + "\n".join(rows), "line 2", "outside", scenario=seed000)
 
 
 def test_time_outside_ok_without_scenario(tmp_path):
@@ -160,25 +154,25 @@ def test_missing_file(tmp_path):
         read_measurements(tmp_path / "nothing.csv")
 
 
-def test_oem_km_positions_flagged_with_line(tmp_path, scenario):
+def test_oem_km_positions_flagged_with_line(tmp_path, seed000):
     t, p = _orbit_like(5)
     p[3] /= 1000.0  # a row in km: 6789 "m"
-    path = write_measurements_oem(tmp_path / "m.oem", t, p, scenario.orbit.epoch)
+    path = write_measurements_oem(tmp_path / "m.oem", t, p, seed000.orbit.epoch)
     lines = path.read_text().splitlines()
     data = [i for i, ln in enumerate(lines, start=1) if ln.startswith("2022-")]
     with pytest.raises(MeasurementFileError, match=f"line {data[3]}: .*kilometres"):
-        read_measurements(path, scenario)
+        read_measurements(path, seed000)
 
 
-def test_oem_unsorted_flagged(tmp_path, scenario):
+def test_oem_unsorted_flagged(tmp_path, seed000):
     t, p = _orbit_like(5)
-    path = write_measurements_oem(tmp_path / "m.oem", t, p, scenario.orbit.epoch)
+    path = write_measurements_oem(tmp_path / "m.oem", t, p, seed000.orbit.epoch)
     lines = path.read_text().splitlines()
     data = [i for i, ln in enumerate(lines) if ln.startswith("2022-")]
     lines[data[2]], lines[data[3]] = lines[data[3]], lines[data[2]]
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(MeasurementFileError, match=f"line {data[3] + 1}: time goes backwards"):
-        read_measurements(path, scenario)
+        read_measurements(path, seed000)
 
 
 def test_oem_garbage(tmp_path):

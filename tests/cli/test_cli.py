@@ -11,7 +11,7 @@ import pytest
 
 from oed.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_parser_imports_nothing_heavy():

@@ -1,6 +1,4 @@
-"""Frames, Eq. 9 dynamics and the ensemble forward model against brahe."""
-
-import dataclasses
+"""Eq. 9 dynamics (seed 000) and the ensemble forward model against brahe."""
 
 import numpy as np
 import pytest
@@ -13,21 +11,17 @@ from inference.dynamics.propagator import ForwardModel  # noqa: E402
 from oed.frames import (  # noqa: E402
     EarthRotation,
     brahe_epoch,
-    inertial_to_rsw,
     initial_state_eci,
-    rotation_model_error_rad,
     rsw_basis,
-    rsw_to_inertial,
 )
-from oed.scenario import load_scenario  # noqa: E402
 
 H = 3600.0
 
 
-def _scenario(segments_h=((0.0, 1.0),), acc=(25.0,)):
-    s = load_scenario("seed000-example")
-    man = dataclasses.replace(s.maneuver, segments_h=segments_h, true_acceleration_um_s2=acc)
-    return dataclasses.replace(s, maneuver=man)
+@pytest.fixture(scope="module")
+def one_hour_firing(make_scenario):
+    """Seed 000's 16 h example with the thrust on for the first hour only."""
+    return make_scenario("seed000-example", **{"maneuver.segments_h": [[0.0, 1.0]]})
 
 
 def _brahe_positions(scenario, times_s, degree=30, control=None):
@@ -46,49 +40,6 @@ def _brahe_positions(scenario, times_s, degree=30, control=None):
         prop.propagate_to(e0 + float(t))
         out.append(np.asarray(prop.current_state())[:3])
     return np.array(out)
-
-
-# ------------------------------------------------------------------------------ frames
-def test_rotation_model_vs_brahe_16h():
-    s = _scenario()
-    err = rotation_model_error_rad(s.orbit.epoch, 16 * H, 17)
-    assert err[:, 1].max() < 3e-8  # measured 2.2e-8 rad (fitted precession-nutation drift)
-    err0 = rotation_model_error_rad(s.orbit.epoch, 16 * H, 3, drift=False)
-    assert 3e-7 < err0[-1, 1] < 6e-7  # measured 4.5e-7 rad with Q held fixed
-
-
-def test_rotation_matrix_vectorised_and_orthonormal():
-    rot = EarthRotation.from_epoch(_scenario().orbit.epoch)
-    M = rot.matrix(np.array([0.0, 100.0, 5e4]))
-    assert M.shape == (3, 3, 3)
-    for Mi in M:
-        np.testing.assert_allclose(Mi @ Mi.T, np.eye(3), atol=1e-12)
-    # the CIP maps to the (polar-motion-shifted) Earth-fixed pole; it drifts ~1e-11 rad/s
-    np.testing.assert_allclose(M[0] @ rot.pole_eci, rot.A @ [0, 0, 1], atol=1e-14)
-    np.testing.assert_allclose(M[2] @ rot.pole_eci, rot.A @ [0, 0, 1], atol=1e-6)
-
-
-def test_rsw_basis():
-    x = initial_state_eci(_scenario().orbit)
-    r, v = x[:3], x[3:]
-    B = rsw_basis(np.stack([r, 2 * r]), np.stack([v, v]))
-    assert B.shape == (2, 3, 3)
-    np.testing.assert_allclose(B[0] @ B[0].T, np.eye(3), atol=1e-14)
-    np.testing.assert_allclose(B[0][0], r / np.linalg.norm(r))
-    assert B[0][1] @ v > 0.99 * np.linalg.norm(v)  # along-track ~ velocity (near-circular)
-    vec = np.array([1.0, -2.0, 3.0])
-    np.testing.assert_allclose(inertial_to_rsw(r, v, rsw_to_inertial(r, v, vec)), vec, atol=1e-14)
-    with pytest.raises(ValueError, match="v"):
-        rsw_basis(r, v[:2])
-
-
-def test_epoch_and_initial_state():
-    s = _scenario()
-    assert str(brahe_epoch(s.orbit.epoch)).startswith("2022-01-01 00:00:00")
-    x = initial_state_eci(s.orbit)
-    assert np.linalg.norm(x[:3]) == pytest.approx(s.orbit.semi_major_axis_m, rel=1e-3)
-    with pytest.raises(ValueError, match="epoch"):
-        brahe_epoch(s.orbit.epoch.replace(tzinfo=None))
 
 
 # ------------------------------------------------------------------------------ grid
@@ -110,9 +61,9 @@ def test_grid_hits_measurements_and_switches():
 
 # ------------------------------------------------------------------------------ forward model
 @pytest.fixture(scope="module")
-def gravity_only():
+def gravity_only(one_hour_firing):
     """Degree 30, 6 h, 10-min measurements, our default integrator (VM, no compile)."""
-    s = _scenario()
+    s = one_hour_firing
     t = np.arange(0.0, 6 * H + 1, 600.0)
     fm = ForwardModel(s, t, degree=30, compiled=False)
     return s, t, fm
@@ -128,9 +79,9 @@ def test_gravity_only_vs_brahe_6h(gravity_only):
 
 
 @pytest.fixture(scope="module")
-def two_hours():
+def two_hours(one_hour_firing):
     """Thrust segment [0, 1] h of a 2-h arc, degree 30, VM."""
-    s = _scenario()
+    s = one_hour_firing
     t = np.arange(0.0, 2 * H + 1, 600.0)
     return s, t, ForwardModel(s, t, degree=30, compiled=False)
 
@@ -248,7 +199,7 @@ def test_bad_inputs(gravity_only):
 
 
 # ------------------------------------------------------------------------------ one step, one map
-def test_one_step_builder_one_map():
+def test_one_step_builder_one_map(one_hour_firing):
     """The ensemble step and the variational step (with and without the candidate effects,
     at zero) advance the state by the same discrete map; the sensitivity output is the
     Jacobian of that map (against central differences)."""
@@ -258,7 +209,7 @@ def test_one_step_builder_one_map():
     assert [f.name for f in active_forces(False)] == ["gravity", "drag", "thrust", "process_noise"]
     assert len(FORCES) == len(BASE_FORCES) + len(effect_layout()[0]) and all(f.candidate for f in FORCES.values()
                                                                               if f not in BASE_FORCES)
-    s = _scenario()
+    s = one_hour_firing
     frame = EarthRotation.from_epoch(s.orbit.epoch).frame_vector
     x0 = initial_state_eci(s.orbit)
     h, t, thr, drag, noise = 60.0, 1800.0, 25.0, 3.0, np.array([1.0, -2.0, 0.5])
@@ -292,12 +243,12 @@ def test_one_step_builder_one_map():
 
 
 @pytest.mark.parametrize("name,hours", [("seed000-example", 16.0), ("single-segment", 6.0)])
-def test_ensemble_and_linearization_trajectories_agree(name, hours):
+def test_ensemble_and_linearization_trajectories_agree(name, hours, builtin):
     """The issue's requirement: the ensemble's trajectory (ForwardModel, compiled, zero noise)
     and the linearisation's (Linearization.evaluate) at the same psi agree to < 1 mm,
     degree 30 over the arc; measured 5.4e-7 m (16 h) and 4.1e-7 m (6 h), rounding only
     (before the one step builder: 6.5 mm and 4.9 mm, a second predictor)."""
-    s = load_scenario(name)
+    s = builtin(name)
     t = np.arange(0.0, hours * H + 1, 600.0)
     fm = ForwardModel(s, t, degree=30, compiled=True)
     lin = Linearization(s, t, degree=30, compiled=True)
@@ -311,19 +262,19 @@ def test_ensemble_and_linearization_trajectories_agree(name, hours):
 
 
 # ------------------------------------------------------------------------------ no compiler
-def test_no_compiler_falls_back_to_the_vm_with_one_warning(monkeypatch, caplog, tmp_path):
+def test_no_compiler_falls_back_to_the_vm_with_one_warning(monkeypatch, caplog, tmp_path, one_hour_firing):
     """CC pointing at no compiler: one warning line naming the cost, the VM's (correct)
     numbers, no traceback; THRUST_OED_COMPILE=0 is the silent switch."""
     import logging
 
     from inference.dynamics.codegen import COMPILE_ENV, VM_SLOWDOWN, compiler_ready
 
-    s = _scenario()
+    s = one_hour_firing
     t = np.array([0.0, 600.0, 1800.0])
     ref = ForwardModel(s, t, degree=2, compiled=False)
     psi = np.concatenate([initial_state_eci(s.orbit), [3.0, 25.0]])[None]
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
-    # an earlier logging.config.dictConfig (import-linter's, in tests/test_architecture.py)
+    # an earlier logging.config.dictConfig (import-linter's, in tests/core/test_architecture.py)
     # disables existing loggers; a plain process has it enabled
     monkeypatch.setattr(logging.getLogger("thrust_oed"), "disabled", False)
     with caplog.at_level(logging.WARNING, logger="thrust_oed"):
@@ -348,12 +299,12 @@ def test_no_compiler_falls_back_to_the_vm_with_one_warning(monkeypatch, caplog, 
 
 # ------------------------------------------------------------------------------ compiled path
 @pytest.fixture(scope="module")
-def compiled_models(tmp_path_factory):
+def compiled_models(tmp_path_factory, one_hour_firing):
     """Small-degree models compiled into a fresh cache dir: SIMD twice (the second from
     the cache), the CasADi map backend, and the VM reference."""
     mp = pytest.MonkeyPatch()
     mp.setenv("THRUST_OED_CACHE", str(tmp_path_factory.mktemp("cache")))
-    s = _scenario()
+    s = one_hour_firing
     t = np.array([0.0, 900.0, 1800.0, 3600.0, 4000.0, 5400.0, 7200.0])
     models = {
         "simd": ForwardModel(s, t, degree=4, compiled=True),
@@ -394,16 +345,16 @@ def test_cache_refuses_repo_dir(monkeypatch):
 
     from inference.dynamics.codegen import cache_dir
 
-    monkeypatch.setenv("THRUST_OED_CACHE", str(Path(__file__).resolve().parents[1] / "build_cache"))
+    monkeypatch.setenv("THRUST_OED_CACHE", str(Path(__file__).resolve().parents[2] / "build_cache"))
     with pytest.raises(ValueError, match="THRUST_OED_CACHE"):
         cache_dir()
 
 
 @pytest.mark.slow
-def test_compiled_degree30_16h_vs_brahe():
+def test_compiled_degree30_16h_vs_brahe(one_hour_firing):
     """The production configuration (compiled, degree 30, DOP853 at 60 s, gauss2) over
     seed 000's 16 h: measured 0.013 m from brahe's RKN12(10) degree-30 arc."""
-    s = _scenario()
+    s = one_hour_firing
     t = np.arange(0.0, 16 * H + 1, 600.0)
     fm = ForwardModel(s, t, degree=30, compiled=True)
     ours = fm.propagate(np.concatenate([initial_state_eci(s.orbit), [0.0, 0.0]])[None])[0]

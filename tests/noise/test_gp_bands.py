@@ -126,7 +126,7 @@ def test_scenario_gp_bands_round_trip(tmp_path):
         scenario_from_dict(d)
 
 
-def test_calibrate_full_on_brahe_data(tmp_path):
+def test_calibrate_full_on_brahe_data(tmp_path, seed000):
     """4 h of the seed 000 orbit: the whole model error has brahe's drag varying once per
     revolution along-track and the Sun/Moon tides at twice per revolution; the gravity
     component equals the gravity-only series; the written scenario loads with its bands."""
@@ -150,7 +150,7 @@ def test_calibrate_full_on_brahe_data(tmp_path):
     assert comp["drag"]["std_um_s2"][0] < 0.01           # drag has no radial part
     assert 0.3 < comp["moon"]["std_um_s2"][0] < 1.5      # the Moon's tide, ~1 um/s^2
     assert 2.0 < data["mean_drag_um_s2"] < 2.6
-    grav = gravity_error_series(load_scenario("seed000-example"), hours=4.0, step_s=10.0)
+    grav = gravity_error_series(seed000, hours=4.0, step_s=10.0)
     np.testing.assert_allclose(comp["gravity"]["std_um_s2"], grav.error_rsw_um_s2.std(0), rtol=0.02)
     rows = {(r["axis"], r["frequency_cpr"]): r for r in data["band_variances"]}
     # along-track: the once-per-revolution drag line dominates the lowest band
@@ -162,30 +162,24 @@ def test_calibrate_full_on_brahe_data(tmp_path):
     assert sc.inference.gp_scale_um_s2 == pytest.approx(tuple(data["gp_scale_um_s2"]), rel=1e-3)
 
 
-def test_ensemble_and_linearized_agree_with_bands():
+def test_ensemble_and_linearized_agree_with_bands(make_scenario):
     """The bands enter the ensemble (sampled paths, step-averaged) and the linearised
     posterior (closed-form step-average covariance) by separate code; on a 4 h brahe arc
     the two thrust sigmas agree to the ensemble's Monte Carlo error, and the bands matter
     (the sigma without them is more than 20 % smaller)."""
-    import copy
-
     from inference.estimation.methods import infer
     from inference.truth.simulate import simulate_truth
-    from oed.scenario import load_scenario, scenario_from_dict
 
-    d = copy.deepcopy(load_scenario("seed000-example").raw)
-    d["maneuver"].update(duration_h=4.0, segments_h=[[0.0, 2.0]])
-    d["inference"] = {"gp_kernel": ["deq", "deq", "deq"], "gp_scale_um_s2": [7.0, 4.9, 4.9],
-                      "gp_length_s": [56.6, 43.8, 83.8],
-                      "gp_bands": [{"frequency_cpr": 0, "length_s": 5567.0, "scale_um_s2": [0.66, 0.3, 0.54]},
-                                   {"frequency_cpr": 2, "length_s": 5567.0, "scale_um_s2": [1.5, 1.0, 0.9]}]}
-    sc = scenario_from_dict(d)
+    bands = [{"frequency_cpr": 0, "length_s": 5567.0, "scale_um_s2": [0.66, 0.3, 0.54]},
+             {"frequency_cpr": 2, "length_s": 5567.0, "scale_um_s2": [1.5, 1.0, 0.9]}]
+    sc = make_scenario("seed000-example", **{"maneuver.duration_h": 4.0, "maneuver.segments_h": [[0.0, 2.0]]},
+                       inference={"gp_kernel": ["deq", "deq", "deq"], "gp_scale_um_s2": [7.0, 4.9, 4.9],
+                                  "gp_length_s": [56.6, 43.8, 83.8], "gp_bands": bands})
     meas = simulate_truth(sc, seed=2).measurements()
     lin = infer(sc, meas, method="linearized", progress=False, residuals=False)
     ens = infer(sc, meas, method="ensemble", ensemble_size=2000, seed=4, progress=False, residuals=False)
     s_lin, s_ens = lin.estimate("a1")[1], ens.estimate("a1")[1]
     assert s_ens == pytest.approx(s_lin, rel=0.06)
-    d2 = copy.deepcopy(d)
-    d2["inference"].pop("gp_bands")
-    s_none = infer(scenario_from_dict(d2), meas, method="linearized", progress=False, residuals=False).estimate("a1")[1]
+    no_bands = make_scenario(sc, **{"inference.gp_bands": None})
+    s_none = infer(no_bands, meas, method="linearized", progress=False, residuals=False).estimate("a1")[1]
     assert s_none < 0.8 * s_lin

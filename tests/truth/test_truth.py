@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+import tomli_w
 
 from inference.truth.forces import ForceToggles, kp_to_ap
 from inference.truth.io import load_times_file, write_truth_outputs
@@ -15,26 +16,28 @@ from inference.truth.simulate import simulate_truth
 from oed.constants import GM_EARTH_M3_S2
 from oed.frames import rsw_basis
 from oed.measurements import read_measurements
-from oed.scenario import load_scenario, scenario_from_dict
 
 HOURS = 2.0
 
 
-def short_scenario(hours=HOURS, degree=8, accel=25.0, segments=None):
-    return scenario_from_dict(
-        {
-            "name": "short-truth",
-            "orbit": {"epoch": "2022-01-01T00:00:00Z", "altitude_km": 410.0, "inclination_deg": 51.6, "raan_deg": 76.0},
-            "maneuver": {
-                "duration_h": hours,
-                "segments_h": segments or [[0.0, hours]],
-                "true_acceleration_um_s2": [accel] * len(segments or [[0, 1]]),
-                "estimate_drag": False,
-            },
-            "measurements": {"interval_min": 10.0, "sigma_m": 3.0},
-            "truth": {"gravity_degree": degree},
-        }
-    )
+# a 410 km, 51.6 deg circular orbit (below seed 001's 425 km)
+LEO_410 = {"orbit.altitude_km": 410.0, "orbit.inclination_deg": 51.6}
+
+
+@pytest.fixture(scope="module")
+def short_scenario(make_scenario):
+    """``short_scenario(hours, degree, **overrides)``: 410 km, RAAN 76 deg, 25 um/s^2 for the
+    whole arc, drag not estimated, measurements every 10 min with sigma 3 m, truth gravity
+    of ``degree``."""
+
+    def build(hours=HOURS, degree=8, **overrides):
+        return make_scenario("single-segment", name="short-truth", prior=None, truth={"gravity_degree": degree},
+                             measurements={"interval_min": 10.0, "sigma_m": 3.0},
+                             **LEO_410, **{"orbit.raan_deg": 76.0, "maneuver.duration_h": hours,
+                                           "maneuver.segments_h": [[0.0, hours]], "maneuver.estimate_drag": False,
+                                           **overrides})
+
+    return build
 
 
 def along_track_offsets(ref, other):
@@ -56,7 +59,7 @@ def cw_along_track(a_m_s2, n, t):
 
 
 @pytest.fixture(scope="module")
-def runs():
+def runs(short_scenario):
     sc = short_scenario()
     quiet = {"drag": False, "srp": False}
     base = dict(times_s=None, noise_sigma_m=0.0, dense_step_s=30.0)
@@ -79,12 +82,12 @@ def test_kp_to_ap():
         kp_to_ap(10.0)
 
 
-def test_force_toggles_validation():
+def test_force_toggles_validation(seed000):
     with pytest.raises(ValueError, match="gravity_degree"):
         ForceToggles(gravity_degree=80)
     with pytest.raises(ValueError, match="drag_model"):
         ForceToggles(drag_model="jacchia")
-    t = ForceToggles.from_scenario(load_scenario("seed000-example"))
+    t = ForceToggles.from_scenario(seed000)
     assert (t.gravity_degree, t.drag, t.srp, t.sun, t.moon) == (70, True, True, True, True)
 
 
@@ -132,7 +135,7 @@ def test_drag_samples_are_what_the_propagator_applies(runs):
     assert s[-1] == pytest.approx(cw_along_track(-drag.mean_along_track_drag_um_s2 * 1e-6, n, T), rel=0.15)
 
 
-def test_shapes_noise_and_outputs(tmp_path):
+def test_shapes_noise_and_outputs(tmp_path, short_scenario):
     sc = short_scenario(hours=1.0, degree=4)
     truth = simulate_truth(sc, seed=7, dense_step_s=30.0)
     m = sc.measurement_count
@@ -162,7 +165,7 @@ def test_shapes_noise_and_outputs(tmp_path):
     assert data["true_mean_along_track_drag_um_s2"] > 0
 
 
-def test_schedule_times(tmp_path):
+def test_schedule_times(tmp_path, short_scenario):
     sc = short_scenario(hours=1.0, degree=2)
     p = tmp_path / "result.json"
     p.write_text(json.dumps({"design": {"measurement_times_s": [0.0, 100.0, 3000.0]}}))
@@ -193,37 +196,22 @@ def test_schedule_times(tmp_path):
         simulate_truth(sc, times_s=[100.0, 50.0])
 
 
-def test_missing_true_acceleration():
-    sc = short_scenario(hours=1.0, degree=2)
-    sc = sc.replace(maneuver=sc.maneuver.__class__(1.0, ((0.0, 1.0),), None, False))
+def test_missing_true_acceleration(short_scenario):
+    sc = short_scenario(hours=1.0, degree=2, **{"maneuver.true_acceleration_um_s2": None})
     with pytest.raises(ValueError, match="true_acceleration_um_s2"):
         simulate_truth(sc)
 
 
-def test_simulate_command(tmp_path):
+def test_simulate_command(tmp_path, make_scenario):
     import argparse
 
     from oed.cli import inference_commands as commands
 
-    toml = tmp_path / "short.toml"
-    toml.write_text(
-        """
-name = "short-cli"
-[orbit]
-epoch = "2022-01-01T00:00:00Z"
-altitude_km = 410.0
-inclination_deg = 51.6
-[maneuver]
-duration_h = 1.0
-segments_h = [[0.0, 0.5]]
-true_acceleration_um_s2 = [25.0]
-[measurements]
-interval_min = 10.0
-sigma_m = 2.0
-[truth]
-gravity_degree = 6
-"""
-    )
+    toml = tmp_path / "short.toml"  # 1 h at 410 km (raan 0), half of it thrusting, sigma 2 m, degree 6
+    cli = make_scenario("single-segment", name="short-cli", prior=None, truth={"gravity_degree": 6},
+                        measurements={"interval_min": 10.0, "sigma_m": 2.0},
+                        **LEO_410, **{"maneuver.duration_h": 1.0, "maneuver.segments_h": [[0.0, 0.5]]})
+    toml.write_text(tomli_w.dumps(cli.raw))
     sched = tmp_path / "result.json"
     sched.write_text(json.dumps({"measurement_times_s": [0.0, 600.0, 1500.0, 3600.0]}))
     parser = argparse.ArgumentParser()

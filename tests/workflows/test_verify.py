@@ -8,17 +8,14 @@ import pytest
 
 from inference.workflows.verify import verify
 from oed.design.schedule import schedule
-from oed.scenario import load_scenario, scenario_from_dict
 
 DEGREE = 8  # model and truth gravity share the degree so the test checks the sigmas, not truncation
 
 
 @pytest.fixture(scope="module")
-def scenario():
-    sc = load_scenario("single-segment")
-    raw = dict(sc.raw)
-    raw["truth"] = {"gravity_degree": DEGREE}
-    return scenario_from_dict(raw)
+def scenario(make_scenario):
+    """Seed 001's single-segment case with the truth's gravity at the model's degree."""
+    return make_scenario("single-segment", truth={"gravity_degree": DEGREE})
 
 
 @pytest.fixture(scope="module")
@@ -54,10 +51,10 @@ def test_means_recover_truth_and_files(result):
     assert (out / "pseudoinverse_check.png").stat().st_size > 10_000
 
 
-def test_schedule_result_is_checked_against_the_scenario():
+def test_schedule_result_is_checked_against_the_scenario(single_segment):
     from inference.workflows.verify import optimized_schedule
 
-    sc = load_scenario("single-segment")  # T = 10 h, one segment
+    sc = single_segment  # T = 10 h, one segment
     tau, seg = optimized_schedule(sc, {"measurement_times_s": [0.0, 600.0, 36000.0]})
     assert tau.tolist() == [0.0, 600.0, 36000.0] and np.allclose(seg, sc.maneuver.segments_s)
     with pytest.raises(ValueError, match="outside the maneuver"):

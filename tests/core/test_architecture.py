@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("oed", "inference")
 
 
@@ -50,3 +50,16 @@ def test_argparse_only_in_the_cli():
             if any(n.split(".")[0] == "argparse" for n in names):
                 offenders.append(str(f.relative_to(ROOT)))
     assert offenders == []
+
+
+MAX_MODULE_LINES = 420  # the project's "~400 lines at most" (ARCHITECTURE.md), with a little slack
+
+
+def test_no_module_exceeds_the_line_limit():
+    """Every module of oed/ and inference/ has at most MAX_MODULE_LINES lines; offenders are
+    listed with their counts."""
+    modules = list(_modules())
+    assert len(modules) > 50  # the walk finds the packages
+    counts = {str(f.relative_to(ROOT)): len(f.read_text().splitlines()) for f in modules}
+    offenders = {name: n for name, n in counts.items() if n > MAX_MODULE_LINES}
+    assert offenders == {}, f"modules over {MAX_MODULE_LINES} lines: " + ", ".join(f"{k} ({v})" for k, v in sorted(offenders.items()))

@@ -21,7 +21,6 @@ from inference.dynamics.ephemerides import (
 from inference.dynamics.linearization import Linearization
 from inference.noise.kernels import AxisKernel
 from oed.measurements import measurement_vector
-from oed.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")
@@ -125,9 +124,8 @@ def test_step_average_covariance_closed_form():
 
 
 @pytest.fixture(scope="module")
-def lin():
-    s = load_scenario("seed000-example")
-    return Linearization(s, np.arange(0.0, 5400.0 + 1, 600.0), effects=("srp", "thrust_misalignment_crosstrack",
+def lin(seed000):
+    return Linearization(seed000, np.arange(0.0, 5400.0 + 1, 600.0), effects=("srp", "thrust_misalignment_crosstrack",
                                                                        "measurement_bias"), degree=4, compiled=False)
 
 
@@ -166,14 +164,24 @@ def test_noise_jacobian_against_finite_differences(lin):
     assert np.allclose(np.diag(R)[[0, 10, 20]], lin.scenario.measurements.sigma_m ** 2)  # t = 0: noise only
 
 
-def test_truth_toggles_bias_and_timing():
-    from inference.truth.simulate import simulate_truth
-    from oed.scenario import scenario_from_dict
+@pytest.fixture(scope="module")
+def leo_410(make_scenario):
+    """``leo_410(hours, end_h, **overrides)``: a 410 km, 51.6 deg circular orbit (below seed
+    001's 425 km), 25 um/s^2 over [0, end_h] h, measurements every 10 min with sigma 1 m."""
 
-    s = scenario_from_dict({"name": "t", "orbit": {"altitude_km": 410.0, "inclination_deg": 51.6},
-                            "maneuver": {"duration_h": 1.0, "segments_h": [[0.0, 0.5]], "true_acceleration_um_s2": [25.0],
-                                         "estimate_drag": False},
-                            "measurements": {"interval_min": 10.0, "sigma_m": 1.0}, "truth": {"gravity_degree": 4}})
+    def build(hours, end_h, **overrides):
+        return make_scenario("single-segment", name="t", prior=None,
+                             measurements={"interval_min": 10.0, "sigma_m": 1.0},
+                             **{"orbit.altitude_km": 410.0, "orbit.inclination_deg": 51.6, "maneuver.duration_h": hours,
+                                "maneuver.segments_h": [[0.0, end_h]], **overrides})
+
+    return build
+
+
+def test_truth_toggles_bias_and_timing(leo_410):
+    from inference.truth.simulate import simulate_truth
+
+    s = leo_410(1.0, 0.5, truth={"gravity_degree": 4}, **{"maneuver.estimate_drag": False})
     q = {"drag": False, "srp": False, "sun": False, "moon": False}
     a = simulate_truth(s, include=q, noise_sigma_m=0.0)
     b = simulate_truth(s, include={**q, "measurement_bias_m": (1.0, -2.0, 3.0)}, noise_sigma_m=0.0)
@@ -185,21 +193,14 @@ def test_truth_toggles_bias_and_timing():
 
 
 @pytest.mark.parametrize("shift_s", [600.0, -900.0])
-def test_timing_offset_equals_a_moved_switch(shift_s):
+def test_timing_offset_equals_a_moved_switch(shift_s, leo_410):
     """The timing effect at end shift dt reproduces the base model whose segment simply
     ends dt later (an independent path through the integrator: another grid and no
     effect term), to the smoothing of the switch; the start shift has no effect on a
     firing that starts at the epoch."""
-    from oed.scenario import scenario_from_dict
-
-    def scen(end_h):
-        return scenario_from_dict({"name": "t", "orbit": {"altitude_km": 410.0, "inclination_deg": 51.6},
-                                   "maneuver": {"duration_h": 3.0, "segments_h": [[0.0, end_h]],
-                                                "true_acceleration_um_s2": [25.0]},
-                                   "measurements": {"interval_min": 10.0, "sigma_m": 1.0}})
     times = np.arange(0.0, 3 * 3600.0 + 1, 600.0)
-    lin = Linearization(scen(1.5), times, effects=("thrust_timing_offset",), degree=4, compiled=False)
-    moved = Linearization(scen(1.5 + shift_s / 3600.0), times, degree=4, compiled=False)
+    lin = Linearization(leo_410(3.0, 1.5), times, effects=("thrust_timing_offset",), degree=4, compiled=False)
+    moved = Linearization(leo_410(3.0, 1.5 + shift_s / 3600.0), times, degree=4, compiled=False)
     psi = lin.nominal_psi()
     pos, _, Jt = lin.evaluate(psi, np.array([0.0, shift_s]))
     ref = moved.evaluate(psi)[0]
@@ -208,4 +209,4 @@ def test_timing_offset_equals_a_moved_switch(shift_s):
     assert np.abs(pos - ref).max() < 0.05           # and is reproduced to 5 cm
     assert np.all(Jt[:, 0] == 0.0)                  # a start at the epoch is not observable
     # zero is off
-    assert np.array_equal(base, Linearization(scen(1.5), times, degree=4, compiled=False).evaluate(psi)[0])
+    assert np.array_equal(base, Linearization(leo_410(3.0, 1.5), times, degree=4, compiled=False).evaluate(psi)[0])

@@ -6,7 +6,6 @@ import pytest
 
 from oed.design.problem import design_problem
 from oed.design.schedule import schedule
-from oed.scenario import load_scenario
 
 # seed 001: (Constant, Optimized) analytical columns, um/s^2
 TABLES = {
@@ -19,8 +18,8 @@ TABLES = {
 
 
 @pytest.mark.parametrize("name", list(TABLES))
-def test_constant_columns_reproduce_seed(name):
-    pr = design_problem(load_scenario(name))
+def test_constant_columns_reproduce_seed(name, builtin):
+    pr = design_problem(builtin(name))
     sig = pr.sigma(pr.tau_nominal_s)
     for p, (const, _) in TABLES[name].items():
         # 4 significant digits, within one unit of the last digit
@@ -33,7 +32,7 @@ def results():
 
 
 @pytest.mark.parametrize("name", list(TABLES))
-def test_optimised_at_or_below_seed_with_small_gap(name, results):
+def test_optimised_at_or_below_seed_with_small_gap(name, results, builtin):
     res = results[name]
     table = TABLES[name]
     crit = res["criterion"]
@@ -45,7 +44,7 @@ def test_optimised_at_or_below_seed_with_small_gap(name, results):
     # the design satisfies its constraints
     tau = np.asarray(res["measurement_times_s"])
     assert tau.size == 50
-    assert tau.min() >= 0 and tau.max() <= load_scenario(name).maneuver.duration_s
+    assert tau.min() >= 0 and tau.max() <= builtin(name).maneuver.duration_s
     assert np.diff(tau).min() >= 300.0 - 1e-6
     assert res["constraints"]["violations"] == []
     # certified bound below the design, gap under 2 %

@@ -115,36 +115,31 @@ def test_unreadable_and_missing_files(tmp_path):
         load_scenario(tmp_path / "nope.toml")
 
 
-def test_times_s_validation():
+def test_times_s_validation(make_scenario):
     """measurements.times_s goes through oed.measurements.check_times: the message names
     the entry as a key and prints plain numbers."""
-    d = {
-        "orbit": {"altitude_km": 425.0, "inclination_deg": 52.0},
-        "maneuver": {"duration_h": 1.0, "segments_h": [[0.0, 0.5]]},
-        "measurements": {"times_s": [0.0, 100.0, 50.0], "sigma_m": 1.0},
-    }
+
+    def scenario(times_s, **measurements):  # seed 001's orbit, 1 h, explicit times
+        return make_scenario("single-segment", name="scenario", prior=None,
+                             **{"maneuver.duration_h": 1.0, "maneuver.segments_h": [[0.0, 0.5]],
+                                "maneuver.true_acceleration_um_s2": None},
+                             measurements={"times_s": times_s, "sigma_m": 1.0, **measurements})
+
     with pytest.raises(ScenarioError, match=r"^measurements.times_s\[2\]: time goes backwards: 50 s after 100 s"):
-        scenario_from_dict(d)
-    d["measurements"]["times_s"] = [0.0, 100.0, 4000.0]
+        scenario([0.0, 100.0, 50.0])
     with pytest.raises(ScenarioError, match=r"^measurements.times_s\[2\]: time 4000 s lies outside the maneuver "
                                             r"\[0, 3600\] s$"):
-        scenario_from_dict(d)
-    d["measurements"]["times_s"] = [0.0, 100.0, 100.0]
+        scenario([0.0, 100.0, 4000.0])
     with pytest.raises(ScenarioError, match=r"^measurements.times_s\[2\]: duplicate time"):
-        scenario_from_dict(d)
-    d["measurements"]["times_s"] = [-1.0, 100.0]
+        scenario([0.0, 100.0, 100.0])
     with pytest.raises(ScenarioError, match=r"^measurements.times_s\[0\]: time -1 s is before the scenario epoch"):
-        scenario_from_dict(d)
-    d["measurements"]["times_s"] = [0.0, "100"]
+        scenario([-1.0, 100.0])
     with pytest.raises(ScenarioError, match=r"^measurements.times_s\[1\]: expected a number"):
-        scenario_from_dict(d)
-    d["measurements"]["times_s"] = [0.0, 100.0, 200.0]
-    d["measurements"]["min_spacing_min"] = 2.0
+        scenario([0.0, "100"])
     with pytest.raises(ScenarioError, match=r"^measurements.times_s\[1\]: 100 s follows 0 s by 100 s, less than "
                                             r"min_spacing_min = 2 min$"):
-        scenario_from_dict(d)
-    d["measurements"]["times_s"] = [0.0, 120.0, 3000.0]
-    sc = scenario_from_dict(d)
+        scenario([0.0, 100.0, 200.0], min_spacing_min=2.0)
+    sc = scenario([0.0, 120.0, 3000.0], min_spacing_min=2.0)
     np.testing.assert_array_equal(sc.uniform_times_s(), [0.0, 120.0, 3000.0])
 
 
@@ -196,3 +191,23 @@ def test_cli_reports_scenario_errors(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert "measurements.sigma" in err
+
+
+def test_test_arc_factory(make_scenario, seed000, short_arc):
+    """The conftest factory: a built-in's document with keys set, tables replaced and keys
+    removed, validated like any scenario file."""
+    assert make_scenario("seed000-example") == seed000.replace(source="<dict>")
+    assert short_arc.name == "short-arc" and short_arc.orbit == seed000.orbit
+    assert (short_arc.maneuver.duration_h, short_arc.maneuver.segments_h) == (3.0, ((0.0, 1.5),))
+    assert short_arc.measurement_count == 19 and short_arc.measurements == seed000.measurements
+    sc = make_scenario("single-segment", prior=None, measurements={"interval_min": 10.0, "sigma_m": 2.0},
+                       **{"orbit.altitude_km": 410.0, "maneuver.true_acceleration_um_s2": None})
+    assert sc.orbit.semi_major_axis_m == pytest.approx(6378136.3 + 410e3)
+    assert sc.prior.position_sigma_m is None and sc.measurements.min_spacing_min == 0.0
+    assert sc.maneuver.true_acceleration_um_s2 is None and sc.measurement_count == 61
+    derived = make_scenario(short_arc, **{"measurements.interval_min": 5.0})
+    assert derived.name == "short-arc" and derived.measurement_count == 37
+    with pytest.raises(KeyError, match="'prior.drag_sigma_um_s2': the scenario has no such key"):
+        make_scenario("single-segment", **{"prior.drag_sigma_um_s2": None})
+    with pytest.raises(ScenarioError, match="did you mean 'duration_h'"):
+        make_scenario("seed000-example", **{"maneuver.duration": 3.0})

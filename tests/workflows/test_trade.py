@@ -8,17 +8,12 @@ import pytest
 
 from inference.workflows.trade import fit_power_law, trade, vary_scenario
 from oed.cli import main
-from oed.scenario import ScenarioError, load_scenario
+from oed.scenario import ScenarioError
 
 
-def test_sigma_scales_with_measurement_sigma_exactly_without_prior(tmp_path):
+def test_sigma_scales_with_measurement_sigma_exactly_without_prior(tmp_path, make_scenario):
     # with no prior the posterior sigma is proportional to the measurement sigma: k = 1
-    sc = load_scenario("single-segment")
-    raw = dict(sc.raw)
-    raw.pop("prior")
-    from oed.scenario import scenario_from_dict
-
-    sc = scenario_from_dict(raw)
+    sc = make_scenario("single-segment", prior=None)
     res = trade(sc, "measurements.sigma_m=1,3,10,30", out=tmp_path, progress=False)
     assert res["power_law"]["sigma_uniform"]["a1"]["exponent"] == pytest.approx(1.0, abs=1e-9)
     data = json.loads((tmp_path / "trade.json").read_text())
@@ -30,16 +25,15 @@ def test_sigma_scales_with_measurement_sigma_exactly_without_prior(tmp_path):
         assert [float(x) for x in row] == [point["value"], point["sigma_uniform"]["drag"], point["sigma_uniform"]["a1"]]
 
 
-def test_count_scaling_and_derived_keys():
-    sc = load_scenario("single-segment")
-    assert vary_scenario(sc, "maneuver.duration_h", 20.0).maneuver.segments_h == ((0.0, 10.0),)
-    three = vary_scenario(sc, "maneuver.segments", 3)
+def test_count_scaling_and_derived_keys(single_segment, seed000):
+    assert vary_scenario(single_segment, "maneuver.duration_h", 20.0).maneuver.segments_h == ((0.0, 10.0),)
+    three = vary_scenario(single_segment, "maneuver.segments", 3)
     assert three.maneuver.n_segments == 3 and three.maneuver.segments_h[-1][1] == 5.0
-    assert vary_scenario(sc, "measurements.interval_min", 15).measurement_count == 41
+    assert vary_scenario(single_segment, "measurements.interval_min", 15).measurement_count == 41
     with pytest.raises(ScenarioError, match="measurements.count"):
-        vary_scenario(sc, "measurements.count", 500)  # 500 x 5 min > 10 h
+        vary_scenario(single_segment, "measurements.count", 500)  # 500 x 5 min > 10 h
     with pytest.raises(ScenarioError, match="Keplerian"):
-        vary_scenario(load_scenario("seed000-example"), "orbit.altitude_km", 400)
+        vary_scenario(seed000, "orbit.altitude_km", 400)
 
 
 def test_power_law_fit():
@@ -54,16 +48,11 @@ def test_trade_cli(tmp_path, capsys):
     assert main(["trade", "seed000-example", "--vary", "measurements.count", "--out", str(tmp_path)]) == 2
 
 
-def test_trade_with_linearized_inference_on_brahe_data(tmp_path):
+def test_trade_with_linearized_inference_on_brahe_data(tmp_path, make_scenario):
     """--infer --method linearized: the sigma at each point is the full (GP) inference's
     on brahe data, flat in the true thrust (seed 000 Fig. 11), and well above the analytic
     sigma without modelling error (the GP sets it)."""
-    from oed.scenario import scenario_from_dict
-
-    raw = load_scenario("seed000-example").raw
-    d = json.loads(json.dumps(raw, default=str))
-    d["maneuver"].update(duration_h=4.0, segments_h=[[0.0, 2.0]])
-    sc = scenario_from_dict(d)
+    sc = make_scenario("seed000-example", **{"maneuver.duration_h": 4.0, "maneuver.segments_h": [[0.0, 2.0]]})
     res = trade(sc, "maneuver.true_acceleration_um_s2=10,30", out=tmp_path, progress=False, infer=True,
                 method="linearized", parameters=["a1"])
     s = [p["sigma_inferred"]["a1"] for p in res["points"]]

@@ -6,12 +6,6 @@ import numpy as np
 import pytest
 
 from inference.estimation import priors
-from oed.scenario import load_scenario
-
-
-@pytest.fixture(scope="module")
-def scenario():
-    return load_scenario("seed000-example")
 
 
 @pytest.fixture(scope="module")
@@ -68,14 +62,14 @@ def test_two_point_velocity_accuracy_on_brahe_orbit(brahe_arc):
     assert max(errs) < 0.25
 
 
-def test_prior_moments_follow_section6(scenario, brahe_arc):
+def test_prior_moments_follow_section6(seed000, brahe_arc):
     x0, x1, _ = brahe_arc
     t = np.array([0.0, 600.0])
     r = np.vstack([x0[:3], x1[:3]])
-    spec = priors.prior_spec(scenario, t, r)
+    spec = priors.prior_spec(seed000, t, r)
     assert spec.names == ["x0", "y0", "z0", "vx0", "vy0", "vz0", "drag", "a1"]
     assert spec.kinds == ["gaussian"] * 3 + ["uniform"] * 5
-    Psi = priors.sample_prior(scenario, t, r, 200000, 3)
+    Psi = priors.sample_prior(seed000, t, r, 200000, 3)
     n = Psi.shape[0]
     mean, sd = Psi.mean(0), Psi.std(0, ddof=1)
     exp_sd = np.array([10 / 3] * 3 + [2 / math.sqrt(12)] * 3 + [7 / math.sqrt(12), 40 / math.sqrt(12)])
@@ -97,10 +91,10 @@ def test_prior_moments_follow_section6(scenario, brahe_arc):
     assert np.allclose(kurt[:3], 0.0, atol=0.05) and np.allclose(kurt[3:], -1.2, atol=0.05)
 
 
-def test_kind_switch_keeps_moments_and_seeds_reproduce(scenario, brahe_arc):
+def test_kind_switch_keeps_moments_and_seeds_reproduce(seed000, brahe_arc):
     x0, x1, _ = brahe_arc
     t, r = np.array([0.0, 600.0]), np.vstack([x0[:3], x1[:3]])
-    sc = scenario.replace(inference=scenario.inference.__class__(
+    sc = seed000.replace(inference=seed000.inference.__class__(
         position_prior="uniform", velocity_prior="gaussian", thrust_prior="gaussian", drag_range_um_s2=(1.0, 5.0)))
     spec = priors.prior_spec(sc, t, r)
     assert spec.kinds == ["uniform"] * 3 + ["gaussian"] * 3 + ["uniform", "gaussian"]
@@ -111,35 +105,34 @@ def test_kind_switch_keeps_moments_and_seeds_reproduce(scenario, brahe_arc):
     assert np.all(np.abs(a[:, 0] - r[0, 0]) <= math.sqrt(3) * 10 / 3)
 
 
-def test_first_measurement_after_epoch_is_propagated_back(scenario, brahe_arc):
+def test_first_measurement_after_epoch_is_propagated_back(seed000, brahe_arc):
     x0, x1, x2 = brahe_arc
-    spec = priors.prior_spec(scenario, np.array([600.0, 1200.0]), np.vstack([x1[:3], x2[:3]]))
+    spec = priors.prior_spec(seed000, np.array([600.0, 1200.0]), np.vstack([x1[:3], x2[:3]]))
     assert np.linalg.norm(spec.center[:3] - x0[:3]) < 100.0  # 10 min of neglected harmonics
     assert np.linalg.norm(spec.center[3:6] - x0[3:]) < 0.3
 
 
-def test_bad_inputs_name_the_input(scenario, brahe_arc):
+def test_bad_inputs_name_the_input(seed000, brahe_arc):
     x0, x1, _ = brahe_arc
     t, r = np.array([0.0, 600.0]), np.vstack([x0[:3], x1[:3]])
     with pytest.raises(ValueError, match="inference.position_prior"):
-        sc = scenario.replace(inference=scenario.inference.__class__(position_prior="laplace"))
+        sc = seed000.replace(inference=seed000.inference.__class__(position_prior="laplace"))
         priors.prior_spec(sc, t, r)
     with pytest.raises(ValueError, match="seed"):
-        priors.sample_prior(scenario, t, r, 10, -1)
+        priors.sample_prior(seed000, t, r, 10, -1)
     with pytest.raises(ValueError, match="ensemble size"):
-        priors.sample_prior(scenario, t, r, 0, 1)
+        priors.sample_prior(seed000, t, r, 0, 1)
     with pytest.raises(ValueError, match="dt_s"):
         priors.two_point_velocity(r[1], r[0], -600.0)
     with pytest.raises(ValueError, match="inference.thrust_range_um_s2"):
-        sc = scenario.replace(inference=scenario.inference.__class__(thrust_range_um_s2=(40.0, 10.0)))
+        sc = seed000.replace(inference=seed000.inference.__class__(thrust_range_um_s2=(40.0, 10.0)))
         priors.prior_spec(sc, t, r)
 
 
-def test_drag_fixed_at_zero_when_not_estimated(scenario, brahe_arc):
+def test_drag_fixed_at_zero_when_not_estimated(make_scenario, brahe_arc):
     x0, x1, _ = brahe_arc
     t, r = np.array([0.0, 600.0]), np.vstack([x0[:3], x1[:3]])
-    sc = scenario.replace(maneuver=scenario.maneuver.__class__(
-        duration_h=16.0, segments_h=((0.0, 8.0),), estimate_drag=False))
+    sc = make_scenario("seed000-example", **{"maneuver.estimate_drag": False, "maneuver.true_acceleration_um_s2": None})
     names = ["x0", "y0", "z0", "vx0", "vy0", "vz0", "drag", "a1"]  # the forward model always has drag
     spec = priors.prior_spec(sc, t, r, names=names)
     assert spec.kinds[6] == "fixed"

@@ -8,7 +8,6 @@ import pytest
 from inference.estimation.gauss_newton import damped_gauss_newton
 from inference.estimation.methods import infer
 from inference.truth.simulate import simulate_truth
-from oed.scenario import scenario_from_dict
 
 
 def test_gauss_newton_is_the_exact_kalman_posterior_on_a_linear_model():
@@ -40,18 +39,11 @@ def test_gauss_newton_is_the_exact_kalman_posterior_on_a_linear_model():
     assert res.converged and res.iterations <= 3
 
 
-SHORT = {
-    "name": "short-arc",
-    "orbit": {"semi_major_axis_km": 6789.0488, "eccentricity": 0.0003393, "inclination_deg": 51.6441,
-              "raan_deg": 76.2242, "arg_perigee_deg": 119.8379, "mean_anomaly_deg": 30.2224},
-    "maneuver": {"duration_h": 3.0, "segments_h": [[0.0, 1.5]], "true_acceleration_um_s2": [25.0]},
-    "measurements": {"interval_min": 5.0, "sigma_m": 3.3333333333333335},
-}
-
-
 @pytest.fixture(scope="module")
-def arc():
-    sc = scenario_from_dict(SHORT)
+def arc(make_scenario, short_arc):
+    """The 3 h short arc measured every 5 min (37 times, no minimum spacing), no [prior]."""
+    sc = make_scenario(short_arc, prior=None,
+                       **{"measurements.interval_min": 5.0, "measurements.min_spacing_min": None})
     return sc, simulate_truth(sc, seed=5).measurements()
 
 

@@ -150,11 +150,10 @@ BRAHE_REFERENCE = {"scale_um_s2": (7.39, 5.09, 5.34), "length_s": (28.8, 20.3, 4
 
 
 @pytest.fixture(scope="module")
-def short_calibration():
+def short_calibration(seed000):
     from inference.workflows.calibrate import calibrate_gp
-    from oed.scenario import load_scenario
 
-    return calibrate_gp(load_scenario("seed000-example"), degree=30, hours=1.5, step_s=5.0)
+    return calibrate_gp(seed000, degree=30, hours=1.5, step_s=5.0)
 
 
 def test_calibration_short_arc_near_reference(short_calibration):

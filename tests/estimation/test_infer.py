@@ -12,13 +12,13 @@ import argparse
 
 import numpy as np
 import pytest
+import tomli_w
 
 from inference.estimation.methods import infer
 from inference.estimation.posterior import read_posterior
 from inference.estimation.priors import two_body_j2_acceleration
 from oed.measurements import MeasuredPositions, measurement_vector, write_measurements_csv
 from oed.results import read_json
-from oed.scenario import load_scenario
 
 
 class J2ForwardModel:
@@ -74,11 +74,9 @@ class J2ForwardModel:
 
 
 @pytest.fixture(scope="module")
-def short_scenario():
-    base = load_scenario("seed000-example")
-    man = base.maneuver.__class__(duration_h=3.0, segments_h=((0.0, 1.5),), true_acceleration_um_s2=(25.0,))
-    meas = base.measurements.__class__(sigma_m=base.measurements.sigma_m, min_spacing_min=5.0, interval_min=10.0)
-    return base.replace(name="short-arc", maneuver=man, measurements=meas)
+def exact_arc(make_scenario, short_arc):
+    """The short arc without process noise: the J2 model above is exact for it."""
+    return make_scenario(short_arc, **{"inference.process_noise": False})
 
 
 def _synthetic(scenario, psi_true, seed=5):
@@ -102,8 +100,8 @@ def test_measurement_vector_order_is_eq3():
     assert np.array_equal(measurement_vector(P[0]), m.measurement_vector())
 
 
-def test_exact_model_posterior_covers_truth(short_scenario):
-    sc = short_scenario.replace(inference=short_scenario.inference.__class__(process_noise=False))
+def test_exact_model_posterior_covers_truth(exact_arc):
+    sc = exact_arc
     psi_true = _true_psi(sc)
     fm, meas = _synthetic(sc, psi_true)
     post = infer(sc, meas, ensemble_size=600, seed=3, progress=False, forward=fm, chunk_size=200)
@@ -123,8 +121,8 @@ def test_exact_model_posterior_covers_truth(short_scenario):
     assert np.array_equal(post.ensemble, again.ensemble)
 
 
-def test_posterior_files_roundtrip(tmp_path, short_scenario):
-    sc = short_scenario.replace(inference=short_scenario.inference.__class__(process_noise=False))
+def test_posterior_files_roundtrip(tmp_path, exact_arc):
+    sc = exact_arc
     fm, meas = _synthetic(sc, _true_psi(sc))
     post = infer(sc, meas, ensemble_size=100, seed=1, progress=False, forward=fm)
     files = post.write(tmp_path)
@@ -145,8 +143,8 @@ def test_posterior_files_roundtrip(tmp_path, short_scenario):
     assert all(p.stat().st_size > 1000 for p in figs.values())
 
 
-def test_bad_inputs_name_the_input(short_scenario):
-    sc = short_scenario.replace(inference=short_scenario.inference.__class__(process_noise=False))
+def test_bad_inputs_name_the_input(exact_arc, single_segment):
+    sc = exact_arc
     fm, meas = _synthetic(sc, _true_psi(sc))
     with pytest.raises(ValueError, match="ensemble size"):
         infer(sc, meas, ensemble_size=1, forward=fm, progress=False)
@@ -155,9 +153,8 @@ def test_bad_inputs_name_the_input(short_scenario):
     with pytest.raises(ValueError, match="method"):
         infer(sc, meas, ensemble_size=10, method="mcmc", forward=fm, progress=False)
     # data of this orbit checked against another scenario's orbit
-    other = load_scenario("single-segment")
     with pytest.raises(ValueError, match="another scenario"):
-        infer(other, meas, ensemble_size=10, forward=fm, progress=False)
+        infer(single_segment, meas, ensemble_size=10, forward=fm, progress=False)
     # times beyond the maneuver
     late = MeasuredPositions(meas.times_s + 3 * 3600.0, meas.positions_m, "late")
     with pytest.raises(ValueError, match="outside the maneuver"):
@@ -187,17 +184,9 @@ E2E_DEGREE = 30
 E2E_STEP_S = 30.0
 
 
-@pytest.fixture(scope="module")
-def brahe_short_arc(short_scenario):
-    from inference.truth.simulate import simulate_truth
-
-    sc = short_scenario.replace(truth=short_scenario.truth.__class__(seed=4))
-    return sc, simulate_truth(sc)
-
-
 @needs_forward
-def test_end_to_end_recovers_thrust_on_brahe_data(brahe_short_arc):
-    sc, truth = brahe_short_arc
+def test_end_to_end_recovers_thrust_on_brahe_data(simulated_arc):
+    sc, truth = simulated_arc
     post = infer(sc, truth.measurements(), ensemble_size=300, seed=2, progress=False,
                  degree=E2E_DEGREE, step_s=E2E_STEP_S)
     a_mu, a_sd = post.estimate("a1")
@@ -210,29 +199,12 @@ def test_end_to_end_recovers_thrust_on_brahe_data(brahe_short_arc):
 
 
 @needs_forward
-def test_cli_infer_writes_files(tmp_path, brahe_short_arc):
+def test_cli_infer_writes_files(tmp_path, simulated_arc, make_scenario, short_arc):
     from oed.cli import inference_commands as commands
 
-    sc, truth = brahe_short_arc
-    toml = tmp_path / "short.toml"
-    toml.write_text(f"""
-name = "short-arc"
-[orbit]
-epoch = "2022-01-01T00:00:00Z"
-semi_major_axis_km = 6789.0488
-eccentricity = 0.0003393
-inclination_deg = 51.6441
-raan_deg = 76.2242
-arg_perigee_deg = 119.8379
-mean_anomaly_deg = 30.2224
-[maneuver]
-duration_h = 3.0
-segments_h = [[0.0, 1.5]]
-true_acceleration_um_s2 = [25.0]
-[measurements]
-interval_min = 10.0
-sigma_m = {sc.measurements.sigma_m!r}
-""")
+    sc, truth = simulated_arc
+    toml = tmp_path / "short.toml"  # the short arc as a file, without [prior] and min_spacing_min
+    toml.write_text(tomli_w.dumps(make_scenario(short_arc, prior=None, **{"measurements.min_spacing_min": None}).raw))
     csv = write_measurements_csv(tmp_path / "measurements.csv", truth.times_s, truth.measured_positions_m)
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command")
@@ -257,8 +229,8 @@ sigma_m = {sc.measurements.sigma_m!r}
         bad.handler(bad)
 
 
-def test_es_mda_on_exact_model_covers_truth(short_scenario):
-    sc = short_scenario.replace(inference=short_scenario.inference.__class__(process_noise=False))
+def test_es_mda_on_exact_model_covers_truth(exact_arc):
+    sc = exact_arc
     psi_true = _true_psi(sc)
     fm, meas = _synthetic(sc, psi_true)
     post = infer(sc, meas, ensemble_size=400, seed=3, progress=False, forward=fm, method="es-mda", iterations=3)
@@ -271,12 +243,12 @@ def test_es_mda_on_exact_model_covers_truth(short_scenario):
 
 
 @needs_forward
-def test_every_method_writes_the_same_posterior_schema(tmp_path, brahe_short_arc):
+def test_every_method_writes_the_same_posterior_schema(tmp_path, simulated_arc):
     from inference.estimation.fit import FIT_KEYS
     from inference.estimation.methods import METHODS
     from inference.estimation.posterior import POSTERIOR_KEYS
 
-    sc, truth = brahe_short_arc
+    sc, truth = simulated_arc
     meas = truth.measurements()
     d3 = 3 * meas.count
     docs, posts = {}, {}
