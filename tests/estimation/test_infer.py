@@ -202,7 +202,7 @@ def test_end_to_end_recovers_thrust_on_brahe_data(simulated_arc):
 def test_cli_infer_writes_files(tmp_path, simulated_arc, make_scenario, short_arc):
     from oed.cli import inference_commands as commands
 
-    sc, truth = simulated_arc
+    _, truth = simulated_arc
     toml = tmp_path / "short.toml"  # the short arc as a file, without [prior] and min_spacing_min
     toml.write_text(tomli_w.dumps(make_scenario(short_arc, prior=None, **{"measurements.min_spacing_min": None}).raw))
     csv = write_measurements_csv(tmp_path / "measurements.csv", truth.times_s, truth.measured_positions_m)
