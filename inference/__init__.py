@@ -24,7 +24,7 @@ Example (seed 000's example, fast settings)::
     print(f"thrust {mean:.2f} +/- {sigma:.2f} um/s^2 (true {truth.accelerations_um_s2[0]:g})")
     # thrust 25.08 +/- 0.27 um/s^2 (true 25)
 
-(``tests/test_api.py`` runs it.)
+(``tests/cli/test_api.py`` runs it.)
 """
 
 __all__ = ["simulate", "infer", "diagnose"]

@@ -2,7 +2,7 @@
 
 For each seed (measurement noise seed; the initial RAAN is also varied so the gravity
 truncation error differs), simulate a 6 h arc (thrust 25 um/s^2 over the first 3 h,
-5-min measurements) with the truth of tests/test_diagnose.py (JGM-3 70x70, NRLMSISE-00,
+5-min measurements) with the truth of tests/workflows/test_diagnose.py (JGM-3 70x70, NRLMSISE-00,
 nominal SRP, Sun and Moon off) and count the runs in which any effect is added.
 With ``--with-third-bodies`` the Sun and Moon are on (natural strength): additions of
 third_body_* there are real detections, not false alarms, and are counted separately.

@@ -7,7 +7,7 @@ Orbits* (2000), Sec. 3.3.2, Eqs. 3.43-3.49, referred to the mean equator and equ
 J2000 (EME2000; the 23 mas frame bias to GCRF is neglected), as functions of the TT Julian
 centuries since J2000.  brahe's ``sun_position`` / ``moon_position`` (its LowPrecision
 source, which the truth uses) agree with them to ~1e-6 rad (Sun) and ~2e-5 rad (Moon) in
-direction (tests/test_effects.py).
+direction (tests/dynamics/test_effects.py).
 
 **Shadow.**  A smoothed conical model (M&G Sec. 3.4.2), differentiable everywhere.
 

@@ -29,7 +29,7 @@ DOP853).  Neglected accelerations (higher harmonics ~1e-4 m/s^2, drag and thrust
 ~1e-5 m/s^2) bias the fitted velocity by ~a * dt / 2; measured against a brahe 20x20
 propagation of seed 000's orbit with 10-min spacing the error is 0.07 m/s, and with
 seed 000's 3.3 m noise on both positions 0.07 m/s on average and below 0.1 m/s
-(tests/test_priors.py).  Both are far inside the +/-1 m/s prior.
+(tests/estimation/test_priors.py).  Both are far inside the +/-1 m/s prior.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ from pathlib import Path
 __all__ = ["INFERENCE_METHODS", "at_least", "positive", "existing_file", "json_file", "name_list", "int_list"]
 
 # the methods of inference.estimation.ensemble.METHODS, spelled here so that building the
-# parser imports nothing heavy (tests/test_cli.py checks that the two agree)
+# parser imports nothing heavy (tests/cli/test_cli.py checks that the two agree)
 INFERENCE_METHODS = ("ensemble", "es-mda", "linearized", "batch")
 
 

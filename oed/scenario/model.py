@@ -267,11 +267,6 @@ class Scenario:
         drag ``fixed`` when ``maneuver.estimate_drag`` is false)."""
         return model_parameters(self.maneuver.n_segments, self.maneuver.estimate_drag)
 
-    @property
-    def thrust_parameter_names(self) -> list[str]:
-        """Names of the thrust parameters, one per segment (``a1``, ``a2``, ...)."""
-        return self.model_parameters.thrust
-
     def uniform_times_s(self) -> np.ndarray:
         """The schedule the scenario asks for before optimisation.
 

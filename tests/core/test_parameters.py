@@ -78,7 +78,7 @@ def test_scenario_parameters_come_from_the_registry(builtin):
     three = builtin("three-segment")
     assert three.design_parameters.names == PHI_STATE + ["drag", "a1", "a2", "a3"]
     assert three.model_parameters.names == PSI_STATE + ["drag", "a1", "a2", "a3"]
-    assert three.thrust_parameter_names == ["a1", "a2", "a3"]
+    assert three.model_parameters.thrust == ["a1", "a2", "a3"]
     seed000 = builtin("seed000-example")
     assert seed000.model_parameters.names == PSI_STATE + ["drag", "a1"]
 

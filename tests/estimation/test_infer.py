@@ -30,7 +30,7 @@ class J2ForwardModel:
         self.measurement_times_s = np.asarray(measurement_times_s, dtype=float)
         self.step_s = step_s
         self.degree = 2
-        self.parameter_names = ["x0", "y0", "z0", "vx0", "vy0", "vz0", "drag"] + scenario.thrust_parameter_names
+        self.parameter_names = ["x0", "y0", "z0", "vx0", "vy0", "vz0", "drag"] + scenario.model_parameters.thrust
         self.segments_s = scenario.maneuver.segments_s
 
     def noise_times_s(self):
