@@ -20,6 +20,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "diagnose.json"))
     ap.add_argument("--hidden", default="srp", choices=["srp", "none"])
     args = ap.parse_args(argv)
+    from inference.dynamics.effects import EFFECT_NAMES
     from inference.dynamics.linearization import Linearization
     from inference.truth.simulate import simulate_truth
     from inference.workflows.diagnose import diagnose
@@ -32,7 +33,7 @@ def main(argv=None) -> int:
     tr = simulate_truth(s, seed=1, include=include)
     t_truth = time.perf_counter() - t0
     t0 = time.perf_counter()
-    Linearization(s, tr.times_s)  # compile (or load the cached library)
+    Linearization(s, tr.times_s, effects=EFFECT_NAMES)  # diagnose's model: compile (or load the cached library)
     t_setup = time.perf_counter() - t0
     t0 = time.perf_counter()
     res, d = diagnose(s, tr.times_s, tr.measured_positions_m, true_thrust_um_s2=[25.0])
