@@ -281,7 +281,7 @@ def optimize_design(problem: DesignProblem, mode: str = "measurements", seed: in
     starts: list[LocalResult] = []
 
     def feasible(r: LocalResult) -> bool:
-        return not problem.check_times(r.tau_s) and (mode == "measurements" or not problem.check_segments(r.segments_s))
+        return not problem.time_violations(r.tau_s) and (mode == "measurements" or not problem.segment_violations(r.segments_s))
 
     def best_of(results):
         ok = [r for r in results if r.success and feasible(r)]
@@ -336,7 +336,7 @@ def optimize_design(problem: DesignProblem, mode: str = "measurements", seed: in
         if mode == "both":
             kind += ", for the returned segments"
     ok = feasible(best)
-    status = best.status if ok else "infeasible: " + "; ".join(problem.check_times(best.tau_s)
-                                                               + problem.check_segments(best.segments_s))
+    status = best.status if ok else "infeasible: " + "; ".join(problem.time_violations(best.tau_s)
+                                                               + problem.segment_violations(best.segments_s))
     return DesignResult(best.tau_s, best.segments_s, best.value, value_uniform, bound, kind, gap, status,
                         best.success and ok, starts, rel, time.perf_counter() - t_start)

@@ -99,7 +99,7 @@ class DesignProblem:
 
     # --- feasibility --------------------------------------------------------------------
 
-    def check_times(self, tau_s, tol_s: float = 1e-6) -> list[str]:
+    def time_violations(self, tau_s, tol_s: float = 1e-6) -> list[str]:
         """Constraint violations of a measurement schedule (empty list = feasible)."""
         tau = np.asarray(tau_s, dtype=float)
         problems = []
@@ -115,7 +115,7 @@ class DesignProblem:
                 problems.append(f"a measurement lies in the blackout [{a}, {b}] s")
         return problems
 
-    def check_segments(self, segments_s, tol_s: float = 1e-6) -> list[str]:
+    def segment_violations(self, segments_s, tol_s: float = 1e-6) -> list[str]:
         seg = np.asarray(segments_s, dtype=float)
         problems = []
         if seg[0, 0] < -tol_s:

@@ -219,7 +219,7 @@ def project_times(tau_s, problem) -> np.ndarray:
         for i in range(tau.size - 1, -1, -1):
             x = min(tau[i], T) if i == tau.size - 1 else min(tau[i], tau[i + 1] - dt)
             tau[i] = out_backward(x)
-        if not problem.check_times(tau):
+        if not problem.time_violations(tau):
             return tau
     raise ValueError(
         f"measurements: no feasible schedule of {problem.m} times with spacing >= {dt} s in [0, {T}] s "

@@ -61,8 +61,8 @@ def schedule(scenario: Scenario | str, out: str | Path | None = None, criterion:
             "min_spacing_min": problem.min_spacing_s / 60.0,
             "achieved_min_spacing_min": float(np.min(np.diff(res.tau_s)) / 60.0),
             "blackout_h": problem.blackout_s / 3600.0,
-            "violations": problem.check_times(res.tau_s)
-            + (problem.check_segments(res.segments_s) if mode != "measurements" else []),
+            "violations": problem.time_violations(res.tau_s)
+            + (problem.segment_violations(res.segments_s) if mode != "measurements" else []),
         },
         "starts": [
             {"start": s.start, "value": s.value, "status": s.status, "iterations": s.iterations,

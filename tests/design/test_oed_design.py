@@ -62,7 +62,7 @@ def test_segment_timing_respects_constraints_and_helps(small):
     pr = design_problem(sc)
     res = optimize_design(pr, mode="segments", multistart=2)
     seg = res.segments_s
-    assert pr.check_segments(seg) == []
+    assert pr.segment_violations(seg) == []
     assert np.all(seg[:, 1] - seg[:, 0] >= 0.5 * 3600 - 1e-6)
     assert np.sum(seg[:, 1] - seg[:, 0]) <= 3.0 * 3600 + 1e-6
     assert seg[-1, 1] <= (6.0 - 1.0) * 3600 + 1e-6
@@ -76,7 +76,7 @@ def test_joint_optimisation_beats_measurements_only(small):
     pr = design_problem(sc)
     times_only = optimize_design(pr, mode="measurements", multistart=1)
     joint = optimize_design(pr, mode="both", multistart=1)
-    assert pr.check_segments(joint.segments_s) == [] and pr.check_times(joint.tau_s) == []
+    assert pr.segment_violations(joint.segments_s) == [] and pr.time_violations(joint.tau_s) == []
     assert joint.value <= times_only.value * (1 + 1e-6)
     assert joint.lower_bound is not None and joint.lower_bound <= joint.value
 
