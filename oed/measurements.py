@@ -300,7 +300,7 @@ def read_measurements(
 
     Example:
         >>> m = read_measurements("measurements.csv", load_scenario("seed000-example"))  # doctest: +SKIP
-        >>> m.positions_m.shape
+        >>> m.positions_m.shape  # doctest: +SKIP
         (97, 3)
     """
     path = Path(path)

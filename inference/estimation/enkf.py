@@ -25,6 +25,7 @@ import scipy.linalg
 import scipy.stats
 
 __all__ = [
+    "chi2_interval",
     "QUANTILE_LEVELS",
     "sample_covariances",
     "kalman_gain",
@@ -279,6 +280,31 @@ def nis(Lam, observed, *, confidence: float = 0.95) -> NISResult:
     if N - d - 2 <= 0:
         raise ValueError(f"Lam: NIS needs more than d + 2 = {d + 2} members, got {N}")
     value = raw * (N - d - 2) / ((N - 1.0) * (1.0 + 1.0 / N))
-    alpha = 1.0 - confidence
-    lo, hi = scipy.stats.chi2.ppf([alpha / 2.0, 1.0 - alpha / 2.0], d)
-    return NISResult(value, int(d), float(lo), float(hi), float(confidence), raw, int(N))
+    lo, hi = chi2_interval(d, 1.0 - confidence)
+    return NISResult(value, int(d), lo, hi, float(confidence), raw, int(N))
+
+
+def chi2_interval(dof: int, alpha: float = 0.05) -> tuple[float, float]:
+    """Central ``1 - alpha`` interval of a chi-square variable with ``dof`` degrees of freedom.
+
+    The one acceptance band of every consistency verdict: the NIS above, a fit's chi^2
+    (:func:`inference.estimation.fit.fit_statistics`, divided by dof) and the gap of the
+    discrepancy workflow.
+
+    Args:
+        dof: degrees of freedom, >= 1.
+        alpha: probability outside the interval, in (0, 1).
+
+    Returns:
+        ``(lower, upper)`` = ``chi2.ppf([alpha / 2, 1 - alpha / 2], dof)``.
+
+    Example:
+        >>> [round(x, 2) for x in chi2_interval(10)]
+        [3.25, 20.48]
+    """
+    if not (dof >= 1):
+        raise ValueError(f"dof: expected at least 1 degree of freedom, got {dof!r}")
+    if not (0.0 < alpha < 1.0):
+        raise ValueError(f"alpha: expected a probability in (0, 1), got {alpha!r}")
+    lo, hi = scipy.stats.chi2.ppf([alpha / 2.0, 1.0 - alpha / 2.0], dof)
+    return float(lo), float(hi)

@@ -19,7 +19,11 @@ import time
 import numpy as np
 
 from inference.estimation import enkf
-from inference.estimation.ensemble import ensemble_posterior, prior_predictive, propagate_ensemble
+from inference.estimation.ensemble import (
+    ensemble_posterior,
+    prior_predictive,
+    propagate_ensemble,
+)
 from inference.estimation.observations import Observations
 from inference.estimation.posterior import Posterior
 from inference.estimation.settings import EstimationSettings

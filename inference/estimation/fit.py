@@ -16,8 +16,8 @@ freedom; its two-sided 95 % interval divided by ``dof`` is ``chi2_per_dof_bounds
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
+from inference.estimation.enkf import chi2_interval
 from oed.frames import inertial_to_rsw
 
 __all__ = ["FIT_KEYS", "fit_statistics", "no_fit"]
@@ -57,7 +57,7 @@ def fit_statistics(times_s, residual_m, states, *, chi2: float, free_parameters:
         "chi2": float(chi2),
         "dof": dof,
         "chi2_per_dof": float(chi2) / dof,
-        "chi2_per_dof_bounds_95": [float(stats.chi2.ppf(0.025, dof) / dof), float(stats.chi2.ppf(0.975, dof) / dof)],
+        "chi2_per_dof_bounds_95": [b / dof for b in chi2_interval(dof, 0.05)],
         "measurement_components": int(res.size),
         "residual_rms_m": float(np.sqrt(np.mean(res**2))),
         "residual_rms_rsw_m": np.sqrt(np.mean(rsw**2, axis=0)),

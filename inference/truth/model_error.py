@@ -32,7 +32,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from inference.noise.calibration import ErrorSeries
-from inference.truth.forces import ForceToggles, default_propagation_config, force_model_config, set_space_weather
+from inference.truth.forces import (
+    ForceToggles,
+    default_propagation_config,
+    force_model_config,
+    set_space_weather,
+)
 from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
 from oed.frames import brahe_epoch, inertial_to_rsw, initial_state_eci
 

@@ -164,7 +164,7 @@ def simulate_truth(
 
     Example:
         >>> truth = simulate_truth(load_scenario("seed000-example"))        # doctest: +SKIP
-        >>> truth.measured_positions_m.shape, round(truth.mean_along_track_drag_um_s2, 2)
+        >>> truth.measured_positions_m.shape, round(truth.mean_along_track_drag_um_s2, 2)  # doctest: +SKIP
         ((97, 3), 2.25)
     """
     import brahe as bh

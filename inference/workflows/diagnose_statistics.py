@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
+from inference.estimation.enkf import chi2_interval
+
 __all__ = ["holm", "ljung_box", "gap_bounds", "gap_statistics", "canonical_correlation"]
 
 
@@ -64,7 +66,7 @@ def ljung_box(x, lags: int) -> tuple[float, float]:
 
 
 def gap_bounds(dof: int, alpha: float) -> tuple[float, float]:
-    """Two-sided acceptance interval of chi^2/dof: ``chi2.ppf([alpha/2, 1 - alpha/2], dof) / dof``.
+    """Two-sided acceptance interval of chi^2/dof (:func:`inference.estimation.enkf.chi2_interval` / dof).
 
     Args:
         dof: degrees of freedom (data rows minus estimated parameters).
@@ -73,7 +75,8 @@ def gap_bounds(dof: int, alpha: float) -> tuple[float, float]:
     Returns:
         ``(lower, upper)`` bounds on chi^2/dof.
     """
-    return float(stats.chi2.ppf(alpha / 2, dof) / dof), float(stats.chi2.ppf(1 - alpha / 2, dof) / dof)
+    lo, hi = chi2_interval(dof, alpha)
+    return lo / dof, hi / dof
 
 
 def gap_statistics(fit, alpha: float) -> dict:

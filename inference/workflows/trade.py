@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from oed.parameters import parameter_group
 from inference.workflows.figures import pyplot, save_figure
+from oed.parameters import parameter_group
 from oed.results import output_dir, write_csv, write_json
 from oed.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
 

@@ -1,0 +1,26 @@
+"""The docstring examples of the public modules run (python -m doctest), so the
+documentation cannot drift from the code; examples that need brahe truth or minutes of
+compute are marked ``+SKIP`` in their modules."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+
+import pytest
+
+MODULES = [
+    "oed.parameters", "oed.measurements", "oed.results", "oed.scenario.load", "oed.design.linear_model",
+    "inference.dynamics.ephemerides", "inference.dynamics.gravity", "inference.dynamics.grid",
+    "inference.dynamics.linearization", "inference.dynamics.propagator",
+    "inference.noise.kernels", "inference.noise.sampling", "inference.noise.step_noise",
+    "inference.estimation.enkf", "inference.estimation.methods",
+    "inference.workflows.calibrate", "inference.workflows.diagnose", "inference.workflows.diagnose_statistics",
+]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_docstring_examples_run(name):
+    failed, attempted = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
+    assert attempted > 0, f"{name}: no docstring example"
+    assert failed == 0, f"{name}: {failed} of {attempted} docstring examples failed"
