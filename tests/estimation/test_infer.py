@@ -28,7 +28,7 @@ class J2ForwardModel:
     def __init__(self, scenario, measurement_times_s, step_s=20.0):
         self.scenario = scenario
         self.measurement_times_s = np.asarray(measurement_times_s, dtype=float)
-        self.step_s = step_s
+        self.step_s = self.step_max_s = step_s
         self.degree = 2
         self.parameter_names = ["x0", "y0", "z0", "vx0", "vy0", "vz0", "drag"] + scenario.model_parameters.thrust
         self.segments_s = scenario.maneuver.segments_s
