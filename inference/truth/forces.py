@@ -226,6 +226,23 @@ def default_propagation_config():
     )
 
 
+def spacecraft_parameters(spacecraft, forces: ForceToggles) -> np.ndarray:
+    """The propagator parameters ``[mass_kg, drag_area_m2, Cd, srp_area_m2, Cr]`` of a
+    spacecraft under ``forces``: Cd scaled by ``drag_scale``; the SRP area zero when SRP is
+    off, plus ``extra_srp_area_to_mass_m2_kg`` times the mass (a hidden SRP excess).
+
+    Args:
+        spacecraft: :class:`oed.scenario.Spacecraft`.
+        forces: the toggles.
+
+    Returns:
+        (5,) array in the order :func:`force_model_config` expects.
+    """
+    sc = spacecraft
+    srp_area = (sc.srp_area_m2 if forces.srp else 0.0) + forces.extra_srp_area_to_mass_m2_kg * sc.mass_kg
+    return np.array([sc.mass_kg, sc.drag_area_m2, sc.cd * forces.drag_scale, srp_area, sc.cr], dtype=float)
+
+
 def force_model_config(forces: ForceToggles, params: np.ndarray):
     """brahe's force model for ``forces``.
 

@@ -37,6 +37,7 @@ from inference.truth.forces import (
     default_propagation_config,
     force_model_config,
     set_space_weather,
+    spacecraft_parameters,
 )
 from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
 from oed.frames import brahe_epoch, inertial_to_rsw, initial_state_eci
@@ -182,7 +183,7 @@ def gravity_error_series(
 
     Returns:
         :class:`inference.noise.calibration.ErrorSeries` (error = a_degree -
-        a_reference, um/s^2, RTN).
+        a_reference, um/s^2, RSW).
     """
     import brahe as bh
 
@@ -198,15 +199,15 @@ def gravity_error_series(
 
 def _prepare(scenario: "Scenario", degree: int, reference_degree: int, hours: float, step_s: float) -> np.ndarray:
     """Check the degrees and the arc, initialise brahe's EOP and space weather (the truth's),
-    and return the spacecraft parameters ``[mass, drag area, cd, srp area, cr]``."""
+    and return the spacecraft parameters ``[mass, drag area, cd, srp area, cr]`` under the
+    scenario's truth toggles (:func:`inference.truth.forces.spacecraft_parameters`)."""
     if not 2 <= degree < reference_degree <= 70:
         raise ValueError(f"degree: expected 2 <= degree < reference_degree <= 70, got {degree} and {reference_degree}")
     if not (hours > 0 and step_s > 0):
         raise ValueError(f"hours and step_s: expected positive values, got {hours:g} and {step_s:g}")
     tr = scenario.truth
     set_space_weather(tr.f107, tr.f107a, tr.kp)
-    sc = scenario.spacecraft
-    return np.array([sc.mass_kg, sc.drag_area_m2, sc.cd, sc.srp_area_m2, sc.cr], dtype=float)
+    return spacecraft_parameters(scenario.spacecraft, ForceToggles.from_scenario(scenario))
 
 
 def _gravity_difference(states: np.ndarray, rotations: np.ndarray, degree_a: int, degree_b: int) -> np.ndarray:

@@ -29,6 +29,7 @@ from inference.truth.forces import (
     drag_accelerations,
     force_model_config,
     set_space_weather,
+    spacecraft_parameters,
     thrust_control,
 )
 from oed.constants import UM_S2
@@ -208,9 +209,8 @@ def simulate_truth(
     x0 = initial_state_eci(scenario.orbit) if initial_state is None else np.asarray(initial_state, dtype=float).reshape(6)
 
     sc = scenario.spacecraft
-    srp_area = (sc.srp_area_m2 if forces.srp else 0.0) + forces.extra_srp_area_to_mass_m2_kg * sc.mass_kg
-    cd = sc.cd * forces.drag_scale
-    params = np.array([sc.mass_kg, sc.drag_area_m2, cd, srp_area, sc.cr], dtype=float)
+    params = spacecraft_parameters(sc, forces)
+    cd = params[2]
     fconf = force_model_config(forces, params)
     pconf = default_propagation_config() if propagation_config is None else propagation_config
     control = thrust_control(segments, acc_flown * UM_S2, forces, epoch)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import tomli_w
 
-from inference.truth.forces import ForceToggles, kp_to_ap
+from inference.truth.forces import ForceToggles, kp_to_ap, spacecraft_parameters
 from inference.truth.io import load_times_file, write_truth_outputs
 from inference.truth.simulate import simulate_truth
 from oed.constants import GM_EARTH_M3_S2
@@ -89,6 +89,16 @@ def test_force_toggles_validation(seed000):
         ForceToggles(drag_model="jacchia")
     t = ForceToggles.from_scenario(seed000)
     assert (t.gravity_degree, t.drag, t.srp, t.sun, t.moon) == (70, True, True, True, True)
+
+
+def test_spacecraft_parameters_follow_the_toggles(seed000):
+    """[mass, drag area, Cd, SRP area, Cr] for brahe: the scenario's values, SRP area zero when
+    SRP is off (brahe applies SRP whenever the area is positive), Cd scaled, excess SRP added."""
+    sc = seed000.spacecraft
+    base = ForceToggles.from_scenario(seed000)
+    np.testing.assert_array_equal(spacecraft_parameters(sc, base), [4.0, 0.1, 1.0, 0.1, 1.0])
+    p = spacecraft_parameters(sc, base.replace(srp=False, drag_scale=2.5, extra_srp_area_to_mass_m2_kg=0.5))
+    np.testing.assert_allclose(p, [4.0, 0.1, 2.5, 0.5 * 4.0, 1.0])
 
 
 def test_thrust_along_track_matches_cw(runs):
