@@ -214,6 +214,18 @@ class Linearization(OrbitModel):
                 J[:, :, sl] = np.asarray(j).reshape(3, self.m, q).transpose(1, 0, 2)
         return off, J
 
+    def node_sensitivities(self, psi, theta=None):
+        """The variational solution at every grid node (the dense form of :meth:`evaluate`).
+
+        Returns:
+            ``(X (K+1, 6), S (K+1, 6, P), A (K, 6, 6), G (K, 6, 3))``: the states (m, m/s),
+            ``dx/d[x0, p]`` (``P = 7 + n + q_dyn``, columns as :meth:`evaluate`'s psi then
+            the dynamics effects), the step Jacobians ``dx_{k+1}/dx_k`` and
+            ``dx_{k+1}/dn_k`` (per um/s^2 of RSW noise held over step k).
+        """
+        psi, theta = self._check(psi, theta)
+        return self._run(psi, theta)
+
     def trajectory(self, psi, theta=None, noise=None) -> np.ndarray:
         """States at every grid node, ``(K+1, 6)`` (m, m/s); ``noise`` (K, 3) RSW um/s^2."""
         psi, theta = self._check(psi, theta)
@@ -268,7 +280,7 @@ class Linearization(OrbitModel):
             Mrow = Mrow @ A[k]
         return np.transpose(Jn, (1, 0, 2, 3)).reshape(3 * self.m, 3 * K)
 
-    def _axis_step_covariances(self) -> list[np.ndarray]:
+    def axis_step_covariances(self) -> list[np.ndarray]:
         """Per-axis (K, K) covariances of the step-averaged GP noise, computed once per
         instance (they depend on the grid and the kernels only, not on psi)."""
         if getattr(self, "_axis_cov", None) is None:
@@ -291,7 +303,7 @@ class Linearization(OrbitModel):
         s = self.scenario.inference
         if s.process_noise and self.grid.n_steps:
             Jn = self.noise_jacobian(psi, theta)
-            for j, Sj in enumerate(self._axis_step_covariances()):
+            for j, Sj in enumerate(self.axis_step_covariances()):
                 Jj = Jn[:, j::3]
                 R += Jj @ Sj @ Jj.T
             R = 0.5 * (R + R.T)

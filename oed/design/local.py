@@ -48,6 +48,7 @@ class LocalResult:
     iterations: int
     wall_time_s: float
     start: str = ""
+    angles_rad: np.ndarray | None = None   # (n, 2) thrust pitch and yaw (exact designs)
 
 
 @dataclass

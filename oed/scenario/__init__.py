@@ -14,6 +14,7 @@ Modules: :mod:`~oed.scenario.model` (the dataclasses), :mod:`~oed.scenario.parse
 from oed.scenario.load import BUILTIN_SCENARIOS, builtin_toml, load_scenario
 from oed.scenario.model import (
     CRITERIA,
+    DESIGN_MODELS,
     OPTIMIZE,
     Design,
     InferenceSettings,
@@ -31,6 +32,7 @@ from oed.scenario.parse import scenario_from_dict
 __all__ = [
     "ScenarioError",
     "CRITERIA",
+    "DESIGN_MODELS",
     "OPTIMIZE",
     "Orbit",
     "Spacecraft",

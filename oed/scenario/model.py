@@ -149,6 +149,7 @@ class Prior:
 
 CRITERIA = ("A", "D", "variance")
 OPTIMIZE = ("measurements", "segments", "both")
+DESIGN_MODELS = ("cw", "full")
 
 
 @dataclass(frozen=True)
@@ -157,7 +158,11 @@ class Design:
 
     ``criterion``: ``"A"`` (trace), ``"D"`` (log det) or ``"variance"`` (one parameter) of
     the posterior covariance of ``parameters`` (default: all thrust segments).
-    Segment-timing constraints apply when segments are optimised.
+    Segment-timing constraints apply when segments are optimised.  ``model``: ``"cw"`` (the
+    Clohessy-Wiltshire model of seed 001, white GPS noise) or ``"full"`` (the full dynamics
+    with the GP modelling error, :mod:`inference.information`); ``optimize_direction``
+    (full model) also chooses each segment's thrust pitch and yaw within
+    ``max_off_axis_deg`` of along-track.
     """
 
     criterion: str = "A"
@@ -168,6 +173,9 @@ class Design:
     min_coast_h: float | None = None
     grid_step_s: float = 60.0
     multistart: int = 2
+    model: str = "cw"
+    optimize_direction: bool = False
+    max_off_axis_deg: float = 90.0
 
 
 @dataclass(frozen=True)

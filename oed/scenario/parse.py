@@ -24,6 +24,7 @@ from oed.measurements import check_times
 from oed.parameters import design_parameters
 from oed.scenario.model import (
     CRITERIA,
+    DESIGN_MODELS,
     OPTIMIZE,
     Design,
     InferenceSettings,
@@ -359,6 +360,9 @@ def _parse_design(t: dict, scenario_params: list[str]) -> Design:
         raise ScenarioError(f"design.criterion: expected one of {', '.join(CRITERIA)}, got {d.criterion!r}")
     if d.optimize not in OPTIMIZE:
         raise ScenarioError(f"design.optimize: expected one of {', '.join(OPTIMIZE)}, got {d.optimize!r}")
+    if d.model not in DESIGN_MODELS or not 0 < d.max_off_axis_deg <= 90:
+        raise ScenarioError(f"design.model / max_off_axis_deg: expected one of {', '.join(DESIGN_MODELS)} and an "
+                            f"angle in (0, 90] deg, got {d.model!r} and {d.max_off_axis_deg!r}")
     if d.parameters is not None:
         for p in d.parameters:
             if p not in scenario_params:

@@ -1,0 +1,90 @@
+"""The full-dynamics model as the designer's information model: which kernel it uses, the
+criterion's parameters mapped onto it, and a lower bound on what any schedule can reach.
+
+**Kernel.**  The modelling error of a scenario's ``[inference]`` table (any kernel
+``thrust-oed calibrate`` writes, bands included).  A scenario that sets none of the GP keys
+gets seed 000's Table 3 kernel; :func:`kernel_note` says so, for ``result.json`` and the
+terminal.
+
+**Bound (a certificate, not the grid relaxation).**  Correlated noise makes the information
+of a set of times non-additive, so seed 001's grid relaxation does not carry over.  What does
+hold is monotonicity: adding a measurement never removes information (the Schur complement
+of the extra rows is positive semi-definite), so the criterion with a measurement at *every*
+design node outside the blackouts is a lower bound on the criterion of any schedule of m
+times on those nodes, for the same thrust layout.  :func:`superset_bound` evaluates it at the
+node spacing and at half of it; the two agree to the printed digits when the bound has
+converged in the spacing, which makes it a bound for continuous times to that accuracy.  When
+the uniform schedule is within a few percent of this bound, no schedule can do much better
+("uniform is near-optimal", the trigonometric-regression result of Dette, Pepelyshev and
+Zhigljavsky 2013 for correlated errors).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from inference.information.model import FullInformationModel
+from oed.scenario import InferenceSettings, ScenarioError
+
+__all__ = ["kernel_note", "full_model", "criterion_index", "superset_bound"]
+
+_GP_KEYS = ("gp_scale_um_s2", "gp_length_s", "gp_kernel", "gp_floor_um_s2", "gp_bands")
+
+
+def kernel_note(scenario) -> dict:
+    """Which modelling-error kernel the full model uses, with a message for defaults."""
+    s, d = scenario.inference, InferenceSettings()
+    default = all(getattr(s, k) == getattr(d, k) for k in _GP_KEYS)
+    out = {"source": "seed 000 Table 3 (default)" if default else "scenario [inference]",
+           "gp_kernel": list(s.gp_kernel), "gp_scale_um_s2": list(s.gp_scale_um_s2),
+           "gp_length_s": list(s.gp_length_s), "bands": len(s.gp_bands), "process_noise": bool(s.process_noise)}
+    if not s.process_noise:
+        out["message"] = "inference.process_noise is off: the full model has no modelling error (white GPS noise only)"
+    elif default:
+        out["message"] = ("no calibrated kernel in the scenario: using seed 000's Table 3 kernel; "
+                          "run `thrust-oed calibrate SCENARIO --error full` and design on scenario_calibrated.toml")
+    return out
+
+
+def full_model(scenario, **options) -> FullInformationModel:
+    """The :class:`FullInformationModel` of a scenario, with ``kernel`` (:func:`kernel_note`)."""
+    model = FullInformationModel(scenario, **options)
+    model.kernel = kernel_note(scenario)
+    return model
+
+
+def criterion_index(model: FullInformationModel, parameters: list[str]) -> list[int]:
+    """Indices in ``model.names`` of the criterion's parameters (thrusts and drag)."""
+    missing = [p for p in parameters if p not in model.names]
+    if missing:
+        raise ScenarioError(
+            f"design.parameters: {', '.join(missing)} not estimated by the full model "
+            f"(it estimates {', '.join(model.names)}); use thrust or drag parameters with --model full"
+        )
+    return [model.names.index(p) for p in parameters]
+
+
+def superset_bound(model: FullInformationModel, problem, segments_s, directions_rsw, idx, criterion: str) -> dict:
+    """The criterion with every feasible design node measured (module docstring).
+
+    Args:
+        model: the full information model.
+        problem: :class:`oed.design.problem.DesignProblem` (period, blackouts).
+        segments_s, directions_rsw: the thrust layout the bound is for.
+        idx, criterion: the design criterion.
+
+    Returns:
+        ``{"value", "value_fine", "times", "spacing_s"}``: the bound at the node spacing and
+        at half of it (``value_fine`` <= ``value``; the reported bound).
+    """
+    out = {}
+    for key, factor in (("value", 1), ("value_fine", 2)):
+        n = factor * (model.dense.nodes_s.size - 1)
+        t = np.linspace(0.0, problem.T_s, n + 1)
+        for a, b in problem.blackout_s:
+            t = t[(t <= a) | (t >= b)]
+        out[key] = float(model.evaluate(t, segments_s, directions_rsw, idx=idx, criterion=criterion).value)
+        if factor == 1:
+            out["times"] = int(t.size)
+    out["spacing_s"] = model.dense.spacing_s / 2
+    return out
