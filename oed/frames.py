@@ -23,6 +23,10 @@ about the ITRF pole) is worse again, 2.6e-6 rad at 16 h.
 **RSW.** ``R = r/|r|``, ``W = h/|h|`` with ``h = r x v`` (inertial), ``S = W x R``
 (along-track, the thrust direction of seed 000 Eq. 11).  Other texts call this frame RTN
 (radial, transverse, normal); this project names it RSW only.
+
+**Thrust direction.**  A thrust pitched by ``p`` from along-track toward +R and yawed by
+``y`` toward +W points along ``u = [cos y sin p, cos y cos p, sin y]`` (RSW,
+:func:`thrust_direction_rsw`); ``p = y = 0`` is seed 000's along-track thrust.
 """
 
 from __future__ import annotations
@@ -43,6 +47,8 @@ __all__ = [
     "rsw_to_inertial",
     "inertial_to_rsw",
     "rsw_basis_sx",
+    "thrust_direction_rsw",
+    "thrust_frame_rsw",
     "to_ecef_sx",
     "to_eci_sx",
     "initial_state_eci",
@@ -315,6 +321,51 @@ def rsw_basis_sx(r, v):
     W = h / ca.norm_2(h)
     S = ca.cross(W, R)
     return R, S, W
+
+
+def _check_angles(pitch_deg, yaw_deg):
+    p = np.atleast_1d(np.asarray(pitch_deg, dtype=float))
+    y = np.atleast_1d(np.asarray(yaw_deg, dtype=float))
+    if p.ndim != 1 or p.shape != y.shape:
+        raise ValueError(f"pitch_deg, yaw_deg: expected two vectors of one length, got shapes {p.shape}, {y.shape}")
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(y))):
+        raise ValueError("pitch_deg, yaw_deg: expected finite angles in degrees")
+    return np.radians(p), np.radians(y)
+
+
+def thrust_direction_rsw(pitch_deg, yaw_deg) -> np.ndarray:
+    """Unit thrust directions ``u = [cos y sin p, cos y cos p, sin y]`` in RSW.
+
+    Args:
+        pitch_deg: ``(n,)`` rotation from along-track toward +R (radial), deg.
+        yaw_deg: ``(n,)`` rotation toward +W (orbit normal), deg.
+
+    Returns:
+        ``(n, 3)`` radial, along-track, cross-track components (rows of unit length).
+    """
+    p, y = _check_angles(pitch_deg, yaw_deg)
+    return np.stack([np.cos(y) * np.sin(p), np.cos(y) * np.cos(p), np.sin(y)], axis=-1)
+
+
+def thrust_frame_rsw(pitch_deg, yaw_deg) -> np.ndarray:
+    """The thrust direction and its derivatives, ``[u, du/dp, du/dy]`` (per radian), RSW.
+
+    ``du/dp = [cos y cos p, -cos y sin p, 0]`` and ``du/dy = [-sin y sin p, -sin y cos p,
+    cos y]``: a rotation of the in-plane part by ``dp`` is ``u(p + dp, y) = u + sin(dp)
+    du/dp + (cos(dp) - 1) [u_R, u_S, 0]`` and ``u(p, y + dy) = cos(dy) u + sin(dy) du/dy``
+    (both exact), the forms the thrust-misalignment candidates use.
+
+    Args:
+        pitch_deg, yaw_deg: ``(n,)`` angles as in :func:`thrust_direction_rsw`, deg.
+
+    Returns:
+        ``(n, 3, 3)``: rows u, du/dp, du/dy of each direction.
+    """
+    u = thrust_direction_rsw(pitch_deg, yaw_deg)
+    p, y = _check_angles(pitch_deg, yaw_deg)
+    du_dp = np.stack([u[:, 1], -u[:, 0], np.zeros_like(p)], axis=-1)
+    du_dy = np.stack([-np.sin(y) * np.sin(p), -np.sin(y) * np.cos(p), np.cos(y)], axis=-1)
+    return np.stack([u, du_dp, du_dy], axis=1)
 
 
 def initial_state_eci(orbit) -> np.ndarray:

@@ -8,7 +8,8 @@ the built-ins (``single-segment``, ``three-segment``, ``three-segment-a2``,
 was expected.
 
 Modules: :mod:`~oed.scenario.model` (the dataclasses), :mod:`~oed.scenario.parse` (TOML dict
--> Scenario, the key validation), :mod:`~oed.scenario.load` (files and built-ins).
+-> Scenario, the key validation), :mod:`~oed.scenario.values` (its value validators),
+:mod:`~oed.scenario.load` (files and built-ins).
 """
 
 from oed.scenario.load import BUILTIN_SCENARIOS, builtin_toml, load_scenario

@@ -1,9 +1,9 @@
 """The scenario as frozen dataclasses: orbit, spacecraft, maneuver, measurement plan, prior,
 design goal, inference and truth settings (built and validated by :mod:`oed.scenario.parse`).
 
-The maneuver gives the thrust-on segments whose along-track accelerations are the
-parameters of seed 001 Eq. 1 (and of seed 000 Eq. 4 with the initial state); the prior is
-seed 001 Eq. 8; the measurement plan gives the times of seed 000 Eq. 3.
+The maneuver gives the thrust-on segments (and their planned thrust directions) whose
+acceleration magnitudes are the parameters of seed 001 Eq. 1 (and of seed 000 Eq. 4 with
+the initial state); the prior is seed 001 Eq. 8; the measurement plan gives the times of seed 000 Eq. 3.
 
 Units follow the field names: ``_m``, ``_s``, ``_min``, ``_h``, ``_deg``, ``_m_s`` (m/s),
 ``_um_s2`` (micrometre per second squared).
@@ -19,6 +19,7 @@ from datetime import datetime
 import numpy as np
 
 from oed.constants import GM_EARTH_M3_S2
+from oed.frames import thrust_direction_rsw
 from oed.parameters import ParameterSet, design_parameters, model_parameters
 
 
@@ -89,15 +90,38 @@ class Spacecraft:
 class Maneuver:
     """Measurement period ``duration_h`` and thrust-on intervals ``segments_h``.
 
-    One along-track acceleration parameter is estimated per segment; drag (constant
-    along-track magnitude over the whole period) is estimated unless
-    ``estimate_drag = false``.
+    One acceleration magnitude is estimated per segment, along the segment's planned
+    direction: pitched by ``thrust_pitch_deg[k]`` from along-track toward +R and yawed by
+    ``thrust_yaw_deg[k]`` toward +W (:func:`oed.frames.thrust_direction_rsw`; default
+    all 0, along-track as in seeds 000 and 001).  Drag (constant along-track magnitude over
+    the whole period) is estimated unless ``estimate_drag = false``.
     """
 
     duration_h: float
     segments_h: tuple[tuple[float, float], ...]
     true_acceleration_um_s2: tuple[float, ...] | None = None
     estimate_drag: bool = True
+    thrust_pitch_deg: tuple[float, ...] | None = None
+    thrust_yaw_deg: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        n = len(self.segments_h)
+        for name in ("thrust_pitch_deg", "thrust_yaw_deg"):
+            v = getattr(self, name)
+            if v is None:
+                object.__setattr__(self, name, (0.0,) * n)
+            elif len(v) != n:
+                raise ScenarioError(f"maneuver.{name}: expected one angle per segment ({n}), got {len(v)}")
+
+    @property
+    def thrust_direction_rsw(self) -> np.ndarray:
+        """``(k, 3)`` planned unit thrust direction of each segment, (R, S, W) components."""
+        return thrust_direction_rsw(self.thrust_pitch_deg, self.thrust_yaw_deg)
+
+    @property
+    def along_track(self) -> bool:
+        """Whether every segment thrusts along-track (all pitch and yaw angles zero)."""
+        return not any(self.thrust_pitch_deg) and not any(self.thrust_yaw_deg)
 
     @property
     def duration_s(self) -> float:

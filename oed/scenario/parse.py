@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import difflib
-import math
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -36,67 +34,9 @@ from oed.scenario.model import (
     Spacecraft,
     TruthSettings,
 )
+from oed.scenario.values import check_keys, get_table, integer, interval_list, number, number_list
 
 __all__ = ["scenario_from_dict"]
-
-
-def _num(value: Any, key: str, *, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{key}: expected a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ScenarioError(f"{key}: expected a finite number, got {value!r}")
-    if positive and v <= 0:
-        raise ScenarioError(f"{key}: expected a positive number, got {value!r}")
-    if nonneg and v < 0:
-        raise ScenarioError(f"{key}: expected a non-negative number, got {value!r}")
-    return v
-
-
-def _int(value: Any, key: str, *, minimum: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ScenarioError(f"{key}: expected an integer, got {value!r}")
-    if minimum is not None and value < minimum:
-        raise ScenarioError(f"{key}: expected an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
-def _interval_list(value: Any, key: str) -> tuple[tuple[float, float], ...]:
-    if not isinstance(value, (list, tuple)):
-        raise ScenarioError(f"{key}: expected a list of [start, end] pairs, got {value!r}")
-    out = []
-    for i, pair in enumerate(value):
-        if not isinstance(pair, (list, tuple)) or len(pair) != 2:
-            raise ScenarioError(f"{key}[{i}]: expected a [start, end] pair, got {pair!r}")
-        a = _num(pair[0], f"{key}[{i}][0]")
-        b = _num(pair[1], f"{key}[{i}][1]")
-        if not b > a:
-            raise ScenarioError(f"{key}[{i}]: end must be after start, got [{a}, {b}]")
-        out.append((a, b))
-    return tuple(out)
-
-
-def _check_keys(table: dict, allowed: set[str], where: str) -> None:
-    for key in table:
-        if key not in allowed:
-            close = difflib.get_close_matches(key, sorted(allowed), n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise ScenarioError(
-                f"unknown key '{where}{key}'{hint} (allowed in [{where.rstrip('.') or 'top level'}]: "
-                f"{', '.join(sorted(allowed))})"
-            )
-
-
-def _table(data: dict, name: str, *, required: bool) -> dict:
-    if name not in data:
-        if required:
-            raise ScenarioError(f"missing table [{name}]")
-        return {}
-    t = data[name]
-    if not isinstance(t, dict):
-        raise ScenarioError(f"[{name}]: expected a table, got {t!r}")
-    return t
-
 
 
 _TOP_KEYS = {"name", "orbit", "spacecraft", "maneuver", "measurements", "prior", "design", "inference", "truth"}
@@ -134,14 +74,14 @@ def _parse_epoch(value: Any) -> datetime:
 
 
 def _parse_orbit(t: dict) -> Orbit:
-    _check_keys(t, _ORBIT_KEYS, "orbit.")
+    check_keys(t, _ORBIT_KEYS, "orbit.")
     epoch = _parse_epoch(t.get("epoch", "2022-01-01T00:00:00Z"))
     if "inclination_deg" not in t:
         raise ScenarioError("orbit.inclination_deg: required")
-    inc = _num(t["inclination_deg"], "orbit.inclination_deg")
+    inc = number(t["inclination_deg"], "orbit.inclination_deg")
     if not 0.0 <= inc <= 180.0:
         raise ScenarioError(f"orbit.inclination_deg: expected 0..180 deg, got {inc}")
-    raan = _num(t.get("raan_deg", 0.0), "orbit.raan_deg")
+    raan = number(t.get("raan_deg", 0.0), "orbit.raan_deg")
     kepler = {"semi_major_axis_km", "eccentricity", "arg_perigee_deg", "mean_anomaly_deg"}
     if "altitude_km" in t:
         both = kepler & set(t)
@@ -150,9 +90,9 @@ def _parse_orbit(t: dict) -> Orbit:
                 f"orbit: give either altitude_km (circular) or Keplerian elements, not both "
                 f"(found altitude_km and {', '.join(sorted(both))})"
             )
-        alt = _num(t["altitude_km"], "orbit.altitude_km", positive=True)
+        alt = number(t["altitude_km"], "orbit.altitude_km", positive=True)
         a = R_EARTH_M + alt * 1e3
-        return Orbit(epoch, a, 0.0, inc, raan, 0.0, _num(t.get("arg_latitude_deg", 0.0), "orbit.arg_latitude_deg"))
+        return Orbit(epoch, a, 0.0, inc, raan, 0.0, number(t.get("arg_latitude_deg", 0.0), "orbit.arg_latitude_deg"))
     if "arg_latitude_deg" in t:
         raise ScenarioError("orbit.arg_latitude_deg: only valid with altitude_km (circular orbit)")
     missing = sorted(k for k in kepler if k not in t)
@@ -160,39 +100,40 @@ def _parse_orbit(t: dict) -> Orbit:
         raise ScenarioError(
             f"orbit: missing {', '.join(missing)} (give altitude_km for a circular orbit, or all Keplerian elements)"
         )
-    a = _num(t["semi_major_axis_km"], "orbit.semi_major_axis_km", positive=True) * 1e3
+    a = number(t["semi_major_axis_km"], "orbit.semi_major_axis_km", positive=True) * 1e3
     if a <= R_EARTH_M:
         raise ScenarioError(f"orbit.semi_major_axis_km: {a / 1e3} km is inside the Earth (R = {R_EARTH_M / 1e3} km)")
-    e = _num(t["eccentricity"], "orbit.eccentricity", nonneg=True)
+    e = number(t["eccentricity"], "orbit.eccentricity", nonneg=True)
     if e >= 1.0:
         raise ScenarioError(f"orbit.eccentricity: expected 0 <= e < 1, got {e}")
     if a * (1 - e) <= R_EARTH_M:
         raise ScenarioError(f"orbit: perigee radius {a * (1 - e) / 1e3:.1f} km is inside the Earth")
     return Orbit(
         epoch, a, e, inc, raan,
-        _num(t["arg_perigee_deg"], "orbit.arg_perigee_deg"),
-        _num(t["mean_anomaly_deg"], "orbit.mean_anomaly_deg"),
+        number(t["arg_perigee_deg"], "orbit.arg_perigee_deg"),
+        number(t["mean_anomaly_deg"], "orbit.mean_anomaly_deg"),
     )
 
 
 def _parse_spacecraft(t: dict) -> Spacecraft:
     keys = {f.name for f in dataclasses.fields(Spacecraft)}
-    _check_keys(t, keys, "spacecraft.")
+    check_keys(t, keys, "spacecraft.")
     vals = {}
     for k in keys:
         if k in t:
-            vals[k] = _num(t[k], f"spacecraft.{k}", positive=(k in ("mass_kg",)), nonneg=True)
+            vals[k] = number(t[k], f"spacecraft.{k}", positive=(k in ("mass_kg",)), nonneg=True)
     return Spacecraft(**vals)
 
 
 def _parse_maneuver(t: dict) -> Maneuver:
-    _check_keys(t, {"duration_h", "segments_h", "true_acceleration_um_s2", "estimate_drag"}, "maneuver.")
+    check_keys(t, {"duration_h", "segments_h", "true_acceleration_um_s2", "estimate_drag", "thrust_pitch_deg",
+                   "thrust_yaw_deg"}, "maneuver.")
     if "duration_h" not in t:
         raise ScenarioError("maneuver.duration_h: required")
-    T = _num(t["duration_h"], "maneuver.duration_h", positive=True)
+    T = number(t["duration_h"], "maneuver.duration_h", positive=True)
     if "segments_h" not in t:
         raise ScenarioError("maneuver.segments_h: required (a list of [start, end] thrust-on intervals in hours)")
-    segs = _interval_list(t["segments_h"], "maneuver.segments_h")
+    segs = interval_list(t["segments_h"], "maneuver.segments_h")
     if not segs:
         raise ScenarioError("maneuver.segments_h: at least one thrust segment is required")
     for i, (a, b) in enumerate(segs):
@@ -218,19 +159,18 @@ def _parse_maneuver(t: dict) -> Maneuver:
             )
     true_acc = None
     if "true_acceleration_um_s2" in t:
-        v = t["true_acceleration_um_s2"]
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            v = [v]
-        if not isinstance(v, (list, tuple)) or len(v) != len(segs):
-            raise ScenarioError(
-                f"maneuver.true_acceleration_um_s2: expected one value per segment ({len(segs)}), got {v!r}"
-            )
-        true_acc = tuple(_num(x, f"maneuver.true_acceleration_um_s2[{i}]") for i, x in enumerate(v))
-    return Maneuver(T, segs, true_acc, estimate_drag)
+        true_acc = number_list(t["true_acceleration_um_s2"], "maneuver.true_acceleration_um_s2", len(segs), "value")
+    angles = {}
+    for k in ("thrust_pitch_deg", "thrust_yaw_deg"):  # planned direction, oed.frames.thrust_direction_rsw
+        angles[k] = number_list(t.get(k, [0.0] * len(segs)), f"maneuver.{k}", len(segs), "angle in degrees")
+        for i, x in enumerate(angles[k]):
+            if abs(x) > 90.0:
+                raise ScenarioError(f"maneuver.{k}[{i}]: expected an angle in [-90, 90] deg, got {x:g}")
+    return Maneuver(T, segs, true_acc, estimate_drag, **angles)
 
 
 def _parse_measurements(t: dict, T_h: float) -> MeasurementPlan:
-    _check_keys(t, {"count", "interval_min", "times_s", "min_spacing_min", "sigma_m", "blackout_h"}, "measurements.")
+    check_keys(t, {"count", "interval_min", "times_s", "min_spacing_min", "sigma_m", "blackout_h"}, "measurements.")
     given = [k for k in ("count", "interval_min", "times_s") if k in t]
     if len(given) != 1:
         raise ScenarioError(
@@ -239,23 +179,23 @@ def _parse_measurements(t: dict, T_h: float) -> MeasurementPlan:
         )
     if "sigma_m" not in t:
         raise ScenarioError("measurements.sigma_m: required (1-sigma position noise per axis, m)")
-    sigma = _num(t["sigma_m"], "measurements.sigma_m", positive=True)
-    spacing = _num(t.get("min_spacing_min", 0.0), "measurements.min_spacing_min", nonneg=True)
+    sigma = number(t["sigma_m"], "measurements.sigma_m", positive=True)
+    spacing = number(t.get("min_spacing_min", 0.0), "measurements.min_spacing_min", nonneg=True)
     T = T_h * 3600.0
-    blackout = _interval_list(t.get("blackout_h", []), "measurements.blackout_h")
+    blackout = interval_list(t.get("blackout_h", []), "measurements.blackout_h")
     for i, (a, b) in enumerate(blackout):
         if a < 0 or b > T_h:
             raise ScenarioError(f"measurements.blackout_h[{i}]: [{a}, {b}] h lies outside [0, {T_h}] h")
     count = interval = times = None
     if "count" in t:
-        count = _int(t["count"], "measurements.count", minimum=2)
+        count = integer(t["count"], "measurements.count", minimum=2)
         if (count - 1) * spacing * 60.0 > T * (1 + 1e-12):
             raise ScenarioError(
                 f"measurements.count: {count} measurements at least {spacing} min apart need "
                 f"{(count - 1) * spacing / 60.0:.3f} h, longer than maneuver.duration_h = {T_h} h"
             )
     elif "interval_min" in t:
-        interval = _num(t["interval_min"], "measurements.interval_min", positive=True)
+        interval = number(t["interval_min"], "measurements.interval_min", positive=True)
         if interval * 60.0 > T:
             raise ScenarioError(f"measurements.interval_min: {interval} min is longer than the period {T_h} h")
         if interval < spacing:
@@ -266,7 +206,7 @@ def _parse_measurements(t: dict, T_h: float) -> MeasurementPlan:
         raw = t["times_s"]
         if not isinstance(raw, (list, tuple)) or len(raw) < 2:
             raise ScenarioError(f"measurements.times_s: expected a list of at least 2 times in seconds, got {raw!r}")
-        times = tuple(_num(x, f"measurements.times_s[{i}]") for i, x in enumerate(raw))
+        times = tuple(number(x, f"measurements.times_s[{i}]") for i, x in enumerate(raw))
         arr = check_times(times, "measurements.times_s", min_count=2, duration_s=T, error=ScenarioError)
         gaps = np.diff(arr)
         low = np.nonzero(gaps < spacing * 60.0 - 1e-9)[0]
@@ -281,15 +221,15 @@ def _parse_measurements(t: dict, T_h: float) -> MeasurementPlan:
 
 def _parse_prior(t: dict) -> Prior:
     keys = {f.name for f in dataclasses.fields(Prior)}
-    _check_keys(t, keys, "prior.")
-    return Prior(**{k: _num(t[k], f"prior.{k}", positive=True) for k in keys if k in t})
+    check_keys(t, keys, "prior.")
+    return Prior(**{k: number(t[k], f"prior.{k}", positive=True) for k in keys if k in t})
 
 
 def _parse_simple(t: dict, cls, where: str):
     """Parse a table into a dataclass whose fields are numbers, ints, bools, strings or
     tuples of those, checking each value against the field's default type."""
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    _check_keys(t, set(fields), f"{where}.")
+    check_keys(t, set(fields), f"{where}.")
     defaults = cls()
     vals = {}
     for k, v in t.items():
@@ -300,9 +240,9 @@ def _parse_simple(t: dict, cls, where: str):
                 raise ScenarioError(f"{key}: expected true or false, got {v!r}")
             vals[k] = v
         elif isinstance(d, int):
-            vals[k] = _int(v, key, minimum=0)
+            vals[k] = integer(v, key, minimum=0)
         elif isinstance(d, float):
-            vals[k] = _num(v, key, positive=True)
+            vals[k] = number(v, key, positive=True)
         elif isinstance(d, str):
             if not isinstance(v, str):
                 raise ScenarioError(f"{key}: expected a string, got {v!r}")
@@ -317,14 +257,14 @@ def _parse_simple(t: dict, cls, where: str):
             else:
                 if len(v) != len(d):
                     raise ScenarioError(f"{key}: expected {len(d)} numbers, got {v!r}")
-                vals[k] = tuple(_num(x, f"{key}[{i}]") for i, x in enumerate(v))
+                vals[k] = tuple(number(x, f"{key}[{i}]") for i, x in enumerate(v))
         elif d is None:
             if k in ("parameters", "third_body"):
                 if not isinstance(v, (list, tuple)) or not all(isinstance(x, str) for x in v):
                     raise ScenarioError(f"{key}: expected a list of names, got {v!r}")
                 vals[k] = tuple(v)
             else:
-                vals[k] = _num(v, key, positive=True)
+                vals[k] = number(v, key, positive=True)
         else:  # pragma: no cover - programming error
             raise TypeError(f"unsupported field {key}")
     return cls(**vals)
@@ -339,16 +279,16 @@ def _parse_gp_bands(v) -> tuple:
         key = f"inference.gp_bands[{i}]"
         if not isinstance(b, dict):
             raise ScenarioError(f"{key}: expected a table with frequency_cpr, length_s, scale_um_s2, got {b!r}")
-        _check_keys(b, {"frequency_cpr", "length_s", "scale_um_s2"}, f"{key}.")
+        check_keys(b, {"frequency_cpr", "length_s", "scale_um_s2"}, f"{key}.")
         for k in ("frequency_cpr", "length_s", "scale_um_s2"):
             if k not in b:
                 raise ScenarioError(f"{key}: missing {k}")
-        f = _num(b["frequency_cpr"], f"{key}.frequency_cpr", nonneg=True)
-        L = _num(b["length_s"], f"{key}.length_s", positive=True)
+        f = number(b["frequency_cpr"], f"{key}.frequency_cpr", nonneg=True)
+        L = number(b["length_s"], f"{key}.length_s", positive=True)
         sc = b["scale_um_s2"]
         if not isinstance(sc, (list, tuple)) or len(sc) != 3:
             raise ScenarioError(f"{key}.scale_um_s2: expected 3 numbers (radial, along-track, cross-track), got {sc!r}")
-        scales = tuple(_num(x, f"{key}.scale_um_s2[{j}]", nonneg=True) for j, x in enumerate(sc))
+        scales = tuple(number(x, f"{key}.scale_um_s2[{j}]", nonneg=True) for j, x in enumerate(sc))
         out.append((float(f), float(L), scales))
     return tuple(out)
 
@@ -388,24 +328,24 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     """
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: expected a TOML table at top level")
-    _check_keys(data, _TOP_KEYS, "")
+    check_keys(data, _TOP_KEYS, "")
     name = data.get("name", Path(source).stem if source != "<dict>" else "scenario")
     if not isinstance(name, str) or not name:
         raise ScenarioError(f"name: expected a non-empty string, got {name!r}")
-    orbit = _parse_orbit(_table(data, "orbit", required=True))
-    spacecraft = _parse_spacecraft(_table(data, "spacecraft", required=False))
-    maneuver = _parse_maneuver(_table(data, "maneuver", required=True))
-    measurements = _parse_measurements(_table(data, "measurements", required=True), maneuver.duration_h)
-    prior = _parse_prior(_table(data, "prior", required=False))
+    orbit = _parse_orbit(get_table(data, "orbit", required=True))
+    spacecraft = _parse_spacecraft(get_table(data, "spacecraft", required=False))
+    maneuver = _parse_maneuver(get_table(data, "maneuver", required=True))
+    measurements = _parse_measurements(get_table(data, "measurements", required=True), maneuver.duration_h)
+    prior = _parse_prior(get_table(data, "prior", required=False))
     params = design_parameters(maneuver.n_segments, maneuver.estimate_drag).names
-    design = _parse_design(_table(data, "design", required=False), params)
-    inf_table = dict(_table(data, "inference", required=False))
+    design = _parse_design(get_table(data, "design", required=False), params)
+    inf_table = dict(get_table(data, "inference", required=False))
     bands = _parse_gp_bands(inf_table.pop("gp_bands", []))
     inference = dataclasses.replace(_parse_simple(inf_table, InferenceSettings, "inference"), gp_bands=bands)
     if len(inference.gp_kernel) != 3 or any(k not in ("eq", "deq") for k in inference.gp_kernel):
         raise ScenarioError(f"inference.gp_kernel: expected three of 'eq', 'deq' (radial, along-track, "
                             f"cross-track), got {list(inference.gp_kernel)}")
-    truth = _parse_simple(_table(data, "truth", required=False), TruthSettings, "truth")
+    truth = _parse_simple(get_table(data, "truth", required=False), TruthSettings, "truth")
     for body in truth.third_body:
         if body not in ("sun", "moon"):
             raise ScenarioError(f"truth.third_body: expected 'sun' and/or 'moon', got {body!r}")

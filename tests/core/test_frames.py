@@ -58,3 +58,25 @@ def test_epoch_and_initial_state(seed000):
     assert np.linalg.norm(x[:3]) == pytest.approx(s.orbit.semi_major_axis_m, rel=1e-3)
     with pytest.raises(ValueError, match="epoch"):
         brahe_epoch(s.orbit.epoch.replace(tzinfo=None))
+
+
+def test_thrust_frame_rows_are_the_direction_and_its_derivatives():
+    """thrust_frame_rsw: rows u, du/dp, du/dy (central differences of
+    thrust_direction_rsw); the exact pitch / yaw compositions its docstring states."""
+    from oed.frames import thrust_direction_rsw, thrust_frame_rsw
+
+    p, y = np.array([0.0, 30.0, -60.0, 15.0]), np.array([0.0, 10.0, 45.0, -90.0])
+    F = thrust_frame_rsw(p, y)
+    np.testing.assert_allclose(np.linalg.norm(F[:, 0], axis=1), 1.0, rtol=0, atol=1e-15)
+    d = 1e-4  # deg
+    for row, (dp, dy) in ((1, (d, 0.0)), (2, (0.0, d))):
+        fd = (thrust_direction_rsw(p + dp, y + dy) - thrust_direction_rsw(p - dp, y - dy)) / (2 * np.radians(d))
+        np.testing.assert_allclose(F[:, row], fd, rtol=0, atol=1e-9)
+    a = np.radians(7.0)
+    u, up, uy = F[:, 0], F[:, 1], F[:, 2]
+    inplane = u * [1.0, 1.0, 0.0]
+    np.testing.assert_allclose(u + np.sin(a) * up + (np.cos(a) - 1) * inplane, thrust_direction_rsw(p + 7.0, y),
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(np.cos(a) * u + np.sin(a) * uy, thrust_direction_rsw(p, y + 7.0), rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="pitch_deg, yaw_deg"):
+        thrust_direction_rsw([0.0, 1.0], [0.0])

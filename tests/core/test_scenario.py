@@ -1,6 +1,7 @@
 """The scenario file: the issue's keys accepted as written, and every bad input a clear
 error naming the input."""
 
+import dataclasses
 import textwrap
 
 import numpy as np
@@ -211,3 +212,34 @@ def test_test_arc_factory(make_scenario, seed000, short_arc):
         make_scenario("single-segment", **{"prior.drag_sigma_um_s2": None})
     with pytest.raises(ScenarioError, match="did you mean 'duration_h'"):
         make_scenario("seed000-example", **{"maneuver.duration": 3.0})
+
+
+def test_thrust_direction_keys(make_scenario):
+    """maneuver.thrust_pitch_deg / thrust_yaw_deg: one angle per segment, |angle| <= 90,
+    default along-track; Maneuver.thrust_direction_rsw is u = [cos y sin p, cos y cos p,
+    sin y] (re-derived here)."""
+    two = {"maneuver.segments_h": [[0.0, 1.0], [1.5, 2.5]], "maneuver.true_acceleration_um_s2": [25.0, 20.0]}
+    m = make_scenario(**two).maneuver
+    assert m.thrust_pitch_deg == (0.0, 0.0) and m.thrust_yaw_deg == (0.0, 0.0) and m.along_track
+    np.testing.assert_array_equal(m.thrust_direction_rsw, [[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    m = make_scenario(**two, **{"maneuver.thrust_pitch_deg": [30.0, -90.0], "maneuver.thrust_yaw_deg": [10.0, 0]}
+                      ).maneuver
+    p, y = np.radians([30.0, -90.0]), np.radians([10.0, 0.0])
+    np.testing.assert_allclose(m.thrust_direction_rsw,
+                               np.c_[np.cos(y) * np.sin(p), np.cos(y) * np.cos(p), np.sin(y)], rtol=0, atol=1e-15)
+    assert not m.along_track and m.thrust_pitch_deg == (30.0, -90.0)
+    bad = [
+        ({"maneuver.thrust_pitch_deg": [30.0]}, r"^maneuver.thrust_pitch_deg: expected one angle in degrees per "
+                                                r"segment \(2\), got \[30.0\]"),
+        ({"maneuver.thrust_yaw_deg": [0.0, 95.0]}, r"^maneuver.thrust_yaw_deg\[1\]: expected an angle in \[-90, 90\] "
+                                                   r"deg, got 95$"),
+        ({"maneuver.thrust_pitch_deg": [-90.5, 0.0]}, r"^maneuver.thrust_pitch_deg\[0\]: .*got -90.5$"),
+        ({"maneuver.thrust_pitch_deg": [0.0, float("nan")]}, r"^maneuver.thrust_pitch_deg\[1\]: expected a finite"),
+        ({"maneuver.thrust_yaw_deg": [0.0, "10"]}, r"^maneuver.thrust_yaw_deg\[1\]: expected a number"),
+        ({"maneuver.thrust_pich_deg": [0.0, 0.0]}, "did you mean 'thrust_pitch_deg'"),
+    ]
+    for override, message in bad:
+        with pytest.raises(ScenarioError, match=message):
+            make_scenario(**two, **override)
+    with pytest.raises(ScenarioError, match=r"^maneuver.thrust_yaw_deg: expected one angle per segment \(2\), got 1"):
+        dataclasses.replace(m, thrust_yaw_deg=(1.0,))
