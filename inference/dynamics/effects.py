@@ -42,7 +42,6 @@ from inference.dynamics.ephemerides import (
     shadow_fraction_sx,
     third_body_tidal_sx,
 )
-from oed.constants import UM_S2
 from oed.parameters import Parameter, ParameterSet
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -111,17 +110,24 @@ def accel_drag_variation(ctx: ForceContext, theta):
 
 
 def accel_thrust_misalignment_radial(ctx: ForceContext, theta):
-    """In-plane pointing error theta = [pitch (deg)] toward radial: the thrust a_k S becomes
-    ``a_k (sin p R + cos p S)`` (the truth's ``thrust_pitch_deg``); first order: a_k p R."""
+    """In-plane pointing error theta = [pitch (deg)] relative to the planned direction: the
+    pitch p_k of every segment becomes p_k + p (the truth's ``thrust_pitch_deg``), exactly
+    ``a_k u(p_k + p, y_k) = a_k (u_k + sin p du_k/dp + (cos p - 1) [u_R, u_S, 0]_k)``
+    (:func:`oed.frames.thrust_frame_rsw`); along-track ``a_k (sin p R + cos p S)``, first
+    order a_k p R."""
     p = theta[0] * DEG
-    return ctx.thrust_m_s2 * (ca.sin(p) * ctx.R + (ca.cos(p) - 1.0) * ctx.S)
+    w = ctx.segment_accel_um_s2 * ctx.thrust_on
+    c = ctx.thrust_rsw_um_s2(w)
+    return ctx.rsw_m_s2(ca.sin(p) * ctx.thrust_rsw_um_s2(w, 1) + (ca.cos(p) - 1.0) * ca.vertcat(c[0], c[1], 0.0))
 
 
 def accel_thrust_misalignment_crosstrack(ctx: ForceContext, theta):
-    """Out-of-plane pointing error theta = [yaw (deg)] toward the orbit normal:
-    ``a_k (sin y W + cos y S)`` (the truth's ``thrust_yaw_deg``); first order: a_k y W."""
+    """Out-of-plane pointing error theta = [yaw (deg)] relative to the planned direction:
+    the yaw y_k becomes y_k + y (the truth's ``thrust_yaw_deg``), exactly ``a_k (cos y u_k
+    + sin y du_k/dy)``; along-track ``a_k (sin y W + cos y S)``, first order a_k y W."""
     y = theta[0] * DEG
-    return ctx.thrust_m_s2 * (ca.sin(y) * ctx.W + (ca.cos(y) - 1.0) * ctx.S)
+    w = ctx.segment_accel_um_s2 * ctx.thrust_on
+    return ctx.rsw_m_s2(ca.sin(y) * ctx.thrust_rsw_um_s2(w, 2)) + (ca.cos(y) - 1.0) * ctx.thrust_eci_m_s2
 
 
 TIMING_SMOOTHING_S = 20.0
@@ -140,7 +146,7 @@ def accel_thrust_timing_offset(ctx: ForceContext, theta):
     [dt_s, dt_e], s; negative = earlier).  Exact in the shift, not an impulse: the thrust
     of segment k gains the window between its planned and its actual switch,
 
-        a_k [H(dt_e - tau_e) - H(-tau_e)] - a_k [H(tau_s) - H(tau_s - dt_s)]   (along S),
+        a_k [H(dt_e - tau_e) - H(-tau_e)] - a_k [H(tau_s) - H(tau_s - dt_s)]   (along u_k),
 
     with tau the time since the planned switch and H the smoothed step
     :func:`smooth_step` (zero at theta = 0, as every effect).  The refit is then a
@@ -148,14 +154,14 @@ def accel_thrust_timing_offset(ctx: ForceContext, theta):
     long is recovered, not just its first-order impulse."""
     te, ts = ctx.since_end_s, ctx.since_start_s
     w = smooth_step(theta[1] - te) - smooth_step(-te) - (smooth_step(ts) - smooth_step(ts - theta[0]))
-    return (UM_S2 * ca.dot(ctx.segment_accel_um_s2, w)) * ctx.S
+    return ctx.rsw_m_s2(ctx.thrust_rsw_um_s2(ctx.segment_accel_um_s2 * w))
 
 
 def accel_thrust_drift(ctx: ForceContext, theta):
     """Thrust changing linearly over each segment, ``a_k (1 + d (tau - 1/2))``, tau the
     elapsed fraction of the segment (a_k stays the segment mean); theta = [d] (relative
     change over the segment)."""
-    return ctx.thrust_m_s2 * theta[0] * (ctx.segment_fraction - 0.5) * ctx.S
+    return theta[0] * (ctx.segment_fraction - 0.5) * ctx.thrust_eci_m_s2
 
 
 def accel_mass_depletion(ctx: ForceContext, theta):
@@ -164,7 +170,7 @@ def accel_mass_depletion(ctx: ForceContext, theta):
     is a linear increase and aliases with ``thrust_drift`` (they differ in the mean and in
     the curvature only)."""
     q = theta[0] / 3600.0
-    return ctx.thrust_m_s2 * (1.0 / (1.0 - q * ctx.firing_time_s) - 1.0) * ctx.S
+    return (1.0 / (1.0 - q * ctx.firing_time_s) - 1.0) * ctx.thrust_eci_m_s2
 
 
 def accel_empirical_1cpr(ctx: ForceContext, theta):
@@ -180,7 +186,7 @@ def accel_empirical_1cpr(ctx: ForceContext, theta):
     aR = theta[0] * cu + theta[1] * su
     aS = theta[2] * cu + theta[3] * su
     aW = theta[4] * cu + theta[5] * su
-    return UM_S2 * (aR * ctx.R + aS * ctx.S + aW * ctx.W)
+    return ctx.rsw_m_s2([aR, aS, aW])
 
 
 def measure_bias(position_m, theta):

@@ -21,8 +21,10 @@ parameters in the units of their names.  The base terms (:data:`BASE_FORCES`):
   :mod:`inference.dynamics.step`);
 * ``drag``, theta = [a_d (um/s^2)]: ``-a_d v_rel/|v_rel|``, ``v_rel = v - omega_E x r``
   (the atmosphere co-rotates, seed 000 Section 4);
-* ``thrust``, theta = [a_1..a_n (um/s^2)]: ``(sum_k on_k a_k) S_hat``,
-  ``S_hat = h_hat x r_hat``, ``h = r x v`` (seed 000 Eq. 11; known on/off times);
+* ``thrust``, theta = [a_1..a_n (um/s^2)]: ``sum_k on_k a_k u_k``, ``u_k = u_R R_hat +
+  u_S S_hat + u_W W_hat`` the planned direction of segment k
+  (:func:`oed.frames.thrust_direction_rsw`; ``u_k = S_hat = h_hat x r_hat``, ``h = r x v``,
+  for along-track thrust, seed 000 Eq. 11; known on/off times);
 * ``process_noise``, theta = [n_R, n_S, n_W] (um/s^2): ``[R_hat S_hat W_hat] n_rsw``, the
   noise n(t) of Eq. 9 given in RSW (seed 000 Section 5).
 
@@ -101,6 +103,9 @@ class ForceContext:
             this stage as the integrator holds it, or ``None``: evaluate the full field here.
         harmonics_m_s2: the degree N+1..M part (the ``gravity_harmonics`` candidate).
         thrust_on: (n_segments) 1 where a thrust segment is on over the step, else 0.
+        thrust_frame: ``(9, n_segments)``, column k = RSW ``[u_k, du_k/dp, du_k/dy]`` of
+            segment k (:func:`oed.frames.thrust_frame_rsw`); the ensemble step, which has
+            no segments, passes its step's thrust vector as ``u`` of one unit segment.
         drag_um_s2: the base model's drag magnitude a_d (um/s^2).
         segment_accel_um_s2: (n_segments) the base model's thrust magnitudes a_k (um/s^2).
         segment_fraction: elapsed fraction tau in [0, 1] of the active thrust segment.
@@ -111,8 +116,9 @@ class ForceContext:
         duration_s: arc length T (s, for normalised time trends).
 
     Derived (computed on first use): ``R, S, W`` (RSW basis), ``omega_eci``, ``r_sun``,
-    ``r_moon`` (m), ``thrust_m_s2`` (the along-track thrust magnitude, m/s^2) and
-    ``drag_m_s2`` (the base drag vector, m/s^2).
+    ``r_moon`` (m), ``thrust_eci_m_s2`` (the base thrust vector, m/s^2) and
+    ``drag_m_s2`` (the base drag vector, m/s^2); :meth:`thrust_rsw_um_s2` and
+    :meth:`rsw_m_s2` combine per-segment weights with the thrust frame.
     """
 
     r: object
@@ -123,6 +129,7 @@ class ForceContext:
     gravity_rest_m_s2: object = None
     harmonics_m_s2: object = None
     thrust_on: object = 0.0
+    thrust_frame: object = None
     drag_um_s2: object = 0.0
     segment_accel_um_s2: object = 0.0
     segment_fraction: object = 0.0
@@ -161,9 +168,19 @@ class ForceContext:
     def r_moon(self):
         return moon_position_sx(self.T_tt_centuries)
 
+    def rsw_m_s2(self, c_um_s2):
+        """The inertial vector ``UM_S2 (c_R R_hat + c_S S_hat + c_W W_hat)`` (m/s^2) of RSW
+        components ``c`` (um/s^2)."""
+        return UM_S2 * (c_um_s2[0] * self.R + c_um_s2[1] * self.S + c_um_s2[2] * self.W)
+
+    def thrust_rsw_um_s2(self, weights_um_s2, row: int = 0):
+        """``sum_k w_k f_k`` (RSW, um/s^2) with ``f_k`` row ``row`` of segment k's thrust
+        frame (0: the direction u_k, 1: du_k/dp, 2: du_k/dy)."""
+        return ca.mtimes(self.thrust_frame[3 * row:3 * row + 3, :], weights_um_s2)
+
     @cached_property
-    def thrust_m_s2(self):
-        return UM_S2 * ca.dot(self.segment_accel_um_s2, self.thrust_on)
+    def thrust_eci_m_s2(self):
+        return accel_thrust(self, self.segment_accel_um_s2)
 
     @cached_property
     def drag_m_s2(self):
@@ -186,15 +203,16 @@ def accel_drag(ctx: ForceContext, theta):
 
 
 def accel_thrust(ctx: ForceContext, theta):
-    """Along-track thrust ``(sum_k on_k a_k) S_hat`` (seed 000 Eq. 11); theta = [a_1..a_n]
-    (um/s^2), one per segment, ``on_k = ctx.thrust_on[k]``."""
-    return (UM_S2 * ca.dot(theta, ctx.thrust_on)) * ctx.S
+    """Thrust ``sum_k on_k a_k u_k`` along each segment's planned direction u_k (the RSW
+    unit vector of ``ctx.thrust_frame``; ``S_hat`` along-track, seed 000 Eq. 11); theta =
+    [a_1..a_n] (um/s^2), one per segment, ``on_k = ctx.thrust_on[k]``."""
+    return ctx.rsw_m_s2(ctx.thrust_rsw_um_s2(theta * ctx.thrust_on))
 
 
 def accel_process_noise(ctx: ForceContext, theta):
     """Process noise ``n(t)`` of Eq. 9 given in RSW, ``n_R R_hat + n_S S_hat + n_W W_hat``;
     theta = [n_R, n_S, n_W] (um/s^2)."""
-    return UM_S2 * (theta[0] * ctx.R + theta[1] * ctx.S + theta[2] * ctx.W)
+    return ctx.rsw_m_s2(theta)
 
 
 @dataclass(frozen=True)

@@ -109,8 +109,9 @@ class Linearization(OrbitModel):
 
     # ------------------------------------------------------------------ set-up
     def _step_inputs(self) -> list:
-        """The per-step inputs ``h, t, on, frac0, frac_rate, fire0, fire_rate, since_start,
-        since_end`` of the step (thrust bookkeeping of the candidate effects)."""
+        """The per-step inputs ``h, t, on, thrust_frame, frac0, frac_rate, fire0, fire_rate,
+        since_start, since_end`` of the step (the planned thrust directions, constant over the
+        arc, and the thrust bookkeeping of the candidate effects)."""
         g = self.grid
         seg = self.scenario.maneuver.segments_s
         t0 = g.nodes_s[:-1]
@@ -129,8 +130,8 @@ class Linearization(OrbitModel):
         # the start shift has no effect on it (and a zero sensitivity column)
         pstart = np.stack([t0 - (a if a > 1e-6 else -NO_SWITCH_S) for a, _ in seg], axis=1)
         pend = np.stack([t0 - b for _, b in seg], axis=1)
-        return [ca.DM(h[None, :]), ca.DM(t0[None, :]), ca.DM(on.T), ca.DM(frac0[None, :]),
-                ca.DM(rate[None, :]), ca.DM(fire0[None, :]), ca.DM(any_on[None, :]),
+        return [ca.DM(h[None, :]), ca.DM(t0[None, :]), ca.DM(on.T), ca.DM(self.thrust_frame.reshape(-1)),
+                ca.DM(frac0[None, :]), ca.DM(rate[None, :]), ca.DM(fire0[None, :]), ca.DM(any_on[None, :]),
                 ca.DM(pstart.T), ca.DM(pend.T)]
 
     def _measurement_functions(self) -> dict:

@@ -27,7 +27,7 @@ from inference.dynamics.codegen import compiler_ready
 from inference.dynamics.gravity import _check_degree
 from inference.dynamics.grid import DEFAULT_STEP_S, integration_grid
 from inference.dynamics.step import GRAVITY_MODES, METHODS
-from oed.frames import EarthRotation, brahe_epoch, initial_state_eci
+from oed.frames import EarthRotation, brahe_epoch, initial_state_eci, thrust_frame_rsw
 from oed.measurements import check_times
 from oed.parameters import ParameterSet, model_parameters
 
@@ -58,8 +58,12 @@ class OrbitModel:
     Attributes:
         measurement_times_s: (m,) the times; ``grid``; ``n_segments``; ``rotation``
             (:class:`oed.frames.EarthRotation`); ``frame`` its
-            :attr:`~oed.frames.EarthRotation.frame_vector`; ``compiled`` whether the step
-            is compiled (False when asked for but no compiler is usable).
+            :attr:`~oed.frames.EarthRotation.frame_vector`; ``thrust_frame`` (n, 3, 3) the
+            planned thrust direction of each segment and its derivatives,
+            :func:`oed.frames.thrust_frame_rsw` of the scenario's ``thrust_pitch_deg`` /
+            ``thrust_yaw_deg`` (row 0, ``u``, = ``maneuver.thrust_direction_rsw``);
+            ``compiled`` whether the step is compiled (False when asked for but no compiler
+            is usable).
     """
 
     def __init__(self, scenario, measurement_times_s, degree=None, step_s=None, method: str = "dop853",
@@ -80,6 +84,7 @@ class OrbitModel:
         self.n_segments = scenario.maneuver.n_segments
         self.rotation = EarthRotation.from_epoch(scenario.orbit.epoch)
         self.frame = self.rotation.frame_vector
+        self.thrust_frame = thrust_frame_rsw(scenario.maneuver.thrust_pitch_deg, scenario.maneuver.thrust_yaw_deg)
         self.compiled = bool(compiled) and compiler_ready()
 
     # ------------------------------------------------------------------ parameters

@@ -3,7 +3,8 @@ parameter vector and return the inertial positions at the measurement times, for
 ensemble at once.
 
 The parameter vector, grid and frame are those of :class:`inference.dynamics.orbit_model.OrbitModel`
-(psi = initial GCRF state, drag, one thrust per segment; grid nodes at every measurement
+(psi = initial GCRF state, drag, one thrust magnitude per segment, along the segment's
+planned direction ``maneuver.thrust_direction_rsw``; grid nodes at every measurement
 time and thrust switch, steps <= ``step_s``).  The step is
 :func:`inference.dynamics.step.rk_step_function` (default DOP853 at <= 60 s with the
 ``gauss2`` split gravity), the same discrete map the linearisation
@@ -91,6 +92,7 @@ class ForwardModel(OrbitModel):
             ca.DM(self.grid.step_s[None, :]),
             ca.DM(self.grid.nodes_s[None, :-1]),
             ca.DM(self.grid.thrust_on.T),
+            ca.DM(self.thrust_frame[:, 0].T),
             ca.DM(self.frame),
         ]
         self.backend = backend if self.compiled else "casadi"
@@ -104,7 +106,8 @@ class ForwardModel(OrbitModel):
             from inference.dynamics.simd import SimdPropagator
 
             self._simd = SimdPropagator(self._step, f"thrust_oed_simd{simd_width}_{self._tag()}", self.grid,
-                                        self.frame, width=simd_width, threads=threads, verbose=verbose)
+                                        self.frame, self.thrust_frame[:, 0], width=simd_width, threads=threads,
+                                        verbose=verbose)
             self.library_path, self.compiled_now = self._simd.library_path, self._simd.compiled_now
         elif self.compiled:
             (member, traj), self.library_path, self.compiled_now = compile_functions(
@@ -126,14 +129,15 @@ class ForwardModel(OrbitModel):
         h = ca.MX.sym("h_s", 1, K)
         t = ca.MX.sym("t_s", 1, K)
         on = ca.MX.sym("thrust_on", self.n_segments, K)
+        direction = ca.MX.sym("thrust_direction_rsw", 3, self.n_segments)
         frame = ca.MX.sym("frame", FRAME_SIZE)
-        thrust = ca.mtimes(psi[7:].T, on)  # (1, K) um/s^2
+        thrust = ca.mtimes(direction, ca.repmat(psi[7:], 1, K) * on)  # (3, K) RSW um/s^2
         acc = step.mapaccum("rk_steps", K)
         X = acc(psi[0:6], h, t, thrust, psi[6], noise, frame)
         traj = ca.horzcat(psi[0:6], X)
         pos = traj[0:3, [int(i) for i in self.grid.measurement_index]]
-        args = [psi, noise, h, t, on, frame]
-        names = ["psi", "noise_rsw_um_s2", "h_s", "t_s", "thrust_on", "frame"]
+        args = [psi, noise, h, t, on, direction, frame]
+        names = ["psi", "noise_rsw_um_s2", "h_s", "t_s", "thrust_on", "thrust_direction_rsw", "frame"]
         tag = self._tag()
         member = ca.Function(f"member_{tag}", args, [pos], names, ["positions_m"])
         trajf = ca.Function(f"trajectory_{tag}", args, [traj], names, ["states"])
@@ -159,7 +163,7 @@ class ForwardModel(OrbitModel):
     def _mapped(self, n: int, shared_noise: bool):
         key = (n, shared_noise)
         if key not in self._maps:
-            reduce_in = ([1] if shared_noise else []) + [2, 3, 4, 5]
+            reduce_in = ([1] if shared_noise else []) + [2, 3, 4, 5, 6]
             self._maps[key] = self._member.map(
                 f"ensemble_{n}", "thread", n, reduce_in, [], {"max_num_threads": self.threads})
         return self._maps[key]

@@ -34,24 +34,24 @@ _DRIVER = r"""
 CASADI_SYMBOL_EXPORT int traj_simd(int K, int ngroups, const int* rec_slot,
     const double* x0, const double* drag, const double* thrust, const double* noise,
     const double* h, const double* t, const double* frame, int nframe, double* out, int nrec) {
-  /* x0: groups x 6 x W; drag: groups x W; thrust: groups x K x W; noise: groups x K x 3 x W;
+  /* x0: groups x 6 x W; drag: groups x W; thrust, noise: groups x K x 3 x W (RSW);
      h, t: K; frame: nframe; out: groups x nrec x 3 x W; rec_slot: K+1 (-1: not recorded) */
   vreal fr[64];
   if (nframe > 64) return 1;
   for (int i = 0; i < nframe; ++i) fr[i] = VB(frame[i]);
   for (int g = 0; g < ngroups; ++g) {
-    vreal x[6], xn[6], hv, tv, thr, dr, nz[3];
+    vreal x[6], xn[6], hv, tv, thr[3], dr, nz[3];
     for (int i = 0; i < 6; ++i) x[i] = *(const vreal_u*)(x0 + ((size_t)g * 6 + i) * W);
     dr = *(const vreal_u*)(drag + (size_t)g * W);
     double* og = out + (size_t)g * nrec * 3 * W;
     if (rec_slot[0] >= 0)
       for (int i = 0; i < 3; ++i) *(vreal_u*)(og + ((size_t)rec_slot[0] * 3 + i) * W) = x[i];
-    const vreal* arg[7] = {x, &hv, &tv, &thr, &dr, nz, fr};
+    const vreal* arg[7] = {x, &hv, &tv, thr, &dr, nz, fr};
     vreal* res[1] = {xn};
     for (int k = 0; k < K; ++k) {
       hv = VB(h[k]);
       tv = VB(t[k]);
-      thr = *(const vreal_u*)(thrust + ((size_t)g * K + k) * W);
+      for (int i = 0; i < 3; ++i) thr[i] = *(const vreal_u*)(thrust + (((size_t)g * K + k) * 3 + i) * W);
       for (int i = 0; i < 3; ++i) nz[i] = *(const vreal_u*)(noise + (((size_t)g * K + k) * 3 + i) * W);
       casadi_f0(arg, res, 0, 0, 0);
       for (int i = 0; i < 6; ++i) x[i] = xn[i];
@@ -135,12 +135,15 @@ class SimdPropagator:
         name: library base name (C identifier).
         grid: :class:`inference.dynamics.grid.IntegrationGrid`.
         frame: :attr:`oed.frames.EarthRotation.frame_vector`.
+        thrust_direction_rsw: ``(n_seg, 3)`` planned unit thrust direction of each segment
+            (``maneuver.thrust_direction_rsw``).
         width: members per SIMD vector.
         threads: Python threads over member groups.
         verbose: print when compiling.
     """
 
-    def __init__(self, step, name: str, grid, frame, width: int = 4, threads: int = 2, verbose: bool = False):
+    def __init__(self, step, name: str, grid, frame, thrust_direction_rsw, width: int = 4, threads: int = 2,
+                 verbose: bool = False):
         self.width = width
         self.threads = threads
         self.library_path, self.compiled_now = compile_source(name, simd_source(step, width), verbose=verbose)
@@ -158,6 +161,7 @@ class SimdPropagator:
         self._h = np.ascontiguousarray(grid.step_s, dtype=float)
         self._t = np.ascontiguousarray(grid.nodes_s[:-1], dtype=float)
         self._on = np.asarray(grid.thrust_on, dtype=float)
+        self._direction = np.asarray(thrust_direction_rsw, dtype=float).reshape(self._on.shape[1], 3)
         self._frame = np.ascontiguousarray(frame, dtype=float)
 
     def propagate(self, psi: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
@@ -169,7 +173,9 @@ class SimdPropagator:
         ps = np.concatenate([psi, np.repeat(psi[-1:], pad, axis=0)]) if pad else psi
         x0 = np.ascontiguousarray(ps[:, :6].reshape(G, W, 6).transpose(0, 2, 1))
         drag = np.ascontiguousarray(ps[:, 6].reshape(G, W))
-        thrust = np.ascontiguousarray((self._on @ ps[:, 7:].T).T.reshape(G, W, K).transpose(0, 2, 1))
+        # RSW thrust of each member and step, sum_k on_k a_k u_k (um/s^2)
+        thrust = np.einsum("ks,ns,sj->nkj", self._on, ps[:, 7:], self._direction)
+        thrust = np.ascontiguousarray(thrust.reshape(G, W, K, 3).transpose(0, 2, 3, 1))
         if noise is None:
             nz = np.zeros((G, K, 3, W))
         else:
@@ -182,7 +188,7 @@ class SimdPropagator:
             if b <= a:
                 return
             rc = self._f(K, b - a, self._rec.ctypes.data_as(_IP), _ptr(x0, a * 6 * W * 8), _ptr(drag, a * W * 8),
-                         _ptr(thrust, a * K * W * 8), _ptr(nz, a * K * 3 * W * 8), _ptr(self._h), _ptr(self._t),
+                         _ptr(thrust, a * K * 3 * W * 8), _ptr(nz, a * K * 3 * W * 8), _ptr(self._h), _ptr(self._t),
                          _ptr(self._frame), int(self._frame.size), _ptr(out, a * self._nrec * 3 * W * 8),
                          int(self._nrec))
             if rc:

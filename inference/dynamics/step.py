@@ -144,17 +144,21 @@ def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str
     Returns:
         With ``variational`` and ``effects`` both off (the ensemble's step, 7 inputs)::
 
-            (x, h_s, t_s, thrust_um_s2, drag_um_s2, noise_rsw_um_s2, frame) -> x_next
+            (x, h_s, t_s, thrust_rsw_um_s2, drag_um_s2, noise_rsw_um_s2, frame) -> x_next
 
         ``x`` = inertial ``[r (m), v (m/s)]`` at ``t_s`` (s since the epoch), ``h_s`` the
-        step (s), ``thrust_um_s2`` the thrust magnitude over the step (0 when off),
-        ``drag_um_s2`` a_d, ``noise_rsw_um_s2`` the (R, S, W) noise over the step and
-        ``frame`` :attr:`oed.frames.EarthRotation.frame_vector`.  Otherwise::
+        step (s), ``thrust_rsw_um_s2`` the (R, S, W) thrust vector over the step (the
+        magnitude times the planned direction; 0 when off), ``drag_um_s2`` a_d,
+        ``noise_rsw_um_s2`` the (R, S, W) noise over the step and ``frame``
+        :attr:`oed.frames.EarthRotation.frame_vector`.  Otherwise::
 
-            (x, [s,] h_s, t_s, on, frac0, frac_rate, fire0, fire_rate, since_start,
-             since_end, noise_rsw_um_s2, p, frame, aux) -> x_next [, s_next, A, G]
+            (x, [s,] h_s, t_s, on, thrust_frame, frac0, frac_rate, fire0, fire_rate,
+             since_start, since_end, noise_rsw_um_s2, p, frame, aux) -> x_next [, s_next, A, G]
 
-        with ``on`` (n_segments) the thrust flags of the step, ``frac0, frac_rate`` the
+        with ``on`` (n_segments) the thrust flags of the step, ``thrust_frame`` (9
+        n_segments, constant over an arc) the planned direction of each segment and its
+        derivatives, segment k's ``[u, du/dp, du/dy]`` (RSW) at ``9 k .. 9 k + 8``
+        (:func:`oed.frames.thrust_frame_rsw`, row-major), ``frac0, frac_rate`` the
         active segment's elapsed fraction at the step start and its rate (1/s), ``fire0,
         fire_rate`` the cumulative firing time and its rate, ``since_start, since_end``
         (n_segments) the time since each segment's planned start / end (s),
@@ -188,6 +192,8 @@ def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str
     F = frame_factors(frame)
     if full:
         on = ca.SX.sym("on", ns)
+        tframe = ca.SX.sym("thrust_frame", 9 * ns)
+        tf = ca.reshape(tframe, 9, ns)
         frac0, frac_rate = ca.SX.sym("frac0"), ca.SX.sym("frac_rate")
         fire0, fire_rate = ca.SX.sym("fire0"), ca.SX.sym("fire_rate")
         pstart, pend = ca.SX.sym("since_start", ns), ca.SX.sym("since_end", ns)
@@ -196,8 +202,9 @@ def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str
         drag, acc = p[0], p[1:1 + ns]
         thetas = {n: p[1 + ns + off:1 + ns + off + k] for n, off, k in layout}
     else:
-        thrust, drag = ca.SX.sym("thrust_um_s2"), ca.SX.sym("drag_um_s2")
-        on, acc, thetas = ca.DM.ones(1), thrust, {}
+        # no segments: the step's thrust vector is the direction of one unit segment
+        thrust, drag = ca.SX.sym("thrust_rsw_um_s2", 3), ca.SX.sym("drag_um_s2")
+        on, acc, tf, thetas = ca.DM.ones(1), ca.DM.ones(1), thrust, {}
     r0, v0 = x[0:3], x[3:6]
 
     # the held parts of the field at the nodes (fractions of the step), as symbols: they
@@ -235,8 +242,8 @@ def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str
     def f(xx, c):
         r, v = xx[0:3], xx[3:6]
         tt = t + c * h
-        ctx = ForceContext(r=r, v=v, t_s=tt, frame=F, degree=degree, thrust_on=on, drag_um_s2=drag,
-                           segment_accel_um_s2=acc)
+        ctx = ForceContext(r=r, v=v, t_s=tt, frame=F, degree=degree, thrust_on=on, thrust_frame=tf,
+                           drag_um_s2=drag, segment_accel_um_s2=acc)
         if nodes:
             ctx.gravity_rest_m_s2 = held(0, c)
         if effects:
@@ -263,14 +270,14 @@ def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str
     if held_sym:
         outs = ca.substitute(outs, held_sym, held_expr)
     if full:
-        ins = [x] + ([s] if variational else []) + [h, t, on, frac0, frac_rate, fire0, fire_rate, pstart, pend,
-                                                    noise, p, frame, aux]
+        ins = [x] + ([s] if variational else []) + [h, t, on, tframe, frac0, frac_rate, fire0, fire_rate, pstart,
+                                                    pend, noise, p, frame, aux]
         in_names = ["x"] + (["s"] if variational else []) + [
-            "h_s", "t_s", "on", "frac0", "frac_rate", "fire0", "fire_rate", "since_start", "since_end",
+            "h_s", "t_s", "on", "thrust_frame", "frac0", "frac_rate", "fire0", "fire_rate", "since_start", "since_end",
             "noise_rsw_um_s2", "p", "frame", "aux"]
         name = f"rk_{method}_{gravity_mode}_{degree}_{ns}{'_var' if variational else ''}{f'_fx{M}' if effects else ''}"
     else:
         ins = [x, h, t, thrust, drag, noise, frame]
-        in_names = ["x", "h_s", "t_s", "thrust_um_s2", "drag_um_s2", "noise_rsw_um_s2", "frame"]
+        in_names = ["x", "h_s", "t_s", "thrust_rsw_um_s2", "drag_um_s2", "noise_rsw_um_s2", "frame"]
         name = f"rk_{method}_{gravity_mode}_{degree}"
     return ca.Function(name, ins, outs, in_names, out_names, {"cse": True})

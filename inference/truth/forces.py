@@ -3,9 +3,11 @@
 The stand-in for the GMAT model of seed 000, Section 4: JGM-3 gravity to degree/order 70,
 NRLMSISE-00 drag with static space weather (F10.7 = F10.7a = 150, Kp = 3, Section 6),
 cannonball solar radiation pressure with conical eclipses, Sun and Moon point masses
-(brahe's low-precision analytic ephemerides: no network), and the thrust along the
-along-track unit vector S of Eq. 11 of seed 000 (``S = W x R`` of :func:`oed.frames.rsw_basis`,
-h = r x v from the inertial state).
+(brahe's low-precision analytic ephemerides: no network), and the thrust along each
+segment's planned direction ``u = [cos y sin p, cos y cos p, sin y]`` in RSW
+(:func:`oed.frames.thrust_direction_rsw`, the scenario's ``maneuver.thrust_pitch_deg`` /
+``thrust_yaw_deg``; along-track, the unit vector S of Eq. 11 of seed 000, ``S = W x R`` of
+:func:`oed.frames.rsw_basis` with h = r x v from the inertial state, when both are 0).
 
 :class:`ForceToggles` switches each force off or perturbs it (SRP area-to-mass, thrust
 misalignment, timing, drift and mass depletion, a constant RSW acceleration, a stronger
@@ -15,14 +17,13 @@ third body, a measurement bias) so that tests and studies can hide or add effect
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from oed.constants import UM_S2
-from oed.frames import rsw_to_inertial
+from oed.frames import rsw_to_inertial, thrust_direction_rsw
 
 if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
@@ -81,9 +82,10 @@ class ForceToggles:
         relativity: brahe's relativistic correction.
         thrust: the scenario's thrust on/off.
         thrust_scale: multiplies every segment's acceleration.
-        thrust_pitch_deg: constant in-plane misalignment, rotating the thrust from the
-            along-track direction toward radial (deg).
-        thrust_yaw_deg: constant out-of-plane misalignment, toward the orbit normal (deg).
+        thrust_pitch_deg: constant in-plane misalignment, added to every segment's planned
+            pitch (rotating the thrust further toward radial, deg).
+        thrust_yaw_deg: constant out-of-plane misalignment, added to every segment's
+            planned yaw (toward the orbit normal, deg).
         extra_acceleration_rsw_um_s2: constant (radial R, along-track S, cross-track W)
             acceleration over the whole arc, um/s^2 (an unmodelled force).
         thrust_start_offset_s, thrust_end_offset_s: every segment starts / ends this much
@@ -285,13 +287,19 @@ def force_model_config(forces: ForceToggles, params: np.ndarray):
     return bh.ForceModelConfig(**kw)
 
 
-def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: ForceToggles, epoch=None):
-    """The thrust (Eq. 11 of seed 000, plus the misalignment, timing, drift, depletion and
-    constant RSW terms of ``forces``) as brahe's ``control_input``.
+def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: ForceToggles, epoch=None,
+                   pitch_deg=None, yaw_deg=None):
+    """The thrust (Eq. 11 of seed 000 along each segment's planned direction, plus the
+    misalignment, timing, drift, depletion and constant RSW terms of ``forces``) as brahe's
+    ``control_input``.
 
     Args:
         segments_s: ``(k, 2)`` planned thrust-on intervals, s since the epoch.
         accel_m_s2: ``(k,)`` acceleration per segment, m/s^2.
+        pitch_deg, yaw_deg: ``(k,)`` planned thrust direction of each segment
+            (``maneuver.thrust_pitch_deg`` / ``thrust_yaw_deg``), deg; default along-track.
+            The flown direction is :func:`oed.frames.thrust_direction_rsw` of the planned
+            angles plus ``forces.thrust_pitch_deg`` / ``thrust_yaw_deg``.
         forces: the toggles (offsets, pitch/yaw, drift, depletion, extra RSW acceleration,
             third-body scales).
         epoch: brahe ``Epoch`` of t = 0; needed for the third-body scales.
@@ -303,13 +311,18 @@ def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: Force
     # flown segments (thrust timing offsets applied) and the firing time before each
     flown = [(float(a) + forces.thrust_start_offset_s, float(b) + forces.thrust_end_offset_s) for a, b in segments_s]
     fired_before = np.concatenate([[0.0], np.cumsum([b - a for a, b in flown])[:-1]])
-    seg = [(a, b, float(acc), float(f0)) for (a, b), acc, f0 in zip(flown, accel_m_s2, fired_before) if acc != 0.0]
+    k = len(flown)
+    pitch = np.zeros(k) if pitch_deg is None else np.asarray(pitch_deg, dtype=float).reshape(-1)
+    yaw = np.zeros(k) if yaw_deg is None else np.asarray(yaw_deg, dtype=float).reshape(-1)
+    if pitch.size != k or yaw.size != k:
+        raise ValueError(f"pitch_deg, yaw_deg: expected {k} angles each (one per segment), got {pitch.size}, "
+                         f"{yaw.size}")
+    # flown thrust direction of each segment in (R, S, W) components
+    u_rsw = thrust_direction_rsw(pitch + forces.thrust_pitch_deg, yaw + forces.thrust_yaw_deg)
+    seg = [(a, b, float(acc), float(f0), u) for (a, b), acc, f0, u in zip(flown, accel_m_s2, fired_before, u_rsw)
+           if acc != 0.0]
     drift = float(forces.thrust_drift_frac)
     q_mass = float(forces.thrust_mass_depletion_per_h) / 3600.0
-    cp, sp = math.cos(math.radians(forces.thrust_pitch_deg)), math.sin(math.radians(forces.thrust_pitch_deg))
-    cy, sy = math.cos(math.radians(forces.thrust_yaw_deg)), math.sin(math.radians(forces.thrust_yaw_deg))
-    # thrust direction in (R, S, W) components
-    u_rsw = np.array([cy * sp, cy * cp, sy])
     extra = np.asarray(forces.extra_acceleration_rsw_um_s2, dtype=float) * UM_S2
     has_extra = bool(np.any(extra != 0.0))
     bodies = []
@@ -324,10 +337,10 @@ def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: Force
         return None
 
     def control(t, x, p):
-        mag = 0.0
-        for a, b, acc, f0 in seg:
+        mag, u = 0.0, None
+        for a, b, acc, f0, u_seg in seg:
             if a <= t < b:
-                mag = acc
+                mag, u = acc, u_seg
                 if drift:
                     mag *= 1.0 + drift * ((t - a) / (b - a) - 0.5)
                 if q_mass:
@@ -338,7 +351,7 @@ def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: Force
             out[3:] += k * np.asarray(fn(epoch + float(t), np.asarray(x[:3], dtype=float)), dtype=float)
         if mag == 0.0 and not has_extra:
             return out
-        out[3:] += rsw_to_inertial(x[:3], x[3:6], mag * u_rsw + extra)
+        out[3:] += rsw_to_inertial(x[:3], x[3:6], extra if u is None else mag * u + extra)
         return out
 
     return control

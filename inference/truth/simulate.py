@@ -56,7 +56,7 @@ class TruthResult:
         noise_sigma_m: per-axis 1-sigma noise, m.
         seed: seed of ``numpy.random.default_rng`` that drew the noise.
         segments_s: (k, 2) thrust-on intervals, s.
-        accelerations_um_s2: (k,) along-track thrust acceleration per segment as flown
+        accelerations_um_s2: (k,) thrust acceleration magnitude per segment as flown
             (after ``thrust_scale``; zeros with thrust off), um/s^2.
         forces: the :class:`ForceToggles` used.
         duration_s: the maneuver length T, s.
@@ -145,8 +145,8 @@ def simulate_truth(
 
     Args:
         scenario: orbit (initial osculating elements, epoch), spacecraft
-            ([mass, drag_area, Cd, srp_area, Cr]), maneuver (segments, true accelerations)
-            and measurement plan.
+            ([mass, drag_area, Cd, srp_area, Cr]), maneuver (segments, true accelerations,
+            planned thrust directions) and measurement plan.
         times_s: measurement times, s since the epoch; default ``scenario.uniform_times_s()``.
         seed: seed for the measurement noise; default ``scenario.truth.seed``.
         include: :class:`ForceToggles` (or a dict of its fields applied on top of the
@@ -213,7 +213,8 @@ def simulate_truth(
     cd = params[2]
     fconf = force_model_config(forces, params)
     pconf = default_propagation_config() if propagation_config is None else propagation_config
-    control = thrust_control(segments, acc_flown * UM_S2, forces, epoch)
+    control = thrust_control(segments, acc_flown * UM_S2, forces, epoch, scenario.maneuver.thrust_pitch_deg,
+                             scenario.maneuver.thrust_yaw_deg)
     kwargs = {"control_input": control} if control is not None else {}
     prop = bh.NumericalOrbitPropagator(epoch, x0, pconf, fconf, params, **kwargs)
 

@@ -141,8 +141,19 @@ def design_problem(
     """Assemble the :class:`DesignProblem` of a scenario.
 
     ``criterion``/``parameters`` override the scenario's ``[design]`` table.
+
+    Raises:
+        ScenarioError: a segment with a planned thrust direction other than along-track
+            (the linear model of seed 001 has along-track thrust only).
     """
     man, meas, des = scenario.maneuver, scenario.measurements, scenario.design
+    if not man.along_track:
+        pitch, yaw = (", ".join(f"{x:g}" for x in v) for v in (man.thrust_pitch_deg, man.thrust_yaw_deg))
+        raise ScenarioError(
+            f"maneuver.thrust_pitch_deg / thrust_yaw_deg: the CW (seed 001) linear model is along-track only, but "
+            f"the scenario plans pitch [{pitch}] deg and yaw [{yaw}] deg; the full-dynamics model (--model full) "
+            "handles directed thrust"
+        )
     names = scenario.design_parameters.names
     crit = criterion or des.criterion
     params = parameters if parameters is not None else des.parameters

@@ -100,6 +100,10 @@ def test_bad_design_inputs(small):
     with pytest.raises(ScenarioError, match="cannot hold"):
         design_problem(small(maneuver={"segments_h": [[0.0, 1.0], [1.5, 2.5]]},
                              design={"optimize": "both", "min_segment_h": 2.0}))
+    with pytest.raises(ScenarioError, match=r"^maneuver.thrust_pitch_deg / thrust_yaw_deg: the CW \(seed 001\) "
+                                            r"linear model is along-track only, .*pitch \[0\] deg and yaw \[10\] deg; "
+                                            r"the full-dynamics model \(--model full\)"):
+        design_problem(small(maneuver={"thrust_yaw_deg": [10.0]}))
 
 
 def test_schedule_command_writes_results(tmp_path, capsys):

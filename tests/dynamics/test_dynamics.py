@@ -13,6 +13,7 @@ from oed.frames import (  # noqa: E402
     brahe_epoch,
     initial_state_eci,
     rsw_basis,
+    thrust_frame_rsw,
 )
 
 H = 3600.0
@@ -213,7 +214,8 @@ def test_one_step_builder_one_map(one_hour_firing):
     frame = EarthRotation.from_epoch(s.orbit.epoch).frame_vector
     x0 = initial_state_eci(s.orbit)
     h, t, thr, drag, noise = 60.0, 1800.0, 25.0, 3.0, np.array([1.0, -2.0, 0.5])
-    ens = np.array(rk_step_function(8)(x0, h, t, thr, drag, noise, frame)).ravel()
+    tframe = thrust_frame_rsw([30.0], [10.0])  # a pitched and yawed thrust direction
+    ens = np.array(rk_step_function(8)(x0, h, t, thr * tframe[0, 0], drag, noise, frame)).ravel()
     q_dyn = effect_layout()[1]
     for effects, nq in ((False, 0), (True, q_dyn)):
         var = rk_step_function(8, variational=True, effects=effects, n_segments=1)
@@ -223,8 +225,8 @@ def test_one_step_builder_one_map(one_hour_firing):
         p = np.concatenate([[drag, thr], np.zeros(nq)])
 
         def step(x, pp):
-            return var(x, s0.reshape(-1, order="F"), h, t, 1.0, 0.5, 1e-4, 600.0, 1.0, 1800.0, -1800.0, noise, pp,
-                       frame, [0.22, 57600.0])
+            return var(x, s0.reshape(-1, order="F"), h, t, 1.0, tframe.reshape(-1), 0.5, 1e-4, 600.0, 1.0, 1800.0,
+                       -1800.0, noise, pp, frame, [0.22, 57600.0])
 
         x_next, s_next, A, _ = step(x0, p)
         np.testing.assert_allclose(np.array(x_next).ravel(), ens, rtol=0, atol=1e-9)
