@@ -127,6 +127,29 @@ def test_cross_track_thrust_has_no_along_track_drift(runs):
     assert np.abs(s).max() < 0.02 * 1.5 * 25e-6 * (HOURS * 3600) ** 2
 
 
+def test_planned_radial_thrust_matches_cw_and_composes_with_the_misalignment(runs, short_scenario):
+    """maneuver.thrust_pitch_deg = 90 (radial thrust): the along-track offset follows
+    Clohessy-Wiltshire's ``y = (2a/n^2)(sin nt - nt)``; the flown direction is the planned
+    one composed with the ForceToggles misalignment (planned pitch 60 + 30 = 90 flies the
+    same orbit; planned yaw 90 = the misalignment yaw 90 run)."""
+    quiet = {"drag": False, "srp": False}
+    base = dict(times_s=None, noise_sigma_m=0.0, dense_step_s=30.0)
+    radial = simulate_truth(short_scenario(**{"maneuver.thrust_pitch_deg": [90.0]}), include=quiet, **base)
+    composed = simulate_truth(short_scenario(**{"maneuver.thrust_pitch_deg": [60.0]}),
+                              include={**quiet, "thrust_pitch_deg": 30.0}, **base)
+    yawed = simulate_truth(short_scenario(**{"maneuver.thrust_yaw_deg": [90.0]}), include=quiet, **base)
+    n = runs["scenario"].orbit.mean_motion_rad_s
+    s, _ = along_track_offsets(runs["coast"], radial)
+    t = radial.dense_times_s
+    cw = 2 * 25e-6 / n**2 * (np.sin(n * t) - n * t)
+    late = t > 0.5 * t[-1]
+    rel = np.abs(s[late] - cw[late]) / np.abs(cw[late])
+    assert rel.max() < 0.02, rel.max()  # measured 0.6 % (J2..J8 and the Sun/Moon on both); composed: 0 m
+    np.testing.assert_allclose(composed.dense_states, radial.dense_states, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(yawed.dense_states, runs["yaw"].dense_states, rtol=0, atol=1e-6)
+    assert np.abs(radial.dense_states[:, :3] - runs["thrust"].dense_states[:, :3]).max() > 500.0
+
+
 def test_drag_samples_are_what_the_propagator_applies(runs):
     """The sampled along-track drag, fed through the CW along-track impulse response
     g(s) = (4/n) sin(ns) - 3s, reproduces the along-track offset the propagator's
