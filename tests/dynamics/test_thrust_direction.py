@@ -87,3 +87,23 @@ def test_misalignment_candidates_rotate_the_planned_direction(directed, effect, 
     miss = np.linalg.norm(lin.evaluate(psi, [0.0])[0] - ref, axis=1)
     assert err.max() < 0.05, err.max()
     assert miss.max() > 10.0, miss.max()
+
+
+def test_linearized_fit_of_directed_brahe_data(make_scenario, directed, short_arc):
+    """infer(..., method="linearized") on the full brahe truth (JGM-3 70x70, NRLMSISE-00,
+    SRP, Sun, Moon) of the pitched and yawed short arc, measured every 5 min, recovers
+    a1 = 25 um/s^2 within 3 sigma (measured 25.17 +- 0.99); the along-track model fits the
+    same data as well (chi^2/dof 1.08) but with a1 = 21.89 +- 0.88, 3.5 sigma low."""
+    from inference.estimation.methods import infer
+
+    five_min = {"measurements.interval_min": 5.0, "measurements.min_spacing_min": None}
+    sc = make_scenario(directed, prior=None, **five_min)
+    meas = simulate_truth(sc, seed=5).measurements()
+    post = infer(sc, meas, method="linearized")
+    mean, sigma = post.estimate("a1")
+    assert post.extra["converged"]
+    assert abs(mean - 25.0) < 3 * sigma, (mean, sigma)
+    assert sigma < 2.0, sigma
+    along, along_sigma = infer(make_scenario(short_arc, prior=None, **five_min), meas,
+                               method="linearized").estimate("a1")
+    assert 25.0 - along > 2.5 * along_sigma, (along, along_sigma)
