@@ -19,7 +19,6 @@ from datetime import datetime
 import numpy as np
 
 from oed.constants import GM_EARTH_M3_S2
-from oed.frames import thrust_direction_rsw
 from oed.parameters import ParameterSet, design_parameters, model_parameters
 
 
@@ -115,7 +114,10 @@ class Maneuver:
 
     @property
     def thrust_direction_rsw(self) -> np.ndarray:
-        """``(k, 3)`` planned unit thrust direction of each segment, (R, S, W) components."""
+        """``(k, 3)`` planned unit thrust direction of each segment, (R, S, W) components
+        (:func:`oed.frames.thrust_direction_rsw`)."""
+        from oed.frames import thrust_direction_rsw  # imports CasADi: not at scenario load (the CLI parser)
+
         return thrust_direction_rsw(self.thrust_pitch_deg, self.thrust_yaw_deg)
 
     @property
