@@ -12,11 +12,13 @@ hold is monotonicity: adding a measurement never removes information (the Schur 
 of the extra rows is positive semi-definite), so the criterion with a measurement at *every*
 design node outside the blackouts is a lower bound on the criterion of any schedule of m
 times on those nodes, for the same thrust layout.  :func:`superset_bound` evaluates it at the
-node spacing and at half of it; the two agree to the printed digits when the bound has
-converged in the spacing, which makes it a bound for continuous times to that accuracy.  When
-the uniform schedule is within a few percent of this bound, no schedule can do much better
-("uniform is near-optimal", the trigonometric-regression result of Dette, Pepelyshev and
-Zhigljavsky 2013 for correlated errors).
+node spacing and at half of it.  With white GPS noise in R the finer superset always has more
+information, so the bound keeps falling as the spacing shrinks: it is valid for schedules on
+the grid, not for continuous times, and the report says so (a continuous-time bound would
+need the virtual-noise relaxation of Pazman, Hainy and Muller 2021, not implemented).  When
+the uniform schedule is within a few percent of it, no grid schedule can do much better
+("uniform is near-optimal", as Dette, Pepelyshev and Zhigljavsky 2013 prove for
+trigonometric regression with correlated errors).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import numpy as np
 from inference.information.model import FullInformationModel
 from oed.scenario import InferenceSettings, ScenarioError
 
-__all__ = ["kernel_note", "full_model", "criterion_index", "superset_bound"]
+__all__ = ["kernel_note", "FullDesignModel", "full_model", "superset_bound"]
 
 _GP_KEYS = ("gp_scale_um_s2", "gp_length_s", "gp_kernel", "gp_floor_um_s2", "gp_bands")
 
@@ -46,36 +48,50 @@ def kernel_note(scenario) -> dict:
     return out
 
 
-def full_model(scenario, **options) -> FullInformationModel:
-    """The :class:`FullInformationModel` of a scenario, with ``kernel`` (:func:`kernel_note`)."""
-    model = FullInformationModel(scenario, **options)
-    model.kernel = kernel_note(scenario)
-    return model
+class FullDesignModel(FullInformationModel):
+    """The full information model with what the designer asks of it
+    (:mod:`oed.design.exact_schedule`): the criterion's indices, the bound, the kernel note."""
+
+    def __init__(self, scenario, **options):
+        super().__init__(scenario, **options)
+        self.kernel = kernel_note(scenario)
+
+    def criterion_index(self, parameters: list[str]) -> list[int]:
+        """Indices in :attr:`names` of the criterion's parameters (thrusts and drag)."""
+        missing = [p for p in parameters if p not in self.names]
+        if missing:
+            raise ScenarioError(
+                f"design.parameters: {', '.join(missing)} not estimated by the full model "
+                f"(it estimates {', '.join(self.names)}); use thrust or drag parameters with --model full"
+            )
+        return [self.names.index(p) for p in parameters]
+
+    def bound(self, problem, segments_s, angles_deg, idx, criterion: str) -> dict:
+        """:func:`superset_bound` with its ``kind`` for ``result.json``."""
+        b = superset_bound(self, problem, segments_s, angles_deg, idx, criterion)
+        b["kind"] = (f"superset: all {b['times']} feasible times every {2 * b['spacing_s']:g} s measured, same "
+                     f"thrust layout (valid for schedules on that grid; every {b['spacing_s']:g} s it is "
+                     f"{b['value_fine']:.6g}, so it is not a continuous-time bound: see the multistart spread)")
+        return b
 
 
-def criterion_index(model: FullInformationModel, parameters: list[str]) -> list[int]:
-    """Indices in ``model.names`` of the criterion's parameters (thrusts and drag)."""
-    missing = [p for p in parameters if p not in model.names]
-    if missing:
-        raise ScenarioError(
-            f"design.parameters: {', '.join(missing)} not estimated by the full model "
-            f"(it estimates {', '.join(model.names)}); use thrust or drag parameters with --model full"
-        )
-    return [model.names.index(p) for p in parameters]
+def full_model(scenario, **options) -> FullDesignModel:
+    """The :class:`FullDesignModel` of a scenario (options: :class:`FullInformationModel`'s)."""
+    return FullDesignModel(scenario, **options)
 
 
-def superset_bound(model: FullInformationModel, problem, segments_s, directions_rsw, idx, criterion: str) -> dict:
+def superset_bound(model: FullInformationModel, problem, segments_s, angles_deg, idx, criterion: str) -> dict:
     """The criterion with every feasible design node measured (module docstring).
 
     Args:
         model: the full information model.
         problem: :class:`oed.design.problem.DesignProblem` (period, blackouts).
-        segments_s, directions_rsw: the thrust layout the bound is for.
+        segments_s, angles_deg: the thrust layout the bound is for (s; pitch and yaw, deg).
         idx, criterion: the design criterion.
 
     Returns:
-        ``{"value", "value_fine", "times", "spacing_s"}``: the bound at the node spacing and
-        at half of it (``value_fine`` <= ``value``; the reported bound).
+        ``{"value", "value_fine", "times", "spacing_s"}``: the bound at the node spacing
+        (``value``, valid for schedules on the nodes) and at half of it.
     """
     out = {}
     for key, factor in (("value", 1), ("value_fine", 2)):
@@ -83,7 +99,7 @@ def superset_bound(model: FullInformationModel, problem, segments_s, directions_
         t = np.linspace(0.0, problem.T_s, n + 1)
         for a, b in problem.blackout_s:
             t = t[(t <= a) | (t >= b)]
-        out[key] = float(model.evaluate(t, segments_s, directions_rsw, idx=idx, criterion=criterion).value)
+        out[key] = float(model.evaluate(t, segments_s, angles_deg, idx=idx, criterion=criterion).value)
         if factor == 1:
             out["times"] = int(t.size)
     out["spacing_s"] = model.dense.spacing_s / 2

@@ -33,8 +33,8 @@ import scipy.linalg as sla
 
 from inference.estimation.priors import prior_spec
 from inference.information.dense import DenseModel
-from oed.design.exact import direction_rsw
 from oed.design.information import block_criterion
+from oed.frames import thrust_frame_rsw
 from oed.parameters import is_thrust
 
 __all__ = ["FullInformationModel", "Evaluation"]
@@ -84,15 +84,16 @@ class FullInformationModel:
         if modelling_error and d.state_covariance is not None:
             n6 = 6 * d.nodes_s.size
             self._C = d.state_covariance.reshape(n6, n6)
-        self.segments_s = scenario.maneuver.segments_s.copy()
-        self.directions_rsw = _scenario_directions(scenario)
+        man = scenario.maneuver
+        self.segments_s = man.segments_s.copy()
+        self.angles_deg = np.stack([man.thrust_pitch_deg, man.thrust_yaw_deg], axis=1).astype(float)
 
     # ------------------------------------------------------------------ pieces
-    def _node_sensitivity(self, segments_s, directions_rsw, derivatives=False):
+    def _node_sensitivity(self, segments_s, frames, derivatives=False):
         """``D`` (6(N+1), p) and (optionally) the thrust-column derivatives."""
         d = self.dense
         D = d.state_sensitivity[:, :, self._keep].copy()
-        out = d.thrust_columns(segments_s, directions_rsw, derivatives)
+        out = d.thrust_columns(segments_s, frames[:, 0], derivatives)
         cols = out[0] if derivatives else out
         for j, i in enumerate(self.thrust_index):
             D[:, :, i] = cols[j]
@@ -118,48 +119,49 @@ class FullInformationModel:
         R[np.diag_indices_from(R)] += self.sigma_m**2
         return R
 
-    def sensitivity(self, tau_s, segments_s=None, directions_rsw=None) -> np.ndarray:
+    def sensitivity(self, tau_s, segments_s=None, angles_deg=None) -> np.ndarray:
         """``H(tau)`` (3m, p): positions per unit of each estimated parameter."""
-        seg, U = self._layout(segments_s, directions_rsw)
+        seg, U = self._layout(segments_s, angles_deg)
         D, _ = self._node_sensitivity(seg, U)
         W, _, cols = self._local_interpolation(np.asarray(tau_s, dtype=float).reshape(-1), False)
         return W @ D[cols]
 
-    def _layout(self, segments_s, directions_rsw):
+    def _layout(self, segments_s, angles_deg):
+        """Segments (n, 2) s and the thrust frames ``[u, du/dpitch, du/dyaw]`` (n, 3, 3)."""
         seg = self.segments_s if segments_s is None else np.asarray(segments_s, dtype=float).reshape(-1, 2)
-        U = self.directions_rsw if directions_rsw is None else np.asarray(directions_rsw, dtype=float).reshape(-1, 3)
+        ang = self.angles_deg if angles_deg is None else np.asarray(angles_deg, dtype=float).reshape(-1, 2)
         n = self.dense.n_segments
-        if seg.shape != (n, 2) or U.shape != (n, 3):
-            raise ValueError(f"segments_s / directions_rsw: expected ({n}, 2) and ({n}, 3), got {seg.shape} and {U.shape}")
-        return seg, U
+        if seg.shape != (n, 2) or ang.shape != (n, 2):
+            raise ValueError(f"segments_s / angles_deg: expected ({n}, 2) and ({n}, 2), got {seg.shape} and {ang.shape}")
+        return seg, thrust_frame_rsw(ang[:, 0], ang[:, 1])
 
     # ------------------------------------------------------------------ posterior
-    def covariance(self, tau_s, segments_s=None, directions_rsw=None) -> np.ndarray:
+    def covariance(self, tau_s, segments_s=None, angles_deg=None) -> np.ndarray:
         """Posterior covariance of :attr:`names` (seed 001 Eq. 6 with the dense R)."""
-        return self.evaluate(tau_s, segments_s, directions_rsw, idx=self.thrust_index, criterion="A").covariance
+        return self.evaluate(tau_s, segments_s, angles_deg, idx=self.thrust_index, criterion="A").covariance
 
-    def sigma(self, tau_s, segments_s=None, directions_rsw=None) -> dict[str, float]:
+    def sigma(self, tau_s, segments_s=None, angles_deg=None) -> dict[str, float]:
         """Posterior 1-sigma of each estimated parameter (units of :attr:`names`)."""
-        return dict(zip(self.names, np.sqrt(np.diag(self.covariance(tau_s, segments_s, directions_rsw))).tolist()))
+        return dict(zip(self.names, np.sqrt(np.diag(self.covariance(tau_s, segments_s, angles_deg))).tolist()))
 
-    def evaluate(self, tau_s, segments_s=None, directions_rsw=None, *, idx, criterion: str,
-                 gradient: bool = False, angles=None) -> Evaluation:
+    def evaluate(self, tau_s, segments_s=None, angles_deg=None, *, idx, criterion: str,
+                 gradient: bool = False) -> Evaluation:
         """The criterion on the covariance block ``idx`` (indices into :attr:`names`).
 
         Args:
             tau_s: ``(m,)`` measurement times, s.
-            segments_s, directions_rsw: the thrust layout (default the scenario's).
+            segments_s: ``(n, 2)`` thrust-on intervals, s (default the scenario's).
+            angles_deg: ``(n, 2)`` thrust pitch and yaw, deg (default the scenario's).
             idx, criterion: the criterion (``"A"``, ``"D"`` or ``"variance"``).
-            gradient: also return the derivatives (module docstring).
-            angles: ``(n, 2)`` pitch and yaw (rad) of the directions, for ``d_angles``.
+            gradient: also return the derivatives (module docstring); ``d_angles`` per rad.
 
         Raises:
             ValueError: the information matrix is singular (the parameters are not
                 separable by this design).
         """
         tau = np.asarray(tau_s, dtype=float).reshape(-1)
-        seg, U = self._layout(segments_s, directions_rsw)
-        D, dcols = self._node_sensitivity(seg, U, derivatives=gradient)
+        seg, frames = self._layout(segments_s, angles_deg)
+        D, dcols = self._node_sensitivity(seg, frames, derivatives=gradient)
         W, dW, cols = self._local_interpolation(tau, gradient)
         H = W @ D[cols]
         Cs = None if self._C is None else self._C[np.ix_(cols, cols)]    # the node states used
@@ -201,9 +203,7 @@ class FullInformationModel:
             d_seg[j, 0] = -2.0 * ym @ (W @ d_start[j].reshape(-1)[cols])
             d_seg[j, 1] = -2.0 * ym @ (W @ d_end[j].reshape(-1)[cols])
             d_dir_out[j] = -2.0 * ym @ (W @ d_dir[j].reshape(-1, 3)[cols])
-        d_ang = None
-        if angles is not None:
-            d_ang = np.einsum("jc,jck->jk", d_dir_out, _direction_jacobian(np.asarray(angles, dtype=float)))
+        d_ang = np.einsum("jc,jkc->jk", d_dir_out, frames[:, 1:])         # per rad of pitch, yaw
         return Evaluation(value, cov, d_tau, d_seg, d_ang)
 
 
@@ -220,20 +220,3 @@ def _inverse(F: np.ndarray, names) -> np.ndarray:
             f"this design cannot separate {', '.join(named)}"
         )
     return (V / w) @ V.T / np.outer(d, d)
-
-
-def _scenario_directions(scenario) -> np.ndarray:
-    """The scenario's planned thrust direction per segment (RSW unit vectors)."""
-    man = scenario.maneuver
-    pitch = getattr(man, "thrust_pitch_deg", None) or (0.0,) * man.n_segments
-    yaw = getattr(man, "thrust_yaw_deg", None) or (0.0,) * man.n_segments
-    return direction_rsw(np.radians(np.stack([pitch, yaw], axis=1)))
-
-
-def _direction_jacobian(angles: np.ndarray) -> np.ndarray:
-    """``du/d(pitch, yaw)`` (n, 3, 2) of u = [cos y sin p, cos y cos p, sin y]."""
-    p, y = angles[:, 0], angles[:, 1]
-    cp, sp_, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    d_p = np.stack([cy * cp, -cy * sp_, np.zeros_like(p)], axis=1)
-    d_y = np.stack([-sy * sp_, -sy * cp, cy], axis=1)
-    return np.stack([d_p, d_y], axis=2)

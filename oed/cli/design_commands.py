@@ -5,19 +5,32 @@ from __future__ import annotations
 import sys
 
 from oed.cli.options import INFERENCE_METHODS, at_least, name_list
-from oed.scenario import CRITERIA, OPTIMIZE
+from oed.scenario import CRITERIA, DESIGN_MODELS, OPTIMIZE
 
 
 def _schedule(args) -> int:
     from oed.design.schedule import format_table, schedule
+    from oed.scenario import load_scenario
 
     params = name_list(args.parameters, "--parameters")
     at_least(args.seed, "--seed", 0)
     at_least(args.multistart, "--multistart", 0)
-    result = schedule(args.scenario, out=args.out, criterion=args.criterion, parameters=params,
+    sc = load_scenario(args.scenario)
+    kind = args.model or sc.design.model
+    model = None
+    if kind == "full":
+        from inference.information.design import full_model
+
+        model = full_model(sc)
+        note = model.kernel.get("message")
+        if note:
+            print(f"note: {note}", file=sys.stderr)
+    elif args.direction:
+        raise ValueError("--direction: thrust-direction design needs the full-dynamics model (--model full)")
+    result = schedule(sc, out=args.out, criterion=args.criterion, parameters=params,
                       optimize=args.optimize, seed=args.seed, multistart=args.multistart,
-                      figures=not args.no_figures)
-    print(f"scenario {result['scenario']}: optimised {result['optimize']} -> {args.out}/result.json")
+                      figures=not args.no_figures, model=model, optimize_direction=args.direction or None)
+    print(f"scenario {result['scenario']}: optimised {result['optimize']} on the {kind} model -> {args.out}/result.json")
     print(format_table(result))
     if not result["success"]:
         print(f"warning: the optimiser did not converge: {result['solver_status']}", file=sys.stderr)
@@ -68,6 +81,11 @@ def register(sub) -> None:
     p.add_argument("--parameters", help="comma-separated parameters the criterion covers (default: all thrust "
                    "segments), e.g. a2")
     p.add_argument("--optimize", choices=OPTIMIZE, help="what to optimise (default: the scenario's design.optimize)")
+    p.add_argument("--model", choices=DESIGN_MODELS, help="cw: the analytic Clohessy-Wiltshire model with white "
+                   "GPS noise (seed 001); full: the full dynamics with the scenario's Gaussian-process modelling "
+                   "error (default: design.model)")
+    p.add_argument("--direction", action="store_true", help="also choose each segment's thrust pitch and yaw "
+                   "(--model full; within design.max_off_axis_deg)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random multistarts")
     p.add_argument("--multistart", type=int, help="number of random starts (default: design.multistart)")
     p.add_argument("--no-figures", action="store_true", help="write result.json only")

@@ -10,9 +10,9 @@ along-track in pitch and yaw.  Variables are scaled (times by T, angles in rad),
 by its value at the start.  The model supplies the criterion and its gradient; IPOPT builds a
 limited-memory Hessian.
 
-The model protocol (:class:`InformationModel`): ``evaluate(tau_s, segments_s, directions_rsw,
-idx=, criterion=, gradient=, angles=)`` returning an object with ``value``, ``d_tau``,
-``d_segments`` and ``d_angles``, and ``names`` (its parameters).
+The model protocol (:class:`InformationModel`): ``evaluate(tau_s, segments_s, angles_deg,
+idx=, criterion=, gradient=)`` returning an object with ``value``, ``d_tau`` (per s),
+``d_segments`` (per s) and ``d_angles`` (per rad of pitch and yaw), and ``names``.
 """
 
 from __future__ import annotations
@@ -28,21 +28,13 @@ from oed.design.local import LocalResult, _repair_segments, _segment_bounds, _ti
 from oed.design.problem import DesignProblem
 from oed.design.relaxation import project_times
 
-__all__ = ["InformationModel", "ExactDesign", "direction_rsw", "solve_exact", "optimize_exact"]
+__all__ = ["InformationModel", "ExactDesign", "solve_exact", "optimize_exact"]
 
 
 class InformationModel(Protocol):
     names: list[str]
 
-    def evaluate(self, tau_s, segments_s=None, directions_rsw=None, *, idx, criterion, gradient=False,
-                 angles=None): ...
-
-
-def direction_rsw(angles_rad) -> np.ndarray:
-    """(n, 3) RSW unit vectors of (n, 2) pitch (toward +R) and yaw (toward +W) angles, rad."""
-    a = np.asarray(angles_rad, dtype=float).reshape(-1, 2)
-    p, y = a[:, 0], a[:, 1]
-    return np.stack([np.cos(y) * np.sin(p), np.cos(y) * np.cos(p), np.sin(y)], axis=1)
+    def evaluate(self, tau_s, segments_s=None, angles_deg=None, *, idx, criterion, gradient=False): ...
 
 
 class ExactDesign:
@@ -96,8 +88,8 @@ class ExactDesign:
             key = z.tobytes()
             if key not in cache:
                 tau, seg, ang = self.split(z, tau0, seg0, ang0)
-                ev = self.model.evaluate(tau, seg, direction_rsw(ang), idx=self.idx, criterion=criterion,
-                                         gradient=True, angles=ang)
+                ev = self.model.evaluate(tau, seg, np.degrees(ang), idx=self.idx, criterion=criterion,
+                                         gradient=True)
                 T = self.problem.T_s
                 g = []
                 if self.times:
@@ -241,7 +233,7 @@ def solve_exact(layout: ExactDesign, criterion: str, tau0, seg0, ang0, start: st
         seg = _repair_segments(seg, pb)
     if layout.times:
         tau = project_times(tau, pb)
-    value = float(layout.model.evaluate(tau, seg, direction_rsw(ang), idx=layout.idx, criterion=criterion).value)
+    value = float(layout.model.evaluate(tau, seg, np.degrees(ang), idx=layout.idx, criterion=criterion).value)
     status = stats.get("return_status", "unknown")
     ok = bool(stats.get("success", False)) or status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     return LocalResult(tau, seg, value, status, ok, int(stats.get("iter_count", -1)), wall, start, ang)

@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 
 from oed.design.information import measurement_pseudoinverse  # noqa: E402
 
-__all__ = ["plot_pseudoinverse", "plot_information_gain"]
+__all__ = ["plot_pseudoinverse", "plot_information_gain", "plot_schedule"]
 
 _COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
@@ -63,6 +63,33 @@ def plot_information_gain(path, t_s, gain, tau_s, segments_s, criterion: str) ->
     ax.set_ylabel(f"gain in {criterion}-criterion")
     ax.set_yscale("log")
     ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_schedule(path, result: dict, title: str = "") -> Path:
+    """The uniform and the optimised measurement times over the thrust segments, with each
+    parameter's predicted 1-sigma (a ``result.json`` of ``schedule``)."""
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(8, 4.8), gridspec_kw={"height_ratios": [1.2, 1]})
+    rows = {"uniform": (result["uniform_times_s"], result["segments_h_initial"]),
+            "optimised": (result["measurement_times_s"], result["segments_h"])}
+    for y, (label, (tau, seg)) in enumerate(rows.items()):
+        for k, (a, b) in enumerate(np.asarray(seg)):
+            ax.fill_between([a, b], y - 0.4, y + 0.4, color=_COLORS[(k + 1) % len(_COLORS)], alpha=0.2, lw=0)
+        ax.plot(np.asarray(tau) / 3600, np.full(len(tau), y), "|", ms=14, color="k")
+    ax.set_yticks([0, 1], list(rows))
+    ax.set_xlabel("time since epoch (h); shaded: thrust on")
+    ax.set_title(title + (f"\n{result['message']}" if result.get("message") else ""), fontsize=9)
+    acc = [p for p in result["parameters"] if result["units"][p] == "um/s^2"]
+    x = np.arange(len(acc))
+    bx.bar(x - 0.2, [result["sigma_uniform"][p] for p in acc], 0.4, label="uniform")
+    bx.bar(x + 0.2, [result["sigma_optimized"][p] for p in acc], 0.4, label="optimised")
+    bx.set_xticks(x, acc)
+    bx.set_ylabel("predicted 1-sigma (um/s^2)")
+    bx.legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=120)

@@ -137,17 +137,20 @@ def design_problem(
     criterion: str | None = None,
     parameters=None,
     measurement_covariance: np.ndarray | None = None,
+    along_track_only: bool = True,
 ) -> DesignProblem:
     """Assemble the :class:`DesignProblem` of a scenario.
 
-    ``criterion``/``parameters`` override the scenario's ``[design]`` table.
+    ``criterion``/``parameters`` override the scenario's ``[design]`` table;
+    ``along_track_only=False`` (the full-model designer, which uses the problem for its
+    constraints only) accepts planned thrust directions.
 
     Raises:
         ScenarioError: a segment with a planned thrust direction other than along-track
             (the linear model of seed 001 has along-track thrust only).
     """
     man, meas, des = scenario.maneuver, scenario.measurements, scenario.design
-    if not man.along_track:
+    if along_track_only and not man.along_track:
         pitch, yaw = (", ".join(f"{x:g}" for x in v) for v in (man.thrust_pitch_deg, man.thrust_yaw_deg))
         raise ScenarioError(
             f"maneuver.thrust_pitch_deg / thrust_yaw_deg: the CW (seed 001) linear model is along-track only, but "

@@ -13,21 +13,37 @@ from oed.design.problem import design_problem
 from oed.design.relaxation import information_gain
 from oed.parameters import parameter_unit
 from oed.results import output_dir, write_json
-from oed.scenario import Scenario, load_scenario
+from oed.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ["schedule"]
 
 
 def schedule(scenario: Scenario | str, out: str | Path | None = None, criterion: str | None = None,
              parameters=None, optimize: str | None = None, seed: int = 0, multistart: int | None = None,
-             figures: bool = True) -> dict:
+             figures: bool = True, model=None, optimize_direction: bool | None = None) -> dict:
     """Optimise a scenario's design and (if ``out`` is given) write ``result.json`` and figures.
+
+    Args:
+        model: ``None`` for the analytic CW model of seed 001, or an information model
+            object (:mod:`oed.design.exact_schedule`; the CLI's ``--model full`` passes
+            :func:`inference.information.design.full_model`).  A scenario with
+            ``design.model = "full"`` needs one.
+        optimize_direction: also choose each segment's thrust pitch and yaw (full model;
+            default ``design.optimize_direction``).
 
     Returns the result dictionary (the content of ``result.json``).
     """
     t0 = time.perf_counter()
     sc = load_scenario(scenario)
     mode = optimize or sc.design.optimize
+    directions = sc.design.optimize_direction if optimize_direction is None else bool(optimize_direction)
+    if model is None and (sc.design.model == "full" or directions):
+        raise ScenarioError(
+            "design.model: the full-dynamics model is built by the inference package; run `thrust-oed schedule "
+            "--model full` or pass model=inference.information.design.full_model(scenario)"
+        )
+    if model is not None:
+        return _write_exact(sc, out, figures, t0, mode, model, directions, criterion, parameters, seed, multistart)
     problem = design_problem(sc, criterion=criterion, parameters=parameters)
     res = optimize_design(problem, mode=mode, seed=seed, multistart=multistart)
     tau_u = problem.tau_nominal_s
@@ -36,6 +52,7 @@ def schedule(scenario: Scenario | str, out: str | Path | None = None, criterion:
     crit_params = [problem.names[i] for i in problem.idx]
     result = {
         "scenario": sc.name,
+        "model": "cw",
         "optimize": mode,
         "measurement_times_s": res.tau_s,
         "segments_h": res.segments_s / 3600.0,
@@ -91,6 +108,29 @@ def schedule(scenario: Scenario | str, out: str | Path | None = None, criterion:
     return result
 
 
+def _write_exact(sc, out, figures, t0, mode, model, directions, criterion, parameters, seed, multistart) -> dict:
+    from oed.design.exact_schedule import exact_schedule
+
+    problem = design_problem(sc, criterion=criterion, parameters=parameters, along_track_only=False)
+    man = sc.maneuver
+    result = {"scenario": sc.name, "optimize": mode}
+    result.update(exact_schedule(problem, model, mode, directions=directions,
+                                 max_off_axis_deg=sc.design.max_off_axis_deg,
+                                 angles0_deg=np.stack([man.thrust_pitch_deg, man.thrust_yaw_deg], axis=1),
+                                 seed=seed, multistart=sc.design.multistart if multistart is None else multistart))
+    if out is not None:
+        outdir = output_dir(out)
+        if figures:
+            from oed.design.plots import plot_schedule
+
+            plot_schedule(outdir / "schedule.png", result, title=f"{sc.name} (full model)")
+            result["figures"] = ["schedule.png"]
+    result["wall_time_s"] = time.perf_counter() - t0
+    if out is not None:
+        write_json(outdir / "result.json", result)
+    return result
+
+
 def format_table(result: dict) -> str:
     """The seed-001-style table: per parameter, uniform vs optimised sigma and change."""
     units = result["units"]
@@ -109,4 +149,12 @@ def format_table(result: dict) -> str:
         + ("n/a" if gap is None else f"{100 * gap:.2f}%")
     )
     lines.append(f"solver: {result['solver_status']}  ({result['wall_time_s']:.2f} s)")
+    if result.get("model") == "full":
+        if result.get("optimize_direction"):
+            lines.append("thrust direction: pitch " + ", ".join(f"{x:.1f}" for x in result["thrust_pitch_deg"])
+                         + " deg, yaw " + ", ".join(f"{x:.1f}" for x in result["thrust_yaw_deg"]) + " deg")
+        lines.append(f"multistart spread {result['multistart_spread_percent']:.2f} % over {len(result['starts'])} starts")
+        lines.append(result["message"])
+        if result["kernel"].get("message"):
+            lines.append("note: " + result["kernel"]["message"])
     return "\n".join(lines)
