@@ -21,7 +21,8 @@ from oed.scenario.parse import scenario_from_dict
 __all__ = ["BUILTIN_SCENARIOS", "builtin_toml", "load_scenario"]
 
 # the names of the built-in scenarios, in the order `thrust-oed scenarios` lists them
-BUILTIN_SCENARIOS: tuple[str, ...] = ("single-segment", "three-segment", "three-segment-a2", "seed000-example")
+BUILTIN_SCENARIOS: tuple[str, ...] = ("single-segment", "three-segment", "three-segment-a2", "seed000-example",
+                                      "seed000-calibrated")
 
 
 def builtin_toml(name: str) -> str:
