@@ -23,8 +23,10 @@ almost everywhere in both the measurement times and the segment times::
     d dr / d a = (2 r0 / v0) u                      (Eq. 4)
     d ds / d a = -3/2 u^2 - 3 L w                   (Eq. 5)
 
-Drag enters with the same sign convention as the paper (an along-track acceleration of
-magnitude a_d); the sign does not change any covariance.
+Drag decelerates: its column is the negative of Eqs. 4-5 for a magnitude a_d along -S (seed
+001 writes it with the thrust's sign).  The sign changes no variance, only the sign of the
+drag-thrust correlation and of the drag row of the pseudoinverse, which now agree with the
+full dynamics (:mod:`inference.information`, and the numerical check of ``verify``).
 
 Everything is built once as CasADi SX and wrapped in :class:`casadi.Function` objects;
 :func:`measurement_matrix` evaluates them (mapped over the times) into NumPy.
@@ -78,10 +80,10 @@ def sensitivity_rows(t, seg_start, seg_end, T, r0_m: float, estimate_drag: bool 
     s = ca.sin(n * t)
     hr = [4 - 3 * c, 0 * t, s / n, (2 / n) * (1 - c)]
     hs = [6 * (s - n * t), 1 + 0 * t, (2 / n) * (c - 1), 4 * s / n - 3 * t]
-    if estimate_drag:
+    if estimate_drag:  # drag decelerates (module docstring)
         dr, ds = _acceleration_rows(t, 0, T, coef_r)
-        hr.append(dr)
-        hs.append(ds)
+        hr.append(-dr)
+        hs.append(-ds)
     for k in range(seg_start.shape[0]):
         dr, ds = _acceleration_rows(t, seg_start[k], seg_end[k], coef_r)
         hr.append(dr)

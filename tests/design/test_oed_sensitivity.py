@@ -21,11 +21,12 @@ def numpy_H(tau, segs, T, r0):
     nt = n * tau
     cols_r += [4 - 3 * np.cos(nt), np.zeros_like(tau), np.sin(nt) / n, 2 * (1 - np.cos(nt)) / n]
     cols_s += [6 * (np.sin(nt) - nt), np.ones_like(tau), 2 * (np.cos(nt) - 1) / n, 4 * np.sin(nt) / n - 3 * tau]
-    for a, b in [(0.0, T)] + list(segs):
+    for k, (a, b) in enumerate([(0.0, T)] + list(segs)):
+        sign = -1.0 if k == 0 else 1.0  # drag decelerates
         r = np.where(tau < a, 0.0, np.where(tau < b, 2 * r0 / v * (tau - a), 2 * r0 / v * (b - a)))
         s = np.where(tau < a, 0.0, np.where(tau < b, -1.5 * (tau - a) ** 2, -3 * (b - a) * ((tau - a) - 0.5 * (b - a))))
-        cols_r.append(r * 1e-6)
-        cols_s.append(s * 1e-6)
+        cols_r.append(sign * r * 1e-6)
+        cols_s.append(sign * s * 1e-6)
     return np.vstack([np.stack(cols_r, 1), np.stack(cols_s, 1)])
 
 
