@@ -142,7 +142,8 @@ def test_cw_limit(make_scenario):
     assert np.delete(err, 4).max() < 1e-9 and err[4] < 2e-3, err
     secular = np.abs(full[:, :2] - cw).max(axis=(0, 1)) / np.abs(cw).max(axis=(0, 1))
     assert secular[4:].min() > 0.01                         # Eqs. 4-5 alone: 3.6 % and 6.1 % over 3 h
-    assert np.abs(full[:, 2]).max() < 1e-6 * np.abs(full).max()   # no cross-track coupling in plane
+    cross = np.abs(full[:, 2]).max(axis=0) / np.abs(full).max()
+    assert np.delete(cross, 4).max() < 1e-9 and cross[4] < 1e-4   # in plane, but drag's v_rel leaves it
 
 
 @pytest.mark.parametrize("criterion", ["A", "D"])
