@@ -68,7 +68,8 @@ class DenseModel:
         compiled: compile the variational step (cached on disk).
 
     Attributes:
-        nodes_s: ``(N+1,)`` design nodes, s; ``spacing_s`` their spacing.
+        nodes_s: ``(N+1,)`` design nodes, s; ``spacing_s`` their spacing; ``step_s`` the
+            integration step.
         parameter_names: psi of :class:`~inference.dynamics.linearization.Linearization`.
         state_sensitivity: ``(N+1, 6, 7+n)`` ``dx(t_a)/dpsi`` at the nominal segments.
         state_covariance: ``(N+1, 6, N+1, 6)`` the modelling-error covariance of the states
@@ -84,6 +85,7 @@ class DenseModel:
         stride = max(1, math.ceil(n_int / MAX_NODES))
         N = max(1, math.ceil(n_int / stride))
         self.scenario = scenario
+        self.step_s = step
         self.T_s = T
         self.nodes_s = np.linspace(0.0, T, N + 1)
         self.spacing_s = T / N

@@ -30,6 +30,9 @@ from oed.scenario import InferenceSettings, ScenarioError
 
 __all__ = ["kernel_note", "FullDesignModel", "full_model", "superset_bound"]
 
+SEPARABLE = 0.5
+"""A parameter whose posterior sigma exceeds half its prior sigma is not separated by the data."""
+
 _GP_KEYS = ("gp_scale_um_s2", "gp_length_s", "gp_kernel", "gp_floor_um_s2", "gp_bands")
 
 
@@ -65,6 +68,26 @@ class FullDesignModel(FullInformationModel):
                 f"(it estimates {', '.join(self.names)}); use thrust or drag parameters with --model full"
             )
         return [self.names.index(p) for p in parameters]
+
+    def check(self, problem, mode: str, angles_deg, idx) -> None:
+        """Refuse a design this model cannot make: segments it cannot resolve, or parameters
+        the scenario's schedule does not separate (posterior sigma > :data:`SEPARABLE` of the
+        prior sigma for a criterion parameter or drag)."""
+        if mode != "measurements" and problem.min_segment_s < self.dense.step_s:
+            raise ScenarioError(
+                f"design.min_segment_h: {problem.min_segment_s / 3600:g} h is shorter than the full model's "
+                f"integration step {self.dense.step_s:g} s; segments that short cannot be resolved"
+            )
+        sig = self.sigma(problem.tau_nominal_s, problem.segments_s, angles_deg)
+        watch = sorted(set(idx) | ({self.names.index("drag")} if "drag" in self.names else set()))
+        weak = [(self.names[i], sig[self.names[i]] / self.prior_sigma[i]) for i in watch
+                if sig[self.names[i]] > SEPARABLE * self.prior_sigma[i]]
+        if weak:
+            what = ", ".join(f"{n} (posterior sigma {100 * r:.0f} % of its prior)" for n, r in weak)
+            raise ScenarioError(
+                f"the scenario's schedule cannot separate {what}: too few measurements, or no thrust-free "
+                "coast to tell drag from thrust; add measurements or a coast"
+            )
 
     def bound(self, problem, segments_s, angles_deg, idx, criterion: str) -> dict:
         """:func:`superset_bound` with its ``kind`` for ``result.json``."""

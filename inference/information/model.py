@@ -133,6 +133,12 @@ class FullInformationModel:
         n = self.dense.n_segments
         if seg.shape != (n, 2) or ang.shape != (n, 2):
             raise ValueError(f"segments_s / angles_deg: expected ({n}, 2) and ({n}, 2), got {seg.shape} and {ang.shape}")
+        for k, (a, b) in enumerate(seg):
+            if b - a < self.dense.step_s - 1e-6:
+                raise ValueError(
+                    f"segment {k + 1}: [{a:g}, {b:g}] s lasts {b - a:g} s, shorter than the integration step "
+                    f"{self.dense.step_s:g} s, which cannot resolve it; lengthen the segment or lower the step"
+                )
         return seg, thrust_frame_rsw(ang[:, 0], ang[:, 1])
 
     # ------------------------------------------------------------------ posterior

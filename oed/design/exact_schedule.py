@@ -5,6 +5,7 @@ optimum and random starts; the model's lower bound; the "uniform is near-optimal
 The model object (built by the caller, e.g. :func:`inference.information.design.full_model`)
 provides ``names``, ``evaluate`` (:class:`oed.design.exact.InformationModel`),
 ``sigma(tau_s, segments_s, angles_deg)``, ``criterion_index(parameters)``,
+``check(problem, mode, angles_deg, idx)`` (raises when the model cannot make this design),
 ``bound(problem, segments_s, angles_deg, idx, criterion)`` -> ``{"value", "kind"}`` and
 ``kernel`` (a dict describing its modelling error).
 """
@@ -38,6 +39,7 @@ def exact_schedule(problem: DesignProblem, model, mode: str, *, directions: bool
     crit_params = [problem.names[i] for i in problem.idx]
     idx = model.criterion_index(crit_params)
     ang0 = np.asarray(angles0_deg, dtype=float).reshape(-1, 2)
+    model.check(problem, mode, ang0, idx)
     layout = ExactDesign(problem, model, idx, mode, directions=directions, max_off_axis_deg=max_off_axis_deg)
     extra = []
     if not np.any(ang0):  # the analytic designer's optimum (along-track thrust only) as a start
