@@ -69,24 +69,26 @@ class FullDesignModel(FullInformationModel):
             )
         return [self.names.index(p) for p in parameters]
 
-    def check(self, problem, mode: str, angles_deg, idx) -> None:
-        """Refuse a design this model cannot make: segments it cannot resolve, or parameters
-        the scenario's schedule does not separate (posterior sigma > :data:`SEPARABLE` of the
-        prior sigma for a criterion parameter or drag)."""
+    def check(self, problem, mode: str) -> None:
+        """Refuse segment timings this model cannot resolve (shorter than its step)."""
         if mode != "measurements" and problem.min_segment_s < self.dense.step_s:
             raise ScenarioError(
                 f"design.min_segment_h: {problem.min_segment_s / 3600:g} h is shorter than the full model's "
                 f"integration step {self.dense.step_s:g} s; segments that short cannot be resolved"
             )
-        sig = self.sigma(problem.tau_nominal_s, problem.segments_s, angles_deg)
+
+    def check_separable(self, tau_s, segments_s, angles_deg, idx, what: str) -> None:
+        """Refuse a design that leaves drag or a criterion parameter at more than
+        :data:`SEPARABLE` of its prior sigma (``what`` names the design in the message)."""
+        sig = self.sigma(tau_s, segments_s, angles_deg)
         watch = sorted(set(idx) | ({self.names.index("drag")} if "drag" in self.names else set()))
         weak = [(self.names[i], sig[self.names[i]] / self.prior_sigma[i]) for i in watch
                 if sig[self.names[i]] > SEPARABLE * self.prior_sigma[i]]
         if weak:
-            what = ", ".join(f"{n} (posterior sigma {100 * r:.0f} % of its prior)" for n, r in weak)
+            names = ", ".join(f"{n} (posterior sigma {100 * r:.0f} % of its prior)" for n, r in weak)
             raise ScenarioError(
-                f"the scenario's schedule cannot separate {what}: too few measurements, or no thrust-free "
-                "coast to tell drag from thrust; add measurements or a coast"
+                f"{what} cannot separate {names}: too few measurements, or no thrust-free coast to tell drag "
+                "from along-track thrust; add measurements or a coast (or design the thrust direction: --direction)"
             )
 
     def bound(self, problem, segments_s, angles_deg, idx, criterion: str) -> dict:

@@ -5,7 +5,8 @@ optimum and random starts; the model's lower bound; the "uniform is near-optimal
 The model object (built by the caller, e.g. :func:`inference.information.design.full_model`)
 provides ``names``, ``evaluate`` (:class:`oed.design.exact.InformationModel`),
 ``sigma(tau_s, segments_s, angles_deg)``, ``criterion_index(parameters)``,
-``check(problem, mode, angles_deg, idx)`` (raises when the model cannot make this design),
+``check(problem, mode)`` and ``check_separable(tau_s, segments_s, angles_deg, idx, what)``
+(raise when the model cannot make or separate a design),
 ``bound(problem, segments_s, angles_deg, idx, criterion)`` -> ``{"value", "kind"}`` and
 ``kernel`` (a dict describing its modelling error).
 """
@@ -39,7 +40,9 @@ def exact_schedule(problem: DesignProblem, model, mode: str, *, directions: bool
     crit_params = [problem.names[i] for i in problem.idx]
     idx = model.criterion_index(crit_params)
     ang0 = np.asarray(angles0_deg, dtype=float).reshape(-1, 2)
-    model.check(problem, mode, ang0, idx)
+    model.check(problem, mode)
+    if not directions:  # a designed direction may separate what the planned one cannot: checked after
+        model.check_separable(problem.tau_nominal_s, problem.segments_s, ang0, idx, "the scenario's schedule")
     layout = ExactDesign(problem, model, idx, mode, directions=directions, max_off_axis_deg=max_off_axis_deg)
     extra = []
     if not np.any(ang0):  # the analytic designer's optimum (along-track thrust only) as a start
@@ -47,6 +50,8 @@ def exact_schedule(problem: DesignProblem, model, mode: str, *, directions: bool
         extra.append(("cw-optimised", cw.tau_s, cw.segments_s))
     best, starts = optimize_exact(layout, crit, np.radians(ang0), seed=seed, multistart=multistart,
                                   extra_starts=extra)
+    if directions:
+        model.check_separable(best.tau_s, best.segments_s, np.degrees(best.angles_rad), idx, "the designed plan")
     tau_u, seg_u = problem.tau_nominal_s, problem.segments_s
     value_u = float(model.evaluate(tau_u, seg_u, ang0, idx=idx, criterion=crit).value)
     ang_best = np.degrees(best.angles_rad)

@@ -69,7 +69,7 @@ def test_direction_needs_the_full_model(arc, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("overrides,match", [
-    ({"maneuver.segments_h": [[0.0, 2.95]]}, r"cannot separate drag \(posterior sigma 9\d %"),
+    ({"maneuver.segments_h": [[0.0, 2.95]]}, r"the scenario.s schedule cannot separate drag \(posterior sigma 9\d %"),
     ({"maneuver.segments_h": [[0.5, 0.51]]}, r"lasts 36 s, shorter than the integration step 60 s"),
 ])
 def test_bad_designs_are_named(make_scenario, overrides, match):
