@@ -206,6 +206,9 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
         r["agreement_optimized_percent"] = 100 * (r["sigma_numerical_optimized"] / r["sigma_analytic_optimized"] - 1)
         r["mean_numerical_uniform"] = float(numerical["uniform"]["mean"][j])
         r["mean_numerical_optimized"] = float(numerical["optimized"]["mean"][j])
+        # the along-track pseudoinverse row, analytic against numerical (the figure's curves)
+        i, m = problem.names.index(p), tau["uniform"].size
+        r["pseudoinverse_correlation_uniform"] = float(np.corrcoef(H_an["uniform"][i, m:], H_nu["uniform"][i, m:])[0, 1])
         rows[p] = r
     result = {
         "scenario": sc.name,

@@ -34,6 +34,8 @@ def test_numerical_sigmas_match_analytic(result):
             a, n = r[f"sigma_analytic_{kind}"], r[f"sigma_numerical_{kind}"]
             # 1000 members: Monte Carlo error of a sigma ~2.2 %; the full-size run agrees to 1.3 %
             assert abs(n / a - 1) < 0.06, (p, kind, a, n)
+    for p in ("drag", "a1"):  # same sign convention in both (drag decelerates), same shape
+        assert res["rows"][p]["pseudoinverse_correlation_uniform"] > 0.9, p
     r = res["rows"]["a1"]
     assert r["change_analytic_percent"] < -5
     assert abs(r["change_numerical_percent"] - r["change_analytic_percent"]) < 3.0
