@@ -18,6 +18,14 @@ __all__ = ["plot_pseudoinverse", "plot_information_gain", "plot_schedule"]
 _COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
+def _save(fig, path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def _shade_segments(ax, segments_s):
     for k, (a, b) in enumerate(np.asarray(segments_s)):
         ax.axvspan(a / 3600, b / 3600, color=_COLORS[(k + 1) % len(_COLORS)], alpha=0.12, lw=0)
@@ -44,11 +52,7 @@ def plot_pseudoinverse(path, problem, schedules: dict, segments_s=None, title: s
         ax.set_title(f"{label} schedule" + (f" - {title}" if title else ""), fontsize=10)
         ax.legend(fontsize=8, ncol=len(rows))
     axes[-1, 0].set_xlabel("time [h]")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_information_gain(path, t_s, gain, tau_s, segments_s, criterion: str) -> Path:
@@ -63,11 +67,7 @@ def plot_information_gain(path, t_s, gain, tau_s, segments_s, criterion: str) ->
     ax.set_ylabel(f"gain in {criterion}-criterion")
     ax.set_yscale("log")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_schedule(path, result: dict, title: str = "") -> Path:
@@ -90,8 +90,4 @@ def plot_schedule(path, result: dict, title: str = "") -> Path:
     bx.set_xticks(x, acc)
     bx.set_ylabel("predicted 1-sigma (um/s^2)")
     bx.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
