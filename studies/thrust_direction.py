@@ -51,8 +51,8 @@ def main(argv=None) -> int:
     design = schedule(sc, model=model, optimize_direction=True)
     pitch, yaw = float(design["thrust_pitch_deg"][0]), float(design["thrust_yaw_deg"][0])
     tau_u = sc.uniform_times_s()
-    plans = {"along-track, uniform": (0.0, 0.0, tau_u),
-             f"designed (pitch {pitch:.1f}, yaw {yaw:.1f} deg), uniform": (pitch, yaw, tau_u),
+    plans = {"along-track; uniform times": (0.0, 0.0, tau_u),
+             f"designed direction (pitch {pitch:.1f} deg; yaw {yaw:.1f} deg); uniform times": (pitch, yaw, tau_u),
              "designed direction and times": (pitch, yaw, np.asarray(design["measurement_times_s"]))}
     rows, summary = [], {}
     for label, (p, y, tau) in plans.items():
@@ -72,7 +72,7 @@ def main(argv=None) -> int:
         summary[label] = {"pitch_deg": p, "yaw_deg": y, "predicted_sigma_a1": predicted,
                           "inferred_sigma_a1": float(sig.mean()), "error_rms": float(np.sqrt(np.mean((est - 25.0) ** 2))),
                           "estimates": est.tolist()}
-    ref = summary["along-track, uniform"]["inferred_sigma_a1"]
+    ref = summary["along-track; uniform times"]["inferred_sigma_a1"]
     for v in summary.values():
         v["inferred_vs_along_track"] = v["inferred_sigma_a1"] / ref
     result = {"scenario": sc.name, "coast_h": args.coast_h, "seeds": args.seeds, "design": {
@@ -84,7 +84,7 @@ def main(argv=None) -> int:
     x = np.arange(len(summary))
     ax.bar(x - 0.2, [v["predicted_sigma_a1"] for v in summary.values()], 0.4, label="predicted (full model)")
     ax.bar(x + 0.2, [v["inferred_sigma_a1"] for v in summary.values()], 0.4, label="inferred (linearised, brahe)")
-    ax.set_xticks(x, [k.replace(", ", "\n") for k in summary], fontsize=7)
+    ax.set_xticks(x, [k.replace("; ", "\n") for k in summary], fontsize=7)
     ax.set_ylabel("sigma(a1), um/s^2")
     ax.set_title(f"{sc.name}: thrust direction on a {args.coast_h:g} h coast", fontsize=9)
     ax.legend(fontsize=8)
