@@ -177,6 +177,7 @@ def test_scenarios_command_prints_the_toml(capsys):
         "three-segment      T = 16 h, segments [[0.0, 4.0], [4.0, 8.0], [8.0, 12.0]] h, 50 measurements",
         "three-segment-a2   T = 16 h, segments [[0.0, 4.0], [4.0, 8.0], [8.0, 12.0]] h, 50 measurements",
         "seed000-example    T = 16 h, segments [[0.0, 8.0]] h, 97 measurements",
+        "seed000-calibrated T = 16 h, segments [[0.0, 8.0]] h, 97 measurements",
     ]
     assert main(["scenarios", "seed000-example"]) == 0
     out = capsys.readouterr().out
