@@ -47,23 +47,39 @@ def test_sensitivity_matches_finite_differences_of_the_nonlinear_model(make_scen
     assert np.abs(along - fd[:, 7]).max() > 0.02 * np.abs(fd[:, 7]).max()   # 4.5 % measured
 
 
-def test_posterior_matches_the_node_based_linearisation(directed):
+GEOMETRIES = {
+    # calibrated deq kernel + bands, 3 h, pitched/yawed thrust starting after the epoch
+    "calibrated-directed-3h": ("seed000-calibrated", dict(ARC, **{"maneuver.thrust_pitch_deg": [20.0],
+                                                                 "maneuver.thrust_yaw_deg": [-10.0]})),
+    # seed 001's 425 km circular orbit, another epoch, seed 000's EQ kernel, 6 h, a mid-arc segment
+    "single-eq-6h-2024": ("single-segment", {"maneuver.duration_h": 6.0, "maneuver.segments_h": [[1.0, 3.0]],
+                                             "maneuver.true_acceleration_um_s2": [10.0], "inference.gravity_degree": 8,
+                                             "orbit.epoch": "2024-06-01T12:00:00Z", "measurements.count": 25}),
+}
+
+
+@pytest.mark.parametrize("geometry", list(GEOMETRIES))
+def test_posterior_matches_the_node_based_linearisation(make_scenario, geometry):
     """Independent path: the Linearization at the measurement times themselves (no
     interpolation; R by the backward recursion of its own steps) and a NumPy posterior."""
     from inference.dynamics.linearization import Linearization
 
-    sc, fm = directed
-    lin = Linearization(sc, TAU, degree=8)
+    base, overrides = GEOMETRIES[geometry]
+    sc = make_scenario(base, name=geometry, **overrides)
+    fm = FullInformationModel(sc)
+    tau = np.sort(np.random.default_rng(2).uniform(0.0, sc.maneuver.duration_s, 12))
+    lin = Linearization(sc, tau, degree=8)
     psi = lin.nominal_psi()
     _, J, _ = lin.evaluate(psi)
     R = lin.noise_covariance(psi)
-    F = fm.prior_information + J.T @ np.linalg.solve(R, J)
+    keep = [lin.parameter_names.index(n) for n in fm.names]
+    F = fm.prior_information + J[:, keep].T @ np.linalg.solve(R, J[:, keep])
     ref = np.sqrt(np.diag(np.linalg.inv(F)))
-    got = np.sqrt(np.diag(fm.covariance(TAU)))
-    assert np.allclose(got, ref, rtol=0.02), (got / ref - 1)
+    got = np.sqrt(np.diag(fm.covariance(tau)))
+    assert np.allclose(got, ref, rtol=1e-3), (got / ref - 1)   # 2e-5 measured
     # and the modelling error matters here (so the comparison can fail)
-    white = np.sqrt(np.diag(FullInformationModel(sc, modelling_error=False).covariance(TAU)))
-    assert white[7] < 0.8 * ref[7]
+    white = np.sqrt(np.diag(FullInformationModel(sc, modelling_error=False).covariance(tau)))
+    assert white[-1] < 0.9 * ref[-1]                             # 0.84 with 33 m GPS noise
 
 
 def test_measurement_covariance_matches_a_sampled_gaussian_process(directed):
