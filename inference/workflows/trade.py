@@ -2,7 +2,10 @@
 
 Each point is the scenario with one key changed and re-validated; the analytic posterior
 sigma (seed 001, Eq. 6) is computed at the scenario's uniform schedule and, with
-``optimize=True``, at the optimised one.  A power law ``sigma = c * x^k`` is fitted on
+``optimize=True``, at the optimised one; with ``model="full"`` also the full-dynamics
+model's (:func:`inference.information.design.full_model`: the scenario's GP modelling error
+in R, seed 000 priors, linearised about the nominal trajectory) at the uniform schedule,
+seconds per point where ``infer=True`` takes minutes.  A power law ``sigma = c * x^k`` is fitted on
 log-log axes (seed 000, Figs. 11-13 report k ~ -0.8 for the maneuver length and ~0.05 for
 the measurement interval).
 
@@ -26,9 +29,12 @@ import numpy as np
 from inference.workflows.figures import pyplot, save_figure
 from oed.parameters import parameter_group
 from oed.results import output_dir, write_csv, write_json
-from oed.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
+from oed.scenario import DESIGN_MODELS, Scenario, ScenarioError, load_scenario, scenario_from_dict
 
 __all__ = ["parse_vary", "vary_scenario", "trade", "fit_power_law"]
+
+_KINDS = ("sigma_uniform", "sigma_optimized", "sigma_full", "sigma_inferred")
+"""The sigma kinds of a point: analytic uniform / optimised, full model, inferred."""
 
 
 def parse_vary(spec: str) -> tuple[str, list[float]]:
@@ -126,7 +132,8 @@ def _reported_parameters(scenarios, parameters, infer: bool) -> list[str]:
 
 
 def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None, progress: bool = True,
-          infer: bool = False, ensemble_size: int = 1000, seed: int = 0, method: str = "ensemble") -> dict:
+          infer: bool = False, ensemble_size: int = 1000, seed: int = 0, method: str = "ensemble",
+          model: str = "cw") -> dict:
     """Sweep ``vary`` (``"KEY=V1,V2,..."``) with the analytic model (and, with ``infer``,
     the full inference of seed 000 on brahe data at every point: the trends of seed 000
     Figs. 11-13); write ``trade.json``, ``trade.csv`` and ``trade.png`` into ``out``.
@@ -139,16 +146,21 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
         parameters: names reported and fitted (default: drag and the thrusts).
         infer: also run the full inference on brahe data at every point.
         ensemble_size, seed, method: of that inference.
+        model: ``"cw"`` (the analytic model only) or ``"full"`` (also the full-dynamics
+            model's sigma at the uniform schedule, ``sigma_full``).
 
     Returns:
         dict with the points (sigmas in the parameters' units, um/s^2 for accelerations)
-        and the power law ``sigma = c x^k`` fitted per kind and parameter.
+        and the power law ``sigma = c x^k`` fitted per kind and parameter; ``timings_s``
+        the wall time of each kind summed over the points.
     """
     from tqdm.auto import tqdm
 
     from oed.design.problem import design_problem
 
     t0 = time.perf_counter()
+    if model not in DESIGN_MODELS:
+        raise ValueError(f"model: expected one of {', '.join(DESIGN_MODELS)}, got {model!r}")
     if infer:
         from inference.estimation.methods import METHODS
 
@@ -160,10 +172,20 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
     key, values = parse_vary(vary)
     scenarios = [vary_scenario(sc, key, v) for v in values]  # every point validated before any solve
     names = _reported_parameters(scenarios, parameters, infer)
-    points = []
+    points, timings, kernel = [], {"sigma_uniform": 0.0}, None
     for v, s in tqdm(list(zip(values, scenarios)), desc=f"trade {key}", disable=not progress):
+        t1 = time.perf_counter()
         pr = design_problem(s)
         row = {"value": v, "sigma_uniform": pr.sigma(pr.tau_nominal_s), "measurements": pr.m}
+        timings["sigma_uniform"] += time.perf_counter() - t1
+        if model == "full":
+            from inference.information.design import full_model
+
+            t1 = time.perf_counter()
+            fm = full_model(s)
+            row["sigma_full"] = {p: x for p, x in fm.sigma(s.uniform_times_s()).items() if p in names}
+            timings["sigma_full"] = timings.get("sigma_full", 0.0) + time.perf_counter() - t1
+            kernel = fm.kernel
         if optimize:
             from oed.design.local import optimize_design
 
@@ -172,18 +194,22 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
             row["solver_status"] = res.status
             row["gap"] = res.gap
         if infer:
+            t1 = time.perf_counter()
             row["sigma_inferred"] = _inferred_sigma(s, ensemble_size, seed, method)
+            timings["sigma_inferred"] = timings.get("sigma_inferred", 0.0) + time.perf_counter() - t1
         points.append(row)
     fits = {}
-    for kind in ("sigma_uniform", "sigma_optimized", "sigma_inferred"):
+    for kind in _KINDS:
         if kind not in points[0]:
             continue
         fits[kind] = {}
         for p in names:
             if all(p in r[kind] for r in points) and all(r["value"] > 0 for r in points):
                 fits[kind][p] = fit_power_law([r["value"] for r in points], [r[kind][p] for r in points])
-    result = {"scenario": sc.name, "key": key, "values": values, "points": points, "power_law": fits,
-              "wall_time_s": time.perf_counter() - t0}
+    result = {"scenario": sc.name, "key": key, "values": values, "model": model, "points": points, "power_law": fits,
+              "timings_s": timings, "wall_time_s": time.perf_counter() - t0}
+    if kernel is not None:
+        result["kernel"] = kernel
     if out is not None:
         d = output_dir(out)
         write_json(d / "trade.json", result)
@@ -198,7 +224,7 @@ def _plot(path: Path, result: dict, names) -> None:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
     x = np.array(result["values"])
-    for kind, style in (("sigma_uniform", "o-"), ("sigma_optimized", "s--"), ("sigma_inferred", "^-.")):
+    for kind, style in zip(_KINDS, ("o-", "s--", "d-", "^-.")):
         if kind not in result["power_law"]:
             continue
         for i, p in enumerate(names):
@@ -213,6 +239,6 @@ def _plot(path: Path, result: dict, names) -> None:
     ax.set_yscale("log")
     ax.set_xlabel(result["key"])
     ax.set_ylabel("posterior sigma [um/s$^2$]")
-    ax.set_title(f"{result['scenario']}: analytic sigma vs {result['key']}", fontsize=10)
+    ax.set_title(f"{result['scenario']}: posterior sigma vs {result['key']}", fontsize=10)
     ax.legend(fontsize=7)
     save_figure(fig, path)

@@ -61,8 +61,12 @@ def _trade(args) -> int:
     at_least(args.seed, "--seed", 0)
     at_least(args.ensemble, "--ensemble", 2)
     res = trade(args.scenario, args.vary, out=args.out, optimize=args.optimize, parameters=params,
-                infer=args.infer, ensemble_size=args.ensemble, seed=args.seed, method=args.method)
-    print(f"trade of {res['key']} for {res['scenario']} -> {args.out}/trade.json")
+                infer=args.infer, ensemble_size=args.ensemble, seed=args.seed, method=args.method, model=args.model)
+    note = res.get("kernel", {}).get("message")
+    if note:
+        print(f"note: {note}", file=sys.stderr)
+    print(f"trade of {res['key']} for {res['scenario']} -> {args.out}/trade.json  ("
+          + ", ".join(f"{k} {t:.1f} s" for k, t in res["timings_s"].items()) + ")")
     for kind, fits in res["power_law"].items():
         for p, fit in fits.items():
             print(f"  {kind:16s} {p:5s} sigma ~ x^{fit['exponent']:+.3f}  (R^2 = {fit['r2']:.3f})")
@@ -103,6 +107,9 @@ def register(sub) -> None:
     t.add_argument("--vary", required=True, metavar="KEY=V1,V2,...", help="the key and its values")
     t.add_argument("--optimize", action="store_true", help="also optimise the schedule at every point")
     t.add_argument("--parameters", help="comma-separated parameters to report (default: drag and thrusts)")
+    t.add_argument("--model", choices=DESIGN_MODELS, default="cw", help="full: also the full-dynamics model's "
+                   "sigma at the uniform schedule (the scenario's GP modelling error; seconds per point), fitted "
+                   "as sigma_full (default cw: the analytic model only)")
     t.add_argument("--infer", action="store_true", help="also run the full inference on brahe data at every point")
     t.add_argument("--ensemble", type=int, default=1000, help="ensemble size with --infer (default 1000)")
     t.add_argument("--seed", type=int, default=0, help="truth and ensemble seed with --infer")

@@ -4,6 +4,7 @@ terminal summary.  The only code besides :mod:`oed.cli` that reads ``argparse`` 
 from __future__ import annotations
 
 import math
+import sys
 
 from inference.estimation.methods import infer
 from inference.noise.calibration import SEED000_TABLE3
@@ -209,13 +210,49 @@ def run_simulate(args) -> int:
 
 
 def run_verify(args) -> int:
-    """Handler of ``thrust-oed verify``."""
+    """Handler of ``thrust-oed verify`` (``--model full``: :func:`_verify_full`)."""
     at_least(args.ensemble, "--ensemble", 2)
     at_least(args.seed, "--seed", 0)
     sched = json_file(args.schedule, "--schedule") if args.schedule else None
     if sched is not None and not isinstance(sched, dict):
         raise ValueError(f"--schedule: {args.schedule} is not a result.json of `thrust-oed schedule`")
-    res = verify(args.scenario, schedule_result=sched, out=args.out, ensemble_size=args.ensemble, seed=args.seed)
+    if args.model == "full":
+        return _verify_full(args, sched)
+    for option, value in (("--draws", args.draws), ("--ensemble-draws", args.ensemble_draws),
+                          ("--executor", args.executor)):
+        if value is not None:
+            raise ValueError(f"{option}: only with --model full (the cw check runs one ensemble per schedule)")
+    res = verify(args.scenario, schedule_result=sched, out=args.out, ensemble_size=args.ensemble or 5000,
+                 seed=args.seed)
     print(f"verify {res['scenario']} ({res['ensemble_size']} members) -> {args.out}/verify.json  [um/s^2]")
     print(format_verify(res))
     return 0
+
+
+def _verify_full(args, sched) -> int:
+    """``thrust-oed verify SCENARIO --model full``: exit status 1 with the warnings when a
+    predicted/inferred ratio leaves the band or a draw failed."""
+    from inference.workflows.campaign import parse_executor
+    from inference.workflows.verify_full import format_verify_full, schedule_layout, verify_full
+
+    draws = 20 if args.draws is None else at_least(args.draws, "--draws", 2)
+    ens = 3 if args.ensemble_draws is None else at_least(args.ensemble_draws, "--ensemble-draws", 0)
+    if ens > draws:
+        raise ValueError(f"--ensemble-draws: expected at most --draws ({draws}), got {ens}")
+    executor = args.executor or "serial"
+    parse_executor(executor)
+    scenario = load_scenario(args.scenario)
+    if sched is not None:
+        try:
+            schedule_layout(scenario, sched)
+        except ValueError as exc:
+            raise ValueError(f"--schedule: {args.schedule}: {exc}") from None
+    res = verify_full(scenario, schedule_result=sched, out=args.out, draws=draws, ensemble_draws=ens,
+                      ensemble_size=args.ensemble or 1000, seed=args.seed, executor=executor)
+    print(f"verify --model full {res['scenario']} ({res['draws']} draws, {res['computed_now']} computed now, "
+          f"{res['reused']} resumed; ensemble {res['ensemble_size']} members on {res['ensemble_draws']}) "
+          f"-> {args.out}/verify_full.json  [um/s^2]")
+    print(format_verify_full(res))
+    for w in res["warnings"]:
+        print(f"warning: {w}", file=sys.stderr)
+    return 0 if res["ok"] else 1

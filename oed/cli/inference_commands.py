@@ -7,6 +7,7 @@ only when the command runs.
 from __future__ import annotations
 
 from oed.cli.options import INFERENCE_METHODS
+from oed.scenario import DESIGN_MODELS
 
 
 def _handler(name: str):
@@ -113,11 +114,21 @@ def add_verify(sub) -> None:
         "Writes verify.json and pseudoinverse_check.png.",
     )
     p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
-    p.add_argument("--schedule", metavar="RESULT_JSON", help="result.json of `thrust-oed schedule` "
-                   "(default: optimise now)")
-    p.add_argument("--ensemble", type=int, default=5000, help="ensemble size (default 5000: at 2500 the Monte "
-                   "Carlo error of a reduction is ~2 percentage points)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the ensemble")
+    p.add_argument("--model", choices=DESIGN_MODELS, default="cw", help="cw: the analytic designer's check above "
+                   "(default); full: the full-dynamics designer's predicted sigma (with the scenario's GP modelling "
+                   "error) against the linearised and ensemble inference over --draws brahe truth/noise draws of the "
+                   "uniform and the optimised schedule; writes verify_full.json, draws.csv, verify_full.png; "
+                   "resumable; exit status 1 when a ratio leaves 1 +/- 0.1 or a fit failed")
+    p.add_argument("--schedule", metavar="RESULT_JSON", help="result.json of `thrust-oed schedule` (with --model "
+                   "full: of `schedule --model full`) (default: optimise now)")
+    p.add_argument("--ensemble", type=int, default=None, help="ensemble size (default 5000: at 2500 the Monte "
+                   "Carlo error of a reduction is ~2 percentage points; --model full: 1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the ensemble (--model full: of the first draw)")
+    p.add_argument("--draws", type=int, default=None, help="--model full: truth/noise draws per schedule (default 20)")
+    p.add_argument("--ensemble-draws", type=int, default=None,
+                   help="--model full: draws that also run the ensemble inference (default 3)")
+    p.add_argument("--executor", default=None, help="--model full: serial (default), local, dask or "
+                   "dask=SCHEDULER_ADDRESS")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(handler=_handler("run_verify"))
 
