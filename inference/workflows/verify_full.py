@@ -40,8 +40,15 @@ from oed.parameters import parameter_group
 from oed.results import output_dir, write_csv, write_json
 from oed.scenario import Scenario, load_scenario, scenario_from_dict
 
-__all__ = ["AGREEMENT", "SCHEDULES", "schedule_layout", "layout_scenario", "run_draw", "verify_full",
-           "format_verify_full"]
+__all__ = [
+    "AGREEMENT",
+    "SCHEDULES",
+    "format_verify_full",
+    "layout_scenario",
+    "run_draw",
+    "schedule_layout",
+    "verify_full",
+]
 
 AGREEMENT = 0.10
 """Largest accepted relative difference between the predicted and the inferred sigma."""
@@ -319,8 +326,8 @@ def _plot(path: Path, result: dict, by_schedule: dict, names) -> None:
 
 def format_verify_full(result: dict) -> str:
     """The terminal table: predicted vs inferred sigma per schedule, then the comparison."""
-    lines = [f"{'schedule':9s} {'param':5s} {'predicted':>9s} {'linearised':>10s} {'ratio':>6s} "
-             f"{'ensemble':>9s} {'ratio':>6s} {'z mean':>7s} {'z std':>6s}"]
+    lines = [(f"{'schedule':9s} {'param':5s} {'predicted':>9s} {'linearised':>10s} {'ratio':>6s} "
+              f"{'ensemble':>9s} {'ratio':>6s} {'z mean':>7s} {'z std':>6s}")]
     for k in SCHEDULES:
         for p, s in result["summary"][k].items():
             lin, ens = s["linearized"], s["ensemble"]

@@ -233,7 +233,11 @@ def _verify_full(args, sched) -> int:
     """``thrust-oed verify SCENARIO --model full``: exit status 1 with the warnings when a
     predicted/inferred ratio leaves the band or a draw failed."""
     from inference.workflows.campaign import parse_executor
-    from inference.workflows.verify_full import format_verify_full, schedule_layout, verify_full
+    from inference.workflows.verify_full import (
+        format_verify_full,
+        schedule_layout,
+        verify_full,
+    )
 
     draws = 20 if args.draws is None else at_least(args.draws, "--draws", 2)
     ens = 3 if args.ensemble_draws is None else at_least(args.ensemble_draws, "--ensemble-draws", 0)

@@ -61,3 +61,28 @@ def test_trade_with_linearized_inference_on_brahe_data(tmp_path, make_scenario):
     assert abs(res["power_law"]["sigma_inferred"]["a1"]["exponent"]) < 0.05
     with pytest.raises(ValueError, match="method"):
         trade(sc, "maneuver.true_acceleration_um_s2=10,20", out=tmp_path, progress=False, infer=True, method="mcmc")
+
+
+def test_trade_with_the_full_model(tmp_path, make_scenario, short_arc, builtin):
+    """--model full: each point's sigma is full_model(point).sigma at the point's uniform
+    times (evaluated here independently on the varied scenario), and the fitted law falls
+    with the arc length as the information grows."""
+    from inference.information.design import full_model
+
+    sc = make_scenario(short_arc, inference=builtin("seed000-calibrated").raw["inference"])  # calibrated kernel
+    res = trade(sc, "maneuver.duration_h=2,3,4", out=tmp_path, progress=False, model="full", parameters=["a1"])
+    point = vary_scenario(sc, "maneuver.duration_h", 4.0)
+    assert point.maneuver.segments_h == ((0.0, 2.0),)
+    ref = full_model(point).sigma(point.uniform_times_s())["a1"]
+    assert res["points"][2]["sigma_full"]["a1"] == pytest.approx(ref, rel=1e-12)
+    s = [p["sigma_full"]["a1"] for p in res["points"]]
+    assert s[0] > s[1] > s[2]
+    fit = res["power_law"]["sigma_full"]["a1"]
+    assert fit == fit_power_law([2, 3, 4], s) and -3.0 < fit["exponent"] < -0.3 and fit["r2"] > 0.95
+    # the modelling error in R: on the longest arc (not prior-limited) the full model's sigma
+    # is well above the analytic white-noise one, and its law flatter
+    assert res["points"][2]["sigma_full"]["a1"] > 1.5 * res["points"][2]["sigma_uniform"]["a1"]
+    assert fit["exponent"] > res["power_law"]["sigma_uniform"]["a1"]["exponent"] + 0.3
+    data = json.loads((tmp_path / "trade.json").read_text())
+    assert data["model"] == "full" and "sigma_full" in data["timings_s"] and data["kernel"]["bands"] == 4
+    assert "sigma_full_a1" in (tmp_path / "trade.csv").read_text().splitlines()[0]

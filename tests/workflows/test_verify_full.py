@@ -8,16 +8,18 @@ import json
 import numpy as np
 import pytest
 
-from inference.workflows.verify_full import layout_scenario, schedule_layout, verify_full
+from inference.workflows.verify_full import (
+    layout_scenario,
+    schedule_layout,
+    verify_full,
+)
 from oed.cli import main
-
-SHORT_ARC = {"maneuver.duration_h": 3.0, "maneuver.segments_h": [[0.0, 1.5]]}
 
 
 @pytest.fixture(scope="module")
-def arc(make_scenario):
-    """The short arc of seed 000's orbit with the calibrated kernel of seed000-calibrated."""
-    return make_scenario("seed000-calibrated", name="short-arc-calibrated", **SHORT_ARC)
+def arc(make_scenario, short_arc, builtin):
+    """The short arc of seed 000's orbit with the kernel of seed000-calibrated (calibrate --error full)."""
+    return make_scenario(short_arc, name="short-arc-calibrated", inference=builtin("seed000-calibrated").raw["inference"])
 
 
 @pytest.fixture(scope="module")
