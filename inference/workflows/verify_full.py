@@ -107,7 +107,9 @@ def _uniform_layout(sc: Scenario) -> dict:
 
 
 def _fit_record(post, true: dict) -> dict:
-    """Estimate, sigma and normalised error of the accelerations, and the fit's chi^2."""
+    """Estimate, sigma and normalised error of the accelerations, and the fit's chi^2 (in
+    the method's metric: with the GP modelling error in R for the Gauss-Newton fit, white
+    noise only for the ensemble, whose chi^2 is then no consistency test)."""
     names = [p for p in post.parameters if parameter_group(p) in ("drag", "thrust")]
     est = {p: post.estimate(p) for p in names}
     fit = post.fit or {}
@@ -115,7 +117,7 @@ def _fit_record(post, true: dict) -> dict:
     return {
         "estimate": {p: est[p][0] for p in names}, "sigma": {p: est[p][1] for p in names},
         "normalized_error": {p: (est[p][0] - true[p]) / est[p][1] for p in names},
-        "chi2_per_dof": chi, "chi2_per_dof_bounds_95": bounds,
+        "chi2_per_dof": chi, "chi2_per_dof_bounds_95": bounds, "chi2_metric": fit.get("metric"),
         "chi2_in_band": None if chi is None or bounds is None else bool(bounds[0] <= chi <= bounds[1]),
         "converged": post.extra.get("converged"), "wall_time_s": post.wall_time_s,
     }
@@ -256,7 +258,6 @@ def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_f
                 if s[method] and not s[method]["within_band"]:
                     warnings.append(f"{k} {p}: predicted / inferred ({method}) sigma = "
                                     f"{s[method]['ratio_predicted_to_inferred']:.3f}, outside 1 +/- {AGREEMENT:g}")
-    chi = {k: {m: [r[m]["chi2_in_band"] for r in by_schedule[k] if r.get(m)] for m in _METHODS} for k in SCHEDULES}
     result = {
         "scenario": sc.name, "kernel": model.kernel, "draws": draws, "ensemble_draws": ensemble_draws,
         "ensemble_size": ensemble_size, "seed": seed, "agreement_band": AGREEMENT,
@@ -266,7 +267,7 @@ def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_f
                      "thrust_pitch_deg": layouts["optimized"]["angles_deg"][:, 0],
                      "thrust_yaw_deg": layouts["optimized"]["angles_deg"][:, 1]},
         "predicted": predicted, "summary": summary, "comparison": _comparison(by_schedule, names),
-        "chi2_in_band": {k: {m: f"{sum(1 for c in v if c)} of {len(v)}" for m, v in c.items()} for k, c in chi.items()},
+        "chi2": {k: {m: _chi2_summary([r[m] for r in by_schedule[k] if r.get(m)]) for m in _METHODS} for k in SCHEDULES},
         "failed": {k: v.get("seed") for k, v in res.failed.items()}, "computed_now": len(res.computed),
         "reused": len(res.reused), "warnings": warnings, "ok": not warnings, "wall_time_s": time.perf_counter() - t0,
     }
@@ -277,9 +278,18 @@ def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_f
     return result
 
 
+def _chi2_summary(recs: list[dict]) -> dict | None:
+    """Median chi^2/dof of the fits, how many inside their 95 % band, and the metric."""
+    if not recs:
+        return None
+    return {"metric": recs[0]["chi2_metric"], "draws": len(recs),
+            "median": float(np.median([r["chi2_per_dof"] for r in recs])),
+            "in_band": sum(1 for r in recs if r["chi2_in_band"])}
+
+
 def _write_csv(path: Path, rows: list[dict]) -> None:
     header = ["schedule", "draw", "seed", "method", "parameter", "true", "estimate", "sigma", "normalized_error",
-              "chi2_per_dof", "chi2_in_band", "converged"]
+              "chi2_per_dof", "chi2_in_band", "chi2_metric", "converged"]
     lines = []
     for r in rows:
         for method in _METHODS:
@@ -287,7 +297,7 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
             for p in (rec or {}).get("sigma", {}):
                 lines.append([r["schedule"], r["draw"], r["seed"], method, p, r["true"][p], rec["estimate"][p],
                               rec["sigma"][p], rec["normalized_error"][p], rec["chi2_per_dof"], rec["chi2_in_band"],
-                              rec["converged"]])
+                              rec["chi2_metric"], rec["converged"]])
     write_csv(path, header, lines)
 
 
@@ -341,6 +351,9 @@ def format_verify_full(result: dict) -> str:
     for method, per in result["comparison"].items():
         for p, c in per.items():
             lines.append(f"{method}: {c['statement']}; ratio of mean sigmas {c['sigma_ratio_of_means']:.4f}")
-    lines.append("chi^2/dof inside its 95 % band: " + "; ".join(
-        f"{k} {m} {v}" for k, c in result["chi2_in_band"].items() for m, v in c.items()))
+    for m in _METHODS:
+        c = {k: result["chi2"][k][m] for k in SCHEDULES if result["chi2"][k][m]}
+        if c:
+            lines.append(f"{m} chi^2/dof ({next(iter(c.values()))['metric']}): " + "; ".join(
+                f"{k} median {v['median']:.3g}, {v['in_band']} of {v['draws']} inside the 95 % band" for k, v in c.items()))
     return "\n".join(lines)

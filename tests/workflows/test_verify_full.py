@@ -58,6 +58,8 @@ def test_predicted_sigma_matches_the_linearised_inference(run):
     c = res["comparison"]["linearized"]["a1"]
     su, so = (res["summary"][k]["a1"]["linearized"]["sigma_mean"] for k in ("uniform", "optimized"))
     assert c["sigma_ratio_of_means"] == pytest.approx(so / su) and c["draws"] == 2
+    chi2 = res["chi2"]["uniform"]["linearized"]
+    assert chi2["draws"] == 2 and "GP modelling error" in chi2["metric"] and res["chi2"]["uniform"]["ensemble"] is None
     assert (out / "verify_full.png").stat().st_size > 10_000
     assert (out / "draws.csv").read_text().count("\n") == 1 + 4 * 2   # header + draws x schedules x parameters
 
@@ -67,6 +69,19 @@ def test_rerun_resumes_without_new_draws(run, arc, sched):
     again = verify_full(arc, schedule_result=sched, out=out, draws=2, ensemble_draws=0, progress=False)
     assert again["computed_now"] == 0 and again["reused"] == 4
     assert again["summary"] == res["summary"]
+
+
+def test_a_wrong_prediction_is_flagged(run, arc, sched):
+    """A model with three times the GPS noise predicts too large a sigma: ``ok`` is False
+    with a warning per parameter and schedule (the draws on disk are reused)."""
+    from inference.information.design import full_model
+
+    _, out = run
+    wrong = verify_full(arc, schedule_result=sched, out=out, draws=2, ensemble_draws=0, progress=False,
+                        model=full_model(arc, sigma_m=3 * arc.measurements.sigma_m))
+    assert wrong["computed_now"] == 0 and not wrong["ok"]
+    assert len(wrong["warnings"]) == 4 and all("outside 1 +/- 0.1" in w for w in wrong["warnings"])
+    assert wrong["summary"]["uniform"]["a1"]["linearized"]["ratio_predicted_to_inferred"] > 1.1
 
 
 def test_schedule_result_is_checked(arc, sched):
