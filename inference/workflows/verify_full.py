@@ -231,12 +231,11 @@ def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_f
     if not sc.raw:
         raise ValueError("scenario: verify --model full needs the scenario's TOML document (load it with load_scenario)")
     if schedule_result is not None:
-        layouts = {"optimized": schedule_layout(sc, schedule_result)}
+        schedule_layout(sc, schedule_result)   # a bad result.json fails before the model is built
     model = full_model(sc) if model is None else model
     if schedule_result is None:
         schedule_result = schedule(sc, out=None, figures=False, model=model)
-        layouts = {"optimized": schedule_layout(sc, schedule_result)}
-    layouts = {"uniform": _uniform_layout(sc), **layouts}
+    layouts = {"uniform": _uniform_layout(sc), "optimized": schedule_layout(sc, schedule_result)}
     names = [p for p in model.names if parameter_group(p) in ("drag", "thrust")]
     predicted = {k: {p: v for p, v in model.sigma(L["tau_s"], L["segments_s"], L["angles_deg"]).items() if p in names}
                  for k, L in layouts.items()}
@@ -302,8 +301,10 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 
 
 def _plot(path: Path, result: dict, by_schedule: dict, names) -> None:
+    """Bars of predicted and mean inferred sigma; predicted / inferred with the band; the
+    per-draw inferred sigma relative to the uniform prediction."""
     plt = pyplot()
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, (ax, cx, bx) = plt.subplots(1, 3, figsize=(15, 4.2))
     width = 0.8 / (2 * 3)
     x = np.arange(len(names))
     for j, k in enumerate(SCHEDULES):
@@ -313,23 +314,32 @@ def _plot(path: Path, result: dict, by_schedule: dict, names) -> None:
         for i, (label, y) in enumerate(bars):
             ax.bar(x + (3 * j + i - 2.5) * width, y, width, color=f"C{i}", alpha=1.0 if j else 0.5,
                    label=f"{k} {label}")
+            if i:
+                ratio = [s[p][label]["ratio_predicted_to_inferred"] if s[p][label] else np.nan for p in names]
+                cx.plot(x + (2 * j + i - 2.5) * 0.15, ratio, "o" if j else "s", color=f"C{i}",
+                        alpha=1.0 if j else 0.5, label=f"{k} {label}")
     ax.set_xticks(x, names)
     ax.set_ylabel("posterior sigma [um/s$^2$]")
     ax.set_title(f"{result['scenario']}: predicted vs mean inferred sigma", fontsize=10)
     ax.legend(fontsize=7, ncol=2)
+    cx.axhspan(1 - AGREEMENT, 1 + AGREEMENT, color="0.9", lw=0)
+    cx.axhline(1.0, color="k", lw=0.8)
+    cx.set_xticks(x, names)
+    cx.set_ylabel("predicted / mean inferred sigma")
+    cx.set_title(f"agreement (band 1 +/- {AGREEMENT:g})", fontsize=10)
+    cx.legend(fontsize=7)
     for j, k in enumerate(SCHEDULES):
         rows = sorted(by_schedule[k], key=lambda r: r["draw"])
         for i, p in enumerate(names):
-            style = "o-" if j else "s--"
-            bx.plot([r["draw"] for r in rows], [r["linearized"]["sigma"][p] for r in rows], style, color=f"C{i}",
-                    ms=3, lw=0.8, label=f"{p} {k} (linearised)")
+            ref = result["predicted"]["uniform"][p]
+            bx.plot([r["draw"] for r in rows], [r["linearized"]["sigma"][p] / ref for r in rows],
+                    "o-" if j else "s--", color=f"C{i}", ms=3, lw=0.8, label=f"{p} {k} (linearised)")
             ens = [r for r in rows if r.get("ensemble")]
-            bx.plot([r["draw"] for r in ens], [r["ensemble"]["sigma"][p] for r in ens], "x" if j else "+",
+            bx.plot([r["draw"] for r in ens], [r["ensemble"]["sigma"][p] / ref for r in ens], "x" if j else "+",
                     color=f"C{i}", ms=7)
-            bx.axhline(result["predicted"][k][p], color=f"C{i}", ls=":" if j else "-.", lw=0.8)
-    bx.set_xlabel("draw (x/+: ensemble; lines: predicted)")
-    bx.set_ylabel("inferred sigma [um/s$^2$]")
-    bx.set_yscale("log")
+            bx.axhline(result["predicted"][k][p] / ref, color=f"C{i}", ls=":" if j else "-.", lw=0.8)
+    bx.set_xlabel("draw (x / +: ensemble; lines: predicted)")
+    bx.set_ylabel("inferred sigma / predicted uniform sigma")
     bx.legend(fontsize=7)
     save_figure(fig, path)
 
