@@ -33,6 +33,12 @@ from oed.scenario import DESIGN_MODELS, Scenario, ScenarioError, load_scenario, 
 
 __all__ = ["parse_vary", "vary_scenario", "trade", "fit_power_law"]
 
+SHARED_MODEL_KEYS = ("maneuver.duration_h", "measurements.interval_min", "measurements.count", "measurements.sigma_m")
+"""Sweeps whose points differ only in the times, the segment layout and the GPS noise: with
+``model="full"`` one full model (of the longest arc) serves them all.  For the duration the
+shorter arcs are linearised about the longest arc's nominal trajectory (its thrust lasts
+longer), a second-order difference (2e-6 relative on sigma(a1), 2 h against 4 h)."""
+
 _KINDS = ("sigma_uniform", "sigma_optimized", "sigma_full", "sigma_inferred")
 """The sigma kinds of a point: analytic uniform / optimised, full model, inferred."""
 
@@ -173,6 +179,13 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
     scenarios = [vary_scenario(sc, key, v) for v in values]  # every point validated before any solve
     names = _reported_parameters(scenarios, parameters, infer)
     points, timings, kernel = [], {"sigma_uniform": 0.0}, None
+    shared = None
+    if model == "full" and key in SHARED_MODEL_KEYS:
+        from inference.information.design import full_model
+
+        t1 = time.perf_counter()  # one model of the longest arc serves every point
+        shared = full_model(scenarios[int(np.argmax(values))] if key == "maneuver.duration_h" else scenarios[0])
+        timings["sigma_full"] = time.perf_counter() - t1
     for v, s in tqdm(list(zip(values, scenarios)), desc=f"trade {key}", disable=not progress):
         t1 = time.perf_counter()
         pr = design_problem(s)
@@ -182,8 +195,11 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
             from inference.information.design import full_model
 
             t1 = time.perf_counter()
-            fm = full_model(s)
-            row["sigma_full"] = {p: x for p, x in fm.sigma(s.uniform_times_s()).items() if p in names}
+            fm = shared if shared is not None else full_model(s)
+            fm.sigma_m = s.measurements.sigma_m
+            man = s.maneuver
+            sig = fm.sigma(s.uniform_times_s(), man.segments_s, np.stack([man.thrust_pitch_deg, man.thrust_yaw_deg], 1))
+            row["sigma_full"] = {p: x for p, x in sig.items() if p in names}
             timings["sigma_full"] = timings.get("sigma_full", 0.0) + time.perf_counter() - t1
             kernel = fm.kernel
         if optimize:

@@ -75,6 +75,11 @@ def test_trade_with_the_full_model(tmp_path, make_scenario, short_arc, builtin):
     assert point.maneuver.segments_h == ((0.0, 2.0),)
     ref = full_model(point).sigma(point.uniform_times_s())["a1"]
     assert res["points"][2]["sigma_full"]["a1"] == pytest.approx(ref, rel=1e-12)
+    # the shorter arcs use the longest arc's model (SHARED_MODEL_KEYS): second order only
+    short = vary_scenario(sc, "maneuver.duration_h", 2.0)
+    own = full_model(short).sigma(short.uniform_times_s())["a1"]
+    assert res["points"][0]["sigma_full"]["a1"] == pytest.approx(own, rel=1e-4)   # 2e-6 measured
+    assert res["points"][0]["sigma_full"]["a1"] != pytest.approx(own, rel=1e-12)
     s = [p["sigma_full"]["a1"] for p in res["points"]]
     assert s[0] > s[1] > s[2]
     fit = res["power_law"]["sigma_full"]["a1"]
