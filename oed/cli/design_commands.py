@@ -21,6 +21,8 @@ def _schedule(args) -> int:
     if kind == "full":
         from inference.information.design import full_model
 
+        print(f"building the full-dynamics model of {sc.name} (variational equations, GP covariance) ...",
+              file=sys.stderr)
         model = full_model(sc)
         note = model.kernel.get("message")
         if note:
@@ -29,7 +31,8 @@ def _schedule(args) -> int:
         raise ValueError("--direction: thrust-direction design needs the full-dynamics model (--model full)")
     result = schedule(sc, out=args.out, criterion=args.criterion, parameters=params,
                       optimize=args.optimize, seed=args.seed, multistart=args.multistart,
-                      figures=not args.no_figures, model=model, optimize_direction=args.direction or None)
+                      figures=not args.no_figures, model=model, optimize_direction=args.direction or None,
+                      progress=model is not None)
     print(f"scenario {result['scenario']}: optimised {result['optimize']} on the {kind} model -> {args.out}/result.json")
     print(format_table(result))
     if not result["success"]:

@@ -240,7 +240,7 @@ def solve_exact(layout: ExactDesign, criterion: str, tau0, seg0, ang0, start: st
 
 
 def optimize_exact(layout: ExactDesign, criterion: str, angles0_rad, *, seed: int = 0, multistart: int = 2,
-                   extra_starts=()) -> tuple[LocalResult, list[LocalResult]]:
+                   extra_starts=(), progress: bool = False) -> tuple[LocalResult, list[LocalResult]]:
     """Multistart IPOPT: the uniform schedule with the scenario's layout, ``extra_starts``
     (``(name, tau_s, segments_s)``, e.g. the analytic designer's optimum) and ``multistart``
     random feasible starts; the best feasible local optimum and all of them.
@@ -259,8 +259,10 @@ def optimize_exact(layout: ExactDesign, criterion: str, angles0_rad, *, seed: in
         tau = project_times(np.sort(rng.uniform(0, pb.T_s, pb.m)), pb) if layout.times else uniform
         seg = _random_segments(pb, rng) if layout.segments else pb.segments_s
         starts.append((f"random-{k}", tau, seg))
+    from tqdm.auto import tqdm
+
     results = []
-    for k, (name, tau, seg) in enumerate(starts):
+    for k, (name, tau, seg) in enumerate(tqdm(starts, desc="IPOPT starts", disable=not progress)):
         a0 = ang0 if (not layout.directions or k == 0) else rng.uniform(-0.5, 0.5, ang0.shape) * layout.max_angle
         try:
             results.append(solve_exact(layout, criterion, tau, seg, a0, start=name))

@@ -34,7 +34,7 @@ def improvement(value_uniform: float, value: float, criterion: str, k: int) -> f
 
 
 def exact_schedule(problem: DesignProblem, model, mode: str, *, directions: bool, max_off_axis_deg: float,
-                   angles0_deg, seed: int = 0, multistart: int = 2) -> dict:
+                   angles0_deg, seed: int = 0, multistart: int = 2, progress: bool = False) -> dict:
     """Optimise on ``model`` and return the ``result.json`` content (module docstring)."""
     crit = problem.criterion
     crit_params = [problem.names[i] for i in problem.idx]
@@ -49,7 +49,7 @@ def exact_schedule(problem: DesignProblem, model, mode: str, *, directions: bool
         cw = optimize_design(problem, mode=mode, seed=seed, multistart=0)
         extra.append(("cw-optimised", cw.tau_s, cw.segments_s))
     best, starts = optimize_exact(layout, crit, np.radians(ang0), seed=seed, multistart=multistart,
-                                  extra_starts=extra)
+                                  extra_starts=extra, progress=progress)
     if directions:
         model.check_separable(best.tau_s, best.segments_s, np.degrees(best.angles_rad), idx, "the designed plan")
     tau_u, seg_u = problem.tau_nominal_s, problem.segments_s

@@ -20,7 +20,8 @@ __all__ = ["schedule"]
 
 def schedule(scenario: Scenario | str, out: str | Path | None = None, criterion: str | None = None,
              parameters=None, optimize: str | None = None, seed: int = 0, multistart: int | None = None,
-             figures: bool = True, model=None, optimize_direction: bool | None = None) -> dict:
+             figures: bool = True, model=None, optimize_direction: bool | None = None,
+             progress: bool = False) -> dict:
     """Optimise a scenario's design and (if ``out`` is given) write ``result.json`` and figures.
 
     Args:
@@ -30,6 +31,7 @@ def schedule(scenario: Scenario | str, out: str | Path | None = None, criterion:
             ``design.model = "full"`` needs one.
         optimize_direction: also choose each segment's thrust pitch and yaw (full model;
             default ``design.optimize_direction``).
+        progress: a progress bar over the full model's IPOPT starts.
 
     Returns the result dictionary (the content of ``result.json``).
     """
@@ -43,7 +45,8 @@ def schedule(scenario: Scenario | str, out: str | Path | None = None, criterion:
             "--model full` or pass model=inference.information.design.full_model(scenario)"
         )
     if model is not None:
-        return _write_exact(sc, out, figures, t0, mode, model, directions, criterion, parameters, seed, multistart)
+        return _write_exact(sc, out, figures, t0, mode, model, directions, criterion, parameters, seed, multistart,
+                            progress)
     problem = design_problem(sc, criterion=criterion, parameters=parameters)
     res = optimize_design(problem, mode=mode, seed=seed, multistart=multistart)
     tau_u = problem.tau_nominal_s
@@ -108,7 +111,8 @@ def schedule(scenario: Scenario | str, out: str | Path | None = None, criterion:
     return result
 
 
-def _write_exact(sc, out, figures, t0, mode, model, directions, criterion, parameters, seed, multistart) -> dict:
+def _write_exact(sc, out, figures, t0, mode, model, directions, criterion, parameters, seed, multistart,
+                 progress) -> dict:
     from oed.design.exact_schedule import exact_schedule
 
     problem = design_problem(sc, criterion=criterion, parameters=parameters, along_track_only=False)
@@ -117,7 +121,8 @@ def _write_exact(sc, out, figures, t0, mode, model, directions, criterion, param
     result.update(exact_schedule(problem, model, mode, directions=directions,
                                  max_off_axis_deg=sc.design.max_off_axis_deg,
                                  angles0_deg=np.stack([man.thrust_pitch_deg, man.thrust_yaw_deg], axis=1),
-                                 seed=seed, multistart=sc.design.multistart if multistart is None else multistart))
+                                 seed=seed, multistart=sc.design.multistart if multistart is None else multistart,
+                                 progress=progress))
     if out is not None:
         outdir = output_dir(out)
         if figures:
