@@ -38,7 +38,7 @@ import scipy.sparse as sp
 from inference.dynamics.grid import DEFAULT_STEP_S
 from inference.dynamics.linearization import Linearization
 
-__all__ = ["DenseModel", "hermite_weights", "MAX_NODES"]
+__all__ = ["MAX_NODES", "DenseModel", "hermite_weights"]
 
 MAX_NODES = 1200
 """Largest number of design intervals; longer arcs space the nodes by a multiple of the
@@ -94,7 +94,7 @@ class DenseModel:
         self.n_segments = self.lin.n_segments
         psi = self.lin.nominal_psi()
         self.nominal_psi = psi
-        X, S, A, G = self.lin.node_sensitivities(psi)
+        X, S, _A, G = self.lin.node_sensitivities(psi)
         grid = self.lin.grid
         self._node = np.asarray(grid.measurement_index, dtype=int)       # grid node of each design node
         n_psi = self.lin.n_parameters

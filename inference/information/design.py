@@ -28,7 +28,7 @@ import numpy as np
 from inference.information.model import FullInformationModel
 from oed.scenario import InferenceSettings, ScenarioError
 
-__all__ = ["kernel_note", "FullDesignModel", "full_model", "superset_bound"]
+__all__ = ["FullDesignModel", "full_model", "kernel_note", "superset_bound"]
 
 SEPARABLE = 0.5
 """A parameter whose posterior sigma exceeds half its prior sigma is not separated by the data."""

@@ -37,7 +37,7 @@ from oed.design.information import block_criterion
 from oed.frames import thrust_frame_rsw
 from oed.parameters import is_thrust
 
-__all__ = ["FullInformationModel", "Evaluation"]
+__all__ = ["Evaluation", "FullInformationModel"]
 
 
 @dataclass

@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-__all__ = ["INFERENCE_METHODS", "at_least", "positive", "existing_file", "json_file", "name_list", "int_list"]
+__all__ = ["INFERENCE_METHODS", "at_least", "existing_file", "int_list", "json_file", "name_list", "positive"]
 
 # the methods of inference.estimation.ensemble.METHODS, spelled here so that building the
 # parser imports nothing heavy (tests/cli/test_cli.py checks that the two agree)

@@ -24,11 +24,16 @@ import casadi as ca
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from oed.design.local import LocalResult, _repair_segments, _segment_bounds, _time_bounds
+from oed.design.local import (
+    LocalResult,
+    _repair_segments,
+    _segment_bounds,
+    _time_bounds,
+)
 from oed.design.problem import DesignProblem
 from oed.design.relaxation import project_times
 
-__all__ = ["InformationModel", "ExactDesign", "solve_exact", "optimize_exact"]
+__all__ = ["ExactDesign", "InformationModel", "optimize_exact", "solve_exact"]
 
 
 class InformationModel(Protocol):

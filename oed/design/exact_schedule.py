@@ -20,7 +20,7 @@ from oed.design.local import optimize_design
 from oed.design.problem import DesignProblem
 from oed.parameters import parameter_unit
 
-__all__ = ["NEAR_OPTIMAL", "improvement", "exact_schedule"]
+__all__ = ["NEAR_OPTIMAL", "exact_schedule", "improvement"]
 
 NEAR_OPTIMAL = 0.02
 """An optimum within 2 % of uniform (in the criterion) is reported as near-optimal."""

@@ -43,9 +43,9 @@ def test_full_schedule_beats_uniform_and_reports_an_honest_bound(arc, arc_model,
 
 
 def test_cli_announces_the_default_kernel(make_scenario, tmp_path, capsys):
-    from oed.cli import main
-
     import tomli_w
+
+    from oed.cli import main
 
     sc = make_scenario("seed000-example", name="default-kernel-arc", **dict(ARC, **{"measurements.interval_min": 20.0}))
     path = tmp_path / "arc.toml"

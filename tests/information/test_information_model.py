@@ -164,7 +164,7 @@ def test_cw_limit(make_scenario):
 
 @pytest.mark.parametrize("criterion", ["A", "D"])
 def test_gradients_match_finite_differences(directed, criterion):
-    sc, fm = directed
+    _sc, fm = directed
     tau = TAU[1:-1]
     seg = np.array([[1234.5, 5432.1]])
     ang = np.array([[15.0, -8.0]])
