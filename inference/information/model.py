@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+from threadpoolctl import threadpool_limits
 
 from inference.estimation.priors import prior_spec
 from inference.information.dense import DenseModel
@@ -152,6 +153,16 @@ class FullInformationModel:
 
     def evaluate(self, tau_s, segments_s=None, angles_deg=None, *, idx, criterion: str,
                  gradient: bool = False) -> Evaluation:
+        """The criterion on the covariance block ``idx`` (see :meth:`_evaluate`); the dense
+        factorisations of up to ~500 measurements run on one BLAS thread (threaded OpenBLAS
+        was 15x slower on them on a loaded 2-core machine), larger ones threaded."""
+        if np.size(tau_s) > SINGLE_THREAD_MAX:
+            return self._evaluate(tau_s, segments_s, angles_deg, idx=idx, criterion=criterion, gradient=gradient)
+        with threadpool_limits(1, user_api="blas"):
+            return self._evaluate(tau_s, segments_s, angles_deg, idx=idx, criterion=criterion, gradient=gradient)
+
+    def _evaluate(self, tau_s, segments_s=None, angles_deg=None, *, idx, criterion: str,
+                  gradient: bool = False) -> Evaluation:
         """The criterion on the covariance block ``idx`` (indices into :attr:`names`).
 
         Args:
