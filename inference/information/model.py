@@ -40,6 +40,9 @@ from oed.parameters import is_thrust
 
 __all__ = ["Evaluation", "FullInformationModel"]
 
+SINGLE_THREAD_MAX = 500
+"""Measurement counts up to which an evaluation pins BLAS to one thread."""
+
 
 @dataclass
 class Evaluation:
