@@ -5,7 +5,8 @@
 Runs ``bench_oed.py`` (designer solve times and the SLSQP ratio), ``bench_propagation.py``
 (per-member propagation cost and the brahe ratio), ``bench_inference.py`` (ensemble and
 linearised wall times, Monte Carlo throughput on 1 and 2 workers) and ``bench_diagnose.py``
-(a full diagnosis of a 16 h arc), each measured against its peer in the same run, and
+(a full diagnosis of a 16 h arc) and ``bench_full_design.py`` (full-model prediction,
+schedule and trade), each measured against its peer in the same run, and
 collects their headline numbers.  ``--quick`` skips the Monte Carlo throughput.
 """
 
@@ -43,6 +44,7 @@ def main(argv=None) -> int:
     prop = run("bench_propagation.py", out / "propagation.json")
     inf = run("bench_inference.py", out / "inference.json", *(["--mc-samples", "0"] if args.quick else []))
     diag = run("bench_diagnose.py", out / "diagnose.json")
+    full = run("bench_full_design.py", out / "full_design.json")
     table = {
         "load_average_1min": os.getloadavg()[0],
         "oed_local_ipopt_s": {k: v["ipopt_local_s"] for k, v in oed["oed"].items()},
@@ -56,6 +58,9 @@ def main(argv=None) -> int:
         "montecarlo_samples_per_min": {w: inf.get(f"montecarlo_samples_per_min_{w}_workers") for w in (1, 2)},
         "montecarlo_parallel_efficiency": inf.get("montecarlo_parallel_efficiency"),
         "diagnose_16h_s": diag.get("diagnosis_wall_s"),
+        "full_model_prediction_s": full.get("prediction_s"),
+        "full_model_schedule_s": full.get("schedule_s"),
+        "full_model_trade_speedup": full.get("trade_speedup"),
     }
     write_json(args.out, table)
     print(json.dumps(table, indent=2))
