@@ -8,6 +8,11 @@ inference estimates a_p, and the normalised error (mean - true) / sigma is recor
 the error bar is calibrated the normalised errors are standard normal; seed 000 reports
 mean 0.177 / std 0.630 (fixed orbit) and -0.115 / 0.722 (RAAN randomised).
 
+With a designed schedule (``schedule``: a ``thrust-oed schedule`` result.json), every
+sample keeps the scenario's duration and thrust magnitude and the schedule's measurement
+times, segments and thrust angles (:func:`scheduled_raw`); only the RAAN (variant ``raan``)
+and the noise seed change.  This calibrates the error bar of one designed experiment.
+
 Samples run through :func:`inference.workflows.campaign.run_campaign`: in parallel on local
 processes or a Dask cluster, each written to disk when it finishes, resumable.
 """
@@ -26,7 +31,7 @@ from inference.workflows.figures import pyplot, save_figure
 from oed.results import output_dir, write_csv, write_json
 from oed.scenario import load_scenario, scenario_from_dict
 
-__all__ = ["VARIANTS", "draw_samples", "run_sample", "summarize_normalized_errors", "montecarlo"]
+__all__ = ["VARIANTS", "draw_samples", "scheduled_raw", "run_sample", "summarize_normalized_errors", "montecarlo"]
 
 VARIANTS = ("fixed", "raan")
 SEED000_MC = {"fixed": {"mean": 0.177, "std": 0.630}, "raan": {"mean": -0.115, "std": 0.722}}
@@ -51,12 +56,58 @@ def draw_samples(n: int, variant: str, seed: int = 0, duration_h=(2.0, 16.0), th
     return out
 
 
+def scheduled_raw(scenario, schedule_result: dict) -> dict:
+    """The scenario document with a ``thrust-oed schedule`` result's measurement times,
+    segments and thrust pitch/yaw (deg) written in, checked against the scenario.
+
+    Args:
+        scenario: the scenario the schedule was designed for.
+        schedule_result: the content of ``result.json`` (``measurement_times_s``,
+            ``segments_h``, optional ``thrust_pitch_deg`` / ``thrust_yaw_deg``).
+
+    Returns:
+        A new raw scenario dict (``measurements.times_s`` replaces count/interval).
+
+    Raises:
+        ValueError: the schedule has another measurement count or period than the
+            scenario, another number of segments or angles, or times outside ``[0, T]``.
+    """
+    from inference.workflows.verify import optimized_schedule
+
+    tau, seg = optimized_schedule(scenario, schedule_result)
+    m, T = scenario.measurement_count, scenario.maneuver.duration_s
+    if tau.size != m:
+        raise ValueError(f"schedule measurement_times_s: expected {m} times (the measurement count of scenario "
+                         f"'{scenario.name}'), got {tau.size}")
+    if "uniform_times_s" in schedule_result:  # the period the schedule was designed over
+        u = np.asarray(schedule_result["uniform_times_s"], dtype=float)
+        if u.size and abs(u[-1] - u[0] - T) > 1e-6 * T:
+            raise ValueError(f"schedule uniform_times_s: designed over a period of {(u[-1] - u[0]) / 3600:g} h, "
+                             f"scenario '{scenario.name}' lasts {T / 3600:g} h")
+    d = copy.deepcopy(scenario.raw)
+    for k in ("count", "interval_min"):
+        d["measurements"].pop(k, None)
+    d["measurements"]["times_s"] = [float(t) for t in tau]
+    d["maneuver"]["segments_h"] = (seg / 3600.0).tolist()
+    n = scenario.maneuver.n_segments
+    for k in ("thrust_pitch_deg", "thrust_yaw_deg"):
+        if k in schedule_result:
+            a = np.asarray(schedule_result[k], dtype=float).reshape(-1)
+            if a.size != n:
+                raise ValueError(f"schedule {k}: expected {n} angle(s) (one per segment of scenario "
+                                 f"'{scenario.name}'), got {a.size}")
+            d["maneuver"][k] = a.tolist()
+    scenario_from_dict(d, source=f"{scenario.name} with the schedule")  # validates spacing, segments, angles
+    return d
+
+
 def sample_scenario(raw: dict, sample: dict):
     d = copy.deepcopy(raw)
-    T = sample["duration_h"]
-    d["maneuver"]["duration_h"] = T
-    d["maneuver"]["segments_h"] = [[0.0, T / 2.0]]
-    d["maneuver"]["true_acceleration_um_s2"] = [sample["thrust_um_s2"]]
+    if not sample.get("scheduled"):  # drawn maneuver; a designed schedule keeps the scenario's maneuver
+        T = sample["duration_h"]
+        d["maneuver"]["duration_h"] = T
+        d["maneuver"]["segments_h"] = [[0.0, T / 2.0]]
+        d["maneuver"]["true_acceleration_um_s2"] = [sample["thrust_um_s2"]]
     if sample.get("raan_deg") is not None:
         d["orbit"]["raan_deg"] = sample["raan_deg"]
     return scenario_from_dict(d, source=f"montecarlo sample {sample['id']}")
@@ -102,15 +153,24 @@ def summarize_normalized_errors(z) -> dict:
     cover = {f"{k}sigma": float(np.mean(np.abs(z) <= k)) for k in (1, 2, 3)}
     expected = {f"{k}sigma": float(2 * stats.norm.cdf(k) - 1) for k in (1, 2, 3)}
     ks = stats.kstest(z, "norm")
-    return {"count": int(z.size), "mean": float(z.mean()), "std": float(z.std(ddof=1)) if z.size > 1 else None,
-            "coverage": cover, "coverage_expected": expected, "ks_statistic": float(ks.statistic),
-            "ks_p_value": float(ks.pvalue),
-            "mean_standard_error": float(z.std(ddof=1) / np.sqrt(z.size)) if z.size > 1 else None}
+    out = {"count": int(z.size), "mean": float(z.mean()), "std": float(z.std(ddof=1)) if z.size > 1 else None,
+           "coverage": cover, "coverage_expected": expected, "ks_statistic": float(ks.statistic),
+           "ks_p_value": float(ks.pvalue),
+           "mean_standard_error": float(z.std(ddof=1) / np.sqrt(z.size)) if z.size > 1 else None}
+    if z.size > 1:  # 95 % intervals: mean +- 1.96 SE; std from (n-1) s^2 / sigma^2 ~ chi^2(n-1)
+        from inference.estimation.enkf import chi2_interval
+
+        lo, hi = chi2_interval(z.size - 1, 0.05)
+        half = stats.norm.ppf(0.975) * out["mean_standard_error"]
+        out["mean_interval_95"] = [out["mean"] - half, out["mean"] + half]
+        out["std_interval_95"] = [out["std"] * np.sqrt((z.size - 1) / hi), out["std"] * np.sqrt((z.size - 1) / lo)]
+    return out
 
 
 def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int = 500, out="out/montecarlo",
                ensemble_size: int | None = None, seed: int = 0, executor: str = "local", workers: int | None = None,
-               method: str = "ensemble", progress: bool = True, duration_h=(2.0, 16.0)) -> dict:
+               method: str = "ensemble", progress: bool = True, duration_h=(2.0, 16.0),
+               schedule: dict | None = None) -> dict:
     """Run (or resume) the study and write ``montecarlo.json``, ``samples.csv`` and
     ``normalized_errors.png``.
 
@@ -123,7 +183,9 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
         seed: seed of the draws.
         executor, workers: see :func:`inference.workflows.campaign.run_campaign`.
         method: inference method (``inference.estimation.ensemble.METHODS``).
-        duration_h: range of the drawn maneuver length, h.
+        duration_h: range of the drawn maneuver length, h (ignored with ``schedule``).
+        schedule: a ``thrust-oed schedule`` result (dict): keep the scenario's maneuver and
+            the schedule's times, segments and angles in every sample (:func:`scheduled_raw`).
 
     Returns:
         dict with the normalised-error summary (:func:`summarize_normalized_errors`),
@@ -142,8 +204,17 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
     d = output_dir(out)
     N = ensemble_size or sc.inference.ensemble_size
     base = draw_samples(samples, variant, seed, duration_h=duration_h)
+    raw = sc.raw
+    if schedule is not None:
+        if sc.maneuver.true_acceleration_um_s2 is None:
+            raise ValueError(f"scenario '{sc.name}': --schedule needs maneuver.true_acceleration_um_s2 (the thrust "
+                             "every sample simulates)")
+        raw = scheduled_raw(sc, schedule)
+        for s in base:  # the RAAN and the noise seed stay the draws of the variant
+            s.update({"scheduled": True, "duration_h": sc.maneuver.duration_s / 3600.0,
+                      "thrust_um_s2": float(sc.maneuver.true_acceleration_um_s2[0])})
     for s in base:
-        s.update({"scenario_raw": sc.raw, "ensemble_size": N, "method": method})
+        s.update({"scenario_raw": raw, "ensemble_size": N, "method": method})
     import os
 
     n_workers = workers or os.cpu_count() or 1
@@ -160,7 +231,10 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
             os.environ["THRUST_OED_WORKER_THREADS"] = previous
     rows = list(res.results.values())
     summary = summarize_normalized_errors([r["normalized_error"] for r in rows])
-    result = {"scenario": sc.name, "variant": variant, "samples_requested": samples, "ensemble_size": N,
+    result = {"scenario": sc.name, "variant": variant, "schedule": None if schedule is None else {
+                  "model": schedule.get("model"), "measurements": len(schedule["measurement_times_s"]),
+                  "segments_h": schedule["segments_h"]},
+              "samples_requested": samples, "ensemble_size": N,
               "method": method, "summary": summary, "seed000": SEED000_MC[variant],
               "failed": {k: v.get("seed") for k, v in res.failed.items()},
               "computed_now": len(res.computed), "reused": len(res.reused), "wall_time_s": res.wall_time_s}

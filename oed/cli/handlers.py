@@ -171,9 +171,12 @@ def run_montecarlo(args) -> int:
     at_least(args.seed, "--seed", 0)
     at_least(args.workers, "--workers", 1)
     parse_executor(args.executor)
+    sched = json_file(args.schedule, "--schedule") if args.schedule else None
+    if sched is not None and not isinstance(sched, dict):
+        raise ValueError(f"--schedule: {args.schedule} is not a result.json of `thrust-oed schedule`")
     res = montecarlo(args.scenario, variant=args.variant, samples=args.samples, out=args.out,
                      ensemble_size=args.ensemble, seed=args.seed, executor=args.executor, workers=args.workers,
-                     method=args.method)
+                     method=args.method, schedule=sched)
     s = res["summary"]
     print(f"montecarlo {res['variant']} ({s.get('count', 0)} of {res['samples_requested']} samples, "
           f"{res['computed_now']} computed now, {res['reused']} resumed) -> {args.out}/montecarlo.json")
@@ -181,6 +184,9 @@ def run_montecarlo(args) -> int:
         print(f"normalised error: mean {s['mean']:+.3f}, std {s['std']:.3f} (seed 000: {res['seed000']['mean']:+.3f}, "
               f"{res['seed000']['std']:.3f}); coverage 1/2/3 sigma "
               + ", ".join(f"{s['coverage'][k]:.3f}" for k in ('1sigma', '2sigma', '3sigma')))
+    if s.get("count", 0) > 1:
+        print("95 % intervals: mean [{:+.3f}, {:+.3f}], std [{:.3f}, {:.3f}] (chi^2 with {} dof)".format(
+            *s["mean_interval_95"], *s["std_interval_95"], s["count"] - 1))
     if res["failed"]:
         print(f"failed samples (id: seed): {res['failed']}")
         return 1

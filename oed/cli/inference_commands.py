@@ -177,6 +177,10 @@ def add_montecarlo(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the sample draws")
     p.add_argument("--executor", default="local", help="local, serial, dask or dask=SCHEDULER_ADDRESS")
     p.add_argument("--workers", type=int, default=None, help="local processes or LocalCluster workers")
+    p.add_argument("--schedule", metavar="RESULT_JSON", default=None,
+                   help="result.json of `thrust-oed schedule` for SCENARIO: every sample keeps the scenario's "
+                   "duration and thrust and the schedule's times, segments and thrust angles (only the RAAN, "
+                   "with --variant raan, and the noise seed are drawn)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (re-use it to resume)")
     p.set_defaults(handler=_handler("run_montecarlo"))
 

@@ -20,6 +20,13 @@ def test_summary_of_standard_normal_errors():
     for k, expected in ((1, 0.6827), (2, 0.9545), (3, 0.9973)):
         assert abs(s["coverage"][f"{k}sigma"] - expected) < 0.01
     assert s["ks_p_value"] > 0.01
+    # 95 % intervals: mean +- 1.96 s / sqrt(n); std by chi^2(n-1), ~ s (1 +- 1.96 / sqrt(2 (n - 1))) for large n
+    np.testing.assert_allclose(s["mean_interval_95"], s["mean"] + np.array([-1, 1]) * 1.959964 * s["std"] / np.sqrt(2e4))
+    np.testing.assert_allclose(s["std_interval_95"], s["std"] * (1 + np.array([-1, 1]) * 1.959964 / np.sqrt(2 * 19999)),
+                               rtol=2e-4)
+    small = summarize_normalized_errors(z[:5])  # n = 5: chi^2(4) 2.5/97.5 % points 0.4844, 11.1433
+    np.testing.assert_allclose(small["std_interval_95"], small["std"] * np.sqrt(4 / np.array([11.1433, 0.4844])),
+                               rtol=1e-4)
 
 
 def test_draws_follow_seed000_design():
@@ -59,3 +66,69 @@ def test_tiny_study_runs_and_resumes(tmp_path):
 def test_draws_are_prefix_stable():
     # a 100-sample study can be extended to 500 without recomputing the first 100
     assert draw_samples(100, "raan", seed=2) == draw_samples(500, "raan", seed=2)[:100]
+
+
+def _short_arc():
+    """seed000-calibrated cut to a 2 h arc (13 measurements every 10 min, thrust 0-1 h)."""
+    import copy
+
+    from oed.scenario import load_scenario, scenario_from_dict
+
+    d = copy.deepcopy(load_scenario("seed000-calibrated").raw)
+    d["maneuver"].update({"duration_h": 2.0, "segments_h": [[0.0, 1.0]]})
+    return scenario_from_dict(d, source="short arc")
+
+
+# a designed-looking schedule for the short arc: clustered at the ends, 5 min minimum spacing
+SHORT_TIMES_S = [0.0, 300.0, 600.0, 900.0, 1500.0, 2400.0, 3600.0, 4500.0, 5400.0, 6000.0, 6600.0, 6900.0, 7200.0]
+
+
+def test_montecarlo_of_a_designed_schedule(tmp_path):
+    from inference.workflows.montecarlo import sample_scenario, scheduled_raw
+
+    sc = _short_arc()
+    sched = {"model": "full", "measurement_times_s": SHORT_TIMES_S, "segments_h": [[0.0, 1.2]],
+             "thrust_pitch_deg": [0.0], "thrust_yaw_deg": [0.0], "uniform_times_s": list(sc.uniform_times_s())}
+    res = montecarlo(sc, "raan", samples=3, out=tmp_path / "mc", executor="serial", method="linearized",
+                     progress=False, schedule=sched)
+    assert res["summary"]["count"] == 3 and not res["failed"] and res["schedule"]["measurements"] == 13
+    draws = draw_samples(3, "raan")
+    raw = scheduled_raw(sc, sched)
+    rows = [json.loads((tmp_path / "mc" / "campaign" / "samples" / f"{i}.json").read_text()) for i in range(3)]
+    for r, d in zip(rows, draws):
+        # the scenario's duration and thrust, the drawn RAAN and noise seed, the schedule's times
+        assert r["duration_h"] == 2.0 and r["true_thrust_um_s2"] == 25.0 and r["measurements"] == 13
+        assert r["raan_deg"] == d["raan_deg"] and r["seed"] == d["seed"]
+        s = sample_scenario(raw, {**d, "scheduled": True})
+        np.testing.assert_array_equal(s.uniform_times_s(), SHORT_TIMES_S)
+        np.testing.assert_allclose(s.maneuver.segments_s, [[0.0, 4320.0]])
+        assert s.maneuver.true_acceleration_um_s2 == (25.0,) and s.orbit.raan_deg == d["raan_deg"]
+        # 1.2 h at 25 um/s^2 over 13 fixes of 3.3 m: recovered to a few sigma (sigma ~ 1 um/s^2)
+        assert 0 < r["thrust_sigma_um_s2"] < 5 and abs(r["normalized_error"]) < 5
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"measurement_times_s": SHORT_TIMES_S[:-1]}, "expected 13 times"),
+    ({"measurement_times_s": [2 * t for t in SHORT_TIMES_S]}, "7200"),
+    ({"uniform_times_s": [0.0, 3600.0]}, "period of 1 h"),
+    ({"segments_h": [[0.0, 0.5], [1.0, 1.5]]}, "segments_h"),
+    ({"thrust_pitch_deg": [0.0, 10.0]}, "thrust_pitch_deg"),
+    ({"measurement_times_s": SHORT_TIMES_S[:1] + [100.0] + SHORT_TIMES_S[2:]}, "min_spacing_min"),
+])
+def test_schedule_that_does_not_fit_the_scenario_is_refused(tmp_path, change, message):
+    sc = _short_arc()
+    sched = {"measurement_times_s": SHORT_TIMES_S, "segments_h": [[0.0, 1.0]], "uniform_times_s": [0.0, 7200.0],
+             **change}
+    with pytest.raises(ValueError, match=message):
+        montecarlo(sc, "raan", samples=1, out=tmp_path / "mc", executor="serial", progress=False, schedule=sched)
+    assert not (tmp_path / "mc" / "campaign").exists()  # refused before any sample ran
+
+
+def test_cli_refuses_a_schedule_of_another_scenario(tmp_path, capsys):
+    from oed.cli import main
+
+    (tmp_path / "result.json").write_text(json.dumps({"measurement_times_s": SHORT_TIMES_S,
+                                                      "segments_h": [[0.0, 1.0]]}))
+    code = main(["montecarlo", "seed000-calibrated", "--schedule", str(tmp_path / "result.json"), "--samples", "1",
+                 "--out", str(tmp_path / "o")])
+    assert code == 2 and "expected 97 times" in capsys.readouterr().err
