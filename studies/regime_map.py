@@ -177,16 +177,17 @@ def markdown_table(rows: list[dict], seeds: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot(path: Path, results: list[dict], names: list[str]):
+def plot(path: Path, results: list[dict], scenarios: dict):
+    """sigma(a1) against sigma_m (top) and the count (bottom), one column per scenario."""
     from inference.workflows.figures import pyplot, save_figure
 
     plt = pyplot()
-    fig, axes = plt.subplots(2, len(names), figsize=(5.5 * len(names), 8), squeeze=False)
+    fig, axes = plt.subplots(2, len(scenarios), figsize=(5.5 * len(scenarios), 8), squeeze=False)
     style = {"uniform": ("k", "o", "uniform"), "cw": ("tab:blue", "s", "CW-optimised"),
              "full": ("tab:red", "^", "full-optimised")}
-    for j, name in enumerate(names):
+    for j, (name, sc) in enumerate(scenarios.items()):
         mine = [r for r in results if r["name"] == name]
-        base = max(set(r["count"] for r in mine), key=lambda c: sum(r["count"] == c for r in mine))
+        base = sc.measurement_count
         for i, (axis, sel, label) in enumerate((
                 ("sigma_m", [r for r in mine if r["count"] == base], "GPS noise sigma_m, m"),
                 ("count", [r for r in mine if abs(r["sigma_m"] - COUNT_SIGMA_M) < 1e-9], "measurement count"))):
@@ -218,6 +219,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="studies/out/regime_map")
     ap.add_argument("--scenarios", default="seed000-calibrated,single-segment",
                     help="comma-separated subset of seed000-calibrated, single-segment")
+    ap.add_argument("--report", action="store_true",
+                    help="compute nothing: write the figure and table from the points already in OUT/points")
     args = ap.parse_args(argv)
     if args.seeds < 1:
         raise SystemExit(f"--seeds: expected a positive integer, got {args.seeds}")
@@ -237,6 +240,8 @@ def main(argv=None) -> int:
             r = read_json(f)
             if r["seeds"] != args.seeds:
                 raise SystemExit(f"{f}: computed with {r['seeds']} seeds, not {args.seeds}; use another --out")
+        elif args.report:
+            continue
         else:
             r = {"name": name, **run_point(point_scenario(scenarios[name], sigma_m, count), args.seeds)}
             write_json(f, r)
@@ -251,9 +256,9 @@ def main(argv=None) -> int:
                                               s["predicted"]["cw"], s["predicted"]["full"], r["wall_time_s"]]
                                              for r in results for k, s in r["schedules"].items()))
     (out / "regime_table.md").write_text(markdown_table(rows, args.seeds))
-    plot(out / "regime_map.png", results, list(scenarios))
+    plot(out / "regime_map.png", results, scenarios)
     print((out / "regime_table.md").read_text())
-    print(f"wall time of the points: {sum(r['wall_time_s'] for r in results):.0f} s -> {out}")
+    print(f"{len(results)} of {len(todo)} points; their wall time {sum(r['wall_time_s'] for r in results):.0f} s -> {out}")
     return 0
 
 
