@@ -119,15 +119,21 @@ def run_point(sc, seeds: int) -> dict:
         tau, seg = ssc.uniform_times_s(), ssc.maneuver.segments_s
         ang = np.stack([ssc.maneuver.thrust_pitch_deg, ssc.maneuver.thrust_yaw_deg], axis=1)
         ti = time.perf_counter()
-        est = []
+        est, error = [], None
         for s in range(seeds):
             truth = simulate_truth(ssc, seed=s, times_s=tau)
-            post = infer(ssc, truth.measurements(), method="linearized", progress=False, residuals=False, threads=1)
+            try:
+                post = infer(ssc, truth.measurements(), method="linearized", progress=False, residuals=False,
+                             threads=1)
+            except ValueError as exc:  # a schedule the inference cannot start from: recorded, not dropped
+                error = str(exc)
+                break
             est.append(post.estimate("a1"))
-        mean, sig = np.array(est).T
+        mean, sig = np.array(est).T if est and error is None else (np.array([]), np.array([]))
         res["schedules"][key] = {
             "measurement_times_s": tau, "segments_h": seg / 3600.0, "angles_deg": ang,
-            "a1_mean_um_s2": mean, "a1_sigma_um_s2": sig, "sigma_inferred": float(sig.mean()),
+            "a1_mean_um_s2": mean, "a1_sigma_um_s2": sig, "inference_error": error,
+            "sigma_inferred": float(sig.mean()) if error is None else None,
             "error_over_sigma": (mean - sc.maneuver.true_acceleration_um_s2[0]) / sig,
             "predicted": {"cw": problem.sigma(tau, seg)["a1"], "full": model.sigma(tau, seg, ang)["a1"]},
             "inference_wall_time_s": time.perf_counter() - ti}
@@ -142,19 +148,20 @@ def regime_rows(results: list[dict]) -> list[dict]:
     for r in results:
         s = r["schedules"]
         cw_inf, uni_inf = s["cw"]["sigma_inferred"], s["uniform"]["sigma_inferred"]
-        ratio = cw_inf / s["cw"]["predicted"]["cw"]
-        worse = cw_inf > uni_inf
+        known = cw_inf is not None and uni_inf is not None  # None: the inference failed on that schedule
+        ratio = cw_inf / s["cw"]["predicted"]["cw"] if cw_inf is not None else None
+        worse = cw_inf > uni_inf if known else None
         rows.append({"scenario": r["name"], "sigma_m": r["sigma_m"], "count": r["count"],
                      "uniform": uni_inf, "cw": cw_inf, "full": s["full"]["sigma_inferred"],
                      "cw_predicted": s["cw"]["predicted"]["cw"], "full_predicted": s["full"]["predicted"]["full"],
                      "cw_optimism": ratio, "cw_worse_than_uniform": worse,
-                     "cw_enough": not (worse and ratio > OPTIMISM)})
+                     "cw_enough": not (worse and ratio > OPTIMISM) if known else None})
     return rows
 
 
 def threshold(rows: list[dict]) -> float | None:
     """The largest sigma_m (m) of a scenario's sweep where the CW design is not enough."""
-    bad = [r["sigma_m"] for r in rows if not r["cw_enough"]]
+    bad = [r["sigma_m"] for r in rows if r["cw_enough"] is False]
     return max(bad) if bad else None
 
 
@@ -165,15 +172,21 @@ def markdown_table(rows: list[dict], seeds: int) -> str:
              "| scenario | sigma_m (m) | m | uniform | CW-opt | full-opt | CW pred. | full pred. | "
              "CW-opt inferred / CW pred. | CW enough |",
              "|---|---|---|---|---|---|---|---|---|---|"]
+    def num(x, fmt=".4g"):
+        return "inference failed" if x is None else format(x, fmt)
+
     for r in rows:
-        lines.append(f"| {r['scenario']} | {r['sigma_m']:.3g} | {r['count']} | {r['uniform']:.4g} | {r['cw']:.4g} | "
-                     f"{r['full']:.4g} | {r['cw_predicted']:.4g} | {r['full_predicted']:.4g} | "
-                     f"{r['cw_optimism']:.2f} | {'yes' if r['cw_enough'] else 'no'} |")
+        lines.append(f"| {r['scenario']} | {r['sigma_m']:.3g} | {r['count']} | {num(r['uniform'])} | {num(r['cw'])} | "
+                     f"{num(r['full'])} | {r['cw_predicted']:.4g} | {r['full_predicted']:.4g} | "
+                     f"{num(r['cw_optimism'], '.2f')} | "
+                     f"{ {True: 'yes', False: 'no', None: 'n/a'}[r['cw_enough']]} |")
     lines.append("")
     for name in dict.fromkeys(r["scenario"] for r in rows):
-        t = threshold([r for r in rows if r["scenario"] == name])
+        mine = [r for r in rows if r["scenario"] == name]
+        t, undecided = threshold(mine), [f"{r['sigma_m']:.3g}" for r in mine if r["cw_enough"] is None]
         lines.append(f"- {name}: " + ("the CW design is enough at every sigma_m of the sweep" if t is None else
-                                      f"the CW design stops being enough at sigma_m <= {t:.3g} m"))
+                                      f"the CW design stops being enough at sigma_m <= {t:.3g} m")
+                     + (f" (undecided at {', '.join(undecided)} m: the inference failed)" if undecided else ""))
     return "\n".join(lines) + "\n"
 
 
@@ -196,7 +209,7 @@ def plot(path: Path, results: list[dict], scenarios: dict):
             if not sel:
                 continue
             for key, (c, mk, lab) in style.items():
-                ax.plot(x, [r["schedules"][key]["sigma_inferred"] for r in sel], marker=mk, color=c,
+                ax.plot(x, [r["schedules"][key]["sigma_inferred"] or np.nan for r in sel], marker=mk, color=c,
                         label=f"{lab}, inferred")
             ax.plot(x, [r["schedules"]["cw"]["predicted"]["cw"] for r in sel], "--", color="tab:blue",
                     label="CW designer's prediction (CW-opt)")

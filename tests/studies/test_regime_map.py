@@ -49,3 +49,9 @@ def test_cw_enough_needs_both_failures():
     assert rm.threshold(rows) == 1.0 and rm.threshold(rows[2:]) is None
     md = rm.markdown_table(rows, 2)
     assert "| s | 1 | 97 | 1 | 1.1 | 0.9 | 0.5 |" in md and "stops being enough at sigma_m <= 1 m" in md
+    failed = _point(30.0, 1.0, 1.2, 0.3)
+    failed["schedules"]["cw"]["sigma_inferred"] = None  # the inference could not start on that schedule
+    (row,) = rm.regime_rows([failed])
+    assert row["cw_enough"] is None and rm.threshold([row]) is None
+    md = rm.markdown_table([row], 2)
+    assert "| inference failed | 0.9 | 0.3 | 0.45 | inference failed | n/a |" in md and "undecided at 30 m" in md
