@@ -155,7 +155,9 @@ def regime_rows(results: list[dict]) -> list[dict]:
                      "uniform": uni_inf, "cw": cw_inf, "full": s["full"]["sigma_inferred"],
                      "cw_predicted": s["cw"]["predicted"]["cw"], "full_predicted": s["full"]["predicted"]["full"],
                      "cw_optimism": ratio, "cw_worse_than_uniform": worse,
-                     "cw_enough": not (worse and ratio > OPTIMISM) if known else None})
+                     "cw_enough": not (worse and ratio > OPTIMISM) if known else None,
+                     "max_abs_z": {k: float(np.max(np.abs(v["error_over_sigma"]))) if len(v["error_over_sigma"])
+                                   else None for k, v in s.items()}})
     return rows
 
 
@@ -168,10 +170,11 @@ def threshold(rows: list[dict]) -> float | None:
 def markdown_table(rows: list[dict], seeds: int) -> str:
     lines = [f"sigma(a1) in um/s^2, inferred: linearised on brahe truth, mean over {seeds} noise seeds; predicted: "
              "each designer on its own optimum. CW enough = not (CW-optimised infers worse than uniform and "
-             f"inferred / CW-predicted > {OPTIMISM:g}).", "",
+             f"inferred / CW-predicted > {OPTIMISM:g}). The last column: the largest |mean - true| / sigma "
+             "over the seeds (> 5: the fit did not converge to the truth).", "",
              "| scenario | sigma_m (m) | m | uniform | CW-opt | full-opt | CW pred. | full pred. | "
-             "CW-opt inferred / CW pred. | CW enough |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "CW-opt inferred / CW pred. | CW enough | max abs(error)/sigma uniform / CW / full |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     def num(x, fmt=".4g"):
         return "inference failed" if x is None else format(x, fmt)
 
@@ -179,7 +182,9 @@ def markdown_table(rows: list[dict], seeds: int) -> str:
         lines.append(f"| {r['scenario']} | {r['sigma_m']:.3g} | {r['count']} | {num(r['uniform'])} | {num(r['cw'])} | "
                      f"{num(r['full'])} | {r['cw_predicted']:.4g} | {r['full_predicted']:.4g} | "
                      f"{num(r['cw_optimism'], '.2f')} | "
-                     f"{ {True: 'yes', False: 'no', None: 'n/a'}[r['cw_enough']]} |")
+                     f"{ {True: 'yes', False: 'no', None: 'n/a'}[r['cw_enough']]} | "
+                     + " / ".join("-" if r["max_abs_z"][k] is None else f"{r['max_abs_z'][k]:.1f}" for k in SCHEDULES)
+                     + " |")
     lines.append("")
     for name in dict.fromkeys(r["scenario"] for r in rows):
         mine = [r for r in rows if r["scenario"] == name]

@@ -32,7 +32,7 @@ def test_point_scenarios_and_the_copied_kernel():
 
 
 def _point(sigma_m, uniform, cw, cw_pred):
-    sched = {k: {"sigma_inferred": v, "predicted": {"cw": cw_pred, "full": 0.5 * v}}
+    sched = {k: {"sigma_inferred": v, "predicted": {"cw": cw_pred, "full": 0.5 * v}, "error_over_sigma": [0.5, -1.5]}
              for k, v in (("uniform", uniform), ("cw", cw), ("full", 0.9 * uniform))}
     return {"name": "s", "sigma_m": sigma_m, "count": 97, "schedules": sched}
 
@@ -48,10 +48,10 @@ def test_cw_enough_needs_both_failures():
     assert rows[1]["cw_optimism"] == pytest.approx(2.2)
     assert rm.threshold(rows) == 1.0 and rm.threshold(rows[2:]) is None
     md = rm.markdown_table(rows, 2)
-    assert "| s | 1 | 97 | 1 | 1.1 | 0.9 | 0.5 |" in md and "stops being enough at sigma_m <= 1 m" in md
+    assert "| s | 1 | 97 | 1 | 1.1 | 0.9 | 0.5 |" in md and "| 1.5 / 1.5 / 1.5 |" in md and "stops being enough at sigma_m <= 1 m" in md
     failed = _point(30.0, 1.0, 1.2, 0.3)
-    failed["schedules"]["cw"]["sigma_inferred"] = None  # the inference could not start on that schedule
+    failed["schedules"]["cw"].update(sigma_inferred=None, error_over_sigma=[])  # the inference could not start
     (row,) = rm.regime_rows([failed])
     assert row["cw_enough"] is None and rm.threshold([row]) is None
     md = rm.markdown_table([row], 2)
-    assert "| inference failed | 0.9 | 0.3 | 0.45 | inference failed | n/a |" in md and "undecided at 30 m" in md
+    assert "| inference failed | 0.9 | 0.3 | 0.45 | inference failed | n/a | 1.5 / - / 1.5 |" in md and "undecided at 30 m" in md
