@@ -233,7 +233,8 @@ def simulate_truth(
     for s in stops:
         prop.propagate_to(epoch + s)
         at_stop[s] = np.asarray(prop.current_state(), dtype=float)[:6]
-    states = np.array([at_stop[float(t)] for t in times])
+    # a time within check_times' tolerance below 0 (a designer's -1e-13 s) is the initial state
+    states = np.array([at_stop[float(t)] if t > 0.0 else x0 for t in times])
 
     def state_at(t: float) -> np.ndarray:
         if float(t) in at_stop:

@@ -257,3 +257,13 @@ def test_simulate_command(tmp_path, make_scenario):
     data = json.loads((out / "truth.json").read_text())
     assert data["seed"] == 3 and data["noise_sigma_m"] == 2.0 and data["scenario"] == "short-cli"
     assert (out / "truth.png").exists()
+
+
+def test_a_time_just_below_zero_is_the_initial_state(short_scenario):
+    # a designer's optimum can put the first time at -1e-13 s (inside check_times' tolerance)
+    sc = short_scenario(hours=0.5, degree=2)
+    a = simulate_truth(sc, times_s=[-1.7e-13, 600.0, 1800.0], noise_sigma_m=0.0)
+    b = simulate_truth(sc, times_s=[0.0, 600.0, 1800.0], noise_sigma_m=0.0)
+    np.testing.assert_array_equal(a.positions_m, b.positions_m)
+    r0 = a.positions_m[0]
+    assert abs(np.linalg.norm(r0) - (6378136.3 + 410e3)) < 30e3  # the 410 km orbit's initial position
