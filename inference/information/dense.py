@@ -20,8 +20,9 @@ on a uniform grid of design nodes ``t_a = a T / N``:
 
 A thrust of magnitude ``a_j`` along the RSW unit vector ``u_j`` over ``[s_j, e_j]`` has the
 state sensitivity ``Phi_a sum_{k < k(a)} f_k Psi_k u_j`` with ``f_k`` the fraction of step k
-inside the segment (:meth:`DenseModel.thrust_columns`): the segment times and the direction
-enter in closed form, so the designer can move them.
+inside the segment, the switches ramped over one step so it is C1 in the switch times
+(:meth:`DenseModel.thrust_columns`): the segment times and the direction enter in closed
+form, so the designer can move them.
 
 Between nodes the position is the cubic Hermite interpolant of the node positions and
 velocities (:func:`hermite_weights`); its relative error is ~(n h)^4 / 384 for mean motion n
@@ -128,14 +129,29 @@ class DenseModel:
 
     # ------------------------------------------------------------------ thrust columns
     def _fractions(self, start_s: float, end_s: float):
-        """Fraction of each integration step inside ``[start, end]`` and its derivatives."""
-        t0, h = self._t0, self._h
-        lo = np.clip(start_s, t0, t0 + h)
-        hi = np.clip(end_s, t0, t0 + h)
-        f = np.maximum(hi - lo, 0.0) / h
-        inside_a = (start_s > t0) & (start_s < t0 + h) & (end_s > start_s)
-        inside_b = (end_s > t0) & (end_s < t0 + h) & (end_s > start_s)
-        return f, -inside_a.astype(float) / h, inside_b.astype(float) / h
+        """Fraction of each integration step inside ``[start, end]`` and its derivatives.
+
+        The switches are ramps of one integration step ``e`` centred on the switch times,
+        so the fractions are C1 in them (a sharp switch makes the criterion kink wherever
+        a switch crosses a grid node, and an optimum sitting on a node then stalls IPOPT):
+        the thrust-on time before ``t`` is ``L(t - start) - L(t - end)`` with ``L(x) = 0``,
+        ``(x + e/2)^2 / 2e`` or ``x`` below, inside and above ``|x| < e/2``.  Away from the
+        switches, and summed over the ramp, the fractions are the exact overlaps.
+        """
+        t0, h, e = self._t0, self._h, self.step_s
+
+        def ramp(x):  # L(x) and its derivative H(x)
+            inside = np.abs(x) < 0.5 * e
+            L = np.where(x >= 0.5 * e, x, np.where(inside, (x + 0.5 * e) ** 2 / (2 * e), 0.0))
+            H = np.where(x >= 0.5 * e, 1.0, np.where(inside, (x + 0.5 * e) / e, 0.0))
+            return L, H
+
+        La1, Ha1 = ramp(t0 + h - start_s)
+        La0, Ha0 = ramp(t0 - start_s)
+        Lb1, Hb1 = ramp(t0 + h - end_s)
+        Lb0, Hb0 = ramp(t0 - end_s)
+        f = ((La1 - La0) - (Lb1 - Lb0)) / h
+        return f, -(Ha1 - Ha0) / h, (Hb1 - Hb0) / h
 
     def _accumulate(self, weights: np.ndarray, direction_rsw: np.ndarray) -> np.ndarray:
         """``Phi_a sum_{k < k(a)} w_k Psi_k u`` at the design nodes, ``(N+1, 6)``."""

@@ -82,3 +82,20 @@ def test_short_minimum_segment_is_refused(make_scenario, arc_model, arc):
     sc = make_scenario(arc, **{"design.optimize": "segments", "design.min_segment_h": 0.01})
     with pytest.raises(ScenarioError, match="design.min_segment_h: 0.01 h is shorter than the full model's integration step"):
         schedule(sc, model=arc_model, multistart=0)
+
+
+def test_segment_timing_on_another_orbit(make_scenario, builtin):
+    """Joint times + segment timing on seed 001's 425 km orbit with the calibrated kernel:
+    feasible, no worse than the scenario's plan, and re-evaluated independently."""
+    sc = make_scenario("single-segment", name="both-425km", **{
+        "maneuver.duration_h": 4.0, "maneuver.segments_h": [[0.5, 2.0]], "maneuver.true_acceleration_um_s2": [10.0],
+        "measurements.count": 25, "design.optimize": "both", "design.min_segment_h": 0.5,
+        "design.min_coast_h": 1.0, "inference.gravity_degree": 8},
+        inference=dict(builtin("seed000-calibrated").raw["inference"], gravity_degree=8))
+    res = schedule(sc, model=full_model(sc), multistart=0)
+    assert res["success"] and not res["constraints"]["violations"], res["solver_status"]
+    seg = np.asarray(res["segments_h"]) * 3600.0
+    assert seg[0, 1] - seg[0, 0] >= 0.5 * 3600 - 1e-6 and seg[0, 1] <= 3.0 * 3600 + 1e-6
+    assert res["criterion"]["value_optimized"] <= res["criterion"]["value_uniform"]
+    again = full_model(sc).sigma(res["measurement_times_s"], seg)["a1"]
+    assert res["sigma_optimized"]["a1"] == pytest.approx(again, rel=1e-9)

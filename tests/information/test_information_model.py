@@ -41,7 +41,8 @@ def test_sensitivity_matches_finite_differences_of_the_nonlinear_model(make_scen
     pos = _rows(fwd.propagate(rows))
     fd = (pos[:8] - pos[8:]).T / (2 * steps)
     err = np.abs(H - fd).max(axis=0) / np.abs(fd).max(axis=0)
-    assert err.max() < 2e-5, dict(zip(fm.names, err))
+    # the thrust column's switches are one-step ramps (C1 in the switch times): 2.3e-5
+    assert err[:7].max() < 1e-6 and err[7] < 1e-4, dict(zip(fm.names, err))
     # the thrust column points along the planned direction: an along-track model misses it
     along = FullInformationModel(sc).sensitivity(TAU, angles_deg=[[0.0, 0.0]])[:, 7]
     assert np.abs(along - fd[:, 7]).max() > 0.02 * np.abs(fd[:, 7]).max()   # 4.5 % measured
@@ -155,7 +156,8 @@ def test_cw_limit(make_scenario):
     err = np.abs(full[:, :2] - exact).max(axis=(0, 1)) / np.abs(exact).max(axis=(0, 1))
     # drag acts along -v_rel (the atmosphere co-rotates, Eq. 9 of seed 000): its along-track
     # part is cos(angle to v) ~ 1 - 7e-4 on this orbit; everything else is CW to rounding
-    assert np.delete(err, 4).max() < 1e-9 and err[4] < 2e-3, err
+    # (and the thrust's one-step switch ramps, 3e-5)
+    assert err[:4].max() < 1e-9 and err[4] < 2e-3 and err[5] < 1e-4, err
     secular = np.abs(full[:, :2] - cw).max(axis=(0, 1)) / np.abs(cw).max(axis=(0, 1))
     assert secular[4:].min() > 0.01                         # Eqs. 4-5 alone: 3.6 % and 6.1 % over 3 h
     cross = np.abs(full[:, 2]).max(axis=0) / np.abs(full).max()
