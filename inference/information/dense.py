@@ -136,7 +136,8 @@ class DenseModel:
         a switch crosses a grid node, and an optimum sitting on a node then stalls IPOPT):
         the thrust-on time before ``t`` is ``L(t - start) - L(t - end)`` with ``L(x) = 0``,
         ``(x + e/2)^2 / 2e`` or ``x`` below, inside and above ``|x| < e/2``.  Away from the
-        switches, and summed over the ramp, the fractions are the exact overlaps.
+        switches, and summed over the ramp, the fractions are the exact overlaps.  A firing that
+        starts at the epoch switches on sharply (there is no thrust before t = 0 to ramp).
         """
         t0, h, e = self._t0, self._h, self.step_s
 
@@ -146,8 +147,12 @@ class DenseModel:
             H = np.where(x >= 0.5 * e, 1.0, np.where(inside, (x + 0.5 * e) / e, 0.0))
             return L, H
 
-        La1, Ha1 = ramp(t0 + h - start_s)
-        La0, Ha0 = ramp(t0 - start_s)
+        def sharp(x):  # a firing from the epoch on: nothing before t = 0 to ramp
+            return np.maximum(x, 0.0), (x > 0).astype(float)
+
+        on = sharp if start_s <= 0.0 else ramp
+        La1, Ha1 = on(t0 + h - start_s)
+        La0, Ha0 = on(t0 - start_s)
         Lb1, Hb1 = ramp(t0 + h - end_s)
         Lb0, Hb0 = ramp(t0 - end_s)
         f = ((La1 - La0) - (Lb1 - Lb0)) / h
