@@ -24,12 +24,7 @@ import casadi as ca
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from oed.design.local import (
-    LocalResult,
-    _repair_segments,
-    _segment_bounds,
-    _time_bounds,
-)
+from oed.design.local import LocalResult
 from oed.design.problem import DesignProblem
 from oed.design.relaxation import project_times
 
@@ -112,11 +107,11 @@ class ExactDesign:
     def bounds(self, tau0):
         lb, ub = [], []
         if self.times:
-            tl, tu = _time_bounds(self.problem, tau0)
+            tl, tu = self.problem.time_bounds(tau0)
             lb.append(tl)
             ub.append(tu)
         if self.segments:
-            sl, su = _segment_bounds(self.problem)
+            sl, su = self.problem.segment_bounds()
             lb.append(sl)
             ub.append(su)
         if self.directions:
@@ -235,7 +230,7 @@ def solve_exact(layout: ExactDesign, criterion: str, tau0, seg0, ang0, start: st
     stats = solver.stats()
     tau, seg, ang = layout.split(np.asarray(sol["x"]).ravel(), tau0, seg0, ang0)
     if layout.segments:
-        seg = _repair_segments(seg, pb)
+        seg = pb.repair_segments(seg)
     if layout.times:
         tau = project_times(tau, pb)
     value = float(layout.model.evaluate(tau, seg, np.degrees(ang), idx=layout.idx, criterion=criterion).value)
@@ -253,8 +248,6 @@ def optimize_exact(layout: ExactDesign, criterion: str, angles0_rad, *, seed: in
     There is no convexity here (correlated noise, thrust timing and direction), so the
     spread of the local optima is part of the answer.
     """
-    from oed.design.local import _random_segments
-
     pb = layout.problem
     rng = np.random.default_rng(seed)
     uniform = project_times(pb.tau_nominal_s, pb)
@@ -262,7 +255,7 @@ def optimize_exact(layout: ExactDesign, criterion: str, angles0_rad, *, seed: in
     starts = [("uniform", uniform, pb.segments_s)] + [(n, project_times(t, pb), s) for n, t, s in extra_starts]
     for k in range(multistart):
         tau = project_times(np.sort(rng.uniform(0, pb.T_s, pb.m)), pb) if layout.times else uniform
-        seg = _random_segments(pb, rng) if layout.segments else pb.segments_s
+        seg = pb.random_segments(rng) if layout.segments else pb.segments_s
         starts.append((f"random-{k}", tau, seg))
     from tqdm.auto import tqdm
 

@@ -151,48 +151,6 @@ def _g_bounds(problem: DesignProblem, mode: str):
     return np.array(lb), np.array(ub)
 
 
-def _time_bounds(problem: DesignProblem, tau0: np.ndarray):
-    """Per-measurement bounds [0, T] tightened by the blackout side each start chose."""
-    T = problem.T_s
-    lb = np.zeros(problem.m)
-    ub = np.full(problem.m, T)
-    for a, b in problem.blackout_s:
-        before = tau0 <= a
-        if np.any(before):
-            k = np.nonzero(before)[0][-1]
-            ub[: k + 1] = np.minimum(ub[: k + 1], a)
-        if np.any(~before):
-            k = np.nonzero(~before)[0][0]
-            lb[k:] = np.maximum(lb[k:], b)
-    return lb / T, ub / T
-
-
-def _segment_bounds(problem: DesignProblem):
-    n, T = problem.segments_s.shape[0], problem.T_s
-    end_max = (T - problem.min_coast_s) / T if problem.estimate_drag else 1.0
-    return np.zeros(2 * n), np.concatenate([np.full(n, end_max), np.full(n, end_max)])
-
-
-def _repair_segments(seg: np.ndarray, problem: DesignProblem) -> np.ndarray:
-    """Remove the sub-second constraint violations IPOPT's tolerance leaves on segments."""
-    seg = np.array(seg, dtype=float)
-    end_max = problem.T_s - problem.min_coast_s if problem.estimate_drag else problem.T_s
-    seg[0, 0] = max(seg[0, 0], 0.0)
-    for k in range(seg.shape[0]):
-        if k:
-            seg[k, 0] = max(seg[k, 0], seg[k - 1, 1])
-        seg[k, 1] = max(seg[k, 1], seg[k, 0] + problem.min_segment_s)
-    excess = np.sum(seg[:, 1] - seg[:, 0]) - problem.firing_budget_s
-    if excess > 0:
-        k = int(np.argmax(seg[:, 1] - seg[:, 0]))
-        seg[k, 1] -= excess
-    over = seg[-1, 1] - end_max
-    if over > 0:
-        seg -= over  # shift the block earlier; feasible when the violation is IPOPT-sized
-        seg[0, 0] = max(seg[0, 0], 0.0)
-    return seg
-
-
 def solve_local(problem: DesignProblem, mode: str = "measurements", tau0=None, segments0=None,
                 start: str = "") -> LocalResult:
     """One local IPOPT solve from ``tau0`` (s) and ``segments0`` (s, (n, 2))."""
@@ -205,8 +163,8 @@ def solve_local(problem: DesignProblem, mode: str = "measurements", tau0=None, s
     ref0 = problem.value(tau0, seg0)
     ref = ref0 if problem.criterion == "D" else max(ref0, 1e-300)
     lbg, ubg = _g_bounds(problem, mode)
-    tl, tu = _time_bounds(problem, tau0)
-    sl, su = _segment_bounds(problem)
+    tl, tu = problem.time_bounds(tau0)
+    sl, su = problem.segment_bounds()
     segflat = np.concatenate([seg0[:, 0], seg0[:, 1]]) / T
     if mode == "measurements":
         x0, lbx, ubx, p = tau0 / T, tl, tu, np.concatenate([segflat, [ref]])
@@ -233,7 +191,7 @@ def solve_local(problem: DesignProblem, mode: str = "measurements", tau0=None, s
         tau, seg = z[: problem.m] * T, np.stack([z[problem.m: problem.m + n], z[problem.m + n:]], axis=1) * T
     # IPOPT satisfies linear constraints to its tolerance (~1e-3 s here): restore them exactly
     if mode != "measurements":
-        seg = _repair_segments(seg, problem)
+        seg = problem.repair_segments(seg)
     if mode != "segments":
         try:
             tau = project_times(tau, problem)
@@ -243,18 +201,6 @@ def solve_local(problem: DesignProblem, mode: str = "measurements", tau0=None, s
     success = bool(stats.get("success", False)) or status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     return LocalResult(tau, seg, problem.value(tau, seg), status, success, int(stats.get("iter_count", -1)),
                        wall, start)
-
-
-def _random_segments(problem: DesignProblem, rng) -> np.ndarray:
-    """A random feasible segment layout (same count, lengths summing to the budget or less)."""
-    n, T = problem.segments_s.shape[0], problem.T_s
-    end_max = T - problem.min_coast_s if problem.estimate_drag else T
-    total = min(problem.firing_budget_s, end_max)
-    lengths = problem.min_segment_s + rng.dirichlet(np.ones(n)) * max(total - n * problem.min_segment_s, 0.0)
-    slack = max(end_max - lengths.sum(), 0.0)
-    gaps = rng.dirichlet(np.ones(n + 1)) * slack
-    starts = np.cumsum(np.concatenate([[gaps[0]], lengths[:-1] + gaps[1:-1]]))
-    return np.stack([starts, starts + lengths], axis=1)
 
 
 def optimize_design(problem: DesignProblem, mode: str = "measurements", seed: int = 0,
@@ -306,7 +252,7 @@ def optimize_design(problem: DesignProblem, mode: str = "measurements", seed: in
         tau = problem.tau_nominal_s
         local = [solve_local(problem, "segments", tau, problem.segments_s, start="scenario")]
         for k in range(n_random):
-            local.append(solve_local(problem, "segments", tau, _random_segments(problem, rng), start=f"random-{k}"))
+            local.append(solve_local(problem, "segments", tau, problem.random_segments(rng), start=f"random-{k}"))
         starts.extend(local)
         best = best_of(local)
     else:

@@ -131,6 +131,60 @@ class DesignProblem:
             problems.append(f"the final coast is shorter than {self.min_coast_s} s")
         return problems
 
+    # --- bounds and repairs shared by the IPOPT problems ----------------------------------
+
+    def time_bounds(self, tau0: np.ndarray):
+        """Per-measurement bounds [0, T] tightened by the blackout side each start chose,
+        divided by T (the IPOPT variables)."""
+        T = self.T_s
+        lb = np.zeros(self.m)
+        ub = np.full(self.m, T)
+        for a, b in self.blackout_s:
+            before = tau0 <= a
+            if np.any(before):
+                k = np.nonzero(before)[0][-1]
+                ub[: k + 1] = np.minimum(ub[: k + 1], a)
+            if np.any(~before):
+                k = np.nonzero(~before)[0][0]
+                lb[k:] = np.maximum(lb[k:], b)
+        return lb / T, ub / T
+
+    def segment_bounds(self):
+        """Bounds of the scaled segment starts and ends (the last end before the final coast)."""
+        n, T = self.segments_s.shape[0], self.T_s
+        end_max = (T - self.min_coast_s) / T if self.estimate_drag else 1.0
+        return np.zeros(2 * n), np.concatenate([np.full(n, end_max), np.full(n, end_max)])
+
+    def repair_segments(self, seg) -> np.ndarray:
+        """Remove the sub-second constraint violations IPOPT's tolerance leaves on segments."""
+        seg = np.array(seg, dtype=float)
+        end_max = self.T_s - self.min_coast_s if self.estimate_drag else self.T_s
+        seg[0, 0] = max(seg[0, 0], 0.0)
+        for k in range(seg.shape[0]):
+            if k:
+                seg[k, 0] = max(seg[k, 0], seg[k - 1, 1])
+            seg[k, 1] = max(seg[k, 1], seg[k, 0] + self.min_segment_s)
+        excess = np.sum(seg[:, 1] - seg[:, 0]) - self.firing_budget_s
+        if excess > 0:
+            k = int(np.argmax(seg[:, 1] - seg[:, 0]))
+            seg[k, 1] -= excess
+        over = seg[-1, 1] - end_max
+        if over > 0:
+            seg -= over  # shift the block earlier; feasible when the violation is IPOPT-sized
+            seg[0, 0] = max(seg[0, 0], 0.0)
+        return seg
+
+    def random_segments(self, rng) -> np.ndarray:
+        """A random feasible segment layout (same count, lengths summing to the budget or less)."""
+        n, T = self.segments_s.shape[0], self.T_s
+        end_max = T - self.min_coast_s if self.estimate_drag else T
+        total = min(self.firing_budget_s, end_max)
+        lengths = self.min_segment_s + rng.dirichlet(np.ones(n)) * max(total - n * self.min_segment_s, 0.0)
+        slack = max(end_max - lengths.sum(), 0.0)
+        gaps = rng.dirichlet(np.ones(n + 1)) * slack
+        starts = np.cumsum(np.concatenate([[gaps[0]], lengths[:-1] + gaps[1:-1]]))
+        return np.stack([starts, starts + lengths], axis=1)
+
 
 def design_problem(
     scenario: Scenario,
