@@ -117,7 +117,7 @@ def run_point(sc, seeds: int) -> dict:
     for key, lay in layouts.items():
         ssc = scenario_from_dict(scheduled_raw(sc, lay), source=f"{sc.name} {key}")
         tau, seg = ssc.uniform_times_s(), ssc.maneuver.segments_s
-        ang = np.stack([ssc.maneuver.thrust_pitch_deg, ssc.maneuver.thrust_yaw_deg], axis=1)
+        ang = ssc.maneuver.thrust_angles_deg
         ti = time.perf_counter()
         est, error = [], None
         for s in range(seeds):

@@ -90,7 +90,7 @@ class FullInformationModel:
             self._C = d.state_covariance.reshape(n6, n6)
         man = scenario.maneuver
         self.segments_s = man.segments_s.copy()
-        self.angles_deg = np.stack([man.thrust_pitch_deg, man.thrust_yaw_deg], axis=1).astype(float)
+        self.angles_deg = man.thrust_angles_deg
 
     # ------------------------------------------------------------------ pieces
     def _node_sensitivity(self, segments_s, frames, derivatives=False):
@@ -118,10 +118,16 @@ class FullInformationModel:
     def measurement_covariance(self, tau_s) -> np.ndarray:
         """``R(tau)`` (3m, 3m), m^2, rows in seed 000 Eq. 3 order."""
         W, _, cols = self._local_interpolation(np.asarray(tau_s, dtype=float).reshape(-1), False)
-        R = np.zeros((W.shape[0], W.shape[0])) if self._C is None else (W @ (W @ self._C[np.ix_(cols, cols)]).T).T
+        return self._measurement_covariance(W, cols)[0]
+
+    def _measurement_covariance(self, W, cols):
+        """``(R, W C)`` for the local interpolation ``W`` of the node states ``cols``
+        (``W C`` is None without modelling error)."""
+        WC = None if self._C is None else W @ self._C[np.ix_(cols, cols)]
+        R = np.zeros((W.shape[0],) * 2) if WC is None else (W @ WC.T).T
         R = 0.5 * (R + R.T)
         R[np.diag_indices_from(R)] += self.sigma_m**2
-        return R
+        return R, WC
 
     def sensitivity(self, tau_s, segments_s=None, angles_deg=None) -> np.ndarray:
         """``H(tau)`` (3m, p): positions per unit of each estimated parameter."""
@@ -184,11 +190,7 @@ class FullInformationModel:
         D, dcols = self._node_sensitivity(seg, frames, derivatives=gradient)
         W, dW, cols = self._local_interpolation(tau, gradient)
         H = W @ D[cols]
-        Cs = None if self._C is None else self._C[np.ix_(cols, cols)]    # the node states used
-        WC = None if Cs is None else W @ Cs
-        R = np.zeros((H.shape[0],) * 2) if WC is None else (W @ WC.T).T
-        R = 0.5 * (R + R.T)
-        R[np.diag_indices_from(R)] += self.sigma_m**2
+        R, WC = self._measurement_covariance(W, cols)
         L = sla.cholesky(R, lower=True)
         Hs = sla.solve_triangular(L, H, lower=True)
         F = self.prior_information + Hs.T @ Hs

@@ -198,7 +198,7 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
             fm = shared if shared is not None else full_model(s)
             fm.sigma_m = s.measurements.sigma_m
             man = s.maneuver
-            sig = fm.sigma(s.uniform_times_s(), man.segments_s, np.stack([man.thrust_pitch_deg, man.thrust_yaw_deg], 1))
+            sig = fm.sigma(s.uniform_times_s(), man.segments_s, man.thrust_angles_deg)
             row["sigma_full"] = {p: x for p, x in sig.items() if p in names}
             timings["sigma_full"] = timings.get("sigma_full", 0.0) + time.perf_counter() - t1
             kernel = fm.kernel

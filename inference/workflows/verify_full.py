@@ -103,7 +103,7 @@ def layout_scenario(sc: Scenario, segments_s, angles_deg) -> Scenario:
 def _uniform_layout(sc: Scenario) -> dict:
     man = sc.maneuver
     return {"tau_s": sc.uniform_times_s(), "segments_s": man.segments_s,
-            "angles_deg": np.stack([man.thrust_pitch_deg, man.thrust_yaw_deg], axis=1).astype(float)}
+            "angles_deg": man.thrust_angles_deg}
 
 
 def _fit_record(post, true: dict) -> dict:

@@ -120,7 +120,7 @@ def _write_exact(sc, out, figures, t0, mode, model, directions, criterion, param
     result = {"scenario": sc.name, "optimize": mode}
     result.update(exact_schedule(problem, model, mode, directions=directions,
                                  max_off_axis_deg=sc.design.max_off_axis_deg,
-                                 angles0_deg=np.stack([man.thrust_pitch_deg, man.thrust_yaw_deg], axis=1),
+                                 angles0_deg=man.thrust_angles_deg,
                                  seed=seed, multistart=sc.design.multistart if multistart is None else multistart,
                                  progress=progress))
     if out is not None:

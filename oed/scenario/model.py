@@ -126,6 +126,11 @@ class Maneuver:
         return not any(self.thrust_pitch_deg) and not any(self.thrust_yaw_deg)
 
     @property
+    def thrust_angles_deg(self) -> np.ndarray:
+        """``(k, 2)`` planned pitch and yaw of each segment, deg."""
+        return np.stack([self.thrust_pitch_deg, self.thrust_yaw_deg], axis=1).astype(float).reshape(-1, 2)
+
+    @property
     def duration_s(self) -> float:
         """The measurement period T (s)."""
         return self.duration_h * 3600.0
