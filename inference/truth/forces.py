@@ -34,7 +34,6 @@ __all__ = [
     "set_space_weather",
     "default_propagation_config",
     "force_model_config",
-    "thrust_control",
     "drag_accelerations",
 ]
 
@@ -285,76 +284,6 @@ def force_model_config(forces: ForceToggles, params: np.ndarray):
     if forces.relativity:
         kw["relativity"] = True
     return bh.ForceModelConfig(**kw)
-
-
-def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: ForceToggles, epoch=None,
-                   pitch_deg=None, yaw_deg=None):
-    """The thrust (Eq. 11 of seed 000 along each segment's planned direction, plus the
-    misalignment, timing, drift, depletion and constant RSW terms of ``forces``) as brahe's
-    ``control_input``.
-
-    Args:
-        segments_s: ``(k, 2)`` planned thrust-on intervals, s since the epoch.
-        accel_m_s2: ``(k,)`` acceleration per segment, m/s^2.
-        pitch_deg, yaw_deg: ``(k,)`` planned thrust direction of each segment
-            (``maneuver.thrust_pitch_deg`` / ``thrust_yaw_deg``), deg; default along-track.
-            The flown direction is :func:`oed.frames.thrust_direction_rsw` of the planned
-            angles plus ``forces.thrust_pitch_deg`` / ``thrust_yaw_deg``.
-        forces: the toggles (offsets, pitch/yaw, drift, depletion, extra RSW acceleration,
-            third-body scales).
-        epoch: brahe ``Epoch`` of t = 0; needed for the third-body scales.
-
-    Returns:
-        ``control(t, x, p) -> (6,)`` (zeros for position, the acceleration in m/s^2 for
-        velocity; t in s since the epoch), or ``None`` when there is nothing to apply.
-    """
-    # flown segments (thrust timing offsets applied) and the firing time before each
-    flown = [(float(a) + forces.thrust_start_offset_s, float(b) + forces.thrust_end_offset_s) for a, b in segments_s]
-    fired_before = np.concatenate([[0.0], np.cumsum([b - a for a, b in flown])[:-1]])
-    k = len(flown)
-    pitch = np.zeros(k) if pitch_deg is None else np.asarray(pitch_deg, dtype=float).reshape(-1)
-    yaw = np.zeros(k) if yaw_deg is None else np.asarray(yaw_deg, dtype=float).reshape(-1)
-    if pitch.size != k or yaw.size != k:
-        raise ValueError(f"pitch_deg, yaw_deg: expected {k} angles each (one per segment), got {pitch.size}, "
-                         f"{yaw.size}")
-    # flown thrust direction of each segment in (R, S, W) components
-    u_rsw = thrust_direction_rsw(pitch + forces.thrust_pitch_deg, yaw + forces.thrust_yaw_deg)
-    seg = [(a, b, float(acc), float(f0), u) for (a, b), acc, f0, u in zip(flown, accel_m_s2, fired_before, u_rsw)
-           if acc != 0.0]
-    drift = float(forces.thrust_drift_frac)
-    q_mass = float(forces.thrust_mass_depletion_per_h) / 3600.0
-    extra = np.asarray(forces.extra_acceleration_rsw_um_s2, dtype=float) * UM_S2
-    has_extra = bool(np.any(extra != 0.0))
-    bodies = []
-    if epoch is not None:
-        import brahe as bh
-
-        if forces.sun and forces.sun_gm_scale != 1.0:
-            bodies.append((bh.accel_third_body_sun, forces.sun_gm_scale - 1.0))
-        if forces.moon and forces.moon_gm_scale != 1.0:
-            bodies.append((bh.accel_third_body_moon, forces.moon_gm_scale - 1.0))
-    if not seg and not has_extra and not bodies:
-        return None
-
-    def control(t, x, p):
-        mag, u = 0.0, None
-        for a, b, acc, f0, u_seg in seg:
-            if a <= t < b:
-                mag, u = acc, u_seg
-                if drift:
-                    mag *= 1.0 + drift * ((t - a) / (b - a) - 0.5)
-                if q_mass:
-                    mag /= 1.0 - q_mass * (f0 + t - a)
-                break
-        out = np.zeros(6)
-        for fn, k in bodies:
-            out[3:] += k * np.asarray(fn(epoch + float(t), np.asarray(x[:3], dtype=float)), dtype=float)
-        if mag == 0.0 and not has_extra:
-            return out
-        out[3:] += rsw_to_inertial(x[:3], x[3:6], extra if u is None else mag * u + extra)
-        return out
-
-    return control
 
 
 def drag_accelerations(epoch, times_s: np.ndarray, states: np.ndarray, mass_kg: float, area_m2: float, cd: float,

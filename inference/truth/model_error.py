@@ -32,13 +32,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from inference.noise.calibration import ErrorSeries
-from inference.truth.forces import (
-    ForceToggles,
-    default_propagation_config,
-    force_model_config,
-    set_space_weather,
-    spacecraft_parameters,
-)
+from inference.truth.forces import ForceToggles, force_model_config, set_space_weather, spacecraft_parameters
+from inference.truth.thrust import propagate_piecewise
 from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
 from oed.frames import brahe_epoch, inertial_to_rsw, initial_state_eci
 
@@ -90,9 +85,8 @@ def brahe_orbit_samples(scenario: "Scenario", force_config, params, hours: float
 
     epoch = brahe_epoch(scenario.orbit.epoch)
     x0 = initial_state_eci(scenario.orbit)
-    prop = bh.NumericalOrbitPropagator(epoch, x0, default_propagation_config(), force_config, params)
     T = hours * 3600.0
-    prop.propagate_to(epoch + T)
+    trajectory = propagate_piecewise(epoch, x0, force_config, params, [T])  # no thrust: one propagator
     times = np.arange(0.0, T + 1e-9, step_s)
     X = np.empty((times.size, 6))
     R = np.empty((times.size, 3, 3))
@@ -103,7 +97,7 @@ def brahe_orbit_samples(scenario: "Scenario", force_config, params, hours: float
         it = tqdm(it, desc=desc, unit="pt")
     for i in it:
         e = epoch + float(times[i])
-        X[i] = x0 if i == 0 else np.asarray(prop.state(e), dtype=float)[:6]
+        X[i] = trajectory.state(times[i])
         R[i] = bh.rotation_eci_to_ecef(e)
     return epoch, times, X, R
 

@@ -25,13 +25,12 @@ import numpy as np
 
 from inference.truth.forces import (
     ForceToggles,
-    default_propagation_config,
     drag_accelerations,
     force_model_config,
     set_space_weather,
     spacecraft_parameters,
-    thrust_control,
 )
+from inference.truth.thrust import propagate_piecewise, thrust_control
 from oed.constants import UM_S2
 from oed.frames import brahe_epoch, initial_state_eci, rsw_basis
 from oed.measurements import MeasuredPositions, check_times
@@ -168,8 +167,6 @@ def simulate_truth(
         >>> truth.measured_positions_m.shape, round(truth.mean_along_track_drag_um_s2, 2)  # doctest: +SKIP
         ((97, 3), 2.25)
     """
-    import brahe as bh
-
     t_start = time.perf_counter()
     if include is None:
         forces = ForceToggles.from_scenario(scenario)
@@ -212,13 +209,10 @@ def simulate_truth(
     params = spacecraft_parameters(sc, forces)
     cd = params[2]
     fconf = force_model_config(forces, params)
-    pconf = default_propagation_config() if propagation_config is None else propagation_config
-    control = thrust_control(segments, acc_flown * UM_S2, forces, epoch, scenario.maneuver.thrust_pitch_deg,
-                             scenario.maneuver.thrust_yaw_deg)
-    kwargs = {"control_input": control} if control is not None else {}
-    prop = bh.NumericalOrbitPropagator(epoch, x0, pconf, fconf, params, **kwargs)
+    thrust = thrust_control(segments, acc_flown * UM_S2, forces, epoch, scenario.maneuver.thrust_pitch_deg,
+                            scenario.maneuver.thrust_yaw_deg)
 
-    # stop exactly at every thrust switch (the integrator never steps across one) and at
+    # one propagator per constant-thrust interval (no step straddles a switch), stopping at
     # every measurement time (measured states are integrator outputs, not interpolants)
     t_end = max(T, float(times[-1]))
     flown = segments + np.array([forces.thrust_start_offset_s, forces.thrust_end_offset_s])[None, :]
@@ -227,19 +221,9 @@ def simulate_truth(
     fire_total_h = float(np.sum(flown[:, 1] - flown[:, 0])) / 3600.0
     if forces.thrust_mass_depletion_per_h * fire_total_h >= 0.5:
         raise ValueError("thrust_mass_depletion_per_h: more than half the mass would be used")
-    switches = {float(v) for v in flown.reshape(-1) if 0.0 < v < t_end}
-    stops = sorted(switches | {float(t) for t in times if t > 0.0} | {t_end})
-    at_stop = {0.0: x0.copy()}
-    for s in stops:
-        prop.propagate_to(epoch + s)
-        at_stop[s] = np.asarray(prop.current_state(), dtype=float)[:6]
+    trajectory = propagate_piecewise(epoch, x0, fconf, params, [*times, t_end], thrust, propagation_config)
     # a time within check_times' tolerance below 0 (a designer's -1e-13 s) is the initial state
-    states = np.array([at_stop[float(t)] if t > 0.0 else x0 for t in times])
-
-    def state_at(t: float) -> np.ndarray:
-        if float(t) in at_stop:
-            return at_stop[float(t)].copy()
-        return np.asarray(prop.state(epoch + float(t)), dtype=float)[:6]
+    states = np.array([trajectory.state(t) if t > 0.0 else x0 for t in times])
 
     rng = np.random.default_rng(seed)
     noise = rng.normal(0.0, 1.0, size=(times.size, 3)) * sigma
@@ -247,7 +231,7 @@ def simulate_truth(
 
     n_dense = max(2, int(math.ceil(T / dense_step_s)) + 1)
     dense_t = np.linspace(0.0, T, n_dense)
-    dense_x = np.array([state_at(t) for t in dense_t])
+    dense_x = np.array([trajectory.state(t) for t in dense_t])
     if forces.drag and forces.drag_scale > 0:
         a_drag = drag_accelerations(epoch, dense_t, dense_x, sc.mass_kg, sc.drag_area_m2, cd, forces.drag_model)
         u = rsw_basis(dense_x[:, :3], dense_x[:, 3:])[:, 1]  # S, Eq. 11 of seed 000
