@@ -206,16 +206,20 @@ def set_space_weather(f107: float, f107a: float, kp: float) -> dict:
 
 
 def default_propagation_config():
-    """The truth integrator: RKF78 with abs_tol 1e-10, rel_tol 1e-13.
+    """The truth integrator: RKF78 with abs_tol 1e-11, rel_tol 1e-14.
 
-    Measured with brahe 1.8 on this machine (two-body + the thrust of Eq. 11, 16 h, against
-    an independent scipy DOP853 integration at rtol 1e-13): RKF78 at these tolerances
-    agrees to 5 cm.  Not the default DP54: at its default tolerances (abs 1e-8, rel 1e-10)
-    brahe's DP54 applies a ``control_input`` acceleration ~9 % too strongly (a constant
-    acceleration over 2 h displaces the orbit by 1.09x the correct amount; RK4, RKF45,
-    RKF78, RKN1210 and DP54 at tight tolerances give 1.000).  Not RKN1210 with drag: it
-    disagrees by ~3 m over 16 h with drag on, RKF78 and RKF45 agree to 2 cm.  Tighter
-    RKF78 tolerances (1e-12/1e-15) are worse (2.6 m), presumably round-off.
+    Measured with brahe 1.8 on this machine over 16 h of seed 000's orbit (thrust switches
+    handled by :func:`inference.truth.thrust.propagate_piecewise`): against an independent
+    SciPy DOP853 integration (rtol 1e-12) of point-mass + J2 + the along-track thrust of
+    Eq. 11 with switches inside the arc, 1.4 mm (abs 1e-10 / rel 1e-13: 10 mm, abs 1e-12 /
+    rel 1e-15: 0.2 mm); with the whole force model, the SRP eclipse transitions dominate:
+    2.8 cm from abs 1e-12 / rel 1e-15 (abs 1e-10 / rel 1e-13: 17 cm), 1 mm with SRP off.
+    It costs ~25 % more than abs 1e-10 / rel 1e-13 (5.2 s against 4.3 s for
+    ``seed000-example``, CPU).  Not the default DP54: at its default tolerances (abs 1e-8,
+    rel 1e-10) brahe's DP54 applies a ``control_input`` acceleration ~9 % too strongly (a
+    constant acceleration over 2 h displaces the orbit by 1.09x the correct amount; RK4,
+    RKF45, RKF78, RKN1210 and DP54 at tight tolerances give 1.000).  Not RKN1210 with drag: it
+    disagrees by ~3 m over 16 h with drag on.
 
     Returns:
         ``brahe.NumericalPropagationConfig``.
@@ -223,7 +227,7 @@ def default_propagation_config():
     import brahe as bh
 
     return (
-        bh.NumericalPropagationConfig.with_method(bh.IntegrationMethod.RKF78).with_abs_tol(1e-10).with_rel_tol(1e-13)
+        bh.NumericalPropagationConfig.with_method(bh.IntegrationMethod.RKF78).with_abs_tol(1e-11).with_rel_tol(1e-14)
     )
 
 

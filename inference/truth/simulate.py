@@ -157,7 +157,7 @@ def simulate_truth(
         initial_state: (6,) GCRF state at t = 0 (m, m/s); default from the orbit elements.
         dense_step_s: spacing of the dense samples used for the drag average and figure, s.
         propagation_config: a ``brahe.NumericalPropagationConfig``; default
-            :func:`default_propagation_config` (RKF78, abs 1e-10, rel 1e-13).
+            :func:`inference.truth.forces.default_propagation_config` (RKF78, abs 1e-11, rel 1e-14).
 
     Returns:
         :class:`TruthResult`.
