@@ -35,20 +35,9 @@ from inference.noise.kernels import KERNELS, AxisKernel
 if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
 
-__all__ = [
-    "AXES",
-    "SEED000_TABLE3",
-    "ErrorSeries",
-    "KernelFit",
-    "CalibrationResult",
-    "autocorrelation",
-    "fit_length",
-    "band_edges_hz",
-    "band_variances",
-    "fit_gravity_kernels",
-    "check_full_options",
-    "fit_full_kernels",
-]
+__all__ = ["AXES", "SEED000_TABLE3", "ErrorSeries", "KernelFit", "CalibrationResult", "autocorrelation",
+           "fit_length", "band_edges_hz", "periodogram", "band_variances", "fit_gravity_kernels",
+           "check_full_options", "fit_full_kernels"]
 
 AXES = ("radial", "along_track", "cross_track")
 SEED000_TABLE3 = {"scale_um_s2": (6.780, 4.763, 4.788), "length_s": (26.8, 20.7, 42.4)}
@@ -275,6 +264,22 @@ def band_edges_hz(k: int, f_orb_hz: float) -> tuple[float, float]:
     return max(0.0, (k - 0.5) * f_orb_hz), (k + 0.5) * f_orb_hz
 
 
+def periodogram(x: np.ndarray, step_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided Hann-windowed periodogram of a uniform series sampled every ``step_s`` s (the
+    window: :func:`band_variances`), normalised so that its sum is the series' mean square.
+
+    Returns:
+        ``(f_hz, p)``: frequencies (Hz) and power per bin (units of ``x`` squared).
+    """
+    x = np.asarray(x, dtype=float)
+    w = np.hanning(x.size + 2)[1:-1]  # no zero end points
+    p = 2.0 * np.abs(np.fft.rfft(x * w)) ** 2 / (x.size * np.sum(w**2))
+    p[0] /= 2.0
+    if x.size % 2 == 0:
+        p[-1] /= 2.0
+    return np.fft.rfftfreq(x.size, step_s), p
+
+
 def band_variances(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr) -> tuple[np.ndarray, np.ndarray]:
     """Variance of a uniformly sampled series in the bands ``[k - 1/2, k + 1/2)`` cycles per
     revolution (the lowest from 0, with the series mean), from its Hann-windowed
@@ -298,12 +303,7 @@ def band_variances(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr) -> 
     """
     x = np.asarray(x, dtype=float)
     m = x.size
-    w = np.hanning(m + 2)[1:-1]  # no zero end points
-    f = np.fft.rfftfreq(m, step_s)
-    p = 2.0 * np.abs(np.fft.rfft(x * w)) ** 2 / (m * np.sum(w**2))
-    p[0] /= 2.0
-    if m % 2 == 0:
-        p[-1] /= 2.0
+    f, p = periodogram(x, step_s)
     X = np.fft.rfft(x)
     v = []
     for k in bands_cpr:

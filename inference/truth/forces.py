@@ -1,4 +1,5 @@
-"""The truth's force model: which forces brahe applies, and the thrust as a control input.
+"""The truth's force model: which forces brahe applies (the thrust, as control inputs cut at
+its switches, is :mod:`inference.truth.thrust`).
 
 The stand-in for the GMAT model of seed 000, Section 4: JGM-3 gravity to degree/order 70,
 NRLMSISE-00 drag with static space weather (F10.7 = F10.7a = 150, Kp = 3, Section 6),
@@ -21,9 +22,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from oed.constants import UM_S2
-from oed.frames import rsw_to_inertial, thrust_direction_rsw
 
 if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario

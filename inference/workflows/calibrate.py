@@ -7,7 +7,8 @@ degree 70; Fig. 1), ``error="full"`` the whole truth-minus-model error (gravity 
 Sun, Moon, SRP and drag varying around the orbit).  The per-axis kernels of Eq. 10 of seed
 000 (and, with ``"full"``, the low-frequency band terms) are fitted to it by
 :mod:`inference.noise.calibration`; :func:`write_calibration_outputs` writes
-``gp_kernel.json``, the figure (seed 000 Figs. 1, 3) and the calibrated scenario.
+``gp_kernel.json``, the calibrated scenario and the figure of the fitted series with the
+kernel in use (:mod:`inference.workflows.calibration_figure`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import math
 import time
 from pathlib import Path
 
-import numpy as np
 
 from inference.noise.calibration import (
     CalibrationResult,
@@ -26,10 +26,11 @@ from inference.noise.calibration import (
     fit_gravity_kernels,
 )
 from inference.truth.model_error import gravity_error_series, model_error_series
+from inference.workflows.calibration_figure import plot_calibration
 from oed.results import output_dir, write_json
 from oed.scenario import Scenario
 
-__all__ = ["calibrate_gp", "plot_calibration", "write_calibration_outputs"]
+__all__ = ["calibrate_gp", "write_calibration_outputs"]
 
 
 def calibrate_gp(
@@ -102,48 +103,6 @@ def calibrate_gp(
                              mean_drag_um_s2=me.mean_drag_um_s2)
 
 
-def plot_calibration(cal: CalibrationResult, path: str | Path) -> Path:
-    """Sample autocorrelation per axis with the fitted short kernel's (seed 000 Fig. 3) and
-    the error series (Fig. 1).
-
-    Args:
-        cal: the calibration.
-        path: the PNG file to write.
-
-    Returns:
-        ``path``.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6))
-    s = cal.series
-    for k, f in enumerate(cal.fits):
-        ax = axes[0, k]
-        ax.plot(f.lags_s, f.autocorrelation, ".", ms=3, label="sample autocorrelation")
-        tt = np.linspace(0, f.lags_s[-1], 400)
-        ax.plot(tt, f.kernel.correlation(tt), "-", label=f"{f.kind.upper()} fit, L = {f.length_s:.1f} s")
-        ax.axvline(f.fit_max_lag_s, color="0.6", ls=":", lw=1)
-        ax.set_title(f"{f.axis.replace('_', '-')}: tau = {f.scale_um_s2:.2f} um/s^2")
-        ax.set_xlabel("lag [s]")
-        ax.set_ylabel("autocorrelation")
-        ax.legend(fontsize=7)
-        ax2 = axes[1, k]
-        sel = s.times_s <= min(s.times_s[-1], 3 * 3600.0)
-        ax2.plot(s.times_s[sel] / 3600.0, s.error_rsw_um_s2[sel, k], lw=0.5)
-        ax2.set_xlabel("time [h]")
-        ax2.set_ylabel(f"{f.axis.replace('_', '-')} error [um/s^2]")
-    what = "gravity error" if cal.error == "gravity" else "whole model error"
-    fig.suptitle(f"{cal.scenario_name}: degree {s.degree} vs {s.reference_degree} {what} (seed 000 Figs. 1, 3)")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, figure: bool = True,
                               orbit_frequency_hz: float | None = None, scenario: Scenario | None = None
                               ) -> dict[str, Path]:
@@ -154,7 +113,8 @@ def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, fi
     Args:
         cal: the calibration.
         out_dir: output directory (created).
-        figure: also write the figure.
+        figure: also write the figure (needs ``scenario``: it draws the calibrated
+            scenario's kernels, :func:`inference.workflows.calibration_figure.plot_calibration`).
         orbit_frequency_hz: adds the orbital-band power comparison to the JSON, Hz.
         scenario: the calibrated scenario to write with the fitted kernel.
 
@@ -163,6 +123,9 @@ def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, fi
     """
     import tomli_w
 
+    if figure and scenario is None:
+        raise ValueError("scenario: the figure draws the calibrated scenario's kernels; pass the scenario "
+                         "(or figure=False)")
     out = output_dir(out_dir)
     files = {"gp_kernel_json": write_json(out / "gp_kernel.json", cal.to_json_dict(orbit_frequency_hz))}
     if scenario is not None:
@@ -170,5 +133,5 @@ def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, fi
         path.write_text(tomli_w.dumps(cal.calibrated_scenario(scenario)))
         files["scenario_toml"] = path
     if figure:
-        files["gp_kernel_png"] = plot_calibration(cal, out / "gp_kernel.png")
+        files["gp_kernel_png"] = plot_calibration(cal, scenario, out / "gp_kernel.png")
     return files
