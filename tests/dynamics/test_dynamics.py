@@ -8,11 +8,12 @@ brahe = pytest.importorskip("brahe")
 from inference.dynamics.grid import integration_grid  # noqa: E402
 from inference.dynamics.linearization import Linearization  # noqa: E402
 from inference.dynamics.propagator import ForwardModel  # noqa: E402
+from inference.truth.forces import ForceToggles  # noqa: E402
+from inference.truth.thrust import propagate_piecewise, thrust_control  # noqa: E402
 from oed.frames import (  # noqa: E402
     EarthRotation,
     brahe_epoch,
     initial_state_eci,
-    rsw_basis,
     thrust_frame_rsw,
 )
 
@@ -25,22 +26,18 @@ def one_hour_firing(make_scenario):
     return make_scenario("seed000-example", **{"maneuver.segments_h": [[0.0, 1.0]]})
 
 
-def _brahe_positions(scenario, times_s, degree=30, control=None):
+def _brahe_positions(scenario, times_s, degree=30, thrust=None):
     """brahe RKN12(10) (high precision) with JGM-3 degree/order ``degree`` only; stops at
-    every time (its dense output between steps is not accurate to the metre)."""
+    every time (its dense output between steps is not accurate to the metre) and, with a
+    ``thrust`` (:func:`inference.truth.thrust.thrust_control`), restarts at every switch
+    (:func:`inference.truth.thrust.propagate_piecewise`)."""
     brahe.initialize_eop()
     e0 = brahe_epoch(scenario.orbit.epoch)
     force = brahe.ForceModelConfig(gravity=brahe.GravityConfiguration(
         degree=degree, order=degree, model_type=brahe.GravityModelType.JGM3))
-    kw = {} if control is None else {"control_input": control}
-    prop = brahe.NumericalOrbitPropagator(
-        e0, initial_state_eci(scenario.orbit), brahe.NumericalPropagationConfig.high_precision(),
-        force, np.array([4.0, 0.1, 1.0, 0.1, 1.0]), **kw)
-    out = []
-    for t in times_s:
-        prop.propagate_to(e0 + float(t))
-        out.append(np.asarray(prop.current_state())[:3])
-    return np.array(out)
+    trajectory = propagate_piecewise(e0, initial_state_eci(scenario.orbit), force, np.array([4.0, 0.1, 1.0, 0.1, 1.0]),
+                                     times_s, thrust, brahe.NumericalPropagationConfig.high_precision())
+    return np.array([trajectory.state(t)[:3] for t in times_s])
 
 
 # ------------------------------------------------------------------------------ grid
@@ -89,19 +86,15 @@ def two_hours(one_hour_firing):
 
 def test_thrust_vs_brahe(two_hours):
     """Along-track thrust 25 um/s^2 for the first hour, given to brahe's RKN12(10)
-    through control_input (h_hat x r_hat, seed 000 Eq. 11)."""
+    through control_input (h_hat x r_hat, seed 000 Eq. 11), restarted at the switch."""
     s, t, fm = two_hours
-
-    def control(tt, x, p):
-        _, S, _ = rsw_basis(x[:3], x[3:6])
-        return np.concatenate([np.zeros(3), 25e-6 * S if tt < H else np.zeros(3)])
-
-    ref = _brahe_positions(s, t, control=control)
+    thrust = thrust_control(np.array([[0.0, H]]), np.array([25e-6]), ForceToggles())
+    ref = _brahe_positions(s, t, thrust=thrust)
     x0 = initial_state_eci(s.orbit)
     ours = fm.propagate(np.array([np.concatenate([x0, [0.0, 25.0]]), np.concatenate([x0, [0.0, 0.0]])]))
     err = np.linalg.norm(ours[0] - ref, axis=1)
     assert np.linalg.norm(ours[0] - ours[1], axis=1)[-1] > 100.0  # the thrust moves it ~km
-    assert err.max() < 0.05  # measured 5 mm
+    assert err.max() < 0.05  # measured 4.1 mm (the switch inside one propagator moved brahe by 0.17 mm)
 
 
 def test_drag_vs_independent_integration(two_hours):
