@@ -7,7 +7,8 @@ The thrust along each segment's planned direction (Eq. 11 of seed 000 and its ex
 integrators evaluate a ``control_input`` at the stages of each step; a thrust switched by time
 inside one propagator is wrong on the step that ends on a switch (the stages at the step's end
 see the next thrust state), which put 0.56 m (firing from the epoch for 8 h), 7.9 m (a 4-8 h
-firing) and 9.4 m (three 2 h segments) of along-track error into the truth at 16 h (issue 14).
+firing) and 9.4 m (three 2 h segments) of error into the truth at 16 h (seed 000's orbit, the
+whole force model, RKF78 at abs 1e-10 / rel 1e-13; issue 14).
 :func:`propagate_piecewise` therefore runs one propagator per interval between switches,
 restarted from the state at the switch, each with the constant thrust state of
 :meth:`ThrustControl.control_input`.
