@@ -10,7 +10,33 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["to_jsonable", "write_json", "read_json", "write_csv", "output_dir"]
+__all__ = ["plain", "to_jsonable", "write_json", "read_json", "write_csv", "output_dir"]
+
+
+def plain(value: Any) -> str:
+    """A value as an error message shows it: numbers (NumPy scalars too) in plain ``g``
+    notation, arrays and sequences element by element, anything else by ``repr``, so a
+    message never reads ``np.float64(2400.0)``.
+
+    Args:
+        value: what the user gave.
+
+    Returns:
+        Its text.
+
+    Example:
+        >>> plain(np.float64(2400.0)), plain(np.array([1.5, 2.0])), plain("ab")
+        ('2400', '[1.5, 2]', "'ab'")
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value))
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return f"{float(value):g}"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(plain(v) for v in (value.tolist() if isinstance(value, np.ndarray) else value)) + "]"
+    return repr(value)
 
 
 def to_jsonable(obj: Any) -> Any:

@@ -10,6 +10,10 @@ Cache directory: ``$THRUST_OED_CACHE`` if set, else ``~/.cache/thrust-oed/casadi
 must lie outside the source repository (compiled artefacts never go into the repo);
 :func:`cache_dir` raises ``ValueError`` otherwise.
 
+**Compiling announces itself**: a build (not a cache hit) prints one line to stderr,
+"compiling the dynamics for this degree (one time, ~20-60 s) ...", with the elapsed seconds
+ticking on a terminal and the time taken at the end.
+
 **Without a compiler.**  ``THRUST_OED_COMPILE=0`` turns compilation off; when it is on
 (default) but ``$CC`` (or ``gcc``) cannot build a shared library, :func:`compiler_ready`
 logs one warning line and the models evaluate the same CasADi functions in CasADi's
@@ -22,7 +26,10 @@ import hashlib
 import logging
 import os
 import subprocess
+import sys
 import tempfile
+import threading
+import time
 from functools import lru_cache
 from pathlib import Path
 
@@ -180,13 +187,41 @@ def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = 
     c_path.write_text(source)
     fd, tmp_so = tempfile.mkstemp(suffix=".so", dir=root)
     os.close(fd)
-    if verbose:
-        print(f"compiling {c_path.name} ({len(source) / 1e6:.1f} MB of C) ...", flush=True)
-    try:
-        subprocess.run([cc, *flags, str(c_path), "-o", tmp_so, "-lm"], check=True,
-                       capture_output=True, text=True)
-    except subprocess.CalledProcessError as exc:
-        os.unlink(tmp_so)
-        raise RuntimeError(f"compiling {c_path} failed:\n{exc.stderr[-4000:]}") from None
+    note = f" ({c_path.name}, {len(source) / 1e6:.1f} MB of C)" if verbose else ""
+    with _announce(f"compiling the dynamics for this degree (one time, ~20-60 s; cached in {root}){note}"):
+        try:
+            subprocess.run([cc, *flags, str(c_path), "-o", tmp_so, "-lm"], check=True,
+                           capture_output=True, text=True)
+        except subprocess.CalledProcessError as exc:
+            os.unlink(tmp_so)
+            raise RuntimeError(f"compiling {c_path} failed:\n{exc.stderr[-4000:]}") from None
     os.replace(tmp_so, so_path)  # atomic: concurrent runs never load a partial file
     return so_path, True
+
+
+class _announce:
+    """One stderr line for a long step: the text, the elapsed seconds ticking every second on
+    a terminal, and the time taken when it ends."""
+
+    def __init__(self, text: str):
+        self.text = text
+        self._stop = threading.Event()
+
+    def __enter__(self):
+        self.t0 = time.perf_counter()
+        self.tty = sys.stderr.isatty()
+        print(f"{self.text} ...", end="" if self.tty else "\n", file=sys.stderr, flush=True)
+        if self.tty:
+            threading.Thread(target=self._tick, daemon=True).start()
+        return self
+
+    def _tick(self):
+        while not self._stop.wait(1.0):
+            print(f"\r{self.text} ... {time.perf_counter() - self.t0:.0f} s", end="", file=sys.stderr, flush=True)
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        took = f"{time.perf_counter() - self.t0:.1f} s"
+        print(f"\r{self.text} ... done in {took}" if self.tty else f"  compiled in {took}", file=sys.stderr,
+              flush=True)
+        return False

@@ -289,7 +289,7 @@ def chi2_interval(dof: int, alpha: float = 0.05) -> tuple[float, float]:
 
     The one acceptance band of every consistency verdict: the NIS above, a fit's chi^2
     (:func:`inference.estimation.fit.fit_statistics`, divided by dof) and the gap of the
-    discrepancy workflow.
+    discrepancy workflow; graded by :func:`inference.estimation.verdicts.chi2_verdict`.
 
     Args:
         dof: degrees of freedom, >= 1.
@@ -308,3 +308,4 @@ def chi2_interval(dof: int, alpha: float = 0.05) -> tuple[float, float]:
         raise ValueError(f"alpha: expected a probability in (0, 1), got {alpha!r}")
     lo, hi = scipy.stats.chi2.ppf([alpha / 2.0, 1.0 - alpha / 2.0], dof)
     return float(lo), float(hi)
+

@@ -28,11 +28,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from inference.estimation import enkf
-from inference.estimation.fit import fit_statistics, no_fit
+from inference.estimation.fit import fit_statistics, no_fit, residual_band_rsw
 from inference.estimation.observations import Observations
 from inference.estimation.posterior import Posterior
-from inference.estimation.priors import PriorSpec, prior_spec
-from inference.estimation.settings import EstimationSettings
+from inference.estimation.priors import PriorSpec, parameter_names, prior_provenance, prior_spec
+from inference.estimation.settings import EstimationSettings, check_ensemble_size
+from inference.estimation.verdicts import posterior_verdict
 from inference.noise.step_noise import StepNoise
 from oed.measurements import measurement_vector
 from oed.scenario import Scenario
@@ -114,6 +115,8 @@ class PriorPredictive:
         nis: NIS of the prior predictive, ``None`` when unavailable.
         nis_note: why ``nis`` is ``None`` (or ``None``).
         timings_s: wall time of the stages, s.
+        forced: the warning of an ensemble run below the floor with ``force``
+            (:func:`inference.estimation.settings.check_ensemble_size`), else ``None``.
     """
 
     forward: object
@@ -126,6 +129,7 @@ class PriorPredictive:
     nis: enkf.NISResult | None
     nis_note: str | None
     timings_s: dict
+    forced: str | None = None
 
 
 def _forward_model(scenario: Scenario, times_s, settings: EstimationSettings):
@@ -149,8 +153,14 @@ def prior_predictive(scenario: Scenario, obs: Observations, settings: Estimation
 
     Returns:
         :class:`PriorPredictive`.
+
+    Raises:
+        ValueError: an ensemble below the floor without ``settings.force``
+            (:func:`inference.estimation.settings.check_ensemble_size`).
     """
     s = scenario.inference
+    forced = check_ensemble_size(settings.ensemble_size, 3 * obs.count, len(parameter_names(scenario)),
+                                 force=settings.force)
     timings = {}
     t0 = time.perf_counter()
     fm = forward if forward is not None else _forward_model(scenario, obs.times_s, settings)
@@ -181,17 +191,41 @@ def prior_predictive(scenario: Scenario, obs: Observations, settings: Estimation
         except ValueError as exc:  # a diagnostic must not stop the inference: say why it is missing
             nis_note = str(exc)
     timings["nis_s"] = time.perf_counter() - t0
-    return PriorPredictive(fm, spec, Psi, F, Lam, noise, rng_meas, nis, nis_note, timings)
+    return PriorPredictive(fm, spec, Psi, F, Lam, noise, rng_meas, nis, nis_note, timings, forced)
 
 
-def _residual_fit(fm, psi_mean, obs: Observations, free_parameters: int) -> tuple[dict, dict]:
-    """Fit statistics of the noise-free trajectory of ``psi_mean``."""
-    st = np.asarray(fm.trajectory(np.asarray(psi_mean, dtype=float)), dtype=float)
+BAND_MEMBERS = 200
+"""Process-noise draws propagated at the posterior mean for the predicted residual band."""
+BAND_STREAM = 1 << 20
+"""The process-noise draw of the band (far from the draws of the ES-MDA updates)."""
+
+
+def _residual_fit(pp: PriorPredictive, summary: enkf.EnsembleSummary, obs: Observations, settings: EstimationSettings,
+                  free_parameters: int) -> tuple[dict, dict]:
+    """Fit statistics of the noise-free trajectory of the posterior mean, and the predicted
+    band of its residuals ``R - J P J^T`` (:func:`inference.estimation.fit.residual_band_rsw`):
+    ``R`` is the noise plus the spread of :data:`BAND_MEMBERS` process-noise draws
+    propagated at the posterior mean, ``J`` the regression of the prior predictions on the
+    prior members, ``P`` the posterior covariance."""
+    fm = pp.forward
+    st = np.asarray(fm.trajectory(np.asarray(summary.mean, dtype=float)), dtype=float)
     if st.shape[0] != obs.count:  # a full-grid trajectory: pick the measurement nodes
         st = st[np.asarray(fm.grid.measurement_index, dtype=int)]
     res = obs.positions_m - st[:, :3]
     chi2 = float(np.sum((res / obs.sigma_m) ** 2))
-    return fit_statistics(obs.times_s, res, st, chi2=chi2, free_parameters=free_parameters, metric=METRIC)
+    fit, resid = fit_statistics(obs.times_s, res, st, chi2=chi2, free_parameters=free_parameters, metric=METRIC)
+    m = obs.count
+    blocks = np.tile(obs.sigma_m**2 * np.eye(3), (m, 1, 1))
+    if pp.noise is not None:
+        F = propagate_ensemble(fm, np.tile(summary.mean, (BAND_MEMBERS, 1)), settings.chunk_size, pp.noise, False,
+                               "", stream=BAND_STREAM)
+        E = (F - F.mean(axis=0)).reshape(BAND_MEMBERS, 3, m)       # modelling error, Eq. 3 order
+        blocks += np.einsum("nam,nbm->mab", E, E) / (BAND_MEMBERS - 1)
+    Pa = pp.prior - pp.prior.mean(axis=0)
+    B3 = np.linalg.lstsq(Pa, pp.predicted - pp.predicted.mean(axis=0), rcond=None)[0].reshape(-1, 3, m)  # J^T
+    blocks -= np.einsum("pam,pq,qbm->mab", B3, summary.covariance, B3)
+    resid["band_rsw_m"] = residual_band_rsw(blocks, st)
+    return fit, resid
 
 
 def ensemble_posterior(scenario: Scenario, obs: Observations, settings: EstimationSettings, pp: PriorPredictive,
@@ -213,17 +247,21 @@ def ensemble_posterior(scenario: Scenario, obs: Observations, settings: Estimati
     fit, resid = no_fit(METRIC), {}
     if settings.residuals:
         t0 = time.perf_counter()
-        fit, resid = _residual_fit(pp.forward, summary.mean, obs, free)
+        fit, resid = _residual_fit(pp, summary, obs, settings, free)
         timings["residuals_s"] = time.perf_counter() - t0
     prior_summary = enkf.summarize(pp.prior)
     prior = {**pp.spec.to_dict(), "treatment": "sampled", "ensemble_mean": prior_summary.mean,
-             "ensemble_sigma": prior_summary.sigma}
+             "ensemble_sigma": prior_summary.sigma, **prior_provenance(scenario, pp.spec)}
+    # without process noise the residual chi^2 in sigma^2 I is the method's own noise model
+    tested = pp.noise is None and fit["chi2"] is not None
+    verdict = posterior_verdict(method, nis=pp.nis, fit_chi2=(fit["chi2"], fit["dof"]) if tested else None,
+                                prior=prior, mean=summary.mean, note=pp.nis_note)
     fm = pp.forward
     return Posterior(
         scenario_name=scenario.name, parameters=list(fm.parameter_names), ensemble=posterior, summary=summary,
         method=method, seed=settings.seed, ensemble_size=int(posterior.shape[0]), measurement_count=obs.count,
         wall_time_s=time.perf_counter() - t_start, nis=pp.nis, prior=prior, timings_s=timings, fit=fit,
-        history=history, residuals=resid,
+        history=history, residuals=resid, verdict=verdict, spacecraft=scenario.spacecraft,
         extra={
             "gain": settings.gain,
             **({"iterations": settings.iterations} if method == "es-mda" else {}),
@@ -234,6 +272,7 @@ def ensemble_posterior(scenario: Scenario, obs: Observations, settings: Estimati
             "noise_sigma_m": obs.sigma_m,
             "measurement_source": obs.source,
             **({"nis_unavailable": pp.nis_note} if pp.nis_note else {}),
+            **({"forced": pp.forced} if pp.forced else {}),
         },
     )
 

@@ -35,12 +35,13 @@ import scipy.linalg
 from scipy import stats
 
 from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
-from inference.estimation.fit import fit_statistics
+from inference.estimation.fit import fit_statistics, residual_band_rsw, time_blocks
 from inference.estimation.gauss_newton import damped_gauss_newton
 from inference.estimation.observations import Observations
 from inference.estimation.posterior import Posterior
-from inference.estimation.priors import prior_spec
+from inference.estimation.priors import prior_provenance, prior_spec
 from inference.estimation.settings import EstimationSettings
+from inference.estimation.verdicts import posterior_verdict
 from oed.measurements import measurement_vector
 from oed.scenario import Scenario
 
@@ -146,12 +147,19 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     r_xyz = res.extra["residual_m"].reshape(3, m).T           # Eq. 3 order -> (m, 3)
     fit_stats, resid = fit_statistics(obs.times_s, r_xyz, states, chi2=res.extra["chi2"], free_parameters=fi.size,
                                       metric="sigma^2 I + GP modelling error" if modelling_error else "sigma^2 I")
+    # predicted residual covariance R - J P J^T = L (I - Jw H^-1 Jw^T) L^T (fit.residual_band_rsw)
+    Jw = res.Ja[: y.size]
+    C = L @ (np.eye(y.size) - Jw @ cov_s @ Jw.T) @ L.T
+    resid["band_rsw_m"] = residual_band_rsw(time_blocks(C, m), states)
     prior = {**spec.to_dict(), "treatment": "uniform priors moment-matched to Gaussians", "ensemble_mean": None,
-             "ensemble_sigma": None}
+             "ensemble_sigma": None, **prior_provenance(scenario, spec)}
+    verdict = posterior_verdict(method, fit_chi2=(fit_stats["chi2"], fit_stats["dof"]), prior=prior, mean=psi,
+                                converged=bool(res.converged))
     return Posterior(
         scenario_name=scenario.name, parameters=names, ensemble=ens, summary=summary, method=method,
         seed=settings.seed, ensemble_size=None, measurement_count=m, wall_time_s=time.perf_counter() - t_start,
         nis=None, prior=prior, timings_s=timings, fit=fit_stats, history=histories, residuals=resid,
+        verdict=verdict, spacecraft=scenario.spacecraft,
         extra={"converged": bool(res.converged), "iterations": res.iterations,
                "gravity_degree": getattr(lin, "degree", settings.degree), "process_noise_in_R": bool(modelling_error),
                "noise_sigma_m": sigma, "gaussian_samples": settings.samples, "measurement_source": obs.source,

@@ -27,11 +27,32 @@ from inference.estimation.posterior import Posterior
 from inference.estimation.settings import EstimationSettings
 from oed.scenario import Scenario, load_scenario
 
-__all__ = ["METHODS", "estimate", "infer"]
+__all__ = ["METHODS", "METHOD_ALIASES", "method_name", "estimate", "infer"]
 
 _METHODS = {"ensemble": ensemble_kalman, "es-mda": es_mda, "linearized": linearized, "batch": batch}
 METHODS = tuple(_METHODS)
 """Names of the estimation methods: ``ensemble``, ``es-mda``, ``linearized``, ``batch``."""
+METHOD_ALIASES = {"linearised": "linearized", "es_mda": "es-mda", "esmda": "es-mda", "enkf": "ensemble"}
+"""Other spellings accepted for :data:`METHODS` (British ``linearised``, ...)."""
+
+
+def method_name(name: str) -> str:
+    """The method of :data:`METHODS` that ``name`` (a name or an alias of
+    :data:`METHOD_ALIASES`, any case) stands for.
+
+    Raises:
+        ValueError: naming the methods and aliases allowed.
+
+    Example:
+        >>> method_name("linearised")
+        'linearized'
+    """
+    key = str(name).strip().lower()
+    key = METHOD_ALIASES.get(key, key)
+    if key not in _METHODS:
+        raise ValueError(f"method: expected one of {', '.join(METHODS)} (or {', '.join(METHOD_ALIASES)}), "
+                         f"got {name!r}")
+    return key
 
 
 def estimate(scenario: Scenario | str, measurements, method: str = "ensemble",
@@ -53,11 +74,12 @@ def estimate(scenario: Scenario | str, measurements, method: str = "ensemble",
         :class:`inference.estimation.posterior.Posterior`.
 
     Raises:
-        ValueError: an unknown method, a bad setting, or measurements that do not belong to
-            the scenario (:func:`inference.estimation.observations.check_measurements`).
+        ValueError: an unknown method (:func:`method_name`), a bad setting, an ensemble
+            below the size floor without ``settings.force``
+            (:func:`inference.estimation.settings.check_ensemble_size`), or measurements that
+            do not belong to the scenario (:func:`inference.estimation.observations.check_measurements`).
     """
-    if method not in _METHODS:
-        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    method = method_name(method)
     sc = load_scenario(scenario)
     resolved = (settings or EstimationSettings()).resolved(sc)
     return _METHODS[method](sc, observations(sc, measurements), resolved, model)
@@ -67,7 +89,7 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
           method: str = "ensemble", progress: bool = True, *, degree: int | None = None,
           step_s: float | None = None, chunk_size: int | None = None, compiled: bool = True,
           gain: str = "svd", forward=None, residuals: bool = True, iterations: int = 4,
-          threads: int | None = None) -> Posterior:
+          threads: int | None = None, force: bool = False) -> Posterior:
     """Infer the thrust (and the initial state and drag) of seed 000 Eq. 4 from GPS
     positions: :func:`estimate` with the settings as keywords.
 
@@ -86,6 +108,8 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
         residuals: compute the fit statistics of the posterior mean (ensemble methods).
         iterations: ES-MDA updates, >= 1.
         threads: threads of the ensemble propagation (default 2).
+        force: run an ensemble below the size floor
+            (:func:`inference.estimation.settings.ensemble_floor`).
 
     Returns:
         :class:`inference.estimation.posterior.Posterior`; ``posterior.write(out_dir)`` writes
@@ -102,5 +126,5 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
     """
     settings = EstimationSettings(ensemble_size=ensemble_size, seed=seed, iterations=iterations, degree=degree,
                                   step_s=step_s, chunk_size=chunk_size, threads=threads, compiled=compiled,
-                                  progress=progress, gain=gain, residuals=residuals)
+                                  progress=progress, gain=gain, residuals=residuals, force=force)
     return estimate(scenario, measurements, method, settings, model=forward)

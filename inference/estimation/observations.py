@@ -3,9 +3,10 @@ scenario and arranged as seed 000's measurement vector (Eq. 3: all x, then all y
 
 A data set is rejected when it cannot belong to the scenario: times that
 :func:`oed.measurements.check_times` refuses (fewer than 2, not increasing, outside the
-maneuver ``[0, T]``), positions that are not ``(m, 3)`` finite numbers, or a first position
-more than :data:`ORBIT_MATCH_TOLERANCE_M` from the scenario's orbit propagated to the first
-measurement time under two-body + J2.
+maneuver ``[0, T]``), positions that are not ``(m, 3)`` finite numbers, or positions that
+the data gate :func:`inference.estimation.consistency.check_orbit_consistency` does not
+place on the scenario's orbit at the scenario's epoch (it names the likely cause: minutes
+for seconds, km for m, an epoch offset, another spacecraft).
 """
 
 from __future__ import annotations
@@ -14,17 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from inference.estimation.priors import propagate_two_body_j2
-from oed.frames import initial_state_eci
+from inference.estimation.consistency import check_orbit_consistency
 from oed.measurements import check_times, measurement_vector
 from oed.scenario import Scenario
 
-__all__ = ["ORBIT_MATCH_TOLERANCE_M", "Observations", "check_measurements", "observations"]
-
-ORBIT_MATCH_TOLERANCE_M = 200e3
-"""Largest distance between the first measurement and the scenario's orbit (propagated
-to the first measurement time under two-body + J2) before the data is rejected as
-belonging to another scenario."""
+__all__ = ["Observations", "check_measurements", "observations"]
 
 
 @dataclass(frozen=True)
@@ -51,7 +46,7 @@ class Observations:
         return int(self.times_s.size)
 
 
-def check_measurements(scenario: Scenario, times_s, positions_m, source: str = "measurements") -> None:
+def check_measurements(scenario: Scenario, times_s, positions_m, source: str = "measurements") -> dict:
     """Reject measurements that cannot belong to ``scenario``.
 
     Args:
@@ -60,8 +55,13 @@ def check_measurements(scenario: Scenario, times_s, positions_m, source: str = "
         positions_m: ``(m, 3)`` GCRF positions, m.
         source: name of the data in error messages.
 
+    Returns:
+        What the data gate measured (:func:`check_orbit_consistency`).
+
     Raises:
-        ValueError: naming ``source`` and what was expected.
+        ValueError: naming ``source`` and what was expected
+            (:class:`inference.estimation.consistency.InconsistentMeasurements` for data
+            off the scenario's orbit or epoch).
     """
     t = check_times(times_s, source, min_count=2, duration_s=scenario.maneuver.duration_s)
     r = np.asarray(positions_m, dtype=float)
@@ -69,14 +69,7 @@ def check_measurements(scenario: Scenario, times_s, positions_m, source: str = "
         raise ValueError(f"{source}: expected positions of shape ({t.size}, 3) for {t.size} times, got {r.shape}")
     if not np.all(np.isfinite(r)):
         raise ValueError(f"{source}: NaN or infinite positions")
-    x0 = initial_state_eci(scenario.orbit)
-    x1 = propagate_two_body_j2(x0[None], float(t[0]), rtol=1e-9)[0] if t[0] > 0 else x0
-    miss = float(np.linalg.norm(r[0] - x1[:3]))
-    if miss > ORBIT_MATCH_TOLERANCE_M:
-        raise ValueError(
-            f"{source}: the first position is {miss / 1e3:.1f} km from the orbit of scenario '{scenario.name}' "
-            f"(tolerance {ORBIT_MATCH_TOLERANCE_M / 1e3:.0f} km); are these measurements for another scenario?"
-        )
+    return check_orbit_consistency(scenario, t, r, source)
 
 
 def observations(scenario: Scenario, measurements) -> Observations:

@@ -14,8 +14,16 @@ m/s, um/s^2):
 * ``nis``: normalised innovation squared of the prior-predictive ensemble mean with its
   chi-square acceptance interval (:func:`inference.estimation.enkf.nis`), ``null`` where it
   does not apply (Gauss-Newton fits, ensembles of at most d + 2 members);
-* ``prior``: kind, mean, sigma, bounds per parameter, the ``treatment`` of the priors and
-  the prior ensemble's mean and sigma (``null`` without an ensemble);
+* ``prior``: kind, mean, sigma, bounds per parameter, the ``treatment`` of the priors,
+  the prior ensemble's mean and sigma (``null`` without an ensemble), and which prior it
+  is beside the designer's (``source``, ``summary``, ``design_prior``, ``same_as_design``,
+  ``differences``: :func:`inference.estimation.priors.prior_provenance`);
+* ``verdict``: is the error bar to be trusted: ``level`` (``consistent``,
+  ``conservative``, ``over-confident``, ``FAILED`` or ``unchecked``), ``direction``,
+  ``message``, the chi-square ``tests`` and ``failures``
+  (:func:`inference.estimation.verdicts.posterior_verdict`);
+* ``thrust_mN``: per thrust segment the force ``F = m a`` with its 1-sigma (mN) and the
+  mass used (``spacecraft.mass_kg`` and ``mass_sigma_kg``; ``null`` without a spacecraft);
 * ``fit``: chi-square per degree of freedom of the estimate's residuals with its 95 % band
   and the RMS residuals per RSW axis (:mod:`inference.estimation.fit`; ``null`` values when
   the residuals were not computed);
@@ -36,8 +44,9 @@ from typing import Any
 import numpy as np
 
 from inference.estimation.enkf import EnsembleSummary, NISResult
-from oed.parameters import parameter_unit
+from oed.parameters import is_thrust, parameter_unit
 from oed.results import read_json, write_json
+from oed.scenario import Spacecraft
 
 __all__ = ["Posterior", "read_posterior", "read_ensemble_csv", "write_ensemble_csv",
            "POSTERIOR_JSON", "ENSEMBLE_CSV", "POSTERIOR_KEYS"]
@@ -46,7 +55,7 @@ POSTERIOR_JSON = "posterior.json"
 ENSEMBLE_CSV = "posterior_ensemble.csv"
 POSTERIOR_KEYS = ("scenario", "method", "seed", "ensemble_size", "measurement_count", "wall_time_s", "timings_s",
                   "parameters", "units", "mean", "sigma", "covariance", "correlation", "quantiles", "estimates",
-                  "nis", "prior", "fit", "history", "extra")
+                  "nis", "prior", "fit", "history", "verdict", "thrust_mN", "extra")
 """The keys of ``posterior.json``, the same for every method."""
 
 
@@ -69,7 +78,11 @@ class Posterior:
         timings_s: wall time of the stages, s.
         fit: :func:`inference.estimation.fit.fit_statistics` of the estimate.
         history: per-iteration records, ``None`` for a method without iterations.
-        residuals: arrays for plotting (``times_s``, ``residual_rsw_m`` (m, 3)), not in JSON.
+        residuals: arrays for plotting (``times_s``, ``residual_rsw_m`` (m, 3) and the
+            predicted 1-sigma ``band_rsw_m`` (m, 3)), not in JSON.
+        verdict: :func:`inference.estimation.verdicts.posterior_verdict` of the estimate.
+        spacecraft: the spacecraft whose mass turns accelerations into thrust
+            (:meth:`oed.scenario.Spacecraft.thrust_mN`), ``None`` for none.
         extra: anything else to record (method details, truth values).
     """
 
@@ -88,6 +101,8 @@ class Posterior:
     fit: dict = field(default_factory=dict)
     history: list | None = None
     residuals: dict = field(default_factory=dict, repr=False)
+    verdict: dict = field(default_factory=lambda: {"level": "unchecked", "message": "no verdict"})
+    spacecraft: Spacecraft | None = None
     extra: dict = field(default_factory=dict)
 
     @property
@@ -108,6 +123,19 @@ class Posterior:
         """``(mean, sigma)`` of one parameter."""
         i = self.index(name)
         return float(self.summary.mean[i]), float(self.summary.sigma[i])
+
+    def thrust_mN(self) -> dict[str, dict] | None:
+        """Per thrust segment the force ``F = m a`` and its 1-sigma, mN, with the mass used
+        (:meth:`oed.scenario.Spacecraft.thrust_mN`); ``None`` without a spacecraft."""
+        if self.spacecraft is None:
+            return None
+        out = {}
+        for n in self.parameters:
+            if is_thrust(n):
+                f, sf = self.spacecraft.thrust_mN(*self.estimate(n))
+                out[n] = {"value": f, "sigma": sf, "mass_kg": self.spacecraft.mass_kg,
+                          "mass_sigma_kg": self.spacecraft.mass_sigma_kg}
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         s = self.summary
@@ -139,6 +167,8 @@ class Posterior:
             "prior": self.prior,
             "fit": self.fit,
             "history": self.history,
+            "verdict": self.verdict,
+            "thrust_mN": self.thrust_mN(),
             "extra": self.extra,
         }
 
@@ -196,8 +226,10 @@ def read_posterior(out_dir: str | Path) -> Posterior:
     summary = EnsembleSummary(np.asarray(d["mean"], dtype=float), np.asarray(d["sigma"], dtype=float),
                               np.asarray(d["covariance"], dtype=float), np.asarray(d["correlation"], dtype=float),
                               tuple(q["levels"]), np.asarray(q["values"], dtype=float))
+    force = next(iter((d["thrust_mN"] or {}).values()), None)
+    craft = None if force is None else Spacecraft(mass_kg=force["mass_kg"], mass_sigma_kg=force["mass_sigma_kg"])
     return Posterior(scenario_name=d["scenario"], parameters=names, ensemble=E, summary=summary,
                      method=d["method"], seed=d["seed"], ensemble_size=d["ensemble_size"],
                      measurement_count=d["measurement_count"], wall_time_s=d["wall_time_s"], nis=nis,
                      prior=d["prior"], timings_s=d["timings_s"], fit=d["fit"], history=d["history"],
-                     extra=d["extra"])
+                     verdict=d["verdict"], spacecraft=craft, extra=d["extra"])

@@ -53,6 +53,7 @@ __all__ = [
     "PriorSpec",
     "prior_spec",
     "sample_prior",
+    "prior_provenance",
 ]
 
 J2_EARTH = 0.000484169548456 * math.sqrt(5.0)
@@ -346,3 +347,48 @@ def sample_prior(scenario: Scenario, times_s, positions_m, n: int, rng: np.rando
             raise ValueError(f"seed: expected a non-negative integer, got {rng!r}")
         rng = np.random.default_rng(int(rng))
     return prior_spec(scenario, times_s, positions_m, names=names).sample(n, rng)
+
+
+_GROUP_KEYS = {"position": ("position_sigma_m", "m"), "velocity": ("velocity_sigma_m_s", "m/s"),
+               "drag": ("drag_sigma_um_s2", "um/s^2"), "thrust": ("acceleration_sigma_um_s2", "um/s^2")}
+
+
+def prior_provenance(scenario: Scenario, spec: PriorSpec) -> dict:
+    """Which prior the inference used and how it compares with the designer's.
+
+    The inference's prior is ``[inference]`` (seed 000 Section 6, centred on the first two
+    fixes: :func:`prior_spec`); the analytic designer's is ``[prior]`` (seed 001 Eq. 8,
+    Gaussian sigmas, no data).  They are two tables of one scenario; this names both and
+    lists where their 1-sigma differ by more than 1 %, so a sigma is never quoted without
+    the prior that produced it.
+
+    Args:
+        scenario: the scenario (``inference`` and ``prior``).
+        spec: the inference's prior.
+
+    Returns:
+        dict: ``source``, ``summary`` (one line), ``design_prior`` (``[prior]``'s sigma per
+        group, ``None`` where it gives none), ``same_as_design`` and ``differences``.
+    """
+    inf, pr = scenario.inference, scenario.prior
+    first = {}
+    for n, k, sd in zip(spec.names, spec.kinds, spec.sigma):
+        first.setdefault(parameter_group(n), (k, float(sd)))
+    design = {g: getattr(pr, key) for g, (key, _) in _GROUP_KEYS.items()}
+    design["drag"] = pr.acceleration_sigma_um_s2 if design["drag"] is None else design["drag"]
+    parts, diffs = [], []
+    for g, (k, sd) in first.items():
+        u, d = _GROUP_KEYS[g][1], design.get(g)
+        if k == "fixed":
+            parts.append(f"{g} fixed")
+            continue
+        rng = inf.drag_range_um_s2 if g == "drag" else inf.thrust_range_um_s2
+        parts.append(f"{g} U[{rng[0]:g}, {rng[1]:g}] {u}" if g in ("drag", "thrust") and k == "uniform"
+                     else f"{g} {k} sigma {sd:.3g} {u}")
+        if d is None or abs(d - sd) > 0.01 * sd:
+            diffs.append(f"{g}: sigma {sd:.3g} {u} here, " + ("none" if d is None else f"{d:.3g} {u}") + " in [prior]")
+    summary = "[inference] (seed 000 Section 6): " + ", ".join(parts) + (
+        "; the designer's [prior] has the same 1-sigma" if not diffs else
+        "; not the designer's [prior] (seed 001 Eq. 8, planned before any data): " + "; ".join(diffs))
+    return {"source": "[inference], seed 000 Section 6 (position and velocity about the first two fixes)",
+            "summary": summary, "design_prior": design, "same_as_design": not diffs, "differences": diffs}

@@ -2,6 +2,15 @@
 ensemble size and seed, ES-MDA updates, forward-model gravity degree and step, threads,
 compiled code, progress bar.  ``None`` means the scenario's ``[inference]`` value;
 :meth:`EstimationSettings.resolved` fills those in and checks every value.
+
+**Ensemble-size floor** (:func:`ensemble_floor`): an ensemble update with fewer members than
+``max(d + 3, 10 p)`` (``d`` measurement components, ``p`` estimated parameters) is refused
+unless ``force``.  Below ``d + 3`` the NIS, the ensemble's one consistency test, does not
+exist (its inverse sample covariance needs ``N > d + 2``) and the gain is built from a rank
+``N - 1 < d`` sample: on seed000-example (d = 291) 5, 20 and 50 members gave sigma(a1) 0.001,
+0.026 and 0.105 um/s^2 against 0.30 at 2500, with means off by up to 10 sigma.  ``10 p``
+members keep the sampling error of the parameter covariance near 1/sqrt(2 * 10 p) (16 % at
+p = 2, the floor on short arcs).
 """
 
 from __future__ import annotations
@@ -11,9 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from oed.results import plain
 from oed.scenario import Scenario
 
-__all__ = ["EstimationSettings", "GAINS"]
+__all__ = ["EstimationSettings", "GAINS", "ensemble_floor", "check_ensemble_size"]
 
 GAINS = ("svd", "cholesky", "auto")
 """Kalman-gain formulations of :func:`inference.estimation.enkf.kalman_gain`."""
@@ -21,8 +31,51 @@ GAINS = ("svd", "cholesky", "auto")
 
 def _check_int(value, name: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+        raise ValueError(f"{name}: expected an integer >= {minimum}, got {plain(value)}")
     return int(value)
+
+
+def ensemble_floor(measurement_components: int, parameters: int) -> int:
+    """The fewest ensemble members accepted without ``force``: ``max(d + 3, 10 p)``
+    (module docstring).
+
+    Args:
+        measurement_components: ``d``, the length of the measurement vector (3 per fix).
+        parameters: ``p``, the number of estimated parameters.
+
+    Returns:
+        The floor (members).
+    """
+    return int(max(int(measurement_components) + 3, 10 * int(parameters)))
+
+
+def check_ensemble_size(members: int, measurement_components: int, parameters: int, *, force: bool = False,
+                        option: str = "ensemble size") -> str | None:
+    """Refuse an ensemble below :func:`ensemble_floor` unless ``force``.
+
+    Args:
+        members: the ensemble size N.
+        measurement_components: ``d`` (3 per fix, 2 per fix for radial/along-track data).
+        parameters: ``p``, estimated parameters.
+        force: accept it anyway (the returned warning says what is lost).
+        option: the name of the setting in messages (``--ensemble`` on the command line).
+
+    Returns:
+        ``None`` at or above the floor, else (with ``force``) the warning to print.
+
+    Raises:
+        ValueError: below the floor without ``force``.
+    """
+    floor = ensemble_floor(measurement_components, parameters)
+    if members >= floor:
+        return None
+    text = (f"{option}: {members} members are below the floor of {floor} for {measurement_components} measurement "
+            f"components and {parameters} parameters (max(d + 3, 10 p)): the NIS consistency test needs more than "
+            f"d + 2 = {measurement_components + 2} members, and a smaller ensemble under-states sigma (seed 000 "
+            f"example: 20 members gave sigma(a1) 0.026 against 0.30 um/s^2)")
+    if not force:
+        raise ValueError(f"{text}; use at least {floor} members, or force it (--force) to accept that")
+    return text + "; forced: the error bar is not checked and likely too small"
 
 
 @dataclass(frozen=True)
@@ -51,6 +104,8 @@ class EstimationSettings:
             the residual figure (ensemble methods; the Gauss-Newton fits always have them).
         samples: size of the Gaussian sample of a Gauss-Newton posterior, >= 1.
         max_iter: Gauss-Newton iterations per fit, >= 1.
+        force: run an ensemble below :func:`ensemble_floor` (its posterior says so in
+            ``extra["forced"]`` and its verdict is ``unchecked`` without the NIS).
     """
 
     ensemble_size: int | None = None
@@ -66,6 +121,7 @@ class EstimationSettings:
     residuals: bool = True
     samples: int = 2000
     max_iter: int = 30
+    force: bool = False
 
     def resolved(self, scenario: Scenario) -> "EstimationSettings":
         """These settings with ``None`` replaced by the scenario's values, checked.

@@ -30,7 +30,10 @@ from tqdm.auto import tqdm
 
 from oed.results import read_json, to_jsonable, write_json
 
-__all__ = ["CampaignResult", "run_campaign", "parse_executor"]
+__all__ = ["CampaignResult", "run_campaign", "parse_executor", "check_executor", "SCHEDULER_TIMEOUT_S"]
+
+SCHEDULER_TIMEOUT_S = 5.0
+"""How long :func:`check_executor` waits for a Dask scheduler to accept a connection, s."""
 
 
 @dataclass
@@ -52,6 +55,43 @@ def parse_executor(spec: str) -> tuple[str, str | None]:
             raise ValueError("--executor: 'dask=' needs a scheduler address, e.g. dask=tcp://10.0.0.5:8786")
         return "dask", addr
     raise ValueError(f"--executor: expected local, serial, dask or dask=SCHEDULER_ADDRESS, got {spec!r}")
+
+
+def check_executor(spec: str, timeout_s: float = SCHEDULER_TIMEOUT_S) -> tuple[str, str | None]:
+    """:func:`parse_executor`, and for ``dask=ADDRESS`` a TCP connection to the scheduler
+    within ``timeout_s``, so an unreachable scheduler is an error before any work.
+
+    Args:
+        spec: the ``--executor`` value.
+        timeout_s: connection timeout, s.
+
+    Returns:
+        ``(kind, address)``.
+
+    Raises:
+        ValueError: a bad spec, or a scheduler that does not answer (naming the address
+            and the reason).
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    kind, address = parse_executor(spec)
+    if address is None:
+        return kind, address
+    url = urlsplit(address if "://" in address else f"tcp://{address}")
+    try:
+        host, port = url.hostname, url.port or 8786
+    except ValueError:
+        host = port = None
+    if not host or url.scheme not in ("tcp", "tls"):
+        raise ValueError(f"--executor {spec}: expected a scheduler address tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786")
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except OSError as exc:
+        reason = f"no answer within {timeout_s:g} s" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+        raise ValueError(f"--executor {spec}: no Dask scheduler answers at {host}:{port} ({reason.lower()}); "
+                         "start one (`dask scheduler`) or use --executor local") from None
+    return kind, address
 
 
 def _run_one(task, sample):

@@ -13,13 +13,14 @@ import time
 from pathlib import Path
 
 from oed.parameters import is_thrust, thrust_index
-from oed.results import output_dir, write_json
+from oed.results import output_dir, plain, write_json
 from oed.scenario import load_scenario
 
 __all__ = ["demo"]
 
 
-def demo(scenario="single-segment", out="out/demo", ensemble_size: int = 1000, seed: int = 0) -> dict:
+def demo(scenario="single-segment", out="out/demo", ensemble_size: int = 1000, seed: int = 0,
+         force: bool = False) -> dict:
     """Optimise, simulate, infer and compare on one scenario (module docstring); writes
     ``schedule/``, ``verify/``, ``report.md`` and ``demo.json`` into ``out``.
 
@@ -28,24 +29,29 @@ def demo(scenario="single-segment", out="out/demo", ensemble_size: int = 1000, s
         out: output folder.
         ensemble_size: members of each ensemble update (>= 2).
         seed: seed of the ensembles.
+        force: run ensembles below their size floor
+            (:func:`inference.estimation.settings.check_ensemble_size`).
 
     Returns:
-        dict with the verify rows (sigmas and means, um/s^2) and the true accelerations.
+        dict with the verify rows (sigmas and means, um/s^2), the true accelerations and
+        the verdict of each schedule's inference.
     """
-    from inference.workflows.verify import format_verify, verify
+    from inference.workflows.headline import verify_headline
+    from inference.workflows.verify import check_verify_ensemble, format_verify, verify
     from oed.design.schedule import format_table, schedule
 
     t0 = time.perf_counter()
     if not (isinstance(ensemble_size, int) and ensemble_size >= 2):
-        raise ValueError(f"ensemble_size: expected an integer >= 2, got {ensemble_size!r}")
+        raise ValueError(f"ensemble_size: expected an integer >= 2, got {plain(ensemble_size)}")
     sc = load_scenario(scenario)
+    check_verify_ensemble(sc, ensemble_size, force)  # before the schedule is optimised
     d = output_dir(out)
     print(f"[1/3] optimising the measurement schedule of {sc.name} ...", flush=True)
     sched = schedule(sc, out=d / "schedule")
     print(format_table(sched), flush=True)
     print(f"[2/3] simulating brahe truth data and [3/3] inferring with {ensemble_size} members "
           "for both schedules ...", flush=True)
-    ver = verify(sc, schedule_result=sched, out=d / "verify", ensemble_size=ensemble_size, seed=seed)
+    ver = verify(sc, schedule_result=sched, out=d / "verify", ensemble_size=ensemble_size, seed=seed, force=force)
     true = ver["true_acceleration_um_s2"]
     thrust = [p for p in ver["rows"] if is_thrust(p)]
     lines = [
@@ -88,11 +94,12 @@ Wall time {wall:.1f} s.
     (d / "report.md").write_text(report)
     result = {"scenario": sc.name, "schedule": "schedule/result.json", "verify": "verify/verify.json",
               "rows": ver["rows"], "true_acceleration_um_s2": true, "true_drag_um_s2": ver["true_drag_um_s2"],
-              "wall_time_s": wall}
+              "verdict": ver["verdict"], "wall_time_s": wall}
     write_json(d / "demo.json", result)
     print("\npredicted vs inferred, uniform vs optimised [um/s^2]")
     print(format_verify(ver))
-    print(f"true thrust {', '.join(f'{x:.3f}' for x in true)}; true average drag "
-          f"{ver['true_drag_um_s2']['uniform']:.3f}")
+    print("\n".join(verify_headline(sc, ver)))
+    print(f"true thrust {', '.join(f'{x:.3f}' for x in true)} um/s^2; true average drag "
+          f"{ver['true_drag_um_s2']['uniform']:.3f} um/s^2")
     print(f"\nwrote {Path(d) / 'report.md'} ({wall:.1f} s)")
     return result

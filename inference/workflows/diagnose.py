@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from inference.dynamics.effects import EFFECT_NAMES, check_effect_names, get_effect
+from inference.estimation.consistency import check_orbit_consistency
 from inference.workflows.diagnose_confirmation import confirm, select_addition
 from inference.workflows.diagnose_fit import Fit, WhitenedProblem
 from inference.workflows.diagnose_screening import screen
@@ -95,7 +96,8 @@ class Diagnosis:
     """
 
     def __init__(self, scenario, times_s, positions_m, settings: DiagnosisSettings | None = None, *,
-                 degree=None, step_s=None, true_thrust_um_s2=None, verbose: bool = False):
+                 degree=None, step_s=None, true_thrust_um_s2=None, verbose: bool = False,
+                 source: str = "measurements"):
         self.scenario = scenario
         self.settings = settings or DiagnosisSettings()
         if self.settings.candidates is None:
@@ -116,6 +118,7 @@ class Diagnosis:
             if self.true_thrust.size != n_seg:
                 raise ValueError(f"true_thrust_um_s2: expected {n_seg} value(s), one per thrust segment, "
                                  f"got {self.true_thrust.size}")
+        check_orbit_consistency(scenario, t, P, source)  # the data gate: orbit, units, epoch
         self.times_s, self.positions_m = t, P
         self.m = t.size
         self.problem = WhitenedProblem(scenario, t, P, degree=degree, step_s=step_s,
@@ -223,7 +226,8 @@ def _public(c: dict) -> dict:
 
 
 def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: DiagnosisSettings | None = None,
-             degree=None, step_s=None, true_thrust_um_s2=None, figures: bool = True, verbose: bool = False):
+             degree=None, step_s=None, true_thrust_um_s2=None, figures: bool = True, verbose: bool = False,
+             source: str = "measurements"):
     """Run the whole workflow; write ``diagnosis.json``, ``report.md`` and figures to
     ``out_dir`` when given.
 
@@ -237,6 +241,8 @@ def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: Diagnosi
         true_thrust_um_s2: optional true thrust per segment, um/s^2 (bias/sigma in the report).
         figures: write the figures with the outputs.
         verbose: print the steps.
+        source: the data's name in messages (the data gate,
+            :func:`inference.estimation.consistency.check_orbit_consistency`).
 
     Returns:
         ``(result, Diagnosis)``: ``result`` is the content of ``diagnosis.json``
@@ -253,7 +259,7 @@ def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: Diagnosi
         (['third_body_moon'], [0.876, 0.823])
     """
     d = Diagnosis(scenario, times_s, positions_m, settings, degree=degree, step_s=step_s,
-                  true_thrust_um_s2=true_thrust_um_s2, verbose=verbose)
+                  true_thrust_um_s2=true_thrust_um_s2, verbose=verbose, source=source)
     result = d.run()
     if out_dir is not None:
         from inference.workflows.diagnose_report import write_outputs

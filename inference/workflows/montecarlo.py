@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from inference.workflows.campaign import parse_executor, run_campaign
+from inference.workflows.campaign import check_executor, run_campaign
 from inference.workflows.figures import pyplot, save_figure
-from oed.results import output_dir, write_csv, write_json
+from oed.results import output_dir, plain, write_csv, write_json
 from oed.scenario import load_scenario, scenario_from_dict
 
 __all__ = ["VARIANTS", "draw_samples", "scheduled_raw", "run_sample", "summarize_normalized_errors", "montecarlo"]
@@ -130,7 +130,7 @@ def run_sample(sample: dict) -> dict:
     truth = simulate_truth(sc, seed=sample["seed"])
     post = infer(sc, truth.measurements(), ensemble_size=sample["ensemble_size"], seed=sample["seed"],
                  method=sample.get("method", "ensemble"), progress=False, residuals=False,
-                 threads=_threads_per_worker())
+                 threads=_threads_per_worker(), force=sample.get("force", False))
     mean, sigma = post.estimate("a1")
     dmean, dsig = post.estimate("drag")
     return {
@@ -140,7 +140,8 @@ def run_sample(sample: dict) -> dict:
         "normalized_error": (mean - sample["thrust_um_s2"]) / sigma,
         "drag_mean_um_s2": dmean, "drag_sigma_um_s2": dsig,
         "true_drag_um_s2": float(truth.mean_along_track_drag_um_s2),
-        "measurements": int(truth.times_s.size), "wall_time_s": time.perf_counter() - t0,
+        "measurements": int(truth.times_s.size), "verdict": post.verdict["level"],
+        "verdict_direction": post.verdict.get("direction"), "wall_time_s": time.perf_counter() - t0,
     }
 
 
@@ -170,7 +171,7 @@ def summarize_normalized_errors(z) -> dict:
 def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int = 500, out="out/montecarlo",
                ensemble_size: int | None = None, seed: int = 0, executor: str = "local", workers: int | None = None,
                method: str = "ensemble", progress: bool = True, duration_h=(2.0, 16.0),
-               schedule: dict | None = None) -> dict:
+               schedule: dict | None = None, force: bool = False) -> dict:
     """Run (or resume) the study and write ``montecarlo.json``, ``samples.csv`` and
     ``normalized_errors.png``.
 
@@ -186,22 +187,24 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
         duration_h: range of the drawn maneuver length, h (ignored with ``schedule``).
         schedule: a ``thrust-oed schedule`` result (dict): keep the scenario's maneuver and
             the schedule's times, segments and angles in every sample (:func:`scheduled_raw`).
+        force: run ensembles below their size floor
+            (:func:`inference.estimation.settings.check_ensemble_size`, checked for the
+            longest sample before any is simulated).
 
     Returns:
         dict with the normalised-error summary (:func:`summarize_normalized_errors`),
-        seed 000's figures, failed samples and counts.
+        seed 000's figures, the samples per verdict, failed samples and counts.
     """
-    from inference.estimation.methods import METHODS
+    from inference.estimation.methods import method_name
+    from inference.estimation.settings import check_ensemble_size
 
-    if method not in METHODS:
-        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    method = method_name(method)
     if ensemble_size is not None and not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
-        raise ValueError(f"ensemble_size: expected an integer >= 2, got {ensemble_size!r}")
+        raise ValueError(f"ensemble_size: expected an integer >= 2, got {plain(ensemble_size)}")
     if workers is not None and not (isinstance(workers, (int, np.integer)) and workers >= 1):
-        raise ValueError(f"workers: expected a positive integer, got {workers!r}")
-    parse_executor(executor)
+        raise ValueError(f"workers: expected a positive integer, got {plain(workers)}")
+    check_executor(executor)
     sc = load_scenario(scenario)
-    d = output_dir(out)
     N = ensemble_size or sc.inference.ensemble_size
     base = draw_samples(samples, variant, seed, duration_h=duration_h)
     raw = sc.raw
@@ -214,7 +217,11 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
             s.update({"scheduled": True, "duration_h": sc.maneuver.duration_s / 3600.0,
                       "thrust_um_s2": float(sc.maneuver.true_acceleration_um_s2[0])})
     for s in base:
-        s.update({"scenario_raw": raw, "ensemble_size": N, "method": method})
+        s.update({"scenario_raw": raw, "ensemble_size": N, "method": method, **({"force": True} if force else {})})
+    if method in ("ensemble", "es-mda"):  # the floor of the longest sample, before any is simulated
+        m = max(sample_scenario(raw, s).measurement_count for s in base)
+        check_ensemble_size(N, 3 * m, len(sc.model_parameters.estimated().names), force=force, option="--ensemble")
+    d = output_dir(out)
     import os
 
     n_workers = workers or os.cpu_count() or 1
@@ -231,12 +238,16 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
             os.environ["THRUST_OED_WORKER_THREADS"] = previous
     rows = list(res.results.values())
     summary = summarize_normalized_errors([r["normalized_error"] for r in rows])
+    verdicts = {}
+    for r in rows:  # samples of an older campaign folder have no verdict
+        verdicts[r.get("verdict", "unrecorded")] = verdicts.get(r.get("verdict", "unrecorded"), 0) + 1
     result = {"scenario": sc.name, "variant": variant, "schedule": None if schedule is None else {
                   "model": schedule.get("model"), "measurements": len(schedule["measurement_times_s"]),
                   "segments_h": schedule["segments_h"]},
               "samples_requested": samples, "ensemble_size": N,
-              "method": method, "summary": summary, "seed000": SEED000_MC[variant],
+              "method": method, "summary": summary, "verdicts": verdicts, "seed000": SEED000_MC[variant],
               "failed": {k: v.get("seed") for k, v in res.failed.items()},
+              "failure_reasons": {k: v["error"].strip().splitlines()[-1] for k, v in res.failed.items()},
               "computed_now": len(res.computed), "reused": len(res.reused), "wall_time_s": res.wall_time_s}
     write_json(d / "montecarlo.json", result)
     if rows:

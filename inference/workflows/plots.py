@@ -1,10 +1,11 @@
 """Posterior figures of ``thrust-oed infer`` (matplotlib, Agg backend).
 
 * :func:`plot_marginals` -- marginal histograms of every parameter with a Gaussian fit
-  (dash-dot, as seed 000 Figs. 6-7) and the true value when known;
+  (dash-dot, as seed 000 Figs. 6-7) and the true value only when a truth file gives it;
 * :func:`plot_thrust_drag` -- posterior members' thrust versus drag (seed 000 Fig. 8);
-* :func:`plot_residuals` -- measurements minus the posterior-mean trajectory in the
-  radial / along-track / cross-track (RSW) frame, with the +/-1 sigma noise band.
+* :func:`plot_residuals` -- measurements minus the posterior-mean trajectory on the
+  radial / along-track / cross-track axes, with the GPS-noise band and the band the fit
+  predicts for noise plus modelling error (:func:`inference.estimation.fit.residual_band_rsw`).
 """
 
 from __future__ import annotations
@@ -16,6 +17,10 @@ import numpy as np
 
 from inference.workflows.figures import pyplot, save_figure
 from oed.parameters import is_thrust, parameter_group, parameter_unit
+
+AXES = ("radial", "along-track", "cross-track")
+"""The one name of each local-frame axis in every figure (RSW of :mod:`oed.frames`)."""
+TRUTH_LABEL = "truth (from the truth file)"
 
 __all__ = ["plot_marginals", "plot_thrust_drag", "plot_residuals", "write_figures"]
 
@@ -30,7 +35,8 @@ def plot_marginals(posterior, path: str | Path, truth: dict | None = None, bins:
     Args:
         posterior: :class:`inference.estimation.posterior.Posterior`.
         path: output image.
-        truth: optional ``{name: true value}`` drawn as a vertical line.
+        truth: optional ``{name: true value}`` from a truth file, drawn as a labelled
+            vertical line (nothing is drawn without it).
     """
     plt = pyplot()
     names = posterior.parameters
@@ -50,13 +56,19 @@ def plot_marginals(posterior, path: str | Path, truth: dict | None = None, bins:
             g = np.linspace(mu - 4 * sd, mu + 4 * sd, 200)
             ax.plot(g - offset, np.exp(-0.5 * ((g - mu) / sd) ** 2) / (sd * math.sqrt(2 * math.pi)), "k-.", lw=1.0)
         if truth and name in truth and truth[name] is not None:
-            ax.axvline(float(truth[name]) - offset, color="C3", lw=1.2, label="truth")
+            ax.axvline(float(truth[name]) - offset, color="C3", lw=1.2, label=TRUTH_LABEL)
+            ax.legend(fontsize=7, loc="upper right")
         ax.set_xlabel(_label(name) + (" - mean" if offset else ""))
-        ax.set_title(f"{mu:.6g} +/- {sd:.3g}" if not offset else f"sigma {sd:.3g}", fontsize=9)
+        ax.set_title(f"{mu:.6g} +/- {sd:.3g} {parameter_unit(name)}" if not offset
+                     else f"sigma {sd:.3g} {parameter_unit(name)}", fontsize=9)
+        ax.set_ylabel("density")
         ax.set_yticks([])
     for k in range(p, nrow * ncol):
         axes[k // ncol][k % ncol].axis("off")
-    fig.suptitle(f"Posterior marginals, {posterior.scenario_name} (N = {posterior.ensemble.shape[0]})", fontsize=10)
+    kind = (f"{posterior.ensemble_size} members" if posterior.ensemble_size else
+            f"{posterior.ensemble.shape[0]} samples of the Gaussian posterior")
+    fig.suptitle(f"Posterior marginals, {posterior.scenario_name}, {posterior.method} ({kind}); "
+                 "dash-dot: Gaussian of the same mean and sigma", fontsize=10)
     return save_figure(fig, path)
 
 
@@ -71,49 +83,63 @@ def plot_thrust_drag(posterior, path: str | Path, truth: dict | None = None, max
         ax = axes[0][k]
         if "drag" in names:
             xi = names.index("drag")
-            ax.plot(E[:, xi], E[:, names.index(a)], ".", ms=2, alpha=0.5, color="C0")
+            ax.plot(E[:, xi], E[:, names.index(a)], ".", ms=2, alpha=0.5, color="C0", label="posterior members")
             ax.set_xlabel(_label("drag"))
             rho = posterior.summary.correlation[xi, names.index(a)]
-            ax.set_title(f"correlation {rho:+.2f}", fontsize=9)
+            ax.set_title(f"{a} against drag: correlation {rho:+.2f}", fontsize=9)
             if truth and truth.get("drag") is not None and truth.get(a) is not None:
-                ax.plot([truth["drag"]], [truth[a]], "r*", ms=10, label="truth")
-                ax.legend(fontsize=8)
+                ax.plot([truth["drag"]], [truth[a]], "r*", ms=10, label=TRUTH_LABEL)
+            ax.legend(fontsize=8)
         else:
             ax.hist(E[:, names.index(a)], bins=40, color="0.7")
             ax.set_xlabel("(drag not estimated)")
         ax.set_ylabel(_label(a))
     if not thrust:
         axes[0][0].text(0.5, 0.5, "no thrust segments", ha="center", transform=axes[0][0].transAxes)
+    fig.suptitle(f"Thrust against drag, {posterior.scenario_name} ({posterior.method}; seed 000 Fig. 8)", fontsize=10)
     return save_figure(fig, path)
 
 
 def plot_residuals(times_s, residual_rsw_m, path: str | Path, sigma_m: float | None = None,
-                   segments_s=None, title: str = "") -> Path:
-    """Measured minus posterior-mean positions in RSW (radial, along-track, cross-track).
+                   segments_s=None, title: str = "", band_rsw_m=None) -> Path:
+    """Measured minus posterior-mean positions on the radial, along-track and cross-track axes.
 
     Args:
         times_s: ``(m,)`` measurement times, s.
         residual_rsw_m: ``(m, 3)`` residuals, m.
-        sigma_m: measurement 1-sigma per axis, m (drawn as a band).
+        sigma_m: GPS noise 1-sigma per axis, m (drawn as the inner band).
         segments_s: ``(k, 2)`` thrust-on intervals, s (shaded).
+        title: the figure title.
+        band_rsw_m: ``(m, 3)`` predicted 1-sigma of the residuals with noise plus modelling
+            error (:func:`inference.estimation.fit.residual_band_rsw`), drawn as +/-1 and
+            +/-2 sigma bands: a correct fit keeps ~68 % and ~95 % of its points inside.
     """
     plt = pyplot()
     t_h = np.asarray(times_s, dtype=float) / 3600.0
     res = np.asarray(residual_rsw_m, dtype=float)
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True)
-    for k, lab in enumerate(("radial", "along-track", "cross-track")):
+    band = None if band_rsw_m is None else np.asarray(band_rsw_m, dtype=float)
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
+    for k, lab in enumerate(AXES):
         ax = axes[k]
         if segments_s is not None:
-            for a, b in np.asarray(segments_s, dtype=float).reshape(-1, 2):
-                ax.axvspan(a / 3600.0, b / 3600.0, color="C1", alpha=0.08)
+            for j, (a, b) in enumerate(np.asarray(segments_s, dtype=float).reshape(-1, 2)):
+                ax.axvspan(a / 3600.0, b / 3600.0, color="C1", alpha=0.08, label="thrust on" if j == 0 else None)
+        text = ""
+        if band is not None:
+            ax.fill_between(t_h, -2 * band[:, k], 2 * band[:, k], color="C2", alpha=0.12, lw=0,
+                            label="predicted 2-sigma: noise + modelling error")
+            ax.fill_between(t_h, -band[:, k], band[:, k], color="C2", alpha=0.25, lw=0,
+                            label="predicted 1-sigma: noise + modelling error")
+            text = f", {100 * np.mean(np.abs(res[:, k]) <= band[:, k]):.0f} % inside 1-sigma"
         if sigma_m:
-            ax.axhspan(-sigma_m, sigma_m, color="0.85", zorder=0)
+            ax.axhspan(-sigma_m, sigma_m, color="0.6", alpha=0.35, lw=0, label=f"GPS noise 1-sigma ({sigma_m:.3g} m)")
         ax.axhline(0.0, color="0.4", lw=0.6)
-        ax.plot(t_h, res[:, k], "o-", ms=3, lw=0.7, color="C0")
+        ax.plot(t_h, res[:, k], "o-", ms=3, lw=0.7, color="C0", label="measured - fitted")
         rms = float(np.sqrt(np.mean(res[:, k] ** 2)))
         ax.set_ylabel(f"{lab} [m]")
-        ax.set_title(f"{lab}: RMS {rms:.2f} m", fontsize=9, loc="left")
-    axes[-1].set_xlabel("time [h]")
+        ax.set_title(f"{lab}: RMS {rms:.3g} m{text}", fontsize=9, loc="left")
+    axes[0].legend(fontsize=7, loc="upper right", ncol=2)
+    axes[-1].set_xlabel("time since the epoch [h]")
     fig.suptitle(title or "Measurements minus posterior-mean trajectory", fontsize=10)
     return save_figure(fig, path)
 
@@ -131,5 +157,6 @@ def write_figures(posterior, out_dir: str | Path, *, truth: dict | None = None, 
     r = posterior.residuals
     if r and "residual_rsw_m" in r:
         paths["residuals"] = plot_residuals(r["times_s"], r["residual_rsw_m"], out / "fit_residuals.png",
-                                            sigma_m, segments_s, f"Fit residuals, {posterior.scenario_name}")
+                                            sigma_m, segments_s, f"Fit residuals, {posterior.scenario_name} "
+                                            f"({posterior.method})", r.get("band_rsw_m"))
     return paths

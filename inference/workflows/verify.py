@@ -32,11 +32,13 @@ from inference.workflows.figures import pyplot, save_figure
 from oed.design.problem import design_problem
 from oed.frames import rsw_basis
 from oed.measurements import check_times
-from oed.results import output_dir, write_json
+from inference.estimation.settings import check_ensemble_size
+from inference.estimation.verdicts import posterior_verdict
+from oed.results import output_dir, plain, write_json
 from oed.scenario import Scenario, load_scenario
 
 __all__ = ["verification_prior", "numerical_posterior", "numerical_measurement_matrix", "optimized_schedule",
-           "verify", "format_verify"]
+           "check_verify_ensemble", "verify", "format_verify"]
 
 
 def verification_prior(scenario: Scenario, x0_true, accelerations_um_s2, drag_um_s2, n: int, rng):
@@ -115,15 +117,25 @@ def numerical_posterior(scenario: Scenario, times_s, measured_positions, x0_true
 
     pred = vec(pos)
     Lam = enku.perturb(pred, sigma, rng)
-    post = enku.enkf_update(Psi, Lam, vec(measured_positions), noise_sigma_m=sigma, predicted=pred, method="svd")
+    y = vec(measured_positions)
+    post = enku.enkf_update(Psi, Lam, y, noise_sigma_m=sigma, predicted=pred, method="svd")
     H_num = numerical_measurement_matrix(fm, Psi, local, pos, psi_ref)
+    nis = enku.nis(Lam, y) if Lam.shape[0] > Lam.shape[1] + 2 else None
     return {
         "names": names,
         "mean": post.mean(axis=0),
         "sigma": post.std(axis=0, ddof=1),
         "H_numerical": H_num,
         "propagation_s": prop,
+        "verdict": posterior_verdict("ensemble", nis=nis),
     }
+
+
+def check_verify_ensemble(scenario: Scenario, ensemble_size: int, force: bool = False) -> str | None:
+    """The ensemble-size floor of the verification ensemble: 2 measurement components per
+    fix (radial, along-track) and ``7 + k`` parameters (:func:`inference.estimation.settings.check_ensemble_size`)."""
+    return check_ensemble_size(ensemble_size, 2 * scenario.measurement_count, 7 + scenario.maneuver.n_segments,
+                               force=force, option="--ensemble")
 
 
 def optimized_schedule(scenario: Scenario, schedule_result: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -143,7 +155,7 @@ def optimized_schedule(scenario: Scenario, schedule_result: dict) -> tuple[np.nd
 
 def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_size: int = 5000, seed: int = 0,
            degree: int | None = None, step_s: float | None = None, compiled: bool = True,
-           progress: bool = True) -> dict:
+           progress: bool = True, force: bool = False) -> dict:
     """Analytic (Eq. 6 of seed 001) against numerical (ensemble) sigmas for the uniform and
     the optimised schedule; writes ``verify.json`` and ``pseudoinverse_check.png``.
 
@@ -154,10 +166,13 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
         ensemble_size: members of each ensemble update (>= 2).
         seed: seed of the ensembles (the truth noise uses ``truth.seed``).
         degree, step_s: forward-model gravity degree and integration step, s.
+        force: run an ensemble below its size floor (2 components per fix here:
+            :func:`inference.estimation.settings.check_ensemble_size`).
 
     Returns:
         dict with per drag/thrust parameter the analytic and numerical sigmas (um/s^2) of
-        both schedules and their changes in percent.
+        both schedules and their changes in percent, and per schedule the ``verdict``
+        (the NIS of the verification ensemble, :mod:`inference.estimation.verdicts`).
     """
     from inference.truth.simulate import simulate_truth
     from oed.design.information import measurement_pseudoinverse
@@ -165,8 +180,9 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
 
     t_start = time.perf_counter()
     if not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
-        raise ValueError(f"ensemble_size: expected an integer >= 2, got {ensemble_size!r}")
+        raise ValueError(f"ensemble_size: expected an integer >= 2, got {plain(ensemble_size)}")
     sc = load_scenario(scenario)
+    check_verify_ensemble(sc, ensemble_size, force)
     if schedule_result is None:
         schedule_result = schedule(sc, out=None, figures=False)
     tau_opt, seg_opt = optimized_schedule(sc, schedule_result)
@@ -219,6 +235,8 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
         "true_drag_um_s2": {k: float(t.mean_along_track_drag_um_s2) for k, t in truths.items()},
         "true_acceleration_um_s2": list(map(float, truths["uniform"].accelerations_um_s2)),
         "inference": "ensemble Kalman update, Gaussian prior of seed 001 Eq. 8, no GP modelling error",
+        "prior": "[prior] (seed 001 Eq. 8, the designer's) about the true values",
+        "verdict": {k: numerical[k]["verdict"] for k in ("uniform", "optimized")},
         "wall_time_s": time.perf_counter() - t_start,
     }
     if out is not None:

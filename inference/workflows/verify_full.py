@@ -33,11 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
-from inference.workflows.campaign import parse_executor, run_campaign
+from inference.estimation.settings import check_ensemble_size
+from inference.workflows.campaign import check_executor, run_campaign
 from inference.workflows.figures import pyplot, save_figure
 from inference.workflows.verify import optimized_schedule
 from oed.parameters import parameter_group
-from oed.results import output_dir, write_csv, write_json
+from oed.results import output_dir, plain, write_csv, write_json
 from oed.scenario import Scenario, load_scenario, scenario_from_dict
 
 __all__ = [
@@ -119,7 +120,7 @@ def _fit_record(post, true: dict) -> dict:
         "normalized_error": {p: (est[p][0] - true[p]) / est[p][1] for p in names},
         "chi2_per_dof": chi, "chi2_per_dof_bounds_95": bounds, "chi2_metric": fit.get("metric"),
         "chi2_in_band": None if chi is None or bounds is None else bool(bounds[0] <= chi <= bounds[1]),
-        "converged": post.extra.get("converged"), "wall_time_s": post.wall_time_s,
+        "converged": post.extra.get("converged"), "verdict": post.verdict["level"], "wall_time_s": post.wall_time_s,
     }
 
 
@@ -141,7 +142,7 @@ def run_draw(sample: dict) -> dict:
     out["ensemble"] = None
     if sample["ensemble"]:
         post = infer(sc, meas, method="ensemble", ensemble_size=sample["ensemble_size"], seed=sample["seed"],
-                     progress=False)
+                     progress=False, force=sample.get("force", False))
         out["ensemble"] = _fit_record(post, true)
     return out
 
@@ -196,7 +197,7 @@ def _comparison(by_schedule: dict, names) -> dict:
 
 def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_full", draws: int = 20,
                 ensemble_draws: int = 3, ensemble_size: int = 1000, seed: int = 0, executor: str = "serial",
-                workers: int | None = None, progress: bool = True, model=None) -> dict:
+                workers: int | None = None, progress: bool = True, model=None, force: bool = False) -> dict:
     """Run (or resume) the check and write ``verify_full.json``, ``draws.csv`` and
     ``verify_full.png`` into ``out``.
 
@@ -211,6 +212,8 @@ def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_f
         seed: first truth, noise and ensemble seed.
         executor, workers: :func:`inference.workflows.campaign.run_campaign`'s.
         model: a prebuilt :func:`inference.information.design.full_model` of ``scenario``.
+        force: run the ensemble below its size floor
+            (:func:`inference.estimation.settings.check_ensemble_size`).
 
     Returns:
         dict with per schedule the predicted sigmas and the :func:`_summary`, the
@@ -223,11 +226,14 @@ def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_f
     for name, value, low in (("draws", draws, 2), ("ensemble_draws", ensemble_draws, 0),
                              ("ensemble_size", ensemble_size, 2), ("seed", seed, 0)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
+            raise ValueError(f"{name}: expected an integer >= {low}, got {plain(value)}")
     if ensemble_draws > draws:
         raise ValueError(f"ensemble_draws: expected at most draws ({draws}), got {ensemble_draws}")
-    parse_executor(executor)
+    check_executor(executor)
     sc = load_scenario(scenario)
+    if ensemble_draws:
+        check_ensemble_size(ensemble_size, 3 * sc.measurement_count, len(sc.model_parameters.estimated().names),
+                            force=force, option="--ensemble")
     if not sc.raw:
         raise ValueError("scenario: verify --model full needs the scenario's TOML document (load it with load_scenario)")
     if schedule_result is not None:
@@ -240,7 +246,7 @@ def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_f
     predicted = {k: {p: v for p, v in model.sigma(L["tau_s"], L["segments_s"], L["angles_deg"]).items() if p in names}
                  for k, L in layouts.items()}
     samples = [{"id": f"{i:04d}-{k}", "schedule": k, "draw": i, "seed": seed + i, "ensemble": i < ensemble_draws,
-                "ensemble_size": ensemble_size, "scenario_raw": sc.raw, **layouts[k]}
+                "ensemble_size": ensemble_size, "scenario_raw": sc.raw, **layouts[k], **({"force": True} if force else {})}
                for i in range(draws) for k in SCHEDULES]
     d = output_dir(out)
     res = run_campaign(run_draw, samples, d / "campaign", executor=executor, workers=workers, progress=progress,
@@ -251,6 +257,8 @@ def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_f
     warnings = [f"draw {sid} (seed {f.get('seed')}) failed" for sid, f in res.failed.items()]
     warnings += [f"{r['schedule']} draw {r['draw']}: the Gauss-Newton fit did not converge"
                  for r in rows if r["linearized"]["converged"] is False]
+    warnings += [f"{r['schedule']} draw {r['draw']}: the {m} verdict is FAILED" for r in rows for m in _METHODS
+                 if r.get(m) and r[m].get("verdict") == "FAILED"]
     for k in SCHEDULES:
         for p, s in summary[k].items():
             for method in _METHODS:

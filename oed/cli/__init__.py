@@ -8,18 +8,34 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 
 from oed.scenario import ScenarioError
 
 
+def _version() -> str:
+    """The installed package's version (package metadata)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("thrust-oed")
+    except PackageNotFoundError:  # pragma: no cover - run from a source tree that was never installed
+        return "unknown (not installed: pip install -e .)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     from oed.cli import design_commands as oed_commands
+    from oed.cli.options import EXIT_CODES
 
     parser = argparse.ArgumentParser(
         prog="thrust-oed",
         description="In-space thrust estimation for low-thrust propulsion: design the measurement and "
         "firing schedule, simulate GPS data, infer the thrust with an honest error bar.",
+        epilog="exit status:\n" + "\n".join(textwrap.fill(text, 90, initial_indent=f"  {code}  ",
+                                                            subsequent_indent="     ") for code, text in EXIT_CODES),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     oed_commands.register(sub)

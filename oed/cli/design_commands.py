@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from oed.cli.options import INFERENCE_METHODS, at_least, name_list
+from oed.cli.options import INFERENCE_METHODS, at_least, method, name_list
 from oed.scenario import CRITERIA, DESIGN_MODELS, OPTIMIZE
 
 
@@ -116,7 +116,7 @@ def register(sub) -> None:
     t.add_argument("--infer", action="store_true", help="also run the full inference on brahe data at every point")
     t.add_argument("--ensemble", type=int, default=1000, help="ensemble size with --infer (default 1000)")
     t.add_argument("--seed", type=int, default=0, help="truth and ensemble seed with --infer")
-    t.add_argument("--method", default="ensemble", choices=INFERENCE_METHODS,
+    t.add_argument("--method", type=method, default="ensemble", choices=INFERENCE_METHODS,
                    help="inference method with --infer (default ensemble, seed 000's)")
     t.add_argument("--out", required=True, help="output folder")
     t.set_defaults(handler=_trade)

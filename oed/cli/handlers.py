@@ -7,16 +7,18 @@ import math
 import sys
 
 from inference.estimation.methods import infer
+from inference.estimation.settings import check_ensemble_size
 from inference.noise.calibration import SEED000_TABLE3
 from inference.truth.io import load_times_file, write_truth_outputs
 from inference.truth.simulate import simulate_truth
 from inference.workflows.calibrate import calibrate_gp, write_calibration_outputs
 from inference.workflows.demo import demo
 from inference.workflows.diagnose import DiagnosisSettings, diagnose
+from inference.workflows.headline import verdict_exit_status
 from inference.workflows.montecarlo import montecarlo
 from inference.workflows.verify import format_verify, verify
-from oed.cli.options import at_least, existing_file, int_list, json_file, positive
-from oed.parameters import model_parameters, parameter_group, thrust_name
+from oed.cli.options import ENSEMBLE_METHODS, at_least, existing_file, int_list, json_file, positive
+from oed.parameters import is_thrust, model_parameters, thrust_name
 from oed.results import output_dir
 from oed.scenario import load_scenario
 
@@ -78,12 +80,16 @@ def run_demo(args) -> int:
     """Handler of ``thrust-oed demo``."""
     at_least(args.ensemble, "--ensemble", 2)
     at_least(args.seed, "--seed", 0)
-    demo(args.scenario, out=args.out, ensemble_size=args.ensemble, seed=args.seed)
-    return 0
+    res = demo(args.scenario, out=args.out, ensemble_size=args.ensemble, seed=args.seed, force=args.force)
+    return verdict_exit_status(*res["verdict"].values())
 
 
 def run_diagnose(args) -> int:
-    """``thrust-oed diagnose SCENARIO MEASUREMENTS --out DIR``."""
+    """``thrust-oed diagnose SCENARIO MEASUREMENTS --out DIR``: exit status 1 when the
+    final fit's verdict is FAILED."""
+    from inference.estimation.priors import prior_provenance, prior_spec
+    from inference.estimation.verdicts import posterior_verdict
+    from inference.workflows.headline import thrust_headline
     from oed.measurements import read_measurements
 
     existing_file(args.measurements, "MEASUREMENTS")
@@ -91,93 +97,103 @@ def run_diagnose(args) -> int:
     settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps)  # checks alpha, max_steps
     scenario = load_scenario(args.scenario)
     meas = read_measurements(args.measurements, scenario)
-    out = output_dir(args.out)
     true = scenario.maneuver.true_acceleration_um_s2 if getattr(args, "truth_thrust", False) else None
+    out = args.out  # created by diagnose's outputs, after the data gate
     result, _ = diagnose(scenario, meas.times_s, meas.positions_m, out, settings=settings, degree=args.degree,
-                         step_s=args.step, true_thrust_um_s2=true, verbose=True)
+                         step_s=args.step, true_thrust_um_s2=true, verbose=True, source=str(args.measurements))
     named = ", ".join(result["named_effects"]) or "none"
     print(f"named effects: {named}; unexplained: {', '.join(result['unexplained']) or 'none'}; "
           f"gap chi2/dof: {' -> '.join(f'{g:.3f}' for g in result['gap'])} "
           f"(bounds {result['gap_bounds'][0]:.3f}..{result['gap_bounds'][1]:.3f}); wrote {out}")
-    return 0
+    final = result["gap_details"][-1]
+    verdict = posterior_verdict("diagnose", fit_chi2=(final["chi2"], final["dof"]))
+    est = {n: (d["value"], d["sigma"]) for n, d in result["final_parameters"].items() if n == "drag" or is_thrust(n)}
+    prior = prior_provenance(scenario, prior_spec(scenario, meas.times_s, meas.positions_m))["summary"]
+    print(f"the final model ({' + '.join(['base'] + result['named_effects'] + result['unexplained'])}):")
+    print("\n".join(thrust_headline(scenario, est, verdict, prior + " (uniform ones as Gaussian pseudo-observations)")))
+    return verdict_exit_status(verdict)
 
 
 def run_infer(args) -> int:
     """Handler of ``thrust-oed infer``: writes posterior.json, posterior_ensemble.csv and
-    the figures into ``--out``."""
+    the figures into ``--out``; exit status 1 when the verdict is FAILED."""
 
+    from inference.workflows.headline import accelerations, thrust_headline
     from inference.workflows.plots import write_figures
     from oed.measurements import read_measurements
 
     scenario = load_scenario(args.scenario)
+    if args.method not in ENSEMBLE_METHODS:
+        for option, value in (("--ensemble", args.ensemble), ("--chunk", args.chunk)):
+            if value is not None:
+                raise ValueError(f"{option}: only for the ensemble methods ({', '.join(ENSEMBLE_METHODS)}); "
+                                 f"--method {args.method} is a Gauss-Newton fit without an ensemble")
     if args.ensemble is not None and args.ensemble < 2:
         raise ValueError(f"--ensemble: an ensemble needs at least 2 members, got {args.ensemble}")
     if args.iterations < 1:
         raise ValueError(f"--iterations: expected at least 1, got {args.iterations}")
     if args.seed is not None and args.seed < 0:
         raise ValueError(f"--seed: expected a non-negative integer, got {args.seed}")
-    out = output_dir(args.out)
+    truth = _truth_values(args.truth) if args.truth else None
     meas = read_measurements(args.measurements, scenario)
+    if args.method in ENSEMBLE_METHODS:  # the floor under the option's name (the estimation layer checks it too)
+        check_ensemble_size(args.ensemble or scenario.inference.ensemble_size, 3 * meas.times_s.size,
+                            len(scenario.model_parameters.estimated().names), force=args.force, option="--ensemble")
     post = infer(scenario, meas, ensemble_size=args.ensemble, seed=args.seed, method=args.method,
                  progress=not args.no_progress, degree=args.degree, step_s=args.step,
-                 chunk_size=args.chunk, iterations=args.iterations)
+                 chunk_size=args.chunk, iterations=args.iterations, force=args.force)
+    out = output_dir(args.out)
     files = post.write(out)
-    truth = _truth_values(args, scenario)
     files.update(write_figures(post, out, truth=truth, sigma_m=scenario.measurements.sigma_m,
                                segments_s=scenario.maneuver.segments_s))
     how = (f"Gauss-Newton, {post.extra['iterations']} iterations" if post.ensemble_size is None
            else f"{post.ensemble_size} members")
     print(f"infer {scenario.name} ({post.method}): {how}, {post.measurement_count} measurements, "
           f"seed {post.seed}, {post.wall_time_s:.1f} s")
-    for n in post.parameters:
-        if parameter_group(n) in ("drag", "thrust"):
-            mu, sd = post.estimate(n)
-            print(f"  {n:>5s} = {mu:8.3f} +/- {sd:.3f} um/s^2")
-    if post.nis is not None:
-        nd = post.nis
-        print(f"  NIS = {nd.value:.1f} (d = {nd.dof}, {100 * nd.confidence:g}% interval "
-              f"[{nd.lower:.1f}, {nd.upper:.1f}]{'' if nd.consistent else ', INCONSISTENT'})")
+    if post.extra.get("forced"):
+        print(f"warning: {post.extra['forced']}", file=sys.stderr)
+    print("\n".join(thrust_headline(scenario, accelerations(post.parameters, post.estimate), post.verdict,
+                                    post.prior.get("summary"))))
     for p in files.values():
         print(f"  wrote {p}")
-    return 0
+    return verdict_exit_status(post.verdict)
 
 
-def _truth_values(args, scenario) -> dict | None:
-    """True values for the figures: ``--truth truth.json`` or the scenario's true thrust."""
+def _truth_values(path) -> dict:
+    """True values for the figures from ``--truth truth.json`` (of ``thrust-oed simulate``):
+    drawn only when a truth file is given, never from the scenario's planned thrust."""
+    t = json_file(path, "--truth")
+    if not isinstance(t, dict) or not {"true_acceleration_um_s2", "initial_state"} & set(t):
+        raise ValueError(f"--truth: {path} is not a truth.json of `thrust-oed simulate`")
     truth: dict = {}
-    acc = scenario.maneuver.true_acceleration_um_s2
-    if acc is not None:
-        truth.update({thrust_name(k): float(a) for k, a in enumerate(acc)})
-    path = getattr(args, "truth", None)
-    if path:
-        from oed.results import read_json
-
-        t = read_json(path)
-        if "true_mean_along_track_drag_um_s2" in t:
-            truth["drag"] = float(t["true_mean_along_track_drag_um_s2"])
-        if "true_acceleration_um_s2" in t:
-            truth.update({thrust_name(k): float(a) for k, a in enumerate(t["true_acceleration_um_s2"])})
-        if "initial_state" in t:
-            x = list(t["initial_state"]["position_m"]) + list(t["initial_state"]["velocity_m_s"])
-            truth.update(dict(zip(model_parameters(0).names[:6], x)))
-    return truth or None
+    if "true_mean_along_track_drag_um_s2" in t:
+        truth["drag"] = float(t["true_mean_along_track_drag_um_s2"])
+    if "true_acceleration_um_s2" in t:
+        truth.update({thrust_name(k): float(a) for k, a in enumerate(t["true_acceleration_um_s2"])})
+    if "initial_state" in t:
+        x = list(t["initial_state"]["position_m"]) + list(t["initial_state"]["velocity_m_s"])
+        truth.update(dict(zip(model_parameters(0).names[:6], x)))
+    return truth
 
 
 def run_montecarlo(args) -> int:
-    """Handler of ``thrust-oed montecarlo``."""
-    from inference.workflows.campaign import parse_executor
+    """Handler of ``thrust-oed montecarlo``: exit status 1 when a sample failed."""
+    from inference.workflows.campaign import check_executor
 
     at_least(args.samples, "--samples", 1)
     at_least(args.ensemble, "--ensemble", 2)
     at_least(args.seed, "--seed", 0)
     at_least(args.workers, "--workers", 1)
-    parse_executor(args.executor)
+    if args.ensemble is not None and args.method not in ENSEMBLE_METHODS:
+        raise ValueError(f"--ensemble: only for the ensemble methods ({', '.join(ENSEMBLE_METHODS)}); "
+                         f"--method {args.method} is a Gauss-Newton fit without an ensemble")
+    check_executor(args.executor)
     sched = json_file(args.schedule, "--schedule") if args.schedule else None
     if sched is not None and not isinstance(sched, dict):
         raise ValueError(f"--schedule: {args.schedule} is not a result.json of `thrust-oed schedule`")
     res = montecarlo(args.scenario, variant=args.variant, samples=args.samples, out=args.out,
                      ensemble_size=args.ensemble, seed=args.seed, executor=args.executor, workers=args.workers,
-                     method=args.method, schedule=sched)
+                     method=args.method, schedule=sched, force=args.force)
     s = res["summary"]
     print(f"montecarlo {res['variant']} ({s.get('count', 0)} of {res['samples_requested']} samples, "
           f"{res['computed_now']} computed now, {res['reused']} resumed) -> {args.out}/montecarlo.json")
@@ -188,8 +204,12 @@ def run_montecarlo(args) -> int:
     if s.get("count", 0) > 1:
         print("95 % intervals: mean [{:+.3f}, {:+.3f}], std [{:.3f}, {:.3f}] (chi^2 with {} dof)".format(
             *s["mean_interval_95"], *s["std_interval_95"], s["count"] - 1))
+    if res["verdicts"]:
+        print("verdicts of the samples: " + ", ".join(f"{n} {k}" for k, n in sorted(res["verdicts"].items())))
     if res["failed"]:
-        print(f"failed samples (id: seed): {res['failed']}")
+        first = next(iter(res["failure_reasons"]))
+        print(f"failed samples (id: seed): {res['failed']}; sample {first}: {res['failure_reasons'][first]} "
+              f"(tracebacks in {args.out}/campaign/failed/)", file=sys.stderr)
         return 1
     return 0
 
@@ -228,17 +248,21 @@ def run_verify(args) -> int:
                           ("--executor", args.executor)):
         if value is not None:
             raise ValueError(f"{option}: only with --model full (the cw check runs one ensemble per schedule)")
-    res = verify(args.scenario, schedule_result=sched, out=args.out, ensemble_size=args.ensemble or 5000,
-                 seed=args.seed)
+    from inference.workflows.headline import verify_headline
+
+    scenario = load_scenario(args.scenario)
+    res = verify(scenario, schedule_result=sched, out=args.out, ensemble_size=args.ensemble or 5000,
+                 seed=args.seed, force=args.force)
     print(f"verify {res['scenario']} ({res['ensemble_size']} members) -> {args.out}/verify.json  [um/s^2]")
     print(format_verify(res))
-    return 0
+    print("\n".join(verify_headline(scenario, res)))
+    return verdict_exit_status(*res["verdict"].values())
 
 
 def _verify_full(args, sched) -> int:
     """``thrust-oed verify SCENARIO --model full``: exit status 1 with the warnings when a
     predicted/inferred ratio leaves the band or a draw failed."""
-    from inference.workflows.campaign import parse_executor
+    from inference.workflows.campaign import check_executor
     from inference.workflows.verify_full import (
         format_verify_full,
         schedule_layout,
@@ -250,7 +274,7 @@ def _verify_full(args, sched) -> int:
     if ens > draws:
         raise ValueError(f"--ensemble-draws: expected at most --draws ({draws}), got {ens}")
     executor = args.executor or "serial"
-    parse_executor(executor)
+    check_executor(executor)
     scenario = load_scenario(args.scenario)
     if sched is not None:
         try:
@@ -258,7 +282,7 @@ def _verify_full(args, sched) -> int:
         except ValueError as exc:
             raise ValueError(f"--schedule: {args.schedule}: {exc}") from None
     res = verify_full(scenario, schedule_result=sched, out=args.out, draws=draws, ensemble_draws=ens,
-                      ensemble_size=args.ensemble or 1000, seed=args.seed, executor=executor)
+                      ensemble_size=args.ensemble or 1000, seed=args.seed, executor=executor, force=args.force)
     print(f"verify --model full {res['scenario']} ({res['draws']} draws, {res['computed_now']} computed now, "
           f"{res['reused']} resumed; ensemble {res['ensemble_size']} members on {res['ensemble_draws']}) "
           f"-> {args.out}/verify_full.json  [um/s^2]")

@@ -6,8 +6,12 @@ only when the command runs.
 
 from __future__ import annotations
 
-from oed.cli.options import INFERENCE_METHODS
+from oed.cli.options import INFERENCE_METHODS, METHOD_ALIASES, method
 from oed.scenario import DESIGN_MODELS
+
+_ALIASES = ", ".join(f"{a} = {m}" for a, m in METHOD_ALIASES.items())
+_FORCE = ("run an ensemble below its size floor max(d + 3, 10 p) (d: 3 per fix, p: parameters), which is refused "
+          "otherwise: below it the NIS check does not exist and the sigma comes out too small")
 
 
 def _handler(name: str):
@@ -86,11 +90,15 @@ def add_infer(sub) -> None:
     p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
     p.add_argument("measurements", metavar="MEASUREMENTS", help="measurements.csv (time_s,x_m,y_m,z_m) or CCSDS OEM")
     p.add_argument("--ensemble", type=int, default=None, metavar="N",
-                   help="ensemble size (default: the scenario's inference.ensemble_size, 2500)")
+                   help="ensemble size of --method ensemble / es-mda (default: the scenario's "
+                   "inference.ensemble_size, 2500); an error with linearized or batch")
+    p.add_argument("--force", action="store_true", help=_FORCE)
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's inference.seed)")
-    p.add_argument("--method", choices=INFERENCE_METHODS, default="ensemble",
+    p.add_argument("--method", type=method, choices=INFERENCE_METHODS, default="ensemble",
                    help="ensemble: the single ensemble Kalman update of seed 000 (default); es-mda: "
-                   "iterated updates with inflated noise (ES-MDA), more robust to nonlinearity")
+                   "iterated updates with inflated noise (ES-MDA), more robust to nonlinearity; linearized: "
+                   "Gauss-Newton with the modelling error in the noise; batch: classical least squares without it "
+                   f"(over-confident); aliases {_ALIASES}")
     p.add_argument("--iterations", type=int, default=4, help="ES-MDA updates (default 4)")
     p.add_argument("--degree", type=int, default=None, help="gravity degree of the forward model "
                    "(default: inference.dynamics.gravity_degree)")
@@ -98,7 +106,7 @@ def add_infer(sub) -> None:
     p.add_argument("--chunk", type=int, default=None, metavar="N", help="members per propagation batch "
                    "(default: inference.chunk_size)")
     p.add_argument("--truth", metavar="TRUTH.json", default=None, help="truth.json of 'thrust-oed simulate', "
-                   "to mark the true values in the figures")
+                   "to mark the true values in the figures (without it no truth is drawn)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(handler=_handler("run_infer"))
@@ -123,12 +131,13 @@ def add_verify(sub) -> None:
                    "full: of `schedule --model full`) (default: optimise now)")
     p.add_argument("--ensemble", type=int, default=None, help="ensemble size (default 5000: at 2500 the Monte "
                    "Carlo error of a reduction is ~2 percentage points; --model full: 1000)")
+    p.add_argument("--force", action="store_true", help=_FORCE)
     p.add_argument("--seed", type=int, default=0, help="seed of the ensemble (--model full: of the first draw)")
     p.add_argument("--draws", type=int, default=None, help="--model full: truth/noise draws per schedule (default 20)")
     p.add_argument("--ensemble-draws", type=int, default=None,
                    help="--model full: draws that also run the ensemble inference (default 3)")
     p.add_argument("--executor", default=None, help="--model full: serial (default), local, dask or "
-                   "dask=SCHEDULER_ADDRESS")
+                   "dask=SCHEDULER_ADDRESS (checked to answer before any work)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(handler=_handler("run_verify"))
 
@@ -143,6 +152,7 @@ def add_demo(sub) -> None:
     p.add_argument("scenario", nargs="?", default="single-segment", metavar="SCENARIO",
                    help="scenario TOML file or built-in name (default single-segment)")
     p.add_argument("--ensemble", type=int, default=1000, help="ensemble size (default 1000)")
+    p.add_argument("--force", action="store_true", help=_FORCE)
     p.add_argument("--seed", type=int, default=0, help="seed of the ensemble")
     p.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
     p.set_defaults(handler=_handler("run_demo"))
@@ -182,11 +192,14 @@ def add_montecarlo(sub) -> None:
                    help="base scenario (default seed000-example)")
     p.add_argument("--variant", choices=("fixed", "raan"), default="fixed")
     p.add_argument("--samples", type=int, default=500)
-    p.add_argument("--ensemble", type=int, default=None, help="ensemble size (default inference.ensemble_size)")
-    p.add_argument("--method", default="ensemble", choices=INFERENCE_METHODS,
-                   help="inference method (default ensemble)")
+    p.add_argument("--ensemble", type=int, default=None, help="ensemble size of the ensemble methods (default "
+                   "inference.ensemble_size); an error with linearized or batch")
+    p.add_argument("--force", action="store_true", help=_FORCE)
+    p.add_argument("--method", type=method, default="ensemble", choices=INFERENCE_METHODS,
+                   help=f"inference method (default ensemble); aliases {_ALIASES}")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample draws")
-    p.add_argument("--executor", default="local", help="local, serial, dask or dask=SCHEDULER_ADDRESS")
+    p.add_argument("--executor", default="local", help="local, serial, dask or dask=SCHEDULER_ADDRESS (a scheduler "
+                   "is checked to answer before any work)")
     p.add_argument("--workers", type=int, default=None, help="local processes or LocalCluster workers")
     p.add_argument("--schedule", metavar="RESULT_JSON", default=None,
                    help="result.json of `thrust-oed schedule` for SCENARIO: every sample keeps the scenario's "

@@ -8,11 +8,30 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-__all__ = ["INFERENCE_METHODS", "at_least", "existing_file", "int_list", "json_file", "name_list", "positive"]
+__all__ = ["INFERENCE_METHODS", "METHOD_ALIASES", "ENSEMBLE_METHODS", "EXIT_CODES", "at_least", "existing_file", "int_list", "json_file",
+           "method", "name_list", "positive"]
 
-# the methods of inference.estimation.ensemble.METHODS, spelled here so that building the
-# parser imports nothing heavy (tests/cli/test_cli.py checks that the two agree)
+# the methods of inference.estimation.methods.METHODS and their aliases, spelled here so that
+# building the parser imports nothing heavy (tests/cli/test_cli.py checks that they agree)
 INFERENCE_METHODS = ("ensemble", "es-mda", "linearized", "batch")
+METHOD_ALIASES = {"linearised": "linearized", "es_mda": "es-mda", "esmda": "es-mda", "enkf": "ensemble"}
+ENSEMBLE_METHODS = ("ensemble", "es-mda")
+
+EXIT_CODES = (
+    (0, "success: the result passed its checks (a verdict consistent, conservative or over-confident)"),
+    (1, "the computation ran but its result must not be quoted: a FAILED consistency verdict, an optimiser "
+        "that did not converge, a verify ratio out of its band, failed Monte Carlo samples"),
+    (2, "bad input, refused before the work or by the data gate: an option, the scenario, a measurement file, "
+        "data that do not belong to the scenario's orbit or epoch, an ensemble below its size floor"),
+)
+"""The exit statuses of ``thrust-oed`` (the ``--help`` epilog and the README print this table)."""
+
+
+def method(text: str) -> str:
+    """``--method``: a name of :data:`INFERENCE_METHODS` or an alias of
+    :data:`METHOD_ALIASES` (any case), returned as the method name (an argparse ``type``)."""
+    key = str(text).strip().lower()
+    return METHOD_ALIASES.get(key, key)
 
 
 def at_least(value, option: str, low: int):

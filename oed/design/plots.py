@@ -26,9 +26,10 @@ def _save(fig, path) -> Path:
     return path
 
 
-def _shade_segments(ax, segments_s):
+def _shade_segments(ax, segments_s, label: bool = False):
     for k, (a, b) in enumerate(np.asarray(segments_s)):
-        ax.axvspan(a / 3600, b / 3600, color=_COLORS[(k + 1) % len(_COLORS)], alpha=0.12, lw=0)
+        ax.axvspan(a / 3600, b / 3600, color=_COLORS[(k + 1) % len(_COLORS)], alpha=0.12, lw=0,
+                   label=f"a{k + 1} thrust on" if label else None)
 
 
 def plot_pseudoinverse(path, problem, schedules: dict, segments_s=None, title: str = "") -> Path:
@@ -55,17 +56,33 @@ def plot_pseudoinverse(path, problem, schedules: dict, segments_s=None, title: s
     return _save(fig, path)
 
 
-def plot_information_gain(path, t_s, gain, tau_s, segments_s, criterion: str) -> Path:
+def plot_information_gain(path, t_s, gain, tau_s, segments_s, criterion: str, parameters=(), title: str = "") -> Path:
     """Information-gain function (decrease of the criterion per unit measurement weight)
-    over time with the optimised measurement times marked."""
-    fig, ax = plt.subplots(figsize=(8, 3.4))
+    over time with the optimised measurement times marked.
+
+    Args:
+        path: output image.
+        t_s: ``(n,)`` times, s; gain: ``(n,)`` the gain there (criterion units per measurement).
+        tau_s: the optimised measurement times, s; segments_s: ``(k, 2)`` thrust-on intervals, s.
+        criterion: ``"A"``, ``"D"`` or ``"variance"``; parameters: the names it covers.
+        title: the scenario's name for the title.
+    """
+    from oed.parameters import parameter_unit
+
+    units = {parameter_unit(p) for p in parameters}
+    unit = ("nats (log det)" if criterion == "D" else
+            f"({units.pop()})$^2$" if len(units) == 1 else "units of the criterion")
+    fig, ax = plt.subplots(figsize=(8, 3.6))
     ax.plot(np.asarray(t_s) / 3600, gain, lw=1.2, label="information gain $-\\partial J/\\partial w(t)$")
     g_at = np.interp(tau_s, t_s, gain)
     ax.plot(np.asarray(tau_s) / 3600, g_at, "v", ms=5, color="C3", label="optimised measurement times")
-    _shade_segments(ax, segments_s)
-    ax.set_xlabel("time [h]")
-    ax.set_ylabel(f"gain in {criterion}-criterion")
+    _shade_segments(ax, segments_s, label=True)
+    ax.set_xlabel("time since the epoch [h]")
+    what = f"{criterion}({', '.join(parameters)})" if parameters else criterion
+    ax.set_ylabel(f"decrease of {what}\nper measurement [{unit}]", fontsize=9)
     ax.set_yscale("log")
+    ax.set_title(("" if not title else f"{title}: ") + f"where one more measurement lowers {what} most "
+                 "(at an optimum the measurements sit on the peaks)", fontsize=9)
     ax.legend(fontsize=8)
     return _save(fig, path)
 

@@ -102,7 +102,7 @@ def schedule(scenario: Scenario | str, out: str | Path | None = None, criterion:
             t = np.linspace(0.0, problem.T_s, 2001)
             gain = information_gain(problem, t, res.tau_s, res.segments_s)
             plot_information_gain(outdir / "information_gain.png", t, gain, res.tau_s, res.segments_s,
-                                  problem.criterion)
+                                  problem.criterion, [problem.names[i] for i in problem.idx], title=sc.name)
             result["figures"] = ["pseudoinverse.png", "information_gain.png"]
         result["wall_time_s"] = time.perf_counter() - t0
         write_json(outdir / "result.json", result)

@@ -75,14 +75,35 @@ class Orbit:
 
 @dataclass(frozen=True)
 class Spacecraft:
-    """Mass (kg), drag area (m^2) and coefficient, SRP area (m^2) and coefficient: the
-    parameters ``[mass, drag_area, Cd, srp_area, Cr]`` of the truth propagator."""
+    """Mass (kg) with its optional 1-sigma ``mass_sigma_kg``, drag area (m^2) and
+    coefficient, SRP area (m^2) and coefficient: the parameters ``[mass, drag_area, Cd,
+    srp_area, Cr]`` of the truth propagator, and the mass that turns an estimated
+    acceleration into a thrust (:meth:`thrust_mN`)."""
 
     mass_kg: float = 4.0
     drag_area_m2: float = 0.1
     cd: float = 1.0
     srp_area_m2: float = 0.1
     cr: float = 1.0
+    mass_sigma_kg: float = 0.0
+
+    def thrust_mN(self, acceleration_um_s2, sigma_um_s2=0.0) -> tuple[float, float]:
+        """Thrust force of an acceleration, ``F = m a``, with its first-order 1-sigma
+        ``sigma_F = sqrt((m sigma_a)^2 + (a sigma_m)^2)`` (mass and acceleration independent).
+
+        Args:
+            acceleration_um_s2: the acceleration, um/s^2.
+            sigma_um_s2: its 1-sigma, um/s^2.
+
+        Returns:
+            ``(F, sigma_F)`` in mN (1 kg * 1 um/s^2 = 1e-3 mN).
+
+        Example:
+            >>> [round(x, 5) for x in Spacecraft(mass_kg=4.0, mass_sigma_kg=0.1).thrust_mN(25.0, 0.3)]
+            [0.1, 0.00277]
+        """
+        a, sa = float(acceleration_um_s2), float(sigma_um_s2)
+        return self.mass_kg * a * 1e-3, math.hypot(self.mass_kg * sa, a * self.mass_sigma_kg) * 1e-3
 
 
 @dataclass(frozen=True)

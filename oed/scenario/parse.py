@@ -54,6 +54,29 @@ _ORBIT_KEYS = {
 }
 
 
+MIN_PERIGEE_ALTITUDE_KM = 100.0
+"""Lowest perigee altitude accepted: below ~100 km the atmosphere ends an orbit within hours."""
+MAX_APOGEE_ALTITUDE_KM = 50000.0
+"""Highest apogee altitude accepted: beyond geostationary (35786 km) with room, where GPS
+fixes still exist; a larger number is usually metres given as kilometres."""
+SPACECRAFT_RANGES = {"mass_kg": (0.0, 1e6), "drag_area_m2": (0.0, 1e3), "cd": (0.0, 10.0), "srp_area_m2": (0.0, 1e3),
+                     "cr": (0.0, 2.0)}
+"""Physical ranges of the ``[spacecraft]`` keys (mass above 0; Cr = 1 + reflectivity <= 2)."""
+
+
+def _check_altitudes(key: str, perigee_km: float, apogee_km: float, given_km: float, low_km: float) -> None:
+    """Perigee and apogee altitudes inside [MIN_PERIGEE_ALTITUDE_KM, MAX_APOGEE_ALTITUDE_KM];
+    ``given_km`` is the number the user wrote, which names metres when it is 1000x too large
+    (``given_km / 1000 >= low_km`` would be valid)."""
+    if apogee_km > MAX_APOGEE_ALTITUDE_KM:
+        hint = (f" (metres given as km? {given_km:g} m = {given_km / 1e3:g} km)" if given_km / 1e3 >= low_km else "")
+        raise ScenarioError(f"{key}: an apogee altitude of {apogee_km:g} km is beyond {MAX_APOGEE_ALTITUDE_KM:g} km "
+                            f"(geostationary orbit is at 35786 km){hint}")
+    if perigee_km < MIN_PERIGEE_ALTITUDE_KM:
+        raise ScenarioError(f"{key}: a perigee altitude of {perigee_km:g} km is below {MIN_PERIGEE_ALTITUDE_KM:g} km, "
+                            "where the atmosphere ends an orbit within hours")
+
+
 def _parse_epoch(value: Any) -> datetime:
     if isinstance(value, datetime):
         dt = value
@@ -92,6 +115,7 @@ def _parse_orbit(t: dict) -> Orbit:
                 f"(found altitude_km and {', '.join(sorted(both))})"
             )
         alt = number(t["altitude_km"], "orbit.altitude_km", positive=True)
+        _check_altitudes("orbit.altitude_km", alt, alt, alt, MIN_PERIGEE_ALTITUDE_KM)
         a = R_EARTH_M + alt * 1e3
         return Orbit(epoch, a, 0.0, inc, raan, 0.0, number(t.get("arg_latitude_deg", 0.0), "orbit.arg_latitude_deg"))
     if "arg_latitude_deg" in t:
@@ -109,6 +133,8 @@ def _parse_orbit(t: dict) -> Orbit:
         raise ScenarioError(f"orbit.eccentricity: expected 0 <= e < 1, got {e}")
     if a * (1 - e) <= R_EARTH_M:
         raise ScenarioError(f"orbit: perigee radius {a * (1 - e) / 1e3:.1f} km is inside the Earth")
+    _check_altitudes("orbit.semi_major_axis_km / eccentricity", (a * (1 - e) - R_EARTH_M) / 1e3,
+                     (a * (1 + e) - R_EARTH_M) / 1e3, a / 1e3, R_EARTH_M / 1e3 + MIN_PERIGEE_ALTITUDE_KM)
     return Orbit(
         epoch, a, e, inc, raan,
         number(t["arg_perigee_deg"], "orbit.arg_perigee_deg"),
@@ -122,8 +148,15 @@ def _parse_spacecraft(t: dict) -> Spacecraft:
     vals = {}
     for k in keys:
         if k in t:
-            vals[k] = number(t[k], f"spacecraft.{k}", positive=(k in ("mass_kg",)), nonneg=True)
-    return Spacecraft(**vals)
+            vals[k] = number(t[k], f"spacecraft.{k}", positive=(k == "mass_kg"), nonneg=True)
+    for k, (lo, hi) in SPACECRAFT_RANGES.items():
+        if k in vals and not lo <= vals[k] <= hi:
+            raise ScenarioError(f"spacecraft.{k}: expected a value in [{lo:g}, {hi:g}], got {vals[k]:g}")
+    sc = Spacecraft(**vals)
+    if not sc.mass_sigma_kg < sc.mass_kg:
+        raise ScenarioError(f"spacecraft.mass_sigma_kg: expected a 1-sigma below the mass ({sc.mass_kg:g} kg), "
+                            f"got {sc.mass_sigma_kg:g} kg")
+    return sc
 
 
 def _parse_maneuver(t: dict) -> Maneuver:

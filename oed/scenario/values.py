@@ -9,29 +9,32 @@ import difflib
 import math
 from typing import Any
 
+import numpy as np
+
+from oed.results import plain
 from oed.scenario.model import ScenarioError
 
 __all__ = ["number", "integer", "number_list", "interval_list", "check_keys", "get_table"]
 
 
 def number(value: Any, key: str, *, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{key}: expected a number, got {value!r}")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ScenarioError(f"{key}: expected a number, got {plain(value)}")
     v = float(value)
     if not math.isfinite(v):
-        raise ScenarioError(f"{key}: expected a finite number, got {value!r}")
+        raise ScenarioError(f"{key}: expected a finite number, got {plain(value)}")
     if positive and v <= 0:
-        raise ScenarioError(f"{key}: expected a positive number, got {value!r}")
+        raise ScenarioError(f"{key}: expected a positive number, got {plain(value)}")
     if nonneg and v < 0:
-        raise ScenarioError(f"{key}: expected a non-negative number, got {value!r}")
+        raise ScenarioError(f"{key}: expected a non-negative number, got {plain(value)}")
     return v
 
 
 def integer(value: Any, key: str, *, minimum: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ScenarioError(f"{key}: expected an integer, got {value!r}")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ScenarioError(f"{key}: expected an integer, got {plain(value)}")
     if minimum is not None and value < minimum:
-        raise ScenarioError(f"{key}: expected an integer >= {minimum}, got {value!r}")
+        raise ScenarioError(f"{key}: expected an integer >= {minimum}, got {plain(value)}")
     return int(value)
 
 

@@ -153,7 +153,7 @@ def test_bad_inputs_name_the_input(exact_arc, single_segment):
     with pytest.raises(ValueError, match="method"):
         infer(sc, meas, ensemble_size=10, method="mcmc", forward=fm, progress=False)
     # data of this orbit checked against another scenario's orbit
-    with pytest.raises(ValueError, match="another scenario"):
+    with pytest.raises(ValueError, match="do not belong to scenario"):
         infer(single_segment, meas, ensemble_size=10, forward=fm, progress=False)
     # times beyond the maneuver
     late = MeasuredPositions(meas.times_s + 3 * 3600.0, meas.positions_m, "late")
