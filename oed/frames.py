@@ -40,6 +40,7 @@ import numpy as np
 from oed.constants import OMEGA_EARTH_RAD_S
 
 __all__ = [
+    "RSW_AXES",
     "brahe_epoch",
     "EarthRotation",
     "rotation_model_error_rad",
@@ -53,6 +54,9 @@ __all__ = [
     "to_eci_sx",
     "initial_state_eci",
 ]
+
+RSW_AXES = ("radial", "along-track", "cross-track")
+"""The one name of each RSW axis in figures and on the terminal."""
 
 _EOP_READY = False
 

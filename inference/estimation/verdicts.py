@@ -124,17 +124,17 @@ def chi2_verdict(value: float, dof: int, *, statistic: str = "chi^2", alpha: flo
     band = f"{band} [{lo:.4g}, {hi:.4g}] (d = {dof}"
     if lo <= x <= hi:
         return Verdict("consistent", None, statistic, x, int(dof), lo, hi, p,
-                       f"{statistic} {x:.6g} inside its {band}): consistent")
+                       f"{statistic} {x:.6g} inside its {band})")
     direction = "conservative" if below else "over-confident"
-    why = ("the predicted spread is wider than the data's (the error bar is larger than it needs to be)" if below
-           else "the data scatter more than the model predicts (the error bar is too small)")
+    why = ("the predicted spread is wider than the data's, the error bar larger than it needs to be" if below
+           else "the data scatter more than the model predicts, the error bar too small")
     side = "below" if below else "above"
     if p < fail_p:
         return Verdict("FAILED", direction, statistic, x, int(dof), lo, hi, p,
                        f"{statistic} {x:.6g} far {side} its {band}, {_p_text(p)}; the FAILED level is p < "
                        f"{fail_p:g}): {direction} beyond doubt, the model does not describe these data")
     return Verdict(direction, direction, statistic, x, int(dof), lo, hi, p,
-                   f"{statistic} {x:.6g} {side} its {band}, {_p_text(p)}): {direction}, {why}")
+                   f"{statistic} {x:.6g} {side} its {band}, {_p_text(p)}): {why}")
 
 
 PRIOR_SIGMAS_FAIL = 5.0
@@ -199,8 +199,8 @@ def posterior_verdict(method: str, *, nis=None, fit_chi2: tuple[float, int] | No
                 failures.append(f"{n} = {float(mean[i]):.6g} {u} lies {k:.3g} prior sigmas from the prior's centre "
                                 f"{float(prior['mean'][i]):.6g} {u} (limit {PRIOR_SIGMAS_FAIL:g})")
     # whatever its chi^2 says, the batch fit's sigma leaves the modelling error out
-    caveat = (["batch least squares leaves the modelling error out of its noise model (seed 000): its sigma is not "
-               "the thrust's error bar (seed000-example: 0.005 against 0.30 um/s^2 with it)"] if method == "batch" else [])
+    caveat = ["batch least squares leaves the modelling error out of its noise model (seed 000): its sigma is not "
+              "the thrust's error bar (seed000-example: 0.005 against 0.30 um/s^2 with it)"] if method == "batch" else []
     worst = max(tests, key=lambda v: _RANK[v.level], default=None)
     level = "FAILED" if failures else (worst.level if worst is not None else "unchecked")
     direction = worst.direction if worst is not None else None

@@ -1,6 +1,7 @@
 """Outputs of ``thrust-oed diagnose``: diagnosis.json, report.md and the figures
-(residuals before/after in R/S/W, their periodogram with the orbital harmonics marked, the
-gap chi^2/dof falling step by step with the thrust estimate)."""
+(residuals before/after on the radial / along-track / cross-track axes, their periodogram
+with the orbital harmonics marked, the gap chi^2/dof falling step by step with the thrust
+estimate)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from inference.workflows.figures import pyplot, save_figure
+from oed.frames import RSW_AXES
 from oed.results import write_json
 
 __all__ = ["periodogram", "write_outputs", "plot_residuals", "plot_periodogram", "plot_gap"]
@@ -39,7 +41,7 @@ def _rsw_panels(x, before, after, path, *, labels, style, ylabel, xlabel, title,
         ax.plot(x, before[:, j], style, color="C3", label=labels[0], **_STYLE[style])
         ax.plot(x, after[:, j], style, color="C0", label=labels[1], **_STYLE[style])
         mark(ax)
-        ax.set_ylabel(f"{'RSW'[j]} {ylabel}")
+        ax.set_ylabel(f"{RSW_AXES[j]} {ylabel}")
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel(xlabel)
     axes[0].set_title(title)
@@ -136,7 +138,8 @@ def _report_md(result) -> str:
             L.append(f"| {c['name']} | {c['statistic']:.2f} | {c['df']} | {c['p_value']:.3g} | {c['p_holm']:.3g} | "
                      f"{c['verdict']} |")
     L.append("")
-    L.append("Figures: `residuals.png` (before/after, R/S/W), `periodogram.png`, `gap.png`.")
+    L.append("Figures: `residuals.png` (before/after, radial / along-track / cross-track), `periodogram.png`, "
+             "`gap.png`.")
     return "\n".join(L) + "\n"
 
 

@@ -30,7 +30,8 @@ def pm(value: float, sigma: float, digits: int = 3) -> str:
     return f"{value:.{dec}f} +/- {sigma:.{dec}f}"
 
 
-def thrust_headline(scenario, estimates: dict, verdict: dict, prior: str | None = None, indent: str = "  ") -> list[str]:
+def thrust_headline(scenario, estimates: dict, verdict: dict, prior: str | None = None,
+                    indent: str = "  ") -> list[str]:
     """The headline lines.
 
     Args:
@@ -59,14 +60,10 @@ def thrust_headline(scenario, estimates: dict, verdict: dict, prior: str | None 
         u = parameter_unit(n)
         label = f"thrust {n}" if is_thrust(n) else n
         if failed:
-            text = f"{mu:.6g} {u}"
-            if is_thrust(n):
-                f, sf = craft.thrust_mN(mu, sd)
-                text += f" ({f:.6g} mN)"
-                lines.append(f"{indent}{label:>9s} = {text}: do not quote; its sigma {sd:.3g} {u} ({sf:.3g} mN) "
-                             "fails the check above")
-            else:
-                lines.append(f"{indent}{label:>9s} = {text}: do not quote; its sigma {sd:.3g} {u} fails the check above")
+            f, sf = craft.thrust_mN(mu, sd)
+            force, force_sigma = (f" ({f:.6g} mN)", f" ({sf:.3g} mN)") if is_thrust(n) else ("", "")
+            lines.append(f"{indent}{label:>9s} = {mu:.6g} {u}{force}: do not quote; its sigma {sd:.3g} {u}{force_sigma} "
+                         "fails the check above")
             continue
         text = f"{pm(mu, sd)} {u}"
         if is_thrust(n):

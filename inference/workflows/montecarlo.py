@@ -267,6 +267,7 @@ def _plot(path: Path, z, summary, variant):
     ref = SEED000_MC[variant]
     ax.set_title(f"{variant}: mean {summary['mean']:.3f}, std {summary.get('std') or float('nan'):.3f} "
                  f"(seed 000: {ref['mean']}, {ref['std']}), n = {summary['count']}", fontsize=9)
-    ax.set_xlabel("(mean - true) / sigma of the thrust")
+    ax.set_xlabel("normalised thrust error (mean - true) / sigma [-]")
+    ax.set_ylabel("probability density [-]")
     ax.legend(fontsize=8)
     save_figure(fig, path)

@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from inference.workflows.figures import pyplot, save_figure
+from inference.workflows.headline import pm
+from oed.frames import RSW_AXES
 from oed.parameters import is_thrust, parameter_group, parameter_unit
 
-AXES = ("radial", "along-track", "cross-track")
-"""The one name of each local-frame axis in every figure (RSW of :mod:`oed.frames`)."""
 TRUTH_LABEL = "truth (from the truth file)"
 
 __all__ = ["plot_marginals", "plot_thrust_drag", "plot_residuals", "write_figures"]
@@ -45,6 +45,7 @@ def plot_marginals(posterior, path: str | Path, truth: dict | None = None, bins:
     ncol = min(4, p)
     nrow = math.ceil(p / ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.4 * ncol, 2.8 * nrow), squeeze=False)
+    legend_done = False
     for k, name in enumerate(names):
         ax = axes[k // ncol][k % ncol]
         x = E[:, k]
@@ -57,9 +58,11 @@ def plot_marginals(posterior, path: str | Path, truth: dict | None = None, bins:
             ax.plot(g - offset, np.exp(-0.5 * ((g - mu) / sd) ** 2) / (sd * math.sqrt(2 * math.pi)), "k-.", lw=1.0)
         if truth and name in truth and truth[name] is not None:
             ax.axvline(float(truth[name]) - offset, color="C3", lw=1.2, label=TRUTH_LABEL)
-            ax.legend(fontsize=7, loc="upper right")
+            if not legend_done:  # one legend for the figure
+                ax.legend(fontsize=7, loc="upper right")
+                legend_done = True
         ax.set_xlabel(_label(name) + (" - mean" if offset else ""))
-        ax.set_title(f"{mu:.6g} +/- {sd:.3g} {parameter_unit(name)}" if not offset
+        ax.set_title(f"{pm(mu, sd)} {parameter_unit(name)}" if not offset
                      else f"sigma {sd:.3g} {parameter_unit(name)}", fontsize=9)
         ax.set_ylabel("density")
         ax.set_yticks([])
@@ -119,7 +122,7 @@ def plot_residuals(times_s, residual_rsw_m, path: str | Path, sigma_m: float | N
     res = np.asarray(residual_rsw_m, dtype=float)
     band = None if band_rsw_m is None else np.asarray(band_rsw_m, dtype=float)
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
-    for k, lab in enumerate(AXES):
+    for k, lab in enumerate(RSW_AXES):
         ax = axes[k]
         if segments_s is not None:
             for j, (a, b) in enumerate(np.asarray(segments_s, dtype=float).reshape(-1, 2)):
@@ -138,7 +141,7 @@ def plot_residuals(times_s, residual_rsw_m, path: str | Path, sigma_m: float | N
         rms = float(np.sqrt(np.mean(res[:, k] ** 2)))
         ax.set_ylabel(f"{lab} [m]")
         ax.set_title(f"{lab}: RMS {rms:.3g} m{text}", fontsize=9, loc="left")
-    axes[0].legend(fontsize=7, loc="upper right", ncol=2)
+    axes[1].legend(fontsize=7, loc="upper left", ncol=2)  # early along-track residuals are small: room there
     axes[-1].set_xlabel("time since the epoch [h]")
     fig.suptitle(title or "Measurements minus posterior-mean trajectory", fontsize=10)
     return save_figure(fig, path)

@@ -246,7 +246,8 @@ def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_f
     predicted = {k: {p: v for p, v in model.sigma(L["tau_s"], L["segments_s"], L["angles_deg"]).items() if p in names}
                  for k, L in layouts.items()}
     samples = [{"id": f"{i:04d}-{k}", "schedule": k, "draw": i, "seed": seed + i, "ensemble": i < ensemble_draws,
-                "ensemble_size": ensemble_size, "scenario_raw": sc.raw, **layouts[k], **({"force": True} if force else {})}
+                "ensemble_size": ensemble_size, "scenario_raw": sc.raw, **layouts[k],
+                **({"force": True} if force else {})}
                for i in range(draws) for k in SCHEDULES]
     d = output_dir(out)
     res = run_campaign(run_draw, samples, d / "campaign", executor=executor, workers=workers, progress=progress,

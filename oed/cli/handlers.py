@@ -58,7 +58,8 @@ def run_calibrate(args) -> int:
             print(f"  {axis:12s} near the orbital frequencies the EQ kernel has {b['eq_over_measured']:.1f}x the "
                   "measured power")
     else:
-        print(f"  short kernels {', '.join(cal.kinds)}; low-frequency bands (scale um/s^2, R/T/N):")
+        print(f"  short kernels {', '.join(cal.kinds)}; low-frequency bands (scale um/s^2, radial / along-track / "
+              "cross-track):")
         for f, L, sc in cal.bands:
             print(f"    {f:g} cpr (length {L:.0f} s): " + " / ".join(f"{x:.3f}" for x in sc))
     print(cal.toml_snippet().rstrip())
@@ -72,7 +73,8 @@ def _kinds_arg(text: str):
         return "auto"
     kinds = tuple(x.strip() for x in str(text).split(","))
     if len(kinds) != 3 or any(k not in ("eq", "deq") for k in kinds):
-        raise ValueError(f"--kernel: expected 'auto' or three of eq/deq separated by commas (R,T,N), got {text!r}")
+        raise ValueError("--kernel: expected 'auto' or three of eq/deq separated by commas (radial,along-track,"
+                         f"cross-track), got {text!r}")
     return kinds
 
 

@@ -70,7 +70,8 @@ def add_calibrate(sub) -> None:
                    "whole model error: truncation, Sun, Moon, SRP and drag varying around the orbit, with "
                    "low-frequency band terms; writes scenario_calibrated.toml)")
     p.add_argument("--kernel", default="deq,deq,deq", help="--error full: short kernel per axis, three of eq/deq "
-                   "as R,T,N (default deq,deq,deq: the bands alone carry the power below the top band), or 'auto' "
+                   "as radial,along-track,cross-track (default deq,deq,deq: the bands alone carry the power below "
+                   "the top band), or 'auto' "
                    "(deq where an EQ kernel overstates the lowest band twofold)")
     p.add_argument("--bands", default="0,1,2,3", help="--error full: band centres in cycles per revolution "
                    "(default 0,1,2,3)")
@@ -163,7 +164,8 @@ def add_diagnose(sub) -> None:
         "diagnose",
         help="find the missing effect: fit the base model, screen candidate effects, confirm and add them",
         description="Gauss-Newton fit of the seed 000 low-fidelity model in the metric of measurement noise plus "
-        "GP modelling error; the gap (chi^2/dof, whiteness, R/S/W residuals and periodogram); score-test screening "
+        "GP modelling error; the gap (chi^2/dof, whiteness, radial / along-track / cross-track residuals and periodogram); "
+        "score-test screening "
         "of the registered candidate effects (inference.dynamics.effects) with Holm correction; confirmation by likelihood "
         "ratio, BIC, plausibility, correlation and held-out prediction; loop until the gap closes. Writes "
         "diagnosis.json, report.md, residuals.png, periodogram.png and gap.png.",

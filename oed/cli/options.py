@@ -8,8 +8,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-__all__ = ["INFERENCE_METHODS", "METHOD_ALIASES", "ENSEMBLE_METHODS", "EXIT_CODES", "at_least", "existing_file", "int_list", "json_file",
-           "method", "name_list", "positive"]
+__all__ = ["INFERENCE_METHODS", "METHOD_ALIASES", "ENSEMBLE_METHODS", "EXIT_CODES", "at_least", "existing_file",
+           "int_list", "json_file", "method", "name_list", "positive"]
 
 # the methods of inference.estimation.methods.METHODS and their aliases, spelled here so that
 # building the parser imports nothing heavy (tests/cli/test_cli.py checks that they agree)

@@ -247,13 +247,15 @@ def test_every_method_writes_the_same_posterior_schema(tmp_path, simulated_arc):
     from inference.estimation.fit import FIT_KEYS
     from inference.estimation.methods import METHODS
     from inference.estimation.posterior import POSTERIOR_KEYS
+    from inference.estimation.settings import ensemble_floor
 
     sc, truth = simulated_arc
     meas = truth.measurements()
     d3 = 3 * meas.count
+    members = ensemble_floor(d3, 8)
     docs, posts = {}, {}
     for method in METHODS:
-        posts[method] = infer(sc, meas, ensemble_size=d3 + 20, seed=1, method=method, progress=False,
+        posts[method] = infer(sc, meas, ensemble_size=members, seed=1, method=method, progress=False,
                               degree=E2E_DEGREE, step_s=E2E_STEP_S, iterations=2)
         docs[method] = read_json(posts[method].write(tmp_path / method)["posterior"])
     assert set(METHODS) == {"ensemble", "es-mda", "linearized", "batch"}
@@ -262,6 +264,11 @@ def test_every_method_writes_the_same_posterior_schema(tmp_path, simulated_arc):
         assert set(d["fit"]) == set(FIT_KEYS), method
         assert set(d["prior"]) == set(docs["ensemble"]["prior"]), method
         assert d["method"] == method
+        # the verdict, the thrust in mN (F = m a) and the prior named, for every method
+        assert d["verdict"]["level"] in ("consistent", "conservative", "over-confident", "FAILED"), method
+        assert d["thrust_mN"]["a1"]["value"] == pytest.approx(sc.spacecraft.mass_kg * d["estimates"]["a1"]["mean"]
+                                                              * 1e-3, rel=1e-12)
+        assert d["prior"]["summary"].startswith("[inference] (seed 000 Section 6)")
         # chi^2 per degree of freedom and its band: dof = 3m - 8 free parameters
         f = d["fit"]
         assert f["dof"] == d3 - 8 and f["measurement_components"] == d3
@@ -271,7 +278,7 @@ def test_every_method_writes_the_same_posterior_schema(tmp_path, simulated_arc):
         wh = [(1 - 2 / (9 * k) + z * np.sqrt(2 / (9 * k))) ** 3 for z in (-1.959964, 1.959964)]
         np.testing.assert_allclose([lo, hi], wh, rtol=2e-3)
     # the ensemble methods: members and NIS; the Gauss-Newton fits: neither
-    assert docs["ensemble"]["ensemble_size"] == docs["es-mda"]["ensemble_size"] == d3 + 20
+    assert docs["ensemble"]["ensemble_size"] == docs["es-mda"]["ensemble_size"] == members
     assert docs["linearized"]["ensemble_size"] is None and docs["batch"]["ensemble_size"] is None
     assert docs["linearized"]["nis"] is None and docs["batch"]["nis"] is None
     # both ensemble methods start from the same seeded prior predictive, so their NIS is the same
