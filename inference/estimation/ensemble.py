@@ -26,9 +26,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from inference.estimation import enkf
-from inference.estimation.fit import fit_statistics, no_fit, residual_band_rsw
+from inference.estimation.fit import fit_statistics, no_fit, residual_band_rsw, time_blocks
 from inference.estimation.observations import Observations
 from inference.estimation.posterior import Posterior
 from inference.estimation.priors import PriorSpec, parameter_names, prior_provenance, prior_spec
@@ -203,10 +204,10 @@ BAND_STREAM = 1 << 20
 def _residual_fit(pp: PriorPredictive, summary: enkf.EnsembleSummary, obs: Observations, settings: EstimationSettings,
                   free_parameters: int) -> tuple[dict, dict]:
     """Fit statistics of the noise-free trajectory of the posterior mean, and the predicted
-    band of its residuals ``R - J P J^T`` (:func:`inference.estimation.fit.residual_band_rsw`):
-    ``R`` is the noise plus the spread of :data:`BAND_MEMBERS` process-noise draws
-    propagated at the posterior mean, ``J`` the regression of the prior predictions on the
-    prior members, ``P`` the posterior covariance."""
+    band of its residuals ``R S^-1 R`` (= ``R - J P J^T``,
+    :func:`inference.estimation.fit.residual_band_rsw`): ``R`` is the noise plus the spread
+    of :data:`BAND_MEMBERS` process-noise draws propagated at the posterior mean, ``S`` the
+    prior-predictive covariance the gain inverts (``C_f + sigma^2 I``)."""
     fm = pp.forward
     st = np.asarray(fm.trajectory(np.asarray(summary.mean, dtype=float)), dtype=float)
     if st.shape[0] != obs.count:  # a full-grid trajectory: pick the measurement nodes
@@ -214,17 +215,14 @@ def _residual_fit(pp: PriorPredictive, summary: enkf.EnsembleSummary, obs: Obser
     res = obs.positions_m - st[:, :3]
     chi2 = float(np.sum((res / obs.sigma_m) ** 2))
     fit, resid = fit_statistics(obs.times_s, res, st, chi2=chi2, free_parameters=free_parameters, metric=METRIC)
-    m = obs.count
-    blocks = np.tile(obs.sigma_m**2 * np.eye(3), (m, 1, 1))
-    if pp.noise is not None:
-        F = propagate_ensemble(fm, np.tile(summary.mean, (BAND_MEMBERS, 1)), settings.chunk_size, pp.noise, False,
-                               "", stream=BAND_STREAM)
-        E = (F - F.mean(axis=0)).reshape(BAND_MEMBERS, 3, m)       # modelling error, Eq. 3 order
-        blocks += np.einsum("nam,nbm->mab", E, E) / (BAND_MEMBERS - 1)
-    Pa = pp.prior - pp.prior.mean(axis=0)
-    B3 = np.linalg.lstsq(Pa, pp.predicted - pp.predicted.mean(axis=0), rcond=None)[0].reshape(-1, 3, m)  # J^T
-    blocks -= np.einsum("pam,pq,qbm->mab", B3, summary.covariance, B3)
-    resid["band_rsw_m"] = residual_band_rsw(blocks, st)
+    d = 3 * obs.count
+    R = obs.sigma_m**2 * np.eye(d)
+    if pp.noise is not None:  # the modelling error at the estimate
+        R += np.atleast_2d(np.cov(propagate_ensemble(fm, np.tile(summary.mean, (BAND_MEMBERS, 1)), settings.chunk_size,
+                                                     pp.noise, False, "", stream=BAND_STREAM), rowvar=False))
+    S = np.atleast_2d(np.cov(pp.predicted, rowvar=False)) + obs.sigma_m**2 * np.eye(d)
+    C = R @ scipy.linalg.cho_solve(scipy.linalg.cho_factor(S, lower=True), R)
+    resid["band_rsw_m"] = residual_band_rsw(time_blocks(0.5 * (C + C.T), obs.count), st)
     return fit, resid
 
 

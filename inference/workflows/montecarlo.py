@@ -246,6 +246,7 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
                   "segments_h": schedule["segments_h"]},
               "samples_requested": samples, "ensemble_size": N,
               "method": method, "summary": summary, "verdicts": verdicts, "seed000": SEED000_MC[variant],
+              "thrust_sigma_median_um_s2": float(np.median([r["thrust_sigma_um_s2"] for r in rows])) if rows else None,
               "failed": {k: v.get("seed") for k, v in res.failed.items()},
               "failure_reasons": {k: v["error"].strip().splitlines()[-1] for k, v in res.failed.items()},
               "computed_now": len(res.computed), "reused": len(res.reused), "wall_time_s": res.wall_time_s}

@@ -206,6 +206,11 @@ def run_montecarlo(args) -> int:
     if s.get("count", 0) > 1:
         print("95 % intervals: mean [{:+.3f}, {:+.3f}], std [{:.3f}, {:.3f}] (chi^2 with {} dof)".format(
             *s["mean_interval_95"], *s["std_interval_95"], s["count"] - 1))
+    if res["thrust_sigma_median_um_s2"] is not None:
+        craft = load_scenario(args.scenario).spacecraft
+        sa = res["thrust_sigma_median_um_s2"]
+        print(f"thrust sigma over the samples: median {sa:.3g} um/s^2 = {craft.thrust_mN(0.0, sa)[1]:.3g} mN "
+              f"(m = {craft.mass_kg:g} kg)")
     if res["verdicts"]:
         print("verdicts of the samples: " + ", ".join(f"{n} {k}" for k, n in sorted(res["verdicts"].items())))
     if res["failed"]:

@@ -196,3 +196,34 @@ def test_messages_print_plain_numbers(make_scenario):
 def test_physical_ranges_of_orbit_and_spacecraft(make_scenario, key, value, match):
     with pytest.raises(ScenarioError, match=match):
         make_scenario("single-segment", **{key: value})
+
+
+# --------------------------------------------------------------------------------------
+# the predicted residual band: R - J P J^T against a Monte Carlo of a linear Gaussian fit
+# --------------------------------------------------------------------------------------
+
+
+def test_residual_band_is_the_spread_of_gls_residuals():
+    from inference.estimation.fit import residual_band_rsw, time_blocks
+    from oed.frames import inertial_to_rsw
+
+    rng = np.random.default_rng(3)
+    m, p = 6, 4
+    d = 3 * m
+    J = rng.normal(size=(d, p)) * 10.0
+    A = rng.normal(size=(d, d))
+    R = A @ A.T / d + 4.0 * np.eye(d)
+    P0 = np.diag([4.0, 9.0, 1.0, 16.0])
+    S = J @ P0 @ J.T + R
+    P = np.linalg.inv(J.T @ np.linalg.solve(R, J) + np.linalg.inv(P0))
+    C = R - J @ P @ J.T
+    np.testing.assert_allclose(C, R @ np.linalg.solve(S, R), rtol=1e-9, atol=1e-9)
+    states = np.hstack([rng.normal(size=(m, 3)) * 7e6, rng.normal(size=(m, 3)) * 7e3])
+    band = residual_band_rsw(time_blocks(C, m), states)
+    n = 40000
+    psi = rng.multivariate_normal(np.zeros(p), P0, size=n)
+    y = psi @ J.T + rng.multivariate_normal(np.zeros(d), R, size=n)
+    psi_hat = (P @ J.T @ np.linalg.solve(R, y.T)).T                  # GLS with the prior (mean 0)
+    e = (y - psi_hat @ J.T).reshape(n, 3, m).transpose(0, 2, 1)       # Eq. 3 order -> (n, m, xyz)
+    e_rsw = np.stack([inertial_to_rsw(states[:, :3], states[:, 3:], e[i]) for i in range(0, n, 4)])
+    np.testing.assert_allclose(e_rsw.std(axis=0), band, rtol=0.04)   # 10000 draws: ~0.7 % per sigma
