@@ -38,6 +38,7 @@ import casadi as ca
 import numpy as np
 
 from oed.constants import OMEGA_EARTH_RAD_S
+from oed.results import plain
 
 __all__ = [
     "RSW_AXES",
@@ -226,7 +227,7 @@ def rotation_model_error_rad(epoch: datetime, duration_s: float, n: int = 97, dr
         ``(n, 2)``: time (s), rotation angle of ``M_model(t) M_brahe(t)^T`` (rad).
     """
     if not (isinstance(duration_s, (int, float)) and np.isfinite(duration_s) and duration_s > 0):
-        raise ValueError(f"duration_s: expected a positive number of seconds, got {duration_s!r}")
+        raise ValueError(f"duration_s: expected a positive number of seconds, got {plain(duration_s)}")
     if not (isinstance(n, int) and n >= 2):
         raise ValueError(f"n: expected an integer >= 2, got {n!r}")
     bh = _brahe()

@@ -35,6 +35,8 @@ import math
 import re
 from dataclasses import dataclass
 
+from oed.results import plain
+
 __all__ = [
     "GROUPS",
     "STATUSES",
@@ -85,7 +87,7 @@ class Parameter:
         if self.status not in STATUSES:
             raise ValueError(f"status: expected one of {', '.join(STATUSES)}, got {self.status!r}")
         if not (self.scale > 0):
-            raise ValueError(f"scale: expected a positive number for {self.name}, got {self.scale!r}")
+            raise ValueError(f"scale: expected a positive number for {self.name}, got {plain(self.scale)}")
 
 
 class ParameterSet(tuple):
@@ -195,7 +197,7 @@ def parameter_unit(name: str) -> str:
 
 def _accelerations(n_segments: int, estimate_drag: bool, include_fixed_drag: bool) -> list[Parameter]:
     if isinstance(n_segments, bool) or not (isinstance(n_segments, int) and n_segments >= 0):
-        raise ValueError(f"n_segments: expected a non-negative integer, got {n_segments!r}")
+        raise ValueError(f"n_segments: expected a non-negative integer, got {plain(n_segments)}")
     out = []
     if estimate_drag or include_fixed_drag:
         out.append(Parameter("drag", ACCEL_UNIT, "drag", 1.0, (0.0, math.inf),

@@ -40,7 +40,7 @@ def main(argv=None) -> int:
     truth = simulate_truth(sc)
     example = {}
     print("seed000-example (true thrust 25, true average drag %.3f um/s^2)" % truth.mean_along_track_drag_um_s2)
-    warm_up = EstimationSettings(ensemble_size=64, progress=False, residuals=False)
+    warm_up = EstimationSettings(ensemble_size=64, progress=False, residuals=False, force=True)  # compiles only
     settings = EstimationSettings(ensemble_size=args.ensemble, progress=False, residuals=False)
     for m in METHODS:
         estimate(sc, truth.measurements(), m, warm_up)

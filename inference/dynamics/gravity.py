@@ -41,6 +41,7 @@ import casadi as ca
 import numpy as np
 
 from oed.constants import GM_EARTH_M3_S2, R_EARTH_M
+from oed.results import plain
 
 __all__ = [
     "MAX_DEGREE",
@@ -60,7 +61,7 @@ DEFAULT_DEGREE = 30
 
 def _check_degree(degree, name: str = "degree") -> int:
     if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)):
-        raise ValueError(f"{name}: expected an integer degree 0..{MAX_DEGREE}, got {degree!r}")
+        raise ValueError(f"{name}: expected an integer degree 0..{MAX_DEGREE}, got {plain(degree)}")
     degree = int(degree)
     if not 0 <= degree <= MAX_DEGREE:
         raise ValueError(f"{name}: expected 0 <= degree <= {MAX_DEGREE} (JGM-3), got {degree}")
@@ -154,7 +155,7 @@ def sh_acceleration_sx(r_ecef, degree: int = DEFAULT_DEGREE, part: str = "all", 
     if part not in _PARTS:
         raise ValueError(f"part: expected one of {', '.join(_PARTS)}, got {part!r}")
     if isinstance(min_degree, bool) or not isinstance(min_degree, int) or not 0 <= min_degree <= degree:
-        raise ValueError(f"min_degree: expected an integer 0..{degree}, got {min_degree!r}")
+        raise ValueError(f"min_degree: expected an integer 0..{degree}, got {plain(min_degree)}")
     if part == "central_j2":
         degree = min(degree, 2)
     C, S = unnormalised_coefficients(max(degree, 0))

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from oed.measurements import check_times
+from oed.results import plain
 
 __all__ = ["DEFAULT_STEP_S", "IntegrationGrid", "integration_grid"]
 
@@ -61,7 +62,7 @@ def integration_grid(measurement_times_s, segments_s, step_s: float) -> Integrat
     """
     t_meas = check_times(measurement_times_s, "measurement_times_s")
     if isinstance(step_s, bool) or not (isinstance(step_s, (int, float)) and math.isfinite(step_s) and step_s > 0):
-        raise ValueError(f"step_s: expected a positive step in seconds, got {step_s!r}")
+        raise ValueError(f"step_s: expected a positive step in seconds, got {plain(step_s)}")
     seg = np.asarray(segments_s, dtype=float).reshape(-1, 2)
     if not np.all(np.isfinite(seg)) or np.any(seg[:, 1] <= seg[:, 0]):
         raise ValueError(f"segments_s: expected [start, end] pairs with end > start, got {seg.tolist()}")

@@ -53,6 +53,7 @@ from inference.dynamics.codegen import compile_functions
 from inference.dynamics.forces import FRAME_SIZE
 from inference.dynamics.orbit_model import OrbitModel
 from inference.dynamics.step import rk_step_function
+from oed.results import plain
 
 __all__ = ["ForwardModel"]
 
@@ -83,7 +84,7 @@ class ForwardModel(OrbitModel):
                  method: str = "dop853", gravity_mode: str = "gauss2", threads: int = 2, backend: str = "simd",
                  simd_width: int = 4, verbose: bool = False):
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
-            raise ValueError(f"threads: expected a positive integer, got {threads!r}")
+            raise ValueError(f"threads: expected a positive integer, got {plain(threads)}")
         if backend not in ("simd", "casadi"):
             raise ValueError(f"backend: expected 'simd' or 'casadi', got {backend!r}")
         super().__init__(scenario, measurement_times_s, degree, step_s, method, gravity_mode, compiled)
@@ -184,7 +185,7 @@ class ForwardModel(OrbitModel):
         n = psi.shape[0]
         noise = self._check_noise(noise, n)
         if not (isinstance(chunk, int) and chunk >= 1):
-            raise ValueError(f"chunk: expected a positive integer, got {chunk!r}")
+            raise ValueError(f"chunk: expected a positive integer, got {plain(chunk)}")
         if self._simd is not None:
             out = np.empty((n, self.measurement_times_s.size, 3))
             for a in range(0, n, chunk):

@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from inference.dynamics.codegen import compile_source
+from oed.results import plain
 
 __all__ = ["simd_source", "SimdPropagator"]
 
@@ -80,7 +81,7 @@ def simd_source(step: ca.Function, width: int = 4) -> str:
             ``sqrt``, ``sin``, ``cos`` and ``casadi_sq``.
     """
     if width not in (2, 4, 8):
-        raise ValueError(f"width: expected 2, 4 or 8 members per vector, got {width!r}")
+        raise ValueError(f"width: expected 2, 4 or 8 members per vector, got {plain(width)}")
     if step.n_in() != 7 or step.n_out() != 1 or step.size1_out(0) != 6:
         raise ValueError(f"step: expected the 7-input step signature of rk_step_function, got {step}")
     with tempfile.TemporaryDirectory() as d:

@@ -54,6 +54,7 @@ from inference.dynamics.forces import (
     frame_factors,
 )
 from inference.dynamics.gravity import MAX_DEGREE, _check_degree
+from oed.results import plain
 
 __all__ = ["GRAVITY_MODES", "METHODS", "AUX_SIZE", "effect_layout", "rk_step_function"]
 
@@ -173,7 +174,7 @@ def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str
     if gravity_mode not in GRAVITY_MODES:
         raise ValueError(f"gravity_mode: expected one of {', '.join(GRAVITY_MODES)}, got {gravity_mode!r}")
     if isinstance(n_segments, bool) or not isinstance(n_segments, int) or n_segments < 1:
-        raise ValueError(f"n_segments: expected a positive integer, got {n_segments!r}")
+        raise ValueError(f"n_segments: expected a positive integer, got {plain(n_segments)}")
     M = degree
     if effects:
         M = min(MAX_DEGREE, degree + 10) if harmonics_degree is None else _check_degree(harmonics_degree,

@@ -24,6 +24,8 @@ import numpy as np
 import scipy.linalg
 import scipy.stats
 
+from oed.results import plain
+
 __all__ = [
     "chi2_interval",
     "QUANTILE_LEVELS",
@@ -134,7 +136,7 @@ def kalman_gain(Psi, Lam, *, noise_sigma_m: float | None = None, predicted=None,
         return Kt.T
     if method == "svd":
         if noise_sigma_m is None or not noise_sigma_m > 0:
-            raise ValueError(f"noise_sigma_m: method='svd' needs a positive noise sigma in m, got {noise_sigma_m!r}")
+            raise ValueError(f"noise_sigma_m: method='svd' needs a positive noise sigma in m, got {plain(noise_sigma_m)}")
         F = Lam if predicted is None else _as_ensemble(predicted, "predicted")
         if F.shape != Lam.shape:
             raise ValueError(f"predicted: expected shape {Lam.shape} like Lam, got {F.shape}")
@@ -159,7 +161,7 @@ def perturb(predicted, noise_sigma_m: float, rng: np.random.Generator) -> np.nda
     """
     F = np.asarray(predicted, dtype=float)
     if not noise_sigma_m > 0:
-        raise ValueError(f"noise_sigma_m: expected a positive sigma in m, got {noise_sigma_m!r}")
+        raise ValueError(f"noise_sigma_m: expected a positive sigma in m, got {plain(noise_sigma_m)}")
     return F + rng.normal(0.0, float(noise_sigma_m), size=F.shape)
 
 
@@ -266,7 +268,7 @@ def nis(Lam, observed, *, confidence: float = 0.95) -> NISResult:
     if obs.size != d:
         raise ValueError(f"observed: expected {d} values to match Lam's columns, got {obs.size}")
     if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence: expected a probability in (0, 1), got {confidence!r}")
+        raise ValueError(f"confidence: expected a probability in (0, 1), got {plain(confidence)}")
     B = _anomalies(Lam)
     r = obs - Lam.mean(axis=0)
     S = B.T @ B
@@ -303,9 +305,9 @@ def chi2_interval(dof: int, alpha: float = 0.05) -> tuple[float, float]:
         [3.25, 20.48]
     """
     if not (dof >= 1):
-        raise ValueError(f"dof: expected at least 1 degree of freedom, got {dof!r}")
+        raise ValueError(f"dof: expected at least 1 degree of freedom, got {plain(dof)}")
     if not (0.0 < alpha < 1.0):
-        raise ValueError(f"alpha: expected a probability in (0, 1), got {alpha!r}")
+        raise ValueError(f"alpha: expected a probability in (0, 1), got {plain(alpha)}")
     lo, hi = scipy.stats.chi2.ppf([alpha / 2.0, 1.0 - alpha / 2.0], dof)
     return float(lo), float(hi)
 

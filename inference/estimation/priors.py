@@ -41,6 +41,7 @@ from scipy.integrate import solve_ivp
 
 from oed.constants import GM_EARTH_M3_S2, R_EARTH_M
 from oed.parameters import is_thrust, parameter_group
+from oed.results import plain
 from oed.scenario import Scenario
 
 __all__ = [
@@ -140,7 +141,7 @@ def two_point_velocity(r1_m, r2_m, dt_s: float, *, tol_m: float = 1e-6, max_iter
     r1 = np.asarray(r1_m, dtype=float).reshape(3)
     r2 = np.asarray(r2_m, dtype=float).reshape(3)
     if not dt_s > 0:
-        raise ValueError(f"dt_s: the two measurements must be in time order, got a spacing of {dt_s!r} s")
+        raise ValueError(f"dt_s: the two measurements must be in time order, got a spacing of {plain(dt_s)} s")
     h = np.cross(r1, r2)
     r1n = np.linalg.norm(r1)
     if np.linalg.norm(h) < 0.05 * r1n * np.linalg.norm(r2):
@@ -202,10 +203,10 @@ class PriorSpec:
                 raise ValueError(f"prior of {n}: kind must be one of {_SPEC_KINDS}, got {k!r}")
             if k == "fixed":
                 if s != 0:
-                    raise ValueError(f"prior of {n}: a fixed parameter has zero spread, got {s!r}")
+                    raise ValueError(f"prior of {n}: a fixed parameter has zero spread, got {plain(s)}")
                 continue
             if not (np.isfinite(s) and s > 0):
-                raise ValueError(f"prior of {n}: spread must be positive and finite, got {s!r}")
+                raise ValueError(f"prior of {n}: spread must be positive and finite, got {plain(s)}")
 
     @property
     def sigma(self) -> np.ndarray:
@@ -229,7 +230,7 @@ class PriorSpec:
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``(n, p)`` independent draws (vectorised; one normal and one uniform block)."""
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"ensemble size: expected a positive integer, got {n!r}")
+            raise ValueError(f"ensemble size: expected a positive integer, got {plain(n)}")
         p = len(self.names)
         uni = np.array([k == "uniform" for k in self.kinds])
         z = rng.standard_normal((n, p))
@@ -292,9 +293,9 @@ def prior_spec(scenario: Scenario, times_s, positions_m, *, names: list[str] | N
     drag_kind = _kind(s, "drag_prior")
     thr_kind = _kind(s, "thrust_prior")
     if not s.position_sigma_m > 0:
-        raise ValueError(f"inference.position_sigma_m: expected a positive sigma, got {s.position_sigma_m!r}")
+        raise ValueError(f"inference.position_sigma_m: expected a positive sigma, got {plain(s.position_sigma_m)}")
     if not s.velocity_width_m_s > 0:
-        raise ValueError(f"inference.velocity_width_m_s: expected a positive width, got {s.velocity_width_m_s!r}")
+        raise ValueError(f"inference.velocity_width_m_s: expected a positive width, got {plain(s.velocity_width_m_s)}")
     pos_spread = s.position_sigma_m * (math.sqrt(3.0) if pos_kind == "uniform" else 1.0)
     vel_spread = s.velocity_width_m_s / 2.0 * (1.0 if vel_kind == "uniform" else 1.0 / math.sqrt(3.0))
     dlo, dhi = _range(s, "drag_range_um_s2")
@@ -324,7 +325,7 @@ def prior_spec(scenario: Scenario, times_s, positions_m, *, names: list[str] | N
             center.append(0.5 * (tlo + thi))
             spread.append(0.5 * (thi - tlo) * (1.0 if thr_kind == "uniform" else 1.0 / math.sqrt(3.0)))
         else:
-            raise ValueError(f"parameter {n!r}: no prior is defined for it (known: x0..vz0, drag, a1..aK)")
+            raise ValueError(f"parameter {plain(n)}: no prior is defined for it (known: x0..vz0, drag, a1..aK)")
     return PriorSpec(names, kinds, center, spread)
 
 
@@ -344,7 +345,7 @@ def sample_prior(scenario: Scenario, times_s, positions_m, n: int, rng: np.rando
         rng = scenario.inference.seed
     if not isinstance(rng, np.random.Generator):
         if isinstance(rng, bool) or not isinstance(rng, (int, np.integer)) or rng < 0:
-            raise ValueError(f"seed: expected a non-negative integer, got {rng!r}")
+            raise ValueError(f"seed: expected a non-negative integer, got {plain(rng)}")
         rng = np.random.default_rng(int(rng))
     return prior_spec(scenario, times_s, positions_m, names=names).sample(n, rng)
 

@@ -34,6 +34,7 @@ from inference.workflows.diagnose_screening import screen
 from inference.workflows.diagnose_statistics import gap_statistics
 from oed.measurements import check_times
 from oed.parameters import thrust_name
+from oed.results import plain
 
 __all__ = ["DiagnosisSettings", "Diagnosis", "diagnose"]
 
@@ -78,7 +79,7 @@ class DiagnosisSettings:
         for key in ("max_steps", "max_confirm", "max_iter"):
             v = getattr(self, key)
             if not (isinstance(v, (int, np.integer)) and v >= (0 if key == "max_steps" else 1)):
-                raise ValueError(f"{key}: expected an integer >= {0 if key == 'max_steps' else 1}, got {v!r}")
+                raise ValueError(f"{key}: expected an integer >= {0 if key == 'max_steps' else 1}, got {plain(v)}")
         if self.candidates is not None:
             self.candidates = check_effect_names(self.candidates)
 

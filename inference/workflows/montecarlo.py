@@ -42,7 +42,7 @@ def draw_samples(n: int, variant: str, seed: int = 0, duration_h=(2.0, 16.0), th
     if variant not in VARIANTS:
         raise ValueError(f"variant: expected one of {', '.join(VARIANTS)}, got {variant!r}")
     if not (isinstance(n, int) and n >= 1):
-        raise ValueError(f"samples: expected a positive integer, got {n!r}")
+        raise ValueError(f"samples: expected a positive integer, got {plain(n)}")
     for key, (lo, hi), low in (("duration_h", duration_h, 0.0), ("thrust_um_s2", thrust_um_s2, None)):
         if not (lo <= hi and (low is None or lo > low)):
             raise ValueError(f"{key}: expected a range low <= high" + (f" with low > {low:g}" if low is not None else "")

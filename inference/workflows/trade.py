@@ -28,7 +28,7 @@ import numpy as np
 
 from inference.workflows.figures import pyplot, save_figure
 from oed.parameters import parameter_group
-from oed.results import output_dir, write_csv, write_json
+from oed.results import output_dir, plain, write_csv, write_json
 from oed.scenario import DESIGN_MODELS, Scenario, ScenarioError, load_scenario, scenario_from_dict
 
 __all__ = ["parse_vary", "vary_scenario", "trade", "fit_power_law"]
@@ -168,12 +168,11 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
     if model not in DESIGN_MODELS:
         raise ValueError(f"model: expected one of {', '.join(DESIGN_MODELS)}, got {model!r}")
     if infer:
-        from inference.estimation.methods import METHODS
+        from inference.estimation.methods import method_name
 
-        if method not in METHODS:
-            raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        method = method_name(method)
         if not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
-            raise ValueError(f"ensemble_size: expected an integer >= 2, got {ensemble_size!r}")
+            raise ValueError(f"ensemble_size: expected an integer >= 2, got {plain(ensemble_size)}")
     sc = load_scenario(scenario)
     key, values = parse_vary(vary)
     scenarios = [vary_scenario(sc, key, v) for v in values]  # every point validated before any solve

@@ -28,6 +28,7 @@ import casadi as ca
 import numpy as np
 
 from oed.parameters import is_thrust, parameter_group
+from oed.results import plain
 from oed.scenario import CRITERIA, ScenarioError
 
 __all__ = [
@@ -58,7 +59,7 @@ def prior_information(names: list[str], position_sigma_m=None, velocity_sigma_m_
         else:
             s = acceleration_sigma_um_s2
         if s is not None and not s > 0:
-            raise ScenarioError(f"prior sigma for {p}: expected a positive number, got {s!r}")
+            raise ScenarioError(f"prior sigma for {p}: expected a positive number, got {plain(s)}")
         diag.append(0.0 if s is None else 1.0 / s**2)
     return np.diag(diag)
 

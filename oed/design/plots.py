@@ -81,7 +81,7 @@ def plot_information_gain(path, t_s, gain, tau_s, segments_s, criterion: str, pa
     what = f"{criterion}({', '.join(parameters)})" if parameters else criterion
     ax.set_ylabel(f"decrease of {what}\nper measurement [{unit}]", fontsize=9)
     ax.set_yscale("log")
-    ax.set_title(("" if not title else f"{title}: ") + f"where one more measurement lowers {what} most "
+    ax.set_title(("" if not title else f"{title}: ") + f"where one more measurement lowers {what} most\n"
                  "(at an optimum the measurements sit on the peaks)", fontsize=9)
     ax.legend(fontsize=8)
     return _save(fig, path)
