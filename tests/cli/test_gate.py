@@ -160,6 +160,26 @@ def test_infer_headline_gives_thrust_in_mN_with_sigma_and_the_prior(arc_files, t
     assert doc["prior"]["same_as_design"] is True and doc["ensemble_size"] is None
 
 
+def test_diagnose_headline_and_verify_headline(arc_files, tmp_path, capsys, make_scenario):
+    from inference.workflows.headline import verify_headline
+
+    sc, _, toml, csv, _ = arc_files
+    rc, out, _ = _run(capsys, ["diagnose", toml, csv, "--max-steps", "0", "--out", tmp_path / "o"])
+    doc = json.loads((tmp_path / "o" / "diagnosis.json").read_text())
+    a, sa = doc["final_parameters"]["a1"]["value"], doc["final_parameters"]["a1"]["sigma"]
+    got = re.search(r"thrust a1 = ([0-9.]+) \+/- ([0-9.]+) um/s\^2 = ([0-9.]+) \+/- ([0-9.]+) mN", out)
+    assert rc == 0 and got and float(got.group(3)) == pytest.approx(sc.spacecraft.mass_kg * a * 1e-3, rel=1e-3)
+    assert float(got.group(2)) == pytest.approx(sa, rel=5e-3) and "verdict: " in out
+    # verify / demo: one headline per schedule from the verify result
+    res = {"rows": {"a1": {"mean_numerical_uniform": 24.7, "sigma_numerical_uniform": 0.155,
+                           "mean_numerical_optimized": 24.8, "sigma_numerical_optimized": 0.123}},
+           "verdict": {"uniform": {"level": "consistent", "message": "NIS 81 inside"},
+                       "optimized": {"level": "FAILED", "message": "NIS far above"}}, "prior": "[prior]"}
+    lines = verify_headline(make_scenario("single-segment"), res)
+    assert "thrust a1 = 24.700 +/- 0.155 um/s^2 = 0.098800 +/- 0.000620 mN (m = 4 kg)" in lines[1]
+    assert lines[4] == "inferred, optimised schedule:" and lines[5] == "  FAILED: NIS far above"
+
+
 def test_truth_line_only_from_a_truth_file(monkeypatch):
     from inference.workflows import plots
 
