@@ -120,7 +120,7 @@ def chi2_verdict(value: float, dof: int, *, statistic: str = "chi^2", alpha: flo
         raise ValueError(f"value: expected a finite non-negative chi-square statistic, got {x:g}")
     below = x < scipy.stats.chi2.median(dof)
     p = float(scipy.stats.chi2.cdf(x, dof) if below else scipy.stats.chi2.sf(x, dof))
-    band = f"95 % band" if abs(alpha - 0.05) < 1e-12 else f"{100 * (1 - alpha):g} % band"
+    band = "95 % band" if abs(alpha - 0.05) < 1e-12 else f"{100 * (1 - alpha):g} % band"
     band = f"{band} [{lo:.4g}, {hi:.4g}] (d = {dof}"
     if lo <= x <= hi:
         return Verdict("consistent", None, statistic, x, int(dof), lo, hi, p,
