@@ -26,20 +26,18 @@ from __future__ import annotations
 import numpy as np
 
 from inference.information.model import FullInformationModel
-from oed.scenario import InferenceSettings, ScenarioError
+from oed.scenario import GP_KEYS, InferenceSettings, ScenarioError
 
 __all__ = ["FullDesignModel", "full_model", "kernel_note", "superset_bound"]
 
 SEPARABLE = 0.5
 """A parameter whose posterior sigma exceeds half its prior sigma is not separated by the data."""
 
-_GP_KEYS = ("gp_scale_um_s2", "gp_length_s", "gp_kernel", "gp_floor_um_s2", "gp_bands")
-
 
 def kernel_note(scenario) -> dict:
     """Which modelling-error kernel the full model uses, with a message for defaults."""
     s, d = scenario.inference, InferenceSettings()
-    default = all(getattr(s, k) == getattr(d, k) for k in _GP_KEYS)
+    default = all(getattr(s, k) == getattr(d, k) for k in GP_KEYS)
     out = {"source": "seed 000 Table 3 (default)" if default else "scenario [inference]",
            "gp_kernel": list(s.gp_kernel), "gp_scale_um_s2": list(s.gp_scale_um_s2),
            "gp_length_s": list(s.gp_length_s), "bands": len(s.gp_bands), "process_noise": bool(s.process_noise)}
@@ -47,7 +45,7 @@ def kernel_note(scenario) -> dict:
         out["message"] = "inference.process_noise is off: the full model has no modelling error (white GPS noise only)"
     elif default:
         out["message"] = ("no calibrated kernel in the scenario: using seed 000's Table 3 kernel; "
-                          "run `thrust-oed calibrate SCENARIO --error full` and design on scenario_calibrated.toml")
+                          "set [inference] kernel = \"auto\" to calibrate one on the scenario's orbit")
     return out
 
 

@@ -321,7 +321,14 @@ def scenario_kernels(scenario) -> tuple:
 
     Returns:
         ``(AxisKernel, AxisKernel, AxisKernel)`` (radial, along-track, cross-track).
+
+    Raises:
+        ValueError: ``inference.kernel = "auto"`` not resolved yet (the kernel is calibrated
+            by :func:`inference.workflows.auto_kernel.resolve_kernel`).
     """
     s = scenario.inference
+    if s.kernel == "auto":
+        raise ValueError(f"scenario '{scenario.name}': inference.kernel = 'auto' is not resolved; calibrate it with "
+                         "inference.workflows.auto_kernel.resolve_kernel(scenario) first")
     return axis_kernels(s.gp_scale_um_s2, s.gp_length_s, s.gp_kernel, s.gp_floor_um_s2,
                         s.gp_bands_hz(scenario.orbit))

@@ -37,7 +37,9 @@ SHARED_MODEL_KEYS = ("maneuver.duration_h", "measurements.interval_min", "measur
 """Sweeps whose points differ only in the times, the segment layout and the GPS noise: with
 ``model="full"`` one full model (of the longest arc) serves them all.  For the duration the
 shorter arcs are linearised about the longest arc's nominal trajectory (its thrust lasts
-longer), a second-order difference (2e-6 relative on sigma(a1), 2 h against 4 h)."""
+longer), a second-order difference (2e-6 relative on sigma(a1), 2 h against 4 h).  With
+``kernel = "auto"`` every point's kernel is calibrated for its own orbit and arc
+(:func:`inference.workflows.auto_kernel.resolve_kernel`), so a duration sweep shares no model."""
 
 _KINDS = ("sigma_uniform", "sigma_optimized", "sigma_full", "sigma_inferred")
 """The sigma kinds of a point: analytic uniform / optimised, full model, inferred."""
@@ -178,9 +180,14 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
     key, values = parse_vary(vary)
     scenarios = [vary_scenario(sc, key, v) for v in values]  # every point validated before any solve
     names = _reported_parameters(scenarios, parameters, infer)
-    points, timings, kernel = [], {"sigma_uniform": 0.0}, None
+    points, timings, kernel, kernels = [], {"sigma_uniform": 0.0}, None, None
+    if model == "full" or infer:  # each point's own kernel (kernel = "auto": calibrated on its orbit and arc)
+        from inference.workflows.auto_kernel import resolve_kernel
+
+        resolved = [resolve_kernel(s, progress=progress) for s in scenarios]
+        scenarios, kernels = [s for s, _ in resolved], [r for _, r in resolved]
     shared = None
-    if model == "full" and key in SHARED_MODEL_KEYS:
+    if model == "full" and key in SHARED_MODEL_KEYS and len({r.get("hash") for r in kernels}) == 1:
         from inference.information.design import full_model
 
         t1 = time.perf_counter()  # one model of the longest arc serves every point
@@ -226,6 +233,8 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
               "timings_s": timings, "wall_time_s": time.perf_counter() - t0}
     if kernel is not None:
         result["kernel"] = kernel
+    if kernels is not None:
+        result["kernels"] = kernels
     if out is not None:
         d = output_dir(out)
         write_json(d / "trade.json", result)

@@ -20,10 +20,13 @@ def _schedule(args) -> int:
     model = None
     if kind == "full":
         from inference.information.design import full_model
+        from oed.cli.handlers import resolved_scenario
 
+        sc, record = resolved_scenario(sc)
         print(f"building the full-dynamics model of {sc.name} (variational equations, GP covariance) ...",
               file=sys.stderr)
         model = full_model(sc)
+        model.kernel["resolved"] = record
         note = model.kernel.get("message")
         if note:
             print(f"note: {note}", file=sys.stderr)

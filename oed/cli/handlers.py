@@ -10,6 +10,7 @@ from inference.estimation.methods import infer
 from inference.noise.calibration import SEED000_TABLE3
 from inference.truth.io import load_times_file, write_truth_outputs
 from inference.truth.simulate import simulate_truth
+from inference.workflows.auto_kernel import describe_kernel, resolve_kernel
 from inference.workflows.calibrate import calibrate_gp, write_calibration_outputs
 from inference.workflows.demo import demo
 from inference.workflows.diagnose import DiagnosisSettings, diagnose
@@ -19,6 +20,15 @@ from oed.cli.options import at_least, existing_file, int_list, json_file, positi
 from oed.parameters import model_parameters, parameter_group, thrust_name
 from oed.results import output_dir
 from oed.scenario import load_scenario
+
+
+def resolved_scenario(spec):
+    """The scenario ``spec`` with its modelling-error kernel resolved (``kernel = "auto"``:
+    calibrated on its orbit or read from the cache, :func:`resolve_kernel`), and the record
+    of which kernel it is; the kernel line is printed on stderr."""
+    scenario, record = resolve_kernel(load_scenario(spec), progress=True)
+    print(describe_kernel(record), file=sys.stderr)
+    return scenario, record
 
 
 def run_calibrate(args) -> int:
@@ -89,7 +99,7 @@ def run_diagnose(args) -> int:
     existing_file(args.measurements, "MEASUREMENTS")
     positive(args.step, "--step")
     settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps)  # checks alpha, max_steps
-    scenario = load_scenario(args.scenario)
+    scenario, _ = resolved_scenario(args.scenario)
     meas = read_measurements(args.measurements, scenario)
     out = output_dir(args.out)
     true = scenario.maneuver.true_acceleration_um_s2 if getattr(args, "truth_thrust", False) else None
@@ -109,18 +119,19 @@ def run_infer(args) -> int:
     from inference.workflows.plots import write_figures
     from oed.measurements import read_measurements
 
-    scenario = load_scenario(args.scenario)
     if args.ensemble is not None and args.ensemble < 2:
         raise ValueError(f"--ensemble: an ensemble needs at least 2 members, got {args.ensemble}")
     if args.iterations < 1:
         raise ValueError(f"--iterations: expected at least 1, got {args.iterations}")
     if args.seed is not None and args.seed < 0:
         raise ValueError(f"--seed: expected a non-negative integer, got {args.seed}")
+    scenario, kernel = resolved_scenario(args.scenario)
     out = output_dir(args.out)
     meas = read_measurements(args.measurements, scenario)
     post = infer(scenario, meas, ensemble_size=args.ensemble, seed=args.seed, method=args.method,
                  progress=not args.no_progress, degree=args.degree, step_s=args.step,
                  chunk_size=args.chunk, iterations=args.iterations)
+    post.extra["kernel"] = kernel
     files = post.write(out)
     truth = _truth_values(args, scenario)
     files.update(write_figures(post, out, truth=truth, sigma_m=scenario.measurements.sigma_m,
@@ -175,7 +186,8 @@ def run_montecarlo(args) -> int:
     sched = json_file(args.schedule, "--schedule") if args.schedule else None
     if sched is not None and not isinstance(sched, dict):
         raise ValueError(f"--schedule: {args.schedule} is not a result.json of `thrust-oed schedule`")
-    res = montecarlo(args.scenario, variant=args.variant, samples=args.samples, out=args.out,
+    scenario, _ = resolved_scenario(args.scenario)
+    res = montecarlo(scenario, variant=args.variant, samples=args.samples, out=args.out,
                      ensemble_size=args.ensemble, seed=args.seed, executor=args.executor, workers=args.workers,
                      method=args.method, schedule=sched)
     s = res["summary"]
@@ -251,7 +263,7 @@ def _verify_full(args, sched) -> int:
         raise ValueError(f"--ensemble-draws: expected at most --draws ({draws}), got {ens}")
     executor = args.executor or "serial"
     parse_executor(executor)
-    scenario = load_scenario(args.scenario)
+    scenario, _ = resolved_scenario(args.scenario)
     if sched is not None:
         try:
             schedule_layout(scenario, sched)

@@ -16,6 +16,8 @@ from oed.scenario.load import BUILTIN_SCENARIOS, builtin_toml, load_scenario
 from oed.scenario.model import (
     CRITERIA,
     DESIGN_MODELS,
+    GP_KEYS,
+    KERNEL_MODES,
     OPTIMIZE,
     Design,
     InferenceSettings,
@@ -34,6 +36,8 @@ __all__ = [
     "ScenarioError",
     "CRITERIA",
     "DESIGN_MODELS",
+    "GP_KEYS",
+    "KERNEL_MODES",
     "OPTIMIZE",
     "Orbit",
     "Spacecraft",

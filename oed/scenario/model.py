@@ -181,6 +181,9 @@ class Prior:
 CRITERIA = ("A", "D", "variance")
 OPTIMIZE = ("measurements", "segments", "both")
 DESIGN_MODELS = ("cw", "full")
+KERNEL_MODES = ("explicit", "auto")
+GP_KEYS = ("gp_scale_um_s2", "gp_length_s", "gp_kernel", "gp_floor_um_s2", "gp_bands")
+"""The ``[inference]`` keys of the modelling-error kernel (written by ``thrust-oed calibrate``)."""
 
 
 @dataclass(frozen=True)
@@ -216,10 +219,16 @@ class InferenceSettings:
     ``position_sigma_m``), uniform initial velocity of width ``velocity_width_m_s`` about a
     two-point fit, uniform drag in ``drag_range_um_s2`` and thrust in ``thrust_range_um_s2``;
     Gaussian-process modelling error with seed 000 Table 3's kernels (scale in um/s^2,
-    length in s, radial / along-track / cross-track)."""
+    length in s, radial / along-track / cross-track).
+
+    ``kernel``: ``"explicit"`` (the ``gp_*`` keys as given, seed 000 Table 3 where absent)
+    or ``"auto"`` (no ``gp_*`` keys: the kernel is calibrated on the scenario's own orbit
+    and epoch, as by ``thrust-oed calibrate SCENARIO --error full``, and cached; resolved by
+    :func:`inference.workflows.auto_kernel.resolve_kernel` before any command uses it)."""
 
     ensemble_size: int = 2500
     seed: int = 0
+    kernel: str = "explicit"
     gravity_degree: int = 30
     step_s: float = 60.0
     position_sigma_m: float = 10.0 / 3.0

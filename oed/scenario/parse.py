@@ -23,6 +23,8 @@ from oed.parameters import design_parameters
 from oed.scenario.model import (
     CRITERIA,
     DESIGN_MODELS,
+    GP_KEYS,
+    KERNEL_MODES,
     OPTIMIZE,
     Design,
     InferenceSettings,
@@ -349,6 +351,12 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if len(inference.gp_kernel) != 3 or any(k not in ("eq", "deq") for k in inference.gp_kernel):
         raise ScenarioError(f"inference.gp_kernel: expected three of 'eq', 'deq' (radial, along-track, "
                             f"cross-track), got {list(inference.gp_kernel)}")
+    if inference.kernel not in KERNEL_MODES:
+        raise ScenarioError(f"inference.kernel: expected one of {', '.join(KERNEL_MODES)}, got {inference.kernel!r}")
+    given = [k for k in GP_KEYS if k in inf_table or (k == "gp_bands" and bands)]
+    if inference.kernel == "auto" and given:
+        raise ScenarioError(f"inference.kernel = 'auto' calibrates the modelling-error kernel on the scenario's orbit; "
+                            f"remove {', '.join(given)} or set kernel = 'explicit'")
     truth = _parse_simple(get_table(data, "truth", required=False), TruthSettings, "truth")
     for body in truth.third_body:
         if body not in ("sun", "moon"):

@@ -1,0 +1,217 @@
+"""``[inference] kernel = "auto"``: the modelling-error kernel calibrated on the scenario's own
+orbit and epoch, cached on disk.
+
+A scenario with ``kernel = "auto"`` sets no ``gp_*`` key.  :func:`resolve_kernel` runs
+:func:`inference.workflows.calibrate.calibrate_gp` with ``error="full"`` and the defaults of
+``thrust-oed calibrate SCENARIO --error full`` (the whole truth-minus-model error along the
+orbit over the maneuver's arc, short derivative-of-EQ kernels plus bands at 0-3 cycles per
+revolution; seed 000 Eq. 10 and Sections 5-6) and returns the scenario with the fitted
+``[inference]`` keys, ``kernel = "explicit"``.  Every command that uses the kernel (``infer``,
+``verify --model full``, ``montecarlo``, ``diagnose``, ``schedule --model full``, ``trade
+--model full`` / ``--infer``) goes through this one function; the layers below refuse an
+unresolved ``"auto"`` (:func:`inference.noise.kernels.scenario_kernels`).
+
+**Cache.**  ``$THRUST_OED_KERNEL_CACHE`` if set, else ``~/.cache/thrust-oed/kernels``; one
+file ``<hash>.toml`` per calibration (its ``[inference]`` table and a ``[calibration]``
+record of the inputs).  The hash (:func:`kernel_hash`) covers everything the calibration
+reads: the orbit and epoch, the spacecraft, the ``[truth]`` force model and space weather
+(not its noise and seed), the model settings of ``[inference]`` (gravity degree and any
+other model option; not the estimator's ensemble, priors, step or seed), the arc length,
+the calibration's own settings and :func:`calibration_code_version` (the source of the
+modules the calibration runs, and brahe's version).  Change any of them and the kernel is
+recalibrated (~8 s for the 16 h seed 000 arc); otherwise it is read back in milliseconds.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import inspect
+import json
+import os
+import sys
+import time
+import tomllib
+from functools import lru_cache
+from pathlib import Path
+
+from inference.workflows.calibrate import calibrate_gp
+from oed.results import to_jsonable
+from oed.scenario import GP_KEYS, Scenario, scenario_from_dict
+
+__all__ = ["CACHE_ENV", "AUTO_CALIBRATION", "kernel_cache_dir", "calibration_code_version", "kernel_inputs",
+           "kernel_hash", "apply_kernel", "resolve_kernel", "describe_kernel"]
+
+CACHE_ENV = "THRUST_OED_KERNEL_CACHE"
+AUTO_CALIBRATION = {"error": "full"}
+"""The options of :func:`calibrate_gp` that ``kernel = "auto"`` sets (the rest are its defaults,
+those of ``thrust-oed calibrate SCENARIO --error full``)."""
+
+_CODE_MODULES = ("inference.workflows.calibrate", "inference.noise.calibration", "inference.noise.kernels",
+                 "inference.truth.model_error", "inference.truth.forces", "oed.frames", "oed.constants")
+_ESTIMATOR_ONLY = ("ensemble_size", "seed", "step_s", "position_sigma_m", "velocity_width_m_s", "drag_range_um_s2",
+                   "thrust_range_um_s2", "process_noise", "position_prior", "velocity_prior", "drag_prior",
+                   "thrust_prior", "chunk_size", "kernel")
+"""``[inference]`` settings the calibration never reads (every other one enters the hash)."""
+_TRUTH_NOT_READ = ("noise_sigma_m", "seed")
+
+
+def kernel_cache_dir() -> Path:
+    """The kernel cache folder (created): ``$THRUST_OED_KERNEL_CACHE`` or ``~/.cache/thrust-oed/kernels``."""
+    env = os.environ.get(CACHE_ENV)
+    path = Path(env).expanduser() if env else Path.home() / ".cache" / "thrust-oed" / "kernels"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+@lru_cache(maxsize=1)
+def calibration_code_version() -> str:
+    """SHA-256 (16 hex digits) of the source of the modules the calibration runs and of
+    brahe's version: an edit of the model-error series, the fit or the truth's forces
+    invalidates every cached kernel."""
+    import importlib
+
+    import brahe
+
+    h = hashlib.sha256(f"brahe {brahe.__version__}".encode())
+    for name in _CODE_MODULES:
+        h.update(Path(importlib.import_module(name).__file__).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _calibration_settings(scenario: Scenario) -> dict:
+    """:func:`calibrate_gp`'s keyword arguments under ``kernel = "auto"`` (its defaults with
+    :data:`AUTO_CALIBRATION`; degree and arc from the scenario)."""
+    skip = {"scenario", "progress"}
+    out = {k: p.default for k, p in inspect.signature(calibrate_gp).parameters.items() if k not in skip}
+    out.update(AUTO_CALIBRATION)
+    out["degree"] = scenario.inference.gravity_degree if out["degree"] is None else out["degree"]
+    out["hours"] = scenario.maneuver.duration_h if out["hours"] is None else out["hours"]
+    return out
+
+
+def kernel_inputs(scenario: Scenario) -> dict:
+    """Everything the auto calibration of ``scenario`` depends on (the input of :func:`kernel_hash`).
+
+    Returns:
+        dict of plain values: ``orbit`` (epoch, elements), ``spacecraft``, ``truth`` (force
+        model and space weather), ``model`` (``[inference]`` model settings), ``calibration``
+        (the options of :func:`calibrate_gp`, arc length included) and ``code``.
+    """
+    o = scenario.orbit
+    inference = {k: v for k, v in dataclasses.asdict(scenario.inference).items()
+                 if k not in _ESTIMATOR_ONLY and k not in GP_KEYS}
+    truth = {k: v for k, v in dataclasses.asdict(scenario.truth).items() if k not in _TRUTH_NOT_READ}
+    orbit = {"epoch": o.epoch.isoformat(), "elements": o.keplerian().tolist()}
+    d = {"orbit": orbit, "spacecraft": dataclasses.asdict(scenario.spacecraft), "truth": truth, "model": inference,
+         "calibration": _calibration_settings(scenario), "code": calibration_code_version()}
+    return _drop_none(to_jsonable(d))
+
+
+def _drop_none(d):
+    if isinstance(d, dict):
+        return {k: _drop_none(v) for k, v in d.items() if v is not None}
+    return d
+
+
+def kernel_hash(scenario: Scenario) -> str:
+    """SHA-256 (16 hex digits) of :func:`kernel_inputs`: the cache key."""
+    return hashlib.sha256(json.dumps(kernel_inputs(scenario), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def apply_kernel(scenario: Scenario, settings: dict) -> Scenario:
+    """``scenario`` with the ``[inference]`` keys ``settings`` (a calibration's
+    :meth:`~inference.noise.calibration.CalibrationResult.inference_settings`) and
+    ``kernel = "explicit"``, validated by the scenario parser.
+
+    Args:
+        scenario: the scenario (any ``kernel``).
+        settings: ``gp_*`` keys (and ``gravity_degree``) in their TOML form.
+
+    Returns:
+        The scenario with the concrete kernel (its TOML document updated too).
+    """
+    raw = copy.deepcopy(scenario.raw)
+    inf = {k: v for k, v in raw.get("inference", {}).items() if k != "kernel"}
+    inf.update(copy.deepcopy(settings))
+    raw["inference"] = inf
+    parsed = scenario_from_dict(raw, source=scenario.source)
+    return scenario.replace(inference=parsed.inference, raw=parsed.raw)
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def _read_cached(path: Path, key: str) -> dict | None:
+    """The cached ``{"inference": ..., "calibration": ...}`` of ``key``, or ``None`` (missing,
+    unreadable or another key's: then it is recomputed)."""
+    try:
+        doc = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return None
+    if doc.get("calibration", {}).get("hash") != key or "inference" not in doc:
+        return None
+    return doc
+
+
+def resolve_kernel(scenario: Scenario, *, progress: bool = False, cache_dir: str | Path | None = None
+                   ) -> tuple[Scenario, dict]:
+    """The scenario with a concrete modelling-error kernel, and which kernel it is.
+
+    ``kernel = "explicit"``: returned unchanged.  ``kernel = "auto"``: the kernel of
+    :func:`calibrate_gp` (``error="full"``) on the scenario's orbit, epoch and arc, read from
+    the cache when :func:`kernel_hash` matches, else calibrated and cached.
+
+    Args:
+        scenario: the scenario.
+        progress: announce a calibration on stderr and show its progress bar.
+        cache_dir: the cache folder (default :func:`kernel_cache_dir`).
+
+    Returns:
+        ``(scenario, record)``; ``record`` is ``{"kernel": "explicit", "source": ...}`` or
+        ``{"kernel": "auto", "hash", "cached" (bool), "path", "calibration_s" (the wall time of the
+        calibration, s), "inference" (the keys set)}``, for ``posterior.json`` and the terminal.
+    """
+    if scenario.inference.kernel != "auto":
+        from inference.information.design import kernel_note
+
+        return scenario, {"kernel": "explicit", "source": kernel_note(scenario)["source"]}
+    key = kernel_hash(scenario)
+    root = Path(cache_dir) if cache_dir is not None else kernel_cache_dir()
+    root.mkdir(parents=True, exist_ok=True)
+    path = root / f"{key}.toml"
+    doc = _read_cached(path, key)
+    cached = doc is not None
+    if not cached:
+        import tomli_w
+
+        settings = _calibration_settings(scenario)
+        if progress:
+            print(f"kernel = 'auto': calibrating the modelling-error kernel on the orbit of '{scenario.name}' "
+                  f"({settings['hours']:g} h of brahe model error at {settings['step_s']:g} s; cached as {path})",
+                  file=sys.stderr)
+        t0 = time.perf_counter()
+        cal = calibrate_gp(scenario, progress=progress, **settings)
+        doc = {"inference": cal.inference_settings(),
+               "calibration": {"hash": key, "scenario": scenario.name, "calibration_s": time.perf_counter() - t0,
+                               "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                               "inputs": kernel_inputs(scenario)}}
+        _write_atomic(path, tomli_w.dumps(doc))
+    record = {"kernel": "auto", "hash": key, "cached": cached, "path": str(path),
+              "calibration_s": float(doc["calibration"]["calibration_s"]), "inference": doc["inference"]}
+    return apply_kernel(scenario, doc["inference"]), record
+
+
+def describe_kernel(record: dict) -> str:
+    """One line for the terminal: which kernel a command uses (a :func:`resolve_kernel` record)."""
+    if record["kernel"] != "auto":
+        return f"kernel: explicit ({record['source']})"
+    how = "read from the cache" if record["cached"] else f"calibrated now in {record['calibration_s']:.1f} s"
+    inf = record["inference"]
+    return (f"kernel: auto, calibrated on this orbit ({how}; hash {record['hash']}): "
+            f"{'/'.join(inf['gp_kernel'])} scale {'/'.join(f'{x:g}' for x in inf['gp_scale_um_s2'])} um/s^2, "
+            f"{len(inf['gp_bands'])} bands")
