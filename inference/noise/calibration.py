@@ -36,6 +36,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
 
 __all__ = [
+    "document_with_kernel",
     "AXES",
     "SEED000_TABLE3",
     "ErrorSeries",
@@ -151,13 +152,8 @@ class CalibrationResult:
 
     def calibrated_scenario(self, scenario: "Scenario") -> dict:
         """``scenario``'s TOML document with this calibration's ``[inference]`` keys."""
-        import copy
-
-        d = copy.deepcopy(scenario.raw)
+        d = document_with_kernel(scenario.raw, self.inference_settings())
         d["name"] = f"{scenario.name}-calibrated"
-        inf = dict(d.get("inference", {}))
-        inf.update(self.inference_settings())
-        d["inference"] = inf
         return d
 
     def orbital_band_power(self, orbit_frequency_hz: float, segments: int = 4) -> dict:
@@ -214,6 +210,26 @@ class CalibrationResult:
             "toml": self.toml_snippet(),
             "runtime_s": self.runtime_s,
         }
+
+
+def document_with_kernel(raw: dict, settings: dict) -> dict:
+    """A scenario's TOML document with a calibration's ``[inference]`` keys written in and
+    ``kernel = "explicit"`` (the key dropped: the fitted kernel is now given).
+
+    Args:
+        raw: the document (``Scenario.raw``; not modified).
+        settings: :meth:`CalibrationResult.inference_settings`.
+
+    Returns:
+        A new document.
+    """
+    import copy
+
+    d = copy.deepcopy(raw)
+    inf = {k: v for k, v in d.get("inference", {}).items() if k != "kernel"}
+    inf.update(copy.deepcopy(settings))
+    d["inference"] = inf
+    return d
 
 
 def autocorrelation(x: np.ndarray, max_lag: int) -> np.ndarray:

@@ -24,7 +24,6 @@ recalibrated (~8 s for the 16 h seed 000 arc); otherwise it is read back in mill
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import hashlib
 import inspect
@@ -36,6 +35,8 @@ import tomllib
 from functools import lru_cache
 from pathlib import Path
 
+from inference.noise.calibration import document_with_kernel
+from inference.workflows import calibrate as _calibrate
 from inference.workflows.calibrate import calibrate_gp
 from oed.results import to_jsonable
 from oed.scenario import GP_KEYS, Scenario, scenario_from_dict
@@ -84,7 +85,7 @@ def _calibration_settings(scenario: Scenario) -> dict:
     """:func:`calibrate_gp`'s keyword arguments under ``kernel = "auto"`` (its defaults with
     :data:`AUTO_CALIBRATION`; degree and arc from the scenario)."""
     skip = {"scenario", "progress"}
-    out = {k: p.default for k, p in inspect.signature(calibrate_gp).parameters.items() if k not in skip}
+    out = {k: p.default for k, p in inspect.signature(_calibrate.calibrate_gp).parameters.items() if k not in skip}
     out.update(AUTO_CALIBRATION)
     out["degree"] = scenario.inference.gravity_degree if out["degree"] is None else out["degree"]
     out["hours"] = scenario.maneuver.duration_h if out["hours"] is None else out["hours"]
@@ -132,11 +133,7 @@ def apply_kernel(scenario: Scenario, settings: dict) -> Scenario:
     Returns:
         The scenario with the concrete kernel (its TOML document updated too).
     """
-    raw = copy.deepcopy(scenario.raw)
-    inf = {k: v for k, v in raw.get("inference", {}).items() if k != "kernel"}
-    inf.update(copy.deepcopy(settings))
-    raw["inference"] = inf
-    parsed = scenario_from_dict(raw, source=scenario.source)
+    parsed = scenario_from_dict(document_with_kernel(scenario.raw, settings), source=scenario.source)
     return scenario.replace(inference=parsed.inference, raw=parsed.raw)
 
 

@@ -1,0 +1,109 @@
+"""``[inference] kernel = "auto"``: the same kernel as an explicit ``thrust-oed calibrate
+--error full`` run, read back from the cache the second time (no recompute), recalibrated when
+an input of the calibration changes, refused where it is unresolved, and recorded in
+``posterior.json``."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import tomli_w
+
+from inference.workflows import auto_kernel
+from oed.cli import main
+from oed.scenario import GP_KEYS, ScenarioError, load_scenario
+
+AUTO = {"name": "auto-arc", "maneuver.duration_h": 3.0, "maneuver.segments_h": [[0.0, 1.5]],
+        "inference.kernel": "auto"}
+
+
+@pytest.fixture
+def counted(monkeypatch, tmp_path):
+    """The cache in ``tmp_path``; ``calls`` counts the calibrations actually run."""
+    monkeypatch.setenv(auto_kernel.CACHE_ENV, str(tmp_path / "kernels"))
+    calls = []
+    real = auto_kernel.calibrate_gp
+
+    def counting(scenario, **kw):
+        calls.append(scenario.orbit.semi_major_axis_m)
+        return real(scenario, **kw)
+
+    monkeypatch.setattr(auto_kernel, "calibrate_gp", counting)
+    return calls
+
+
+def test_auto_is_the_explicit_calibration_and_is_cached(make_scenario, counted, tmp_path, capsys):
+    sc = make_scenario(**AUTO)
+    path = tmp_path / "auto.toml"
+    path.write_text(tomli_w.dumps(sc.raw))
+    assert main(["calibrate", str(path), "--error", "full", "--out", str(tmp_path / "cal")]) == 0
+    explicit = load_scenario(tmp_path / "cal" / "scenario_calibrated.toml")
+    assert explicit.inference.kernel == "explicit"
+    resolved, rec = auto_kernel.resolve_kernel(sc)
+    assert counted == [sc.orbit.semi_major_axis_m] and rec["kernel"] == "auto" and rec["cached"] is False
+    for k in GP_KEYS + ("gravity_degree",):
+        assert getattr(resolved.inference, k) == getattr(explicit.inference, k), k
+    assert resolved.inference.kernel == "explicit" and len(resolved.inference.gp_bands) == 4
+    assert resolved.inference.gp_kernel == ("deq", "deq", "deq")
+    assert resolved.orbit == sc.orbit and resolved.maneuver == sc.maneuver and resolved.name == sc.name
+    # the second time: read from the cache, no calibration
+    again, rec2 = auto_kernel.resolve_kernel(sc)
+    assert counted == [sc.orbit.semi_major_axis_m] and rec2["cached"] is True and rec2["hash"] == rec["hash"]
+    assert again.inference == resolved.inference
+    assert (tmp_path / "kernels" / f"{rec['hash']}.toml").is_file()
+    assert "read from the cache" in auto_kernel.describe_kernel(rec2) and rec["hash"] in auto_kernel.describe_kernel(rec2)
+
+
+def test_an_input_change_misses_the_cache(make_scenario, counted):
+    base = make_scenario(**AUTO)
+    h = auto_kernel.kernel_hash(base)
+    # not read by the calibration: the same key
+    for same in ({"measurements.sigma_m": 10.0}, {"truth.seed": 7}, {"inference.ensemble_size": 100},
+                 {"maneuver.true_acceleration_um_s2": [5.0]}):
+        assert auto_kernel.kernel_hash(make_scenario(**{**AUTO, **same})) == h, same
+    # read by it: another key
+    changed = [{"orbit.semi_major_axis_km": 6778.0}, {"orbit.epoch": "2023-06-21T00:00:00Z"},
+               {"truth.f107": 200.0}, {"truth.kp": 5.0}, {"truth.srp": False}, {"spacecraft.cd": 2.2},
+               {"inference.gravity_degree": 20}, {"maneuver.duration_h": 4.0}]
+    keys = {auto_kernel.kernel_hash(make_scenario(**{**AUTO, **c})) for c in changed}
+    assert h not in keys and len(keys) == len(changed)
+    low = make_scenario(**AUTO, **{"orbit.semi_major_axis_km": 6728.0})   # 350 km instead of ~411
+    _, r1 = auto_kernel.resolve_kernel(base)
+    r2 = auto_kernel.resolve_kernel(low)[1]
+    assert len(counted) == 2 and not r2["cached"] and r2["hash"] != r1["hash"]
+    assert auto_kernel.resolve_kernel(low)[1]["cached"] and len(counted) == 2
+
+
+def test_auto_is_refused_with_gp_keys_and_unresolved(make_scenario):
+    with pytest.raises(ScenarioError, match="kernel = 'auto'.*remove gp_scale_um_s2"):
+        make_scenario(**AUTO, **{"inference.gp_scale_um_s2": [1.0, 1.0, 1.0]})
+    with pytest.raises(ScenarioError, match="inference.kernel: expected one of explicit, auto, got 'fitted'"):
+        make_scenario(**{"inference.kernel": "fitted"})
+    from inference.noise.kernels import scenario_kernels
+
+    with pytest.raises(ValueError, match="inference.kernel = 'auto' is not resolved"):
+        scenario_kernels(make_scenario(**AUTO))
+    explicit = make_scenario(name="x")
+    assert auto_kernel.resolve_kernel(explicit) == (explicit, {"kernel": "explicit",
+                                                              "source": "seed 000 Table 3 (default)"})
+
+
+def test_infer_records_the_kernel(make_scenario, counted, tmp_path, capsys):
+    from inference.truth.simulate import simulate_truth
+    from inference.truth.io import write_truth_outputs
+
+    sc = make_scenario(**AUTO)
+    path = tmp_path / "auto.toml"
+    path.write_text(tomli_w.dumps(sc.raw))
+    write_truth_outputs(simulate_truth(sc, seed=3), tmp_path / "sim")
+    assert main(["infer", str(path), str(tmp_path / "sim" / "measurements.csv"), "--method", "linearized",
+                 "--no-progress", "--out", str(tmp_path / "inf")]) == 0
+    post = json.loads((tmp_path / "inf" / "posterior.json").read_text())
+    rec = post["extra"]["kernel"]
+    assert rec["kernel"] == "auto" and rec["cached"] is False and rec["hash"] == auto_kernel.kernel_hash(sc)
+    assert rec["inference"]["gp_kernel"] == ["deq", "deq", "deq"] and len(rec["inference"]["gp_bands"]) == 4
+    err = capsys.readouterr().err
+    assert "calibrating the modelling-error kernel on the orbit of 'auto-arc'" in err
+    assert f"kernel: auto, calibrated on this orbit (calibrated now in" in err and rec["hash"] in err
+    assert len(counted) == 1 and abs(post["estimates"]["a1"]["mean"] - 25.0) < 1.0
