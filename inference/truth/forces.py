@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from oed.constants import UM_S2
+from inference.truth.storm import check_storm, storm_drag
 from oed.frames import rsw_to_inertial, thrust_direction_rsw
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -101,6 +102,8 @@ class ForceToggles:
             ``sun`` / ``moon`` is on (a test device to hide a stronger third body; the
             extra ``(scale - 1)`` part is brahe's low-precision ``accel_third_body_*``
             applied through the control input).
+        storm_kp, storm_window_s: a geomagnetic storm: NRLMSISE-00 drag at Kp ``storm_kp``
+            over ``storm_window_s`` = (start, end) s (:mod:`inference.truth.storm`; ``None``: none).
     """
 
     gravity_degree: int = 70
@@ -126,6 +129,8 @@ class ForceToggles:
     measurement_bias_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     sun_gm_scale: float = 1.0
     moon_gm_scale: float = 1.0
+    storm_kp: float | None = None
+    storm_window_s: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self):
         if self.gravity_degree < 0 or self.gravity_degree > 70:
@@ -147,6 +152,7 @@ class ForceToggles:
             raise ValueError(f"thrust_drift_frac: expected |d| < 2, got {self.thrust_drift_frac:g}")
         if self.thrust_mass_depletion_per_h < 0:
             raise ValueError(f"thrust_mass_depletion_per_h: expected >= 0, got {self.thrust_mass_depletion_per_h:g}")
+        check_storm(self.storm_kp, self.storm_window_s)
 
     @property
     def order(self) -> int:
@@ -302,7 +308,7 @@ def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: Force
             angles plus ``forces.thrust_pitch_deg`` / ``thrust_yaw_deg``.
         forces: the toggles (offsets, pitch/yaw, drift, depletion, extra RSW acceleration,
             third-body scales).
-        epoch: brahe ``Epoch`` of t = 0; needed for the third-body scales.
+        epoch: brahe ``Epoch`` of t = 0; needed for the third-body scales and a storm.
 
     Returns:
         ``control(t, x, p) -> (6,)`` (zeros for position, the acceleration in m/s^2 for
@@ -333,7 +339,8 @@ def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: Force
             bodies.append((bh.accel_third_body_sun, forces.sun_gm_scale - 1.0))
         if forces.moon and forces.moon_gm_scale != 1.0:
             bodies.append((bh.accel_third_body_moon, forces.moon_gm_scale - 1.0))
-    if not seg and not has_extra and not bodies:
+    storm = storm_drag(forces, epoch, _SPACE_WEATHER)
+    if not seg and not has_extra and not bodies and storm is None:
         return None
 
     def control(t, x, p):
@@ -349,6 +356,8 @@ def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: Force
         out = np.zeros(6)
         for fn, k in bodies:
             out[3:] += k * np.asarray(fn(epoch + float(t), np.asarray(x[:3], dtype=float)), dtype=float)
+        if storm is not None:
+            out[3:] += storm(t, x, p)
         if mag == 0.0 and not has_extra:
             return out
         out[3:] += rsw_to_inertial(x[:3], x[3:6], extra if u is None else mag * u + extra)
