@@ -31,12 +31,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from inference.noise.kernels import KERNELS, AxisKernel
+from oed.scenario import document_with_kernel
 
 if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
 
 __all__ = [
-    "document_with_kernel",
     "AXES",
     "SEED000_TABLE3",
     "ErrorSeries",
@@ -210,26 +210,6 @@ class CalibrationResult:
             "toml": self.toml_snippet(),
             "runtime_s": self.runtime_s,
         }
-
-
-def document_with_kernel(raw: dict, settings: dict) -> dict:
-    """A scenario's TOML document with a calibration's ``[inference]`` keys written in and
-    ``kernel = "explicit"`` (the key dropped: the fitted kernel is now given).
-
-    Args:
-        raw: the document (``Scenario.raw``; not modified).
-        settings: :meth:`CalibrationResult.inference_settings`.
-
-    Returns:
-        A new document.
-    """
-    import copy
-
-    d = copy.deepcopy(raw)
-    inf = {k: v for k, v in d.get("inference", {}).items() if k != "kernel"}
-    inf.update(copy.deepcopy(settings))
-    d["inference"] = inf
-    return d
 
 
 def autocorrelation(x: np.ndarray, max_lag: int) -> np.ndarray:

@@ -35,14 +35,13 @@ import tomllib
 from functools import lru_cache
 from pathlib import Path
 
-from inference.noise.calibration import document_with_kernel
 from inference.workflows import calibrate as _calibrate
 from inference.workflows.calibrate import calibrate_gp
 from oed.results import to_jsonable
-from oed.scenario import GP_KEYS, Scenario, scenario_from_dict
+from oed.scenario import GP_KEYS, Scenario, document_with_kernel, scenario_from_dict
 
 __all__ = ["CACHE_ENV", "AUTO_CALIBRATION", "kernel_cache_dir", "calibration_code_version", "kernel_inputs",
-           "kernel_hash", "apply_kernel", "resolve_kernel", "describe_kernel"]
+           "kernel_hash", "apply_kernel", "resolve_kernel", "describe_kernel", "kernel_task"]
 
 CACHE_ENV = "THRUST_OED_KERNEL_CACHE"
 AUTO_CALIBRATION = {"error": "full"}
@@ -212,3 +211,20 @@ def describe_kernel(record: dict) -> str:
     return (f"kernel: auto, calibrated on this orbit ({how}; hash {record['hash']}): "
             f"{'/'.join(inf['gp_kernel'])} scale {'/'.join(f'{x:g}' for x in inf['gp_scale_um_s2'])} um/s^2, "
             f"{len(inf['gp_bands'])} bands")
+
+
+def kernel_task(task: dict) -> dict:
+    """A campaign task (module level, so process pools and Dask workers can run it): the
+    :func:`resolve_kernel` record of the scenario document ``task["scenario_raw"]`` (calibrated,
+    or read from the worker's cache).
+
+    Args:
+        task: ``{"id", "scenario_raw"}`` (a ``kernel = "auto"`` document).
+
+    Returns:
+        ``{"id", "wall_time_s", "cpu_time_s"}`` and the record (``hash``, ``cached``, ``calibration_s``,
+        ``inference``: the kernel's ``[inference]`` keys).
+    """
+    t0, c0 = time.perf_counter(), time.process_time()
+    _, record = resolve_kernel(scenario_from_dict(task["scenario_raw"], source=f"kernel task {task['id']}"))
+    return {"id": task["id"], **record, "wall_time_s": time.perf_counter() - t0, "cpu_time_s": time.process_time() - c0}

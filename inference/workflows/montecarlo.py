@@ -121,13 +121,14 @@ def _threads_per_worker() -> int:
 
 
 def run_sample(sample: dict) -> dict:
-    """One Monte Carlo sample (module level so process pools and Dask can ship it)."""
+    """One Monte Carlo sample (module level so process pools and Dask can ship it); a
+    ``truth_forces`` dict in the sample changes the truth (:class:`inference.truth.forces.ForceToggles`)."""
     from inference.estimation.methods import infer
     from inference.truth.simulate import simulate_truth
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sc = sample_scenario(sample["scenario_raw"], sample)
-    truth = simulate_truth(sc, seed=sample["seed"])
+    truth = simulate_truth(sc, seed=sample["seed"], include=sample.get("truth_forces"))
     post = infer(sc, truth.measurements(), ensemble_size=sample["ensemble_size"], seed=sample["seed"],
                  method=sample.get("method", "ensemble"), progress=False, residuals=False,
                  threads=_threads_per_worker())
@@ -141,6 +142,7 @@ def run_sample(sample: dict) -> dict:
         "drag_mean_um_s2": dmean, "drag_sigma_um_s2": dsig,
         "true_drag_um_s2": float(truth.mean_along_track_drag_um_s2),
         "measurements": int(truth.times_s.size), "wall_time_s": time.perf_counter() - t0,
+        "cpu_time_s": time.process_time() - c0,
     }
 
 

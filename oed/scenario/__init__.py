@@ -30,7 +30,7 @@ from oed.scenario.model import (
     Spacecraft,
     TruthSettings,
 )
-from oed.scenario.parse import scenario_from_dict
+from oed.scenario.parse import document_with_kernel, scenario_from_dict
 
 __all__ = [
     "ScenarioError",
@@ -50,6 +50,7 @@ __all__ = [
     "Scenario",
     "load_scenario",
     "scenario_from_dict",
+    "document_with_kernel",
     "builtin_toml",
     "BUILTIN_SCENARIOS",
 ]

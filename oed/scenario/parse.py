@@ -39,7 +39,7 @@ from oed.scenario.model import (
 )
 from oed.scenario.values import check_keys, get_table, integer, interval_list, number, number_list
 
-__all__ = ["scenario_from_dict"]
+__all__ = ["scenario_from_dict", "document_with_kernel"]
 
 
 _TOP_KEYS = {"name", "orbit", "spacecraft", "maneuver", "measurements", "prior", "design", "inference", "truth"}
@@ -364,3 +364,20 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     return Scenario(name, orbit, spacecraft, maneuver, measurements, prior, design, inference, truth, source,
                     copy.deepcopy(data))
 
+
+def document_with_kernel(raw: dict, settings: dict) -> dict:
+    """A scenario's TOML document with a calibration's ``[inference]`` keys written in and
+    ``kernel = "explicit"`` (the key dropped: the fitted kernel is now given).
+
+    Args:
+        raw: the document (``Scenario.raw``; not modified).
+        settings: :meth:`inference.noise.calibration.CalibrationResult.inference_settings`.
+
+    Returns:
+        A new document.
+    """
+    d = copy.deepcopy(raw)
+    inf = {k: v for k, v in d.get("inference", {}).items() if k != "kernel"}
+    inf.update(copy.deepcopy(settings))
+    d["inference"] = inf
+    return d
