@@ -10,7 +10,11 @@ Python API (loaded on first use, so ``import inference.dynamics`` stays cheap):
   methods ``ensemble``, ``es-mda``, ``linearized``, ``batch``
   (:func:`inference.estimation.methods.infer`);
 * :func:`diagnose` -- which unmodelled effects the residuals call for
-  (:func:`inference.workflows.diagnose.diagnose`).
+  (:func:`inference.workflows.diagnose.diagnose`);
+* :func:`resolve_kernel` -- a ``[inference] kernel = "auto"`` scenario with its kernel
+  calibrated on its own orbit (cached), and which kernel it is
+  (:func:`inference.workflows.auto_kernel.resolve_kernel`); ``infer`` and ``diagnose``
+  take the resolved scenario.
 
 Example (seed 000's example, fast settings)::
 
@@ -27,7 +31,7 @@ Example (seed 000's example, fast settings)::
 (``tests/cli/test_api.py`` runs it.)
 """
 
-__all__ = ["simulate", "infer", "diagnose"]
+__all__ = ["simulate", "infer", "diagnose", "resolve_kernel"]
 
 
 def __getattr__(name: str):
@@ -37,6 +41,8 @@ def __getattr__(name: str):
         from inference.estimation.methods import infer as value
     elif name == "diagnose":
         from inference.workflows.diagnose import diagnose as value
+    elif name == "resolve_kernel":
+        from inference.workflows.auto_kernel import resolve_kernel as value
     else:
         raise AttributeError(f"module 'inference' has no attribute {name!r} (the API is {', '.join(__all__)})")
     globals()[name] = value

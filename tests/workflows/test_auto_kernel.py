@@ -84,6 +84,9 @@ def test_auto_is_refused_with_gp_keys_and_unresolved(make_scenario):
 
     with pytest.raises(ValueError, match="inference.kernel = 'auto' is not resolved"):
         scenario_kernels(make_scenario(**AUTO))
+    import inference
+
+    assert inference.resolve_kernel is auto_kernel.resolve_kernel  # the Python API's
     explicit = make_scenario(name="x")
     assert auto_kernel.resolve_kernel(explicit) == (explicit, {"kernel": "explicit",
                                                               "source": "seed 000 Table 3 (default)"})
