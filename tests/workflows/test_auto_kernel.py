@@ -110,3 +110,15 @@ def test_infer_records_the_kernel(make_scenario, counted, tmp_path, capsys):
     assert "calibrating the modelling-error kernel on the orbit of 'auto-arc'" in err
     assert f"kernel: auto, calibrated on this orbit (calibrated now in" in err and rec["hash"] in err
     assert len(counted) == 1 and abs(post["estimates"]["a1"]["mean"] - 25.0) < 1.0
+
+
+def test_trade_resolves_every_point(make_scenario, counted):
+    from inference.workflows.trade import trade
+
+    sc = make_scenario(**AUTO)
+    res = trade(sc, "measurements.sigma_m=1,3.3333333", model="full", progress=False)
+    # the GPS noise is no input of the calibration: one kernel, calibrated once, one shared model
+    assert len(counted) == 1 and [k["cached"] for k in res["kernels"]] == [False, True]
+    assert len({k["hash"] for k in res["kernels"]}) == 1 and res["kernel"]["source"] == "scenario [inference]"
+    s1, s3 = (p["sigma_full"]["a1"] for p in res["points"])
+    assert 0 < s1 < s3
