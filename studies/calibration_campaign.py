@@ -167,7 +167,8 @@ def strata(rows: list[dict], points: list[dict], storm_h: float = STORM_H) -> li
                    **stratum_summary(sel)}
             if kind == "ensemble":
                 lin = {r["id"]: r["z"] for r in quiet}
-                row["linearized_same_draws"] = summarize_normalized_errors([lin[r["id"][:-4]] for r in sel])
+                same = [lin[r["id"].removesuffix("-ens")] for r in sel if r["id"].removesuffix("-ens") in lin]
+                row["linearized_same_draws"] = summarize_normalized_errors(same)
             out.append(row)
     return out
 

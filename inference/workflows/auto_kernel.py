@@ -205,7 +205,7 @@ def resolve_kernel(scenario: Scenario, *, progress: bool = False, cache_dir: str
 def describe_kernel(record: dict) -> str:
     """One line for the terminal: which kernel a command uses (a :func:`resolve_kernel` record)."""
     if record["kernel"] != "auto":
-        return f"kernel: explicit ({record['source']})"
+        return f"kernel: explicit, {record['source']}"
     how = "read from the cache" if record["cached"] else f"calibrated now in {record['calibration_s']:.1f} s"
     inf = record["inference"]
     return (f"kernel: auto, calibrated on this orbit ({how}; hash {record['hash']}): "
