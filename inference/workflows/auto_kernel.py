@@ -130,10 +130,18 @@ def apply_kernel(scenario: Scenario, settings: dict) -> Scenario:
         settings: ``gp_*`` keys (and ``gravity_degree``) in their TOML form.
 
     Returns:
-        The scenario with the concrete kernel (its TOML document updated too).
+        The scenario with the concrete kernel (its TOML document updated too; the other
+        fields as they were).
+
+    Raises:
+        ValueError: the scenario has no TOML document (``Scenario.raw``).
     """
+    if not scenario.raw:
+        raise ValueError(f"scenario '{scenario.name}': a kernel is written into the scenario's TOML document; "
+                         "load it with load_scenario")
     parsed = scenario_from_dict(document_with_kernel(scenario.raw, settings), source=scenario.source)
-    return scenario.replace(inference=parsed.inference, raw=parsed.raw)
+    kernel = {k: getattr(parsed.inference, k) for k in (*GP_KEYS, "gravity_degree", "kernel")}
+    return scenario.replace(inference=dataclasses.replace(scenario.inference, **kernel), raw=parsed.raw)
 
 
 def _write_atomic(path: Path, text: str) -> None:

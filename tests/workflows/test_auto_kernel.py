@@ -5,6 +5,7 @@ an input of the calibration changes, refused where it is unresolved, and recorde
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -53,6 +54,11 @@ def test_auto_is_the_explicit_calibration_and_is_cached(make_scenario, counted, 
     assert again.inference == resolved.inference
     assert (tmp_path / "kernels" / f"{rec['hash']}.toml").is_file()
     assert "read from the cache" in auto_kernel.describe_kernel(rec2) and rec["hash"] in auto_kernel.describe_kernel(rec2)
+    # an estimator setting is no input of the calibration (the same key) and survives the resolution
+    tweaked = sc.replace(inference=dataclasses.replace(sc.inference, ensemble_size=64))
+    out, rec3 = auto_kernel.resolve_kernel(tweaked)
+    assert rec3["cached"] and out.inference.ensemble_size == 64 and out.inference.gp_bands == resolved.inference.gp_bands
+    assert counted == [sc.orbit.semi_major_axis_m]
 
 
 def test_an_input_change_misses_the_cache(make_scenario, counted):
