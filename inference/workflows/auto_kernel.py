@@ -18,7 +18,7 @@ reads: the orbit and epoch, the spacecraft, the ``[truth]`` force model and spac
 (not its noise and seed), the model settings of ``[inference]`` (gravity degree and any
 other model option; not the estimator's ensemble, priors, step or seed), the arc length,
 the calibration's own settings and :func:`calibration_code_version` (the source of the
-modules the calibration runs, and brahe's version).  Change any of them and the kernel is
+modules the calibration runs and of the model's force terms, and brahe's version).  Change any of them and the kernel is
 recalibrated (~8 s for the 16 h seed 000 arc); otherwise it is read back in milliseconds.
 """
 
@@ -49,7 +49,10 @@ AUTO_CALIBRATION = {"error": "full"}
 those of ``thrust-oed calibrate SCENARIO --error full``)."""
 
 _CODE_MODULES = ("inference.workflows.calibrate", "inference.noise.calibration", "inference.noise.kernels",
-                 "inference.truth.model_error", "inference.truth.forces", "oed.frames", "oed.constants")
+                 "inference.truth.model_error", "inference.truth.forces", "inference.dynamics.forces", "oed.frames",
+                 "oed.constants")
+"""The calibration's code: the fit, the model-error series, the truth's forces and the model's
+force terms (what the model absorbs, e.g. its drag, decides what is left as modelling error)."""
 _ESTIMATOR_ONLY = ("ensemble_size", "seed", "step_s", "position_sigma_m", "velocity_width_m_s", "drag_range_um_s2",
                    "thrust_range_um_s2", "process_noise", "position_prior", "velocity_prior", "drag_prior",
                    "thrust_prior", "chunk_size", "kernel")
@@ -67,16 +70,15 @@ def kernel_cache_dir() -> Path:
 
 @lru_cache(maxsize=1)
 def calibration_code_version() -> str:
-    """SHA-256 (16 hex digits) of the source of the modules the calibration runs and of
-    brahe's version: an edit of the model-error series, the fit or the truth's forces
-    invalidates every cached kernel."""
-    import importlib
+    """SHA-256 (16 hex digits) of the source of :data:`_CODE_MODULES` and of brahe's version:
+    an edit of the model-error series, the fit, the truth's or the model's forces invalidates
+    every cached kernel."""
+    from importlib.metadata import version
+    from importlib.util import find_spec
 
-    import brahe
-
-    h = hashlib.sha256(f"brahe {brahe.__version__}".encode())
+    h = hashlib.sha256(f"brahe {version('brahe')}".encode())
     for name in _CODE_MODULES:
-        h.update(Path(importlib.import_module(name).__file__).read_bytes())
+        h.update(Path(find_spec(name).origin).read_bytes())
     return h.hexdigest()[:16]
 
 
