@@ -17,7 +17,9 @@ control input adds ``accel_drag(x, w(t) (rho_storm - rho_quiet))`` (drag is line
 density), with both densities from ``brahe.density_nrlmsise00`` under the two static
 providers.  ``w`` is 1 inside the window and ramps on and off with a raised cosine over
 :data:`RAMP_S` outside it, so the integrator never steps across a jump (the truth's thrust
-switches show what a step does to an RKF78 arc).
+switches show what a step does to an RKF78 arc).  The truth's reported mean drag
+(``TruthResult.mean_along_track_drag_um_s2``) is evaluated at the quiet Kp: it leaves the
+storm's excess out.
 """
 
 from __future__ import annotations
