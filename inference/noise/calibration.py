@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from inference.noise.kernels import KERNELS, AxisKernel
+from oed.scenario import document_with_kernel
 
 if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
@@ -140,13 +141,8 @@ class CalibrationResult:
 
     def calibrated_scenario(self, scenario: "Scenario") -> dict:
         """``scenario``'s TOML document with this calibration's ``[inference]`` keys."""
-        import copy
-
-        d = copy.deepcopy(scenario.raw)
+        d = document_with_kernel(scenario.raw, self.inference_settings())
         d["name"] = f"{scenario.name}-calibrated"
-        inf = dict(d.get("inference", {}))
-        inf.update(self.inference_settings())
-        d["inference"] = inf
         return d
 
     def orbital_band_power(self, orbit_frequency_hz: float, segments: int = 4) -> dict:

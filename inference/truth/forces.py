@@ -23,6 +23,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from inference.truth.storm import check_storm
+
 if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
 
@@ -30,6 +32,7 @@ __all__ = [
     "ForceToggles",
     "kp_to_ap",
     "set_space_weather",
+    "current_space_weather",
     "default_propagation_config",
     "force_model_config",
     "drag_accelerations",
@@ -98,6 +101,8 @@ class ForceToggles:
             ``sun`` / ``moon`` is on (a test device to hide a stronger third body; the
             extra ``(scale - 1)`` part is brahe's low-precision ``accel_third_body_*``
             applied through the control input).
+        storm_kp, storm_window_s: a geomagnetic storm: NRLMSISE-00 drag at Kp ``storm_kp``
+            over ``storm_window_s`` = (start, end) s (:mod:`inference.truth.storm`; ``None``: none).
     """
 
     gravity_degree: int = 70
@@ -123,6 +128,8 @@ class ForceToggles:
     measurement_bias_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     sun_gm_scale: float = 1.0
     moon_gm_scale: float = 1.0
+    storm_kp: float | None = None
+    storm_window_s: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self):
         if self.gravity_degree < 0 or self.gravity_degree > 70:
@@ -144,6 +151,7 @@ class ForceToggles:
             raise ValueError(f"thrust_drift_frac: expected |d| < 2, got {self.thrust_drift_frac:g}")
         if self.thrust_mass_depletion_per_h < 0:
             raise ValueError(f"thrust_mass_depletion_per_h: expected >= 0, got {self.thrust_mass_depletion_per_h:g}")
+        check_storm(self.storm_kp, self.storm_window_s)
 
     @property
     def order(self) -> int:
@@ -201,6 +209,11 @@ def set_space_weather(f107: float, f107a: float, kp: float) -> dict:
         )
         _SPACE_WEATHER = key
     return {"f107_sfu": f107, "f107a_sfu": f107a, "kp": kp, "ap": ap}
+
+
+def current_space_weather() -> tuple | None:
+    """The installed static space weather ``(f107, f107a, kp, ap)`` of :func:`set_space_weather`, or ``None``."""
+    return _SPACE_WEATHER
 
 
 def default_propagation_config():

@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from inference.truth.forces import ForceToggles, default_propagation_config
+from inference.truth.forces import ForceToggles, current_space_weather, default_propagation_config
+from inference.truth.storm import storm_drag
 from oed.constants import UM_S2
 from oed.frames import rsw_to_inertial, thrust_direction_rsw
 
@@ -45,6 +46,7 @@ class ThrustControl:
     extra_rsw_m_s2: np.ndarray
     bodies: tuple  # (brahe accel_third_body_* function, extra GM fraction)
     epoch: Any
+    storm: Any = None  # the storm's extra drag, f(t since the epoch, x, p) (inference.truth.storm.storm_drag)
 
     def control_input(self, start_s: float, end_s: float):
         """brahe's ``control_input`` for a propagator that starts at ``start_s`` and stops at
@@ -67,16 +69,18 @@ class ThrustControl:
         mid = 0.5 * (start_s + end_s)  # the first segment on at the midpoint is on over the whole interval
         seg = next((s for s in self.segments if s[0] <= mid < s[1]), None)
         has_extra = bool(np.any(self.extra_rsw_m_s2 != 0.0))
-        if seg is None and not has_extra and not self.bodies:
+        if seg is None and not has_extra and not self.bodies and self.storm is None:
             return None
-        drift, q_mass, extra, bodies, epoch = (self.drift_frac, self.mass_depletion_per_s, self.extra_rsw_m_s2,
-                                               self.bodies, self.epoch)
+        drift, q_mass, extra, bodies, epoch, storm = (self.drift_frac, self.mass_depletion_per_s, self.extra_rsw_m_s2,
+                                                      self.bodies, self.epoch, self.storm)
 
         def control(t, x, p):
             t_abs = start_s + float(t)
             out = np.zeros(6)
             for fn, k in bodies:
                 out[3:] += k * np.asarray(fn(epoch + t_abs, np.asarray(x[:3], dtype=float)), dtype=float)
+            if storm is not None:
+                out[3:] += storm(t_abs, x, p)
             if seg is None:
                 if has_extra:
                     out[3:] += rsw_to_inertial(x[:3], x[3:6], extra)
@@ -107,7 +111,7 @@ def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: Force
             angles plus ``forces.thrust_pitch_deg`` / ``thrust_yaw_deg``.
         forces: the toggles (offsets, pitch/yaw, drift, depletion, extra RSW acceleration,
             third-body scales).
-        epoch: brahe ``Epoch`` of t = 0; needed for the third-body scales.
+        epoch: brahe ``Epoch`` of t = 0; needed for the third-body scales and a storm.
 
     Returns:
         :class:`ThrustControl`.
@@ -137,7 +141,7 @@ def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: Force
                          drift_frac=float(forces.thrust_drift_frac),
                          mass_depletion_per_s=float(forces.thrust_mass_depletion_per_h) / 3600.0,
                          extra_rsw_m_s2=np.asarray(forces.extra_acceleration_rsw_um_s2, dtype=float) * UM_S2,
-                         bodies=tuple(bodies), epoch=epoch)
+                         bodies=tuple(bodies), epoch=epoch, storm=storm_drag(forces, epoch, current_space_weather()))
 
 
 class PiecewiseTrajectory:

@@ -11,6 +11,7 @@ from inference.estimation.settings import check_ensemble_size
 from inference.noise.calibration import SEED000_TABLE3
 from inference.truth.io import load_times_file, write_truth_outputs
 from inference.truth.simulate import simulate_truth
+from inference.workflows.auto_kernel import describe_kernel, resolve_kernel
 from inference.workflows.calibrate import calibrate_gp, write_calibration_outputs
 from inference.workflows.demo import demo
 from inference.workflows.diagnose import DiagnosisSettings, diagnose
@@ -21,6 +22,15 @@ from oed.cli.options import ENSEMBLE_METHODS, at_least, existing_file, int_list,
 from oed.parameters import is_thrust, model_parameters, thrust_name
 from oed.results import output_dir
 from oed.scenario import load_scenario
+
+
+def resolved_scenario(spec):
+    """The scenario ``spec`` with its modelling-error kernel resolved (``kernel = "auto"``:
+    calibrated on its orbit or read from the cache, :func:`resolve_kernel`), and the record
+    of which kernel it is; the kernel line is printed on stderr."""
+    scenario, record = resolve_kernel(load_scenario(spec), progress=True)
+    print(describe_kernel(record), file=sys.stderr)
+    return scenario, record
 
 
 def run_calibrate(args) -> int:
@@ -97,7 +107,7 @@ def run_diagnose(args) -> int:
     existing_file(args.measurements, "MEASUREMENTS")
     positive(args.step, "--step")
     settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps)  # checks alpha, max_steps
-    scenario = load_scenario(args.scenario)
+    scenario, _ = resolved_scenario(args.scenario)
     meas = read_measurements(args.measurements, scenario)
     true = scenario.maneuver.true_acceleration_um_s2 if getattr(args, "truth_thrust", False) else None
     out = args.out  # created by diagnose's outputs, after the data gate
@@ -124,7 +134,6 @@ def run_infer(args) -> int:
     from inference.workflows.plots import write_figures
     from oed.measurements import read_measurements
 
-    scenario = load_scenario(args.scenario)
     if args.method not in ENSEMBLE_METHODS:
         for option, value in (("--ensemble", args.ensemble), ("--chunk", args.chunk)):
             if value is not None:
@@ -137,6 +146,7 @@ def run_infer(args) -> int:
     if args.seed is not None and args.seed < 0:
         raise ValueError(f"--seed: expected a non-negative integer, got {args.seed}")
     truth = _truth_values(args.truth) if args.truth else None
+    scenario, kernel = resolved_scenario(args.scenario)
     meas = read_measurements(args.measurements, scenario)
     if args.method in ENSEMBLE_METHODS:  # the floor under the option's name (the estimation layer checks it too)
         check_ensemble_size(args.ensemble or scenario.inference.ensemble_size, 3 * meas.times_s.size,
@@ -144,6 +154,7 @@ def run_infer(args) -> int:
     post = infer(scenario, meas, ensemble_size=args.ensemble, seed=args.seed, method=args.method,
                  progress=not args.no_progress, degree=args.degree, step_s=args.step,
                  chunk_size=args.chunk, iterations=args.iterations, force=args.force)
+    post.extra["kernel"] = kernel
     out = output_dir(args.out)
     files = post.write(out)
     files.update(write_figures(post, out, truth=truth, sigma_m=scenario.measurements.sigma_m,
@@ -193,7 +204,8 @@ def run_montecarlo(args) -> int:
     sched = json_file(args.schedule, "--schedule") if args.schedule else None
     if sched is not None and not isinstance(sched, dict):
         raise ValueError(f"--schedule: {args.schedule} is not a result.json of `thrust-oed schedule`")
-    res = montecarlo(args.scenario, variant=args.variant, samples=args.samples, out=args.out,
+    scenario, _ = resolved_scenario(args.scenario)
+    res = montecarlo(scenario, variant=args.variant, samples=args.samples, out=args.out,
                      ensemble_size=args.ensemble, seed=args.seed, executor=args.executor, workers=args.workers,
                      method=args.method, schedule=sched, force=args.force)
     s = res["summary"]
@@ -207,7 +219,7 @@ def run_montecarlo(args) -> int:
         print("95 % intervals: mean [{:+.3f}, {:+.3f}], std [{:.3f}, {:.3f}] (chi^2 with {} dof)".format(
             *s["mean_interval_95"], *s["std_interval_95"], s["count"] - 1))
     if res["thrust_sigma_median_um_s2"] is not None:
-        craft = load_scenario(args.scenario).spacecraft
+        craft = scenario.spacecraft
         sa = res["thrust_sigma_median_um_s2"]
         print(f"thrust sigma over the samples: median {sa:.3g} um/s^2 = {craft.thrust_mN(0.0, sa)[1]:.3g} mN "
               f"(m = {craft.mass_kg:g} kg)")
@@ -282,7 +294,7 @@ def _verify_full(args, sched) -> int:
         raise ValueError(f"--ensemble-draws: expected at most --draws ({draws}), got {ens}")
     executor = args.executor or "serial"
     check_executor(executor)
-    scenario = load_scenario(args.scenario)
+    scenario, _ = resolved_scenario(args.scenario)
     if sched is not None:
         try:
             schedule_layout(scenario, sched)

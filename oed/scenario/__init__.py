@@ -16,6 +16,8 @@ from oed.scenario.load import BUILTIN_SCENARIOS, builtin_toml, load_scenario
 from oed.scenario.model import (
     CRITERIA,
     DESIGN_MODELS,
+    GP_KEYS,
+    KERNEL_MODES,
     OPTIMIZE,
     Design,
     InferenceSettings,
@@ -28,12 +30,14 @@ from oed.scenario.model import (
     Spacecraft,
     TruthSettings,
 )
-from oed.scenario.parse import scenario_from_dict
+from oed.scenario.parse import document_with_kernel, scenario_from_dict
 
 __all__ = [
     "ScenarioError",
     "CRITERIA",
     "DESIGN_MODELS",
+    "GP_KEYS",
+    "KERNEL_MODES",
     "OPTIMIZE",
     "Orbit",
     "Spacecraft",
@@ -46,6 +50,7 @@ __all__ = [
     "Scenario",
     "load_scenario",
     "scenario_from_dict",
+    "document_with_kernel",
     "builtin_toml",
     "BUILTIN_SCENARIOS",
 ]

@@ -23,6 +23,8 @@ from oed.parameters import design_parameters
 from oed.scenario.model import (
     CRITERIA,
     DESIGN_MODELS,
+    GP_KEYS,
+    KERNEL_MODES,
     OPTIMIZE,
     Design,
     InferenceSettings,
@@ -37,7 +39,7 @@ from oed.scenario.model import (
 )
 from oed.scenario.values import check_keys, get_table, integer, interval_list, number, number_list
 
-__all__ = ["scenario_from_dict"]
+__all__ = ["scenario_from_dict", "document_with_kernel"]
 
 
 _TOP_KEYS = {"name", "orbit", "spacecraft", "maneuver", "measurements", "prior", "design", "inference", "truth"}
@@ -382,6 +384,12 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if len(inference.gp_kernel) != 3 or any(k not in ("eq", "deq") for k in inference.gp_kernel):
         raise ScenarioError(f"inference.gp_kernel: expected three of 'eq', 'deq' (radial, along-track, "
                             f"cross-track), got {list(inference.gp_kernel)}")
+    if inference.kernel not in KERNEL_MODES:
+        raise ScenarioError(f"inference.kernel: expected one of {', '.join(KERNEL_MODES)}, got {inference.kernel!r}")
+    given = [k for k in GP_KEYS if k in inf_table or (k == "gp_bands" and bands)]
+    if inference.kernel == "auto" and given:
+        raise ScenarioError(f"inference.kernel = 'auto' calibrates the modelling-error kernel on the scenario's orbit; "
+                            f"remove {', '.join(given)} or set kernel = 'explicit'")
     truth = _parse_simple(get_table(data, "truth", required=False), TruthSettings, "truth")
     for body in truth.third_body:
         if body not in ("sun", "moon"):
@@ -389,3 +397,20 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     return Scenario(name, orbit, spacecraft, maneuver, measurements, prior, design, inference, truth, source,
                     copy.deepcopy(data))
 
+
+def document_with_kernel(raw: dict, settings: dict) -> dict:
+    """A scenario's TOML document with a calibration's ``[inference]`` keys written in and
+    ``kernel = "explicit"`` (the key dropped: the fitted kernel is now given).
+
+    Args:
+        raw: the document (``Scenario.raw``; not modified).
+        settings: :meth:`inference.noise.calibration.CalibrationResult.inference_settings`.
+
+    Returns:
+        A new document.
+    """
+    d = copy.deepcopy(raw)
+    inf = {k: v for k, v in d.get("inference", {}).items() if k != "kernel"}
+    inf.update(copy.deepcopy(settings))
+    d["inference"] = inf
+    return d
