@@ -19,7 +19,9 @@ parameters in the units of their names.  The base terms (:data:`BASE_FORCES`):
   (:class:`oed.frames.EarthRotation`); the point mass + J2 at the stage, the other terms
   as the integrator supplies them (``ctx.gravity_rest_m_s2``, see
   :mod:`inference.dynamics.step`);
-* ``drag``, theta = [a_d (um/s^2)]: ``-a_d v_rel/|v_rel|``, ``v_rel = v - omega_E x r``
+* ``drag``, theta = [a_d (um/s^2)]: ``-a_d (rho / rho_ref) v_rel/|v_rel|``, ``v_rel = v -
+  omega_E x r``, rho exponential in altitude (:mod:`inference.dynamics.atmosphere`; constant
+  for ``inference.drag_density = "constant"``)
   (the atmosphere co-rotates, seed 000 Section 4);
 * ``thrust``, theta = [a_1..a_n (um/s^2)]: ``sum_k on_k a_k u_k``, ``u_k = u_R R_hat +
   u_S S_hat + u_W W_hat`` the planned direction of segment k
@@ -42,6 +44,7 @@ from typing import Callable
 
 import casadi as ca
 
+from inference.dynamics.atmosphere import DRAG_SHAPE_SIZE, density_ratio_sx
 from inference.dynamics.effects import DYNAMICS_EFFECTS, get_effect
 from inference.dynamics.ephemerides import moon_position_sx, sun_position_sx
 from inference.dynamics.gravity import sh_acceleration_sx
@@ -50,6 +53,8 @@ from oed.frames import rsw_basis_sx, to_ecef_sx, to_eci_sx
 
 __all__ = [
     "FRAME_SIZE",
+    "CONSTANTS_SIZE",
+    "split_constants",
     "frame_factors",
     "accel_gravity_eci",
     "ForceContext",
@@ -64,7 +69,16 @@ __all__ = [
 ]
 
 FRAME_SIZE = 21
-"""Length of :attr:`oed.frames.EarthRotation.frame_vector`, the ``frame`` input."""
+"""Length of :attr:`oed.frames.EarthRotation.frame_vector`."""
+
+CONSTANTS_SIZE = FRAME_SIZE + DRAG_SHAPE_SIZE
+"""Length of the step's ``frame`` input: the Earth-rotation factors, then the drag-density
+shape ``[h_ref (m), 1/H (1/m)]`` (:func:`inference.dynamics.atmosphere.drag_shape`)."""
+
+
+def split_constants(frame):
+    """The step's ``frame`` input as ``(Earth-rotation factors, drag shape)``."""
+    return frame[0:FRAME_SIZE], frame[FRAME_SIZE:CONSTANTS_SIZE]
 
 
 def frame_factors(frame):
@@ -107,6 +121,8 @@ class ForceContext:
             segment k (:func:`oed.frames.thrust_frame_rsw`); the ensemble step, which has
             no segments, passes its step's thrust vector as ``u`` of one unit segment.
         drag_um_s2: the base model's drag magnitude a_d (um/s^2).
+        drag_shape: ``[h_ref (m), 1/H (1/m)]`` of the drag density
+            (:mod:`inference.dynamics.atmosphere`; ``1/H = 0``: constant, seed 000 Eq. 9).
         segment_accel_um_s2: (n_segments) the base model's thrust magnitudes a_k (um/s^2).
         segment_fraction: elapsed fraction tau in [0, 1] of the active thrust segment.
         firing_time_s: cumulative firing time since the first segment started (s).
@@ -131,6 +147,7 @@ class ForceContext:
     thrust_on: object = 0.0
     thrust_frame: object = None
     drag_um_s2: object = 0.0
+    drag_shape: object = (0.0, 0.0)
     segment_accel_um_s2: object = 0.0
     segment_fraction: object = 0.0
     firing_time_s: object = 0.0
@@ -196,10 +213,13 @@ def accel_gravity(ctx: ForceContext, theta=()):
 
 
 def accel_drag(ctx: ForceContext, theta):
-    """Constant-magnitude drag ``-a_d v_rel/|v_rel|``, ``v_rel = v - omega_E x r`` (Eq. 9);
+    """Drag ``-a_d (rho(r) / rho_ref) v_rel/|v_rel|``, ``v_rel = v - omega_E x r`` (Eq. 9 of
+    seed 000 with the density shape of :func:`inference.dynamics.atmosphere.density_ratio_sx`,
+    exponential in the ellipsoid altitude; constant magnitude when ``1/H = 0``);
     theta = [a_d (um/s^2)]."""
     v_rel = ctx.v - ca.cross(ctx.omega_eci, ctx.r)
-    return -(theta[0] * UM_S2) * v_rel / ca.norm_2(v_rel)
+    ratio = density_ratio_sx(ctx.r, ctx.omega_eci / OMEGA_EARTH_RAD_S, ctx.drag_shape)
+    return -(theta[0] * UM_S2) * ratio * v_rel / ca.norm_2(v_rel)
 
 
 def accel_thrust(ctx: ForceContext, theta):

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from inference.dynamics.atmosphere import drag_shape
 from inference.dynamics.codegen import compiler_ready
 from inference.dynamics.gravity import _check_degree
 from inference.dynamics.grid import DEFAULT_STEP_S, integration_grid
@@ -57,8 +58,9 @@ class OrbitModel:
 
     Attributes:
         measurement_times_s: (m,) the times; ``grid``; ``n_segments``; ``rotation``
-            (:class:`oed.frames.EarthRotation`); ``frame`` its
-            :attr:`~oed.frames.EarthRotation.frame_vector`; ``thrust_frame`` (n, 3, 3) the
+            (:class:`oed.frames.EarthRotation`); ``frame`` the step's constants, its
+            :attr:`~oed.frames.EarthRotation.frame_vector` and the drag-density shape
+            (:func:`inference.dynamics.atmosphere.drag_shape`); ``thrust_frame`` (n, 3, 3) the
             planned thrust direction of each segment and its derivatives,
             :func:`oed.frames.thrust_frame_rsw` of the scenario's ``thrust_pitch_deg`` /
             ``thrust_yaw_deg`` (row 0, ``u``, = ``maneuver.thrust_direction_rsw``);
@@ -83,7 +85,7 @@ class OrbitModel:
         self.grid = integration_grid(self.measurement_times_s, scenario.maneuver.segments_s, self.step_max_s)
         self.n_segments = scenario.maneuver.n_segments
         self.rotation = EarthRotation.from_epoch(scenario.orbit.epoch)
-        self.frame = self.rotation.frame_vector
+        self.frame = np.concatenate([self.rotation.frame_vector, drag_shape(scenario)])
         self.thrust_frame = thrust_frame_rsw(scenario.maneuver.thrust_pitch_deg, scenario.maneuver.thrust_yaw_deg)
         self.compiled = bool(compiled) and compiler_ready()
 

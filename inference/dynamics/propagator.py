@@ -50,7 +50,7 @@ import casadi as ca
 import numpy as np
 
 from inference.dynamics.codegen import compile_functions
-from inference.dynamics.forces import FRAME_SIZE
+from inference.dynamics.forces import CONSTANTS_SIZE
 from inference.dynamics.orbit_model import OrbitModel
 from inference.dynamics.step import rk_step_function
 
@@ -130,7 +130,7 @@ class ForwardModel(OrbitModel):
         t = ca.MX.sym("t_s", 1, K)
         on = ca.MX.sym("thrust_on", self.n_segments, K)
         direction = ca.MX.sym("thrust_direction_rsw", 3, self.n_segments)
-        frame = ca.MX.sym("frame", FRAME_SIZE)
+        frame = ca.MX.sym("frame", CONSTANTS_SIZE)
         thrust = ca.mtimes(direction, ca.repmat(psi[7:], 1, K) * on)  # (3, K) RSW um/s^2
         acc = step.mapaccum("rk_steps", K)
         X = acc(psi[0:6], h, t, thrust, psi[6], noise, frame)

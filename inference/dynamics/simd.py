@@ -1,7 +1,7 @@
 """SIMD-across-members propagation: the CasADi step function, vectorised over W members.
 
 CasADi generates scalar C for one Runge-Kutta step (:func:`inference.dynamics.step.rk_step_function`).
-The step is straight-line arithmetic plus ``sqrt``, ``sin`` and ``cos``, so the same text
+The step is straight-line arithmetic plus ``sqrt``, ``sin``, ``cos`` and ``exp`` (the drag density), so the same text
 runs W members at once when every local is a GCC vector of W doubles: this module rewrites
 the generated step in that way (``double`` -> ``vector_size(8 W)``, inputs and outputs as
 vectors, the elementary functions lane by lane) and adds a small C driver that loops over
@@ -64,7 +64,7 @@ CASADI_SYMBOL_EXPORT int traj_simd(int K, int ngroups, const int* rec_slot,
 }
 """
 
-_ALLOWED_CALLS = {"vsq", "vsqrt", "vsin", "vcos", "casadi_f0", "VB"}
+_ALLOWED_CALLS = {"vsq", "vsqrt", "vsin", "vcos", "vexp", "casadi_f0", "VB"}
 
 
 def simd_source(step: ca.Function, width: int = 4) -> str:
@@ -77,7 +77,7 @@ def simd_source(step: ca.Function, width: int = 4) -> str:
 
     Raises:
         ValueError: unsupported width, or generated code using functions other than
-            ``sqrt``, ``sin``, ``cos`` and ``casadi_sq``.
+            ``sqrt``, ``sin``, ``cos``, ``exp`` and ``casadi_sq``.
     """
     if width not in (2, 4, 8):
         raise ValueError(f"width: expected 2, 4 or 8 members per vector, got {width!r}")
@@ -99,7 +99,7 @@ def simd_source(step: ca.Function, width: int = 4) -> str:
     body = re.sub(r"if \(res\[(\d+)\]!=0\) res\[\d+\]\[(\d+)\]=", r"res[\1][\2]=", body)
     body = re.sub(r"^(  a\d+=)([-+0-9.eE]+);$", r"\1VB(\2);", body, flags=re.M)
     body = (body.replace("casadi_sq(", "vsq(").replace("sqrt(", "vsqrt(")
-            .replace("sin(", "vsin(").replace("cos(", "vcos("))
+            .replace("sin(", "vsin(").replace("cos(", "vcos(").replace("exp(", "vexp("))
     calls = set(re.findall(r"\b([A-Za-z_]\w*)\(", body)) - _ALLOWED_CALLS
     if calls or "casadi_real" in body or "?" in body or " w[" in body:
         raise ValueError(f"step: generated code not vectorisable (calls {sorted(calls)})")
@@ -115,6 +115,7 @@ static inline vreal vsq(vreal x) {{ return x * x; }}
 static inline vreal vsqrt(vreal x) {{ vreal y; for (int i = 0; i < W; ++i) y[i] = sqrt(x[i]); return y; }}
 static inline vreal vsin(vreal x) {{ vreal y; for (int i = 0; i < W; ++i) y[i] = sin(x[i]); return y; }}
 static inline vreal vcos(vreal x) {{ vreal y; for (int i = 0; i < W; ++i) y[i] = cos(x[i]); return y; }}
+static inline vreal vexp(vreal x) {{ vreal y; for (int i = 0; i < W; ++i) y[i] = exp(x[i]); return y; }}
 """
     return head + body + _DRIVER
 

@@ -47,11 +47,12 @@ import numpy as np
 
 from inference.dynamics.effects import DYNAMICS_EFFECTS, get_effect
 from inference.dynamics.forces import (
-    FRAME_SIZE,
+    CONSTANTS_SIZE,
     ForceContext,
     accel_gravity_eci,
     active_forces,
     frame_factors,
+    split_constants,
 )
 from inference.dynamics.gravity import MAX_DEGREE, _check_degree
 
@@ -150,7 +151,9 @@ def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str
         step (s), ``thrust_rsw_um_s2`` the (R, S, W) thrust vector over the step (the
         magnitude times the planned direction; 0 when off), ``drag_um_s2`` a_d,
         ``noise_rsw_um_s2`` the (R, S, W) noise over the step and ``frame``
-        :attr:`oed.frames.EarthRotation.frame_vector`.  Otherwise::
+        :attr:`oed.frames.EarthRotation.frame_vector` followed by the drag-density shape
+        (:data:`inference.dynamics.forces.CONSTANTS_SIZE`, :attr:`OrbitModel.frame
+        <inference.dynamics.orbit_model.OrbitModel>`).  Otherwise::
 
             (x, [s,] h_s, t_s, on, thrust_frame, frac0, frac_rate, fire0, fire_rate,
              since_start, since_end, noise_rsw_um_s2, p, frame, aux) -> x_next [, s_next, A, G]
@@ -188,8 +191,9 @@ def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str
     x = ca.SX.sym("x", 6)
     h, t = ca.SX.sym("h_s"), ca.SX.sym("t_s")
     noise = ca.SX.sym("noise_rsw_um_s2", 3)
-    frame = ca.SX.sym("frame", FRAME_SIZE)
-    F = frame_factors(frame)
+    frame = ca.SX.sym("frame", CONSTANTS_SIZE)
+    rotation, shape = split_constants(frame)
+    F = frame_factors(rotation)
     if full:
         on = ca.SX.sym("on", ns)
         tframe = ca.SX.sym("thrust_frame", 9 * ns)
@@ -243,7 +247,7 @@ def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str
         r, v = xx[0:3], xx[3:6]
         tt = t + c * h
         ctx = ForceContext(r=r, v=v, t_s=tt, frame=F, degree=degree, thrust_on=on, thrust_frame=tf,
-                           drag_um_s2=drag, segment_accel_um_s2=acc)
+                           drag_um_s2=drag, drag_shape=shape, segment_accel_um_s2=acc)
         if nodes:
             ctx.gravity_rest_m_s2 = held(0, c)
         if effects:

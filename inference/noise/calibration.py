@@ -361,7 +361,8 @@ def check_full_options(bands_cpr, band_length_orbits: float, kinds) -> tuple[lis
 
 def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: float, *,
                      bands_cpr=(0, 1, 2, 3), band_length_orbits: float = 1.0, kinds="auto",
-                     max_lag_s: float = 60.0, plot_max_lag_s: float = 600.0) -> tuple[list, tuple, list]:
+                     max_lag_s: float = 60.0, plot_max_lag_s: float = 600.0, other_arcs=(),
+                     zero_band_length_s: float | None = None) -> tuple[list, tuple, list]:
     """Short kernels above the bands and :class:`~inference.noise.kernels.Band` terms in
     them, fitted to the whole-model-error series (see the module docstring).
 
@@ -376,6 +377,14 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
             (``"deq"`` only where an EQ kernel would put more than twice the measured power
             in the lowest band).
         max_lag_s, plot_max_lag_s: as :func:`fit_gravity_kernels`.
+        other_arcs: more whole-model-error series of the same orbit at other phases (other
+            RAAN, so other Sun geometry and ground track): each band's measured variance is
+            the mean over ``series`` and these (the error an arc of this orbit meets, not
+            the one realisation of ``series``); the short kernels are ``series``'.
+        zero_band_length_s: envelope length of the 0 cpr band, s (default
+            ``band_length_orbits`` periods like the others).  The slow drag changes of the
+            atmosphere (longitude and universal-time structure, not altitude) stay coherent
+            over hours; a one-period envelope would average them down over a long firing.
 
     Returns:
         ``(fits, bands, table)``: three :class:`KernelFit` (tau and L of the high-passed
@@ -392,6 +401,9 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
     band_var = np.zeros((len(bands_cpr), 3))
     for a, name in enumerate(AXES):
         v, high = band_variances(total[:, a], step_s, f_orb, bands_cpr)
+        if other_arcs:
+            v = np.mean([v] + [band_variances(o.error_rsw_um_s2[:, a], step_s, f_orb, bands_cpr)[0]
+                               for o in other_arcs], axis=0)
         rho = autocorrelation(high, max_j)
         tau = float(np.std(high))
         L_eq, res_eq = fit_length(lags, rho, max_lag_s)
@@ -410,6 +422,39 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
             table.append({"axis": name, "frequency_cpr": k, "measured_um2_s4": float(v[i]),
                           "short_kernel_um2_s4": short, "band_um2_s4": float(band_var[i, a])})
     period_s = 1.0 / f_orb
-    bands = tuple((float(k), band_length_orbits * period_s, tuple(float(math.sqrt(x)) for x in band_var[i]))
+
+    def length(k):
+        return zero_band_length_s if k == 0 and zero_band_length_s is not None else band_length_orbits * period_s
+
+    bands = tuple((float(k), float(length(k)), tuple(float(math.sqrt(x)) for x in band_var[i]))
                   for i, k in enumerate(bands_cpr) if np.any(band_var[i] > 0))
     return fits, bands, table
+
+
+def slow_drag_band(bands: tuple, drag_along_um_s2, step_s: float, orbit_frequency_hz: float, length_s: float) -> tuple:
+    """``bands`` with an along-track 0 cpr band of envelope ``length_s`` added for the slow
+    drag error.
+
+    The atmosphere's density changes with longitude and universal time, not only with the
+    altitude the model follows (:mod:`inference.dynamics.atmosphere`): over an arc the drag
+    drifts by a few per cent, coherently for hours, and a firing of several hours cannot
+    tell such a drift from less thrust.  Its power below 1/2 cpr (the mean square over the
+    arcs of the drag component's lowest band, :func:`band_variances`) moves from the
+    one-period 0 cpr band (where a drift would average down over a long firing) to this
+    band of length ``length_s``.
+
+    Args:
+        bands: scenario-style ``(frequency_cpr, length_s, (r, t, n))`` bands.
+        drag_along_um_s2: along-track drag error series, one per arc, um/s^2.
+        step_s: sampling interval, s.
+        orbit_frequency_hz: one cycle per revolution, Hz.
+        length_s: the new band's envelope length, s.
+    """
+    v = float(np.mean([band_variances(np.asarray(x, dtype=float), step_s, orbit_frequency_hz, [0])[0][0]
+                       for x in drag_along_um_s2]))
+    out = []
+    for f, L, sc in bands:
+        if f == 0.0:
+            sc = (sc[0], float(math.sqrt(max(0.0, sc[1] ** 2 - v))), sc[2])
+        out.append((f, L, sc))
+    return tuple(out) + ((0.0, float(length_s), (0.0, float(math.sqrt(v)), 0.0)),)

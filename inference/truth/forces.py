@@ -30,37 +30,14 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "ForceToggles",
-    "kp_to_ap",
-    "set_space_weather",
     "default_propagation_config",
     "force_model_config",
     "thrust_control",
     "drag_accelerations",
 ]
 
-# Kp (0, 0+, 1-, 1o, ..., 9) -> ap, the standard conversion table
-_AP_TABLE = np.array(
-    [0, 2, 3, 4, 5, 6, 7, 9, 12, 15, 18, 22, 27, 32, 39, 48, 56, 67, 80, 94, 111, 132, 154, 179, 207, 236, 300, 400],
-    dtype=float,
-)
 _DRAG_MODELS = ("nrlmsise00", "harris_priester")
 _ECLIPSE_MODELS = ("conical", "cylindrical", "none")
-
-
-def kp_to_ap(kp: float) -> float:
-    """The 3-hourly ap index for a Kp value (standard table, linear between thirds).
-
-    Args:
-        kp: planetary Kp index, 0..9.
-
-    Returns:
-        ap (Kp = 3 gives 15).
-    """
-    if not 0.0 <= kp <= 9.0:
-        raise ValueError(f"kp: expected 0..9, got {kp:g}")
-    # the table runs 0o, 0+, 1-, 1o, 1+, ..., 9-, 9o: steps of 1/3 from 0 to 9 (28 entries)
-    grid = np.arange(_AP_TABLE.size) / 3.0
-    return float(np.interp(kp, grid, _AP_TABLE))
 
 
 @dataclass(frozen=True)
@@ -177,33 +154,6 @@ class ForceToggles:
     def replace(self, **changes) -> "ForceToggles":
         """A copy with the given fields replaced."""
         return dataclasses.replace(self, **changes)
-
-
-_SPACE_WEATHER: tuple | None = None
-
-
-def set_space_weather(f107: float, f107a: float, kp: float) -> dict:
-    """Install brahe's static space-weather provider (once per set of values).
-
-    Args:
-        f107: daily F10.7 solar flux (sfu).
-        f107a: 81-day average F10.7 (sfu).
-        kp: planetary Kp index (ap from :func:`kp_to_ap`).
-
-    Returns:
-        ``{"f107_sfu", "f107a_sfu", "kp", "ap"}``, as recorded in ``truth.json``.
-    """
-    global _SPACE_WEATHER
-    import brahe
-
-    ap = kp_to_ap(kp)
-    key = (float(f107), float(f107a), float(kp), ap)
-    if _SPACE_WEATHER != key:
-        brahe.set_global_space_weather_provider(
-            brahe.StaticSpaceWeatherProvider.from_values(kp=float(kp), ap=ap, f107=float(f107), f107a=float(f107a), s=100)
-        )
-        _SPACE_WEATHER = key
-    return {"f107_sfu": f107, "f107a_sfu": f107a, "kp": kp, "ap": ap}
 
 
 def default_propagation_config():

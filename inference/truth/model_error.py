@@ -9,7 +9,7 @@ radial, along-track (h_hat x r_hat, Eq. 11 of seed 000) and cross-track.
 
 :func:`model_error_series`: the whole modelling error.  The truth (:mod:`inference.truth.simulate`, brahe) also has the Sun's and the Moon's attraction,
 solar radiation pressure with eclipses and NRLMSISE-00 drag, which varies around the orbit,
-while the model (Eq. 9 of seed 000) has a constant drag magnitude.  This module evaluates,
+while the model has a drag of fitted magnitude and a fixed density shape.  This module evaluates,
 along a brahe trajectory of the scenario's orbit with the truth's force model, each of
 those differences with brahe's own acceleration functions, in radial / along-track /
 cross-track (Eq. 11 of seed 000):
@@ -18,8 +18,9 @@ cross-track (Eq. 11 of seed 000):
 * ``sun``, ``moon``: third-body accelerations (low-precision ephemerides), when the truth
   has them;
 * ``srp``: cannonball SRP (``cr``, ``srp_area_m2``, conical eclipse), when the truth has it;
-* ``drag``: NRLMSISE-00 drag minus ``a_d (-v_rel / |v_rel|)`` with ``a_d`` the arc mean of
-  its component along ``-v_rel`` (what the estimated constant drag absorbs).
+* ``drag``: NRLMSISE-00 drag minus the model's ``a_d (rho / rho_ref) (-v_rel / |v_rel|)``
+  (:mod:`inference.dynamics.atmosphere`; ``rho / rho_ref = 1`` for ``drag_density =
+  "constant"``) with ``a_d`` fitted by least squares (what the estimated drag absorbs).
 
 The thrust is not a modelling error (both sides have it) and is left out.
 """
@@ -32,11 +33,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from inference.noise.calibration import ErrorSeries
+from inference.dynamics.atmosphere import density_ratio, drag_shape, set_space_weather
 from inference.truth.forces import (
     ForceToggles,
     default_propagation_config,
     force_model_config,
-    set_space_weather,
     spacecraft_parameters,
 )
 from oed.constants import OMEGA_EARTH_RAD_S, UM_S2
@@ -59,7 +60,7 @@ class ModelErrorSeries:
         times_s: (m,) s since the epoch, uniform.
         components_rsw_um_s2: name -> (m, 3) radial / along-track / cross-track, um/s^2.
         degree, reference_degree: model and truth gravity degree.
-        mean_drag_um_s2: the constant drag the model would fit (subtracted from ``drag``).
+        mean_drag_um_s2: the drag magnitude a_d the model would fit (subtracted from ``drag``).
     """
 
     times_s: np.ndarray
@@ -155,8 +156,11 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
         omega = np.array([0.0, 0.0, OMEGA_EARTH_RAD_S])
         v_rel = X[:, 3:] - np.cross(omega, X[:, :3])
         u = -v_rel / np.linalg.norm(v_rel, axis=1)[:, None]
-        mean_drag = float(np.mean(np.sum(acc["drag"] * u, axis=1)))
-        acc["drag"] = acc["drag"] - mean_drag * u
+        # the model's drag a_d rho(r)/rho_ref u with a_d fitted (least squares; the mean
+        # along -v_rel for a constant density)
+        ratio = density_ratio(X[:, :3], [0.0, 0.0, 1.0], drag_shape(scenario))
+        mean_drag = float(np.sum(np.sum(acc["drag"] * u, axis=1) * ratio) / np.sum(ratio**2))
+        acc["drag"] = acc["drag"] - mean_drag * ratio[:, None] * u
     rsw = {k: inertial_to_rsw(X[:, :3], X[:, 3:], v) / UM_S2 for k, v in acc.items()}
     return ModelErrorSeries(times, rsw, degree, reference_degree, mean_drag / UM_S2)
 

@@ -23,12 +23,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from inference.dynamics.atmosphere import set_space_weather
 from inference.truth.forces import (
     ForceToggles,
     default_propagation_config,
     drag_accelerations,
     force_model_config,
-    set_space_weather,
     spacecraft_parameters,
     thrust_control,
 )

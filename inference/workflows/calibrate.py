@@ -12,6 +12,7 @@ Sun, Moon, SRP and drag varying around the orbit).  The per-axis kernels of Eq. 
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from pathlib import Path
@@ -24,10 +25,11 @@ from inference.noise.calibration import (
     check_full_options,
     fit_full_kernels,
     fit_gravity_kernels,
+    slow_drag_band,
 )
 from inference.truth.model_error import gravity_error_series, model_error_series
 from oed.results import output_dir, write_json
-from oed.scenario import Scenario
+from oed.scenario import Scenario, scenario_from_dict
 
 __all__ = ["calibrate_gp", "plot_calibration", "write_calibration_outputs"]
 
@@ -46,6 +48,9 @@ def calibrate_gp(
     bands_cpr=(0, 1, 2, 3),
     band_length_orbits: float = 1.0,
     kinds: str | tuple = ("deq", "deq", "deq"),
+    arcs: int = 1,
+    zero_band_length_h: float | None = None,
+    slow_drag_hours: float | None = None,
 ) -> CalibrationResult:
     """Fit the per-axis kernels of Eq. 10 of seed 000 to the modelling error along the orbit.
 
@@ -69,6 +74,16 @@ def calibrate_gp(
             ``"deq"``: no power in the bands, so the spectrum below the top band is the
             bands' alone), or ``"auto"`` (``"deq"`` only where an EQ kernel would put more
             than twice the measured power in the lowest band).
+        arcs: ``"full"``: the band powers are averaged over this many arcs of the orbit,
+            the scenario's and ``arcs - 1`` more at RAAN spaced evenly around 360 deg
+            (other Sun geometry and ground track; see
+            :func:`inference.noise.calibration.fit_full_kernels`).
+        zero_band_length_h: ``"full"``: envelope length of the 0 cpr band, h (default
+            ``band_length_orbits`` periods).
+        slow_drag_hours: ``"full"``: add an along-track 0 cpr band of this envelope length
+            (h) carrying the drag error's power below 1/2 cpr (averaged over the arcs),
+            taken out of the 0 cpr band's along-track power
+            (:func:`inference.noise.calibration.slow_drag_band`).
 
     Returns:
         :class:`~inference.noise.calibration.CalibrationResult`; ``scale_um_s2`` = per-axis
@@ -90,13 +105,32 @@ def calibrate_gp(
         fits = fit_gravity_kernels(series, step_s, max_lag_s, plot_max_lag_s)
         return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0)
     bands_cpr, band_length_orbits, kinds = check_full_options(bands_cpr, band_length_orbits, kinds)
+    if not (isinstance(arcs, int) and arcs >= 1):
+        raise ValueError(f"arcs: expected a positive integer, got {arcs!r}")
+    if zero_band_length_h is not None and not zero_band_length_h > 0:
+        raise ValueError(f"zero_band_length_h: expected a positive length in hours, got {zero_band_length_h:g}")
     me = model_error_series(scenario, degree=degree, reference_degree=reference_degree, hours=hours,
                             step_s=step_s, progress=progress)
+    others, drag_along = [], [me.components_rsw_um_s2["drag"][:, 1]] if "drag" in me.components_rsw_um_s2 else []
+    for k in range(1, arcs):
+        raan = (scenario.orbit.raan_deg + 360.0 * k / arcs) % 360.0
+        doc = copy.deepcopy(scenario.raw)
+        doc["orbit"]["raan_deg"] = raan
+        other = scenario_from_dict(doc, source=f"{scenario.name} at RAAN {raan:g} deg")
+        o = model_error_series(other, degree=degree, reference_degree=reference_degree, hours=hours, step_s=step_s,
+                               progress=progress)
+        others.append(ErrorSeries(o.times_s, o.total_rsw_um_s2, o.degree, o.reference_degree))
+        if drag_along:
+            drag_along.append(o.components_rsw_um_s2["drag"][:, 1])
     series = ErrorSeries(me.times_s, me.total_rsw_um_s2, me.degree, me.reference_degree)
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
     fits, bands, table = fit_full_kernels(series, step_s, f_orb, bands_cpr=bands_cpr,
                                           band_length_orbits=band_length_orbits, kinds=kinds, max_lag_s=max_lag_s,
-                                          plot_max_lag_s=plot_max_lag_s)
+                                          plot_max_lag_s=plot_max_lag_s, other_arcs=others,
+                                          zero_band_length_s=None if zero_band_length_h is None
+                                          else zero_band_length_h * 3600.0)
+    if slow_drag_hours is not None and drag_along:
+        bands = slow_drag_band(bands, drag_along, step_s, f_orb, slow_drag_hours * 3600.0)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",
                              bands=bands, band_table=table, component_summary=me.summary(),
                              mean_drag_um_s2=me.mean_drag_um_s2)

@@ -29,6 +29,9 @@ def run_calibrate(args) -> int:
     if args.degree is not None and not 2 <= args.degree < args.reference_degree:
         raise ValueError(f"--degree: expected 2 <= degree < --reference-degree ({args.reference_degree}), "
                          f"got {args.degree}")
+    at_least(args.arcs, "--arcs", 1)
+    if args.zero_band_hours is not None:
+        positive(args.zero_band_hours, "--zero-band-hours")
     bands = int_list(args.bands, "--bands")
     kinds = _kinds_arg(args.kernel)
     scenario = load_scenario(args.scenario)
@@ -43,6 +46,8 @@ def run_calibrate(args) -> int:
         error=args.error,
         bands_cpr=bands,
         kinds=kinds,
+        arcs=args.arcs,
+        zero_band_length_h=args.zero_band_hours,
     )
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
     files = write_calibration_outputs(cal, args.out, orbit_frequency_hz=f_orb, scenario=scenario)

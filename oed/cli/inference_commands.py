@@ -70,6 +70,10 @@ def add_calibrate(sub) -> None:
                    "(deq where an EQ kernel overstates the lowest band twofold)")
     p.add_argument("--bands", default="0,1,2,3", help="--error full: band centres in cycles per revolution "
                    "(default 0,1,2,3)")
+    p.add_argument("--arcs", type=int, default=1, help="--error full: average the band powers over this many arcs "
+                   "of the orbit at RAAN spaced around 360 deg (other Sun geometry and ground track; default 1)")
+    p.add_argument("--zero-band-hours", type=float, default=None, help="--error full: envelope length of the 0 cpr "
+                   "band, h (default one orbital period, like the other bands)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(handler=_handler("run_calibrate"))
 

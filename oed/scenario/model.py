@@ -222,6 +222,10 @@ class InferenceSettings:
     seed: int = 0
     gravity_degree: int = 30
     step_s: float = 60.0
+    # drag density: "exponential" in altitude (scale height drag_scale_height_km, default from
+    # NRLMSISE-00 at the orbit) or "constant" (seed 000 Eq. 9); inference.dynamics.atmosphere
+    drag_density: str = "exponential"
+    drag_scale_height_km: float | None = None
     position_sigma_m: float = 10.0 / 3.0
     velocity_width_m_s: float = 2.0
     drag_range_um_s2: tuple[float, float] = (0.0, 7.0)

@@ -105,22 +105,32 @@ def test_thrust_vs_brahe(two_hours):
 
 
 def test_drag_vs_independent_integration(two_hours):
-    """Drag 5 um/s^2 against v - omega x r.  Reference: scipy DOP853 (rtol 1e-13) on
+    """Drag 5 um/s^2 against v - omega x r, with the exponential density shape of the
+    scenario (default ``inference.drag_density``).  Reference: scipy DOP853 (rtol 1e-13) on
     brahe's gravity (accel_gravity_spherical_harmonics with our rotation) and a NumPy
-    drag.  (brahe's control_input is not used here: with this velocity-dependent
-    acceleration its RKN12(10) run differs from both by 3.4 m after 2 h.)"""
+    drag ``a_d exp(-(h - h_ref)/H)`` with the ellipsoid altitude h.  (brahe's control_input
+    is not used here: with this velocity-dependent acceleration its RKN12(10) run differs
+    from both by 3.4 m after 2 h.)"""
     from scipy.integrate import solve_ivp
+
+    from inference.dynamics.atmosphere import FLATTENING
+    from oed.constants import R_EARTH_M
 
     s, t, fm = two_hours
     rot = fm.rotation
     model = brahe.GravityModel.from_model_type(brahe.GravityModelType.JGM3)
     a_d = 5e-6
+    h_ref, inv_h = fm.frame[-2:]
+    assert 1 / inv_h == pytest.approx(60e3, rel=0.25)  # NRLMSISE-00 at 411 km, F10.7 150
+    pole = rot.omega_eci_rad_s / np.linalg.norm(rot.omega_eci_rad_s)
 
     def rhs(tt, x):
         r, v = x[:3], x[3:6]
         v_rel = v - np.cross(rot.omega_eci_rad_s, r)
+        rn = np.linalg.norm(r)
+        h = rn - R_EARTH_M * (1.0 - FLATTENING * (pole @ r / rn) ** 2)
         g = brahe.accel_gravity_spherical_harmonics(r, rot.matrix(tt), model, 30, 30)
-        return np.concatenate([v, g - a_d * v_rel / np.linalg.norm(v_rel)])
+        return np.concatenate([v, g - a_d * np.exp(-(h - h_ref) * inv_h) * v_rel / np.linalg.norm(v_rel)])
 
     x0 = initial_state_eci(s.orbit)
     sol = solve_ivp(rhs, (0.0, t[-1]), x0, method="DOP853", rtol=1e-13, atol=1e-6, t_eval=t)
@@ -211,7 +221,7 @@ def test_one_step_builder_one_map(one_hour_firing):
     assert len(FORCES) == len(BASE_FORCES) + len(effect_layout()[0]) and all(f.candidate for f in FORCES.values()
                                                                               if f not in BASE_FORCES)
     s = one_hour_firing
-    frame = EarthRotation.from_epoch(s.orbit.epoch).frame_vector
+    frame = np.concatenate([EarthRotation.from_epoch(s.orbit.epoch).frame_vector, np.zeros(2)])  # constant drag
     x0 = initial_state_eci(s.orbit)
     h, t, thr, drag, noise = 60.0, 1800.0, 25.0, 3.0, np.array([1.0, -2.0, 0.5])
     tframe = thrust_frame_rsw([30.0], [10.0])  # a pitched and yawed thrust direction

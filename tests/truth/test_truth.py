@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import tomli_w
 
-from inference.truth.forces import ForceToggles, kp_to_ap, spacecraft_parameters
+from inference.dynamics.atmosphere import kp_to_ap
+from inference.truth.forces import ForceToggles, spacecraft_parameters
 from inference.truth.io import load_times_file, write_truth_outputs
 from inference.truth.simulate import simulate_truth
 from oed.constants import GM_EARTH_M3_S2

@@ -1,0 +1,159 @@
+"""The density shape of the model's drag term, and the space weather of brahe's atmosphere.
+
+Seed 000's model (Eq. 9) gives the drag a constant magnitude ``a_d``.  Over a 16 h arc at
+300-450 km the density the spacecraft meets changes with its altitude: the thrust raises
+the orbit (25 um/s^2 for 8 h: +1.3 km), the drag lowers it, and the ellipsoid's flattening
+moves the altitude by up to 21 km between equator and pole.  A density that falls with
+altitude by a scale height of ~50 km then makes the drag during an orbit-raising firing
+larger than after it, and a constant-drag model reads that difference as less thrust
+(measured at 350 km, sun-synchronous: a normalised thrust error of -0.2 on average from
+drag alone, :mod:`studies.calibration_campaign`).  The model therefore scales the drag by
+
+    rho(r) / rho_ref = exp(-(h(r) - h_ref) / H),   h(r) = |r| - R_E (1 - f sin^2 phi)
+
+with ``sin phi = k . r / |r|`` (k the Earth's pole; geocentric latitude, within ~50 m of
+the geodetic altitude at LEO), ``h_ref`` the orbit-mean altitude of the initial orbit
+(so ``a_d`` stays the arc's mean drag) and ``H`` the density scale height at the orbit:
+``inference.drag_scale_height_km`` or, by default, NRLMSISE-00 (brahe) at the scenario's
+epoch, altitude and ``[truth]`` space weather, averaged around the initial orbit.
+``inference.drag_density = "constant"`` restores seed 000's Eq. 9 (``1/H = 0``).
+
+The shape travels to the compiled step as two numbers after the Earth-rotation factors
+(:data:`DRAG_SHAPE_SIZE`, :func:`inference.dynamics.forces.split_constants`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+
+from oed.constants import R_EARTH_M
+
+if TYPE_CHECKING:  # pragma: no cover
+    from oed.scenario import Scenario
+
+__all__ = ["DRAG_DENSITIES", "DRAG_SHAPE_SIZE", "FLATTENING", "altitude_sx", "density_ratio_sx", "density_ratio",
+           "reference_altitude_m", "scale_height_m", "drag_shape", "kp_to_ap", "set_space_weather"]
+
+DRAG_DENSITIES = ("constant", "exponential")
+DRAG_SHAPE_SIZE = 2  # [h_ref (m), 1/H (1/m)]
+FLATTENING = 1.0 / 298.257223563  # WGS-84
+
+# Ap for Kp = 0o, 0+, 1-, 1o, ..., 9o (the standard 28-entry conversion table)
+_AP_TABLE = np.array([0, 2, 3, 4, 5, 6, 7, 9, 12, 15, 18, 22, 27, 32, 39, 48, 56, 67, 80, 94, 111, 132, 154, 179,
+                      207, 236, 300, 400], dtype=float)
+
+
+def altitude_sx(r, pole):
+    """Altitude above the ellipsoid, ``|r| - R_E (1 - f sin^2 phi)`` (m), ``sin phi = pole . r / |r|``."""
+    rn = ca.norm_2(r)
+    s = ca.dot(pole, r) / rn
+    return rn - R_EARTH_M * (1.0 - FLATTENING * s * s)
+
+
+def density_ratio_sx(r, pole, shape):
+    """``exp(-(h(r) - h_ref) / H)`` with ``shape = [h_ref (m), 1/H (1/m)]`` (1 for ``1/H = 0``)."""
+    return ca.exp(-(altitude_sx(r, pole) - shape[0]) * shape[1])
+
+
+_RATIO_FN: list = []
+
+
+def density_ratio(r_m, pole, shape) -> np.ndarray:
+    """:func:`density_ratio_sx` at ``(n, 3)`` positions ``r_m`` (m) with poles ``pole`` ((3,) or (n, 3))."""
+    if not _RATIO_FN:
+        r, k, s = ca.SX.sym("r", 3), ca.SX.sym("pole", 3), ca.SX.sym("shape", DRAG_SHAPE_SIZE)
+        _RATIO_FN.append(ca.Function("density_ratio", [r, k, s], [density_ratio_sx(r, k, s)]))
+    r_m = np.atleast_2d(np.asarray(r_m, dtype=float))
+    k = np.broadcast_to(np.asarray(pole, dtype=float), r_m.shape)
+    f = _RATIO_FN[0].map(r_m.shape[0])
+    return np.asarray(f(r_m.T, k.T, np.asarray(shape, dtype=float))).reshape(-1)
+
+
+def reference_altitude_m(orbit) -> float:
+    """Orbit-mean ellipsoid altitude of a near-circular orbit, ``a - R_E (1 - f sin^2 i / 2)`` (m)."""
+    return orbit.semi_major_axis_m - R_EARTH_M * (1.0 - FLATTENING * math.sin(math.radians(orbit.inclination_deg)) ** 2
+                                                  / 2.0)
+
+
+def kp_to_ap(kp: float) -> float:
+    """Planetary Kp (0..9) to Ap (interpolated in the standard thirds table)."""
+    if not 0.0 <= kp <= 9.0:
+        raise ValueError(f"kp: expected 0..9, got {kp:g}")
+    return float(np.interp(kp, np.arange(_AP_TABLE.size) / 3.0, _AP_TABLE))
+
+
+_SPACE_WEATHER: list = [None]
+
+
+def set_space_weather(f107: float, f107a: float, kp: float) -> dict:
+    """Install brahe's static space-weather provider (once per set of values).
+
+    Args:
+        f107: daily F10.7 solar flux (sfu).
+        f107a: 81-day average F10.7 (sfu).
+        kp: planetary Kp index (ap from :func:`kp_to_ap`).
+
+    Returns:
+        ``{"f107_sfu", "f107a_sfu", "kp", "ap"}``, as recorded in ``truth.json``.
+    """
+    import brahe
+
+    ap = kp_to_ap(kp)
+    key = (float(f107), float(f107a), float(kp), ap)
+    if _SPACE_WEATHER[0] != key:
+        brahe.set_global_space_weather_provider(
+            brahe.StaticSpaceWeatherProvider.from_values(kp=float(kp), ap=ap, f107=float(f107), f107a=float(f107a), s=100)
+        )
+        _SPACE_WEATHER[0] = key
+    return {"f107_sfu": f107, "f107a_sfu": f107a, "kp": kp, "ap": ap}
+
+
+def scale_height_m(scenario: "Scenario", delta_m: float = 10.0e3, samples: int = 72) -> float:
+    """Density scale height H (m) at the scenario's orbit: NRLMSISE-00 (brahe) with the
+    ``[truth]`` space weather, orbit-averaged at ``a -+ delta_m`` over one revolution of
+    the initial orbit plane from the epoch, ``H = 2 delta / ln(rho(a - delta) / rho(a + delta))``.
+
+    Args:
+        scenario: orbit (a, i, RAAN, epoch) and ``truth.f107 / f107a / kp``.
+        delta_m: half the altitude step, m.
+        samples: points around the revolution.
+    """
+    import brahe as bh
+
+    from oed.frames import brahe_epoch
+
+    orb, sw = scenario.orbit, scenario.truth
+    set_space_weather(sw.f107, sw.f107a, sw.kp)
+    epoch = brahe_epoch(orb.epoch)
+    i, om = math.radians(orb.inclination_deg), math.radians(orb.raan_deg)
+    p = np.array([math.cos(om), math.sin(om), 0.0])
+    q = np.array([-math.sin(om) * math.cos(i), math.cos(om) * math.cos(i), math.sin(i)])
+    u = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
+    rho = np.zeros(2)
+    for uk in u:
+        e = epoch + float(uk / orb.mean_motion_rad_s)
+        rot = np.asarray(bh.rotation_eci_to_ecef(e))
+        d = math.cos(uk) * p + math.sin(uk) * q
+        for j, a in enumerate((orb.semi_major_axis_m - delta_m, orb.semi_major_axis_m + delta_m)):
+            rho[j] += bh.density_nrlmsise00(e, rot @ (a * d))
+    if not (rho[0] > rho[1] > 0.0):
+        raise ValueError(f"scenario '{scenario.name}': NRLMSISE-00 density does not fall with altitude at "
+                         f"{(orb.semi_major_axis_m - R_EARTH_M) / 1e3:g} km (rho {rho[0] / samples:g} -> {rho[1] / samples:g} kg/m^3); set "
+                         "inference.drag_scale_height_km")
+    return 2.0 * delta_m / math.log(rho[0] / rho[1])
+
+
+def drag_shape(scenario: "Scenario") -> np.ndarray:
+    """``[h_ref (m), 1/H (1/m)]`` of the scenario's drag density (``[0, 0]`` for ``"constant"``)."""
+    inf = scenario.inference
+    if inf.drag_density == "constant":
+        return np.zeros(DRAG_SHAPE_SIZE)
+    if inf.drag_scale_height_km is not None:
+        H = inf.drag_scale_height_km * 1e3
+    else:
+        H = scale_height_m(scenario)
+    return np.array([reference_altitude_m(scenario.orbit), 1.0 / H])
