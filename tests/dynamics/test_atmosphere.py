@@ -57,7 +57,7 @@ def test_scale_height_is_physical_and_follows_the_sun(make_scenario):
                                             "truth.f107": f, "truth.f107a": f})) for f in (70.0, 150.0, 250.0)}
     assert H[150.0] == pytest.approx(53.3e3, rel=0.15)
     assert H[70.0] < H[150.0] < H[250.0]
-    sc = make_scenario(**{"inference.drag_scale_height_km": 48.0})
+    sc = make_scenario(**{"inference.drag_density": "exponential", "inference.drag_scale_height_km": 48.0})
     assert drag_shape(sc)[1] == pytest.approx(1 / 48e3)
     assert np.all(drag_shape(make_scenario(**{"inference.drag_density": "constant"})) == 0.0)
 
@@ -75,3 +75,13 @@ def test_model_drag_term_matches_numpy(make_scenario):
     ratio = _numpy_ratio(r[None, :], omega / OMEGA_EARTH_RAD_S, 410e3, 60e3)[0]
     np.testing.assert_allclose(a, -2.5 * UM_S2 * ratio * v_rel / np.linalg.norm(v_rel), rtol=1e-12)
     assert ratio != pytest.approx(1.0, abs=0.02)  # the shape matters at this altitude
+
+
+def test_bad_drag_density_settings_are_refused(make_scenario):
+    from oed.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"inference.drag_density: expected 'constant' .* or 'exponential', got "
+                                            r"'linear'"):
+        make_scenario(**{"inference.drag_density": "linear"})
+    with pytest.raises(ScenarioError, match=r"inference.drag_scale_height_km"):
+        make_scenario(**{"inference.drag_scale_height_km": -5.0})

@@ -104,7 +104,7 @@ def test_thrust_vs_brahe(two_hours):
     assert err.max() < 0.05  # measured 5 mm
 
 
-def test_drag_vs_independent_integration(two_hours):
+def test_drag_vs_independent_integration(two_hours, make_scenario):
     """Drag 5 um/s^2 against v - omega x r, with the exponential density shape of the
     scenario (default ``inference.drag_density``).  Reference: scipy DOP853 (rtol 1e-13) on
     brahe's gravity (accel_gravity_spherical_harmonics with our rotation) and a NumPy
@@ -116,7 +116,8 @@ def test_drag_vs_independent_integration(two_hours):
     from inference.dynamics.atmosphere import FLATTENING
     from oed.constants import R_EARTH_M
 
-    s, t, fm = two_hours
+    s, t, _ = two_hours
+    fm = ForwardModel(make_scenario(s, **{"inference.drag_density": "exponential"}), t, degree=30, compiled=False)
     rot = fm.rotation
     model = brahe.GravityModel.from_model_type(brahe.GravityModelType.JGM3)
     a_d = 5e-6
