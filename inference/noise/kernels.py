@@ -80,7 +80,7 @@ class Band:
     work (its Section 8); these terms add, per axis, the power the whole model error has
     near 0, 1, 2, ... cycles per revolution (drag varying around the orbit, the Sun's and
     the Moon's tides), which the short kernel of Eq. 10 does not represent
-    (:func:`inference.noise.calibration.fit_full_kernels` fits them).
+    (:func:`inference.noise.band_fit.fit_full_kernels` fits them).
     """
 
     frequency_hz: float

@@ -18,14 +18,15 @@ import math
 import time
 from pathlib import Path
 
-
+from inference.noise.band_fit import (
+    check_full_options,
+    fit_full_kernels,
+    slow_drag_band,
+)
 from inference.noise.calibration import (
     CalibrationResult,
     ErrorSeries,
-    check_full_options,
-    fit_full_kernels,
     fit_gravity_kernels,
-    slow_drag_band,
 )
 from inference.truth.model_error import gravity_error_series, model_error_series
 from inference.workflows.calibration_figure import plot_calibration
@@ -67,7 +68,7 @@ def calibrate_gp(
         error: ``"gravity"`` (seed 000: truncation error only, EQ kernels, no bands) or
             ``"full"`` (the whole model error, short kernels fitted above the bands and
             :class:`~inference.noise.kernels.Band` terms at ``bands_cpr`` cycles per
-            revolution, :func:`inference.noise.calibration.fit_full_kernels`).
+            revolution, :func:`inference.noise.band_fit.fit_full_kernels`).
         bands_cpr: ``"full"``: band centres, cycles per revolution (distinct integers >= 0).
         band_length_orbits: ``"full"``: length of every band's envelope, orbital periods
             (spectral width 1 / (2 pi length), 0.16 cpr for one period).
@@ -78,13 +79,13 @@ def calibrate_gp(
         arcs: ``"full"``: the band powers are averaged over this many arcs of the orbit,
             the scenario's and ``arcs - 1`` more at RAAN spaced evenly around 360 deg
             (other Sun geometry and ground track; see
-            :func:`inference.noise.calibration.fit_full_kernels`).
+            :func:`inference.noise.band_fit.fit_full_kernels`).
         zero_band_length_h: ``"full"``: envelope length of the 0 cpr band, h (default
             ``band_length_orbits`` periods).
         slow_drag_hours: ``"full"``: add an along-track 0 cpr band of this envelope length
             (h) carrying the drag error's power below 1/2 cpr (averaged over the arcs),
             taken out of the 0 cpr band's along-track power
-            (:func:`inference.noise.calibration.slow_drag_band`).
+            (:func:`inference.noise.band_fit.slow_drag_band`).
 
     Returns:
         :class:`~inference.noise.calibration.CalibrationResult`; ``scale_um_s2`` = per-axis

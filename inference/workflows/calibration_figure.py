@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from inference.noise.calibration import AXES, CalibrationResult, autocorrelation, periodogram
+from inference.noise.band_fit import periodogram
+from inference.noise.calibration import AXES, CalibrationResult, autocorrelation
 from inference.noise.kernels import AxisKernel, scenario_kernels
 from inference.workflows.figures import pyplot, save_figure
 from oed.scenario import Scenario, scenario_from_dict
@@ -40,7 +41,7 @@ def _describe(kernel: AxisKernel) -> str:
 def calibration_figure(cal: CalibrationResult, scenario: Scenario):
     """The calibration figure: per axis (columns) the fitted series, its sample
     autocorrelation against lag (log axis, out to two orbital periods) and its one-sided
-    spectral density (Hann periodogram, :func:`inference.noise.calibration.periodogram`),
+    spectral density (Hann periodogram, :func:`inference.noise.band_fit.periodogram`),
     with the kernel in use (:func:`calibrated_kernels`) overlaid; with band terms also the
     short kernel alone.
 

@@ -66,7 +66,7 @@ def test_step_average_covariance_with_bands_matches_double_integral():
 
 
 def test_band_variances_of_a_known_signal():
-    from inference.noise.calibration import band_variances
+    from inference.noise.band_fit import band_variances
 
     step = 10.0
     t = np.arange(0.0, 10 * 5600.0, step)

@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
+from inference.noise.band_fit import fit_full_kernels
 from inference.noise.calibration import (
     CalibrationResult,
     ErrorSeries,
-    fit_full_kernels,
     fit_gravity_kernels,
 )
 from inference.noise.kernels import AxisKernel, Band, scenario_kernels

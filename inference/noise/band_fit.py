@@ -1,0 +1,194 @@
+"""The band terms of the whole-model-error kernel (``calibrate --error full``): the
+Hann-windowed periodogram, band variances at integer cycles per revolution, the short kernels
+fitted above the bands, and the slow drag band (see :mod:`inference.noise.calibration` for
+the series and the fit of Eq. 10 of seed 000)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from inference.noise.calibration import (
+    AXES,
+    ErrorSeries,
+    KernelFit,
+    _lags,
+    autocorrelation,
+    fit_length,
+)
+from inference.noise.kernels import KERNELS, AxisKernel
+
+__all__ = ["band_edges_hz", "periodogram", "band_variances", "check_full_options", "fit_full_kernels",
+           "slow_drag_band"]
+
+
+def band_edges_hz(k: int, f_orb_hz: float) -> tuple[float, float]:
+    """Edges ``[k - 1/2, k + 1/2)`` cycles per revolution of band ``k`` (the lowest from 0), Hz."""
+    return max(0.0, (k - 0.5) * f_orb_hz), (k + 0.5) * f_orb_hz
+
+
+def periodogram(x: np.ndarray, step_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided Hann-windowed periodogram of a uniform series sampled every ``step_s`` s (the
+    window: :func:`band_variances`), normalised so that its sum is the series' mean square.
+
+    Returns:
+        ``(f_hz, p)``: frequencies (Hz) and power per bin (units of ``x`` squared).
+    """
+    x = np.asarray(x, dtype=float)
+    w = np.hanning(x.size + 2)[1:-1]  # no zero end points
+    p = 2.0 * np.abs(np.fft.rfft(x * w)) ** 2 / (x.size * np.sum(w**2))
+    p[0] /= 2.0
+    if x.size % 2 == 0:
+        p[-1] /= 2.0
+    return np.fft.rfftfreq(x.size, step_s), p
+
+
+def band_variances(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr) -> tuple[np.ndarray, np.ndarray]:
+    """Variance of a uniformly sampled series in the bands ``[k - 1/2, k + 1/2)`` cycles per
+    revolution (the lowest from 0, with the series mean), from its Hann-windowed
+    periodogram, and the series with every frequency below the highest band's upper edge
+    removed (for the short kernel's fit).
+
+    Args:
+        x: (m,) series.
+        step_s: sampling interval, s.
+        f_orb_hz: orbital frequency, Hz.
+        bands_cpr: band centres, cycles per revolution (integers >= 0).
+
+    The window matters: the series does not repeat over the arc, and a plain periodogram
+    leaks the strong once-per-revolution drag line into the lowest band (its ends jump).
+    With a Hann window over a 16 h arc (10 revolutions, 0.1 cpr resolution) a line half a
+    band away leaks below -30 dB.
+
+    Returns:
+        ``(variances (len(bands_cpr),), high_passed (m,))``; the periodogram is
+        normalised so that its sum is the series' mean square.
+    """
+    x = np.asarray(x, dtype=float)
+    m = x.size
+    f, p = periodogram(x, step_s)
+    X = np.fft.rfft(x)
+    v = []
+    for k in bands_cpr:
+        lo, hi = band_edges_hz(int(k), f_orb_hz)
+        v.append(float(p[(f >= lo) & (f < hi)].sum()))
+    top = band_edges_hz(int(max(bands_cpr)), f_orb_hz)[1]
+    Xh = X.copy()
+    Xh[f < top] = 0.0
+    return np.array(v), np.fft.irfft(Xh, m)
+
+
+def check_full_options(bands_cpr, band_length_orbits: float, kinds) -> tuple[list[int], float, str | tuple]:
+    """Validated options of :func:`fit_full_kernels`: ``(bands_cpr, band_length_orbits, kinds)``."""
+    bands_cpr = [int(k) for k in bands_cpr]
+    if not bands_cpr or len(set(bands_cpr)) != len(bands_cpr) or min(bands_cpr) < 0:
+        raise ValueError(f"bands_cpr: expected distinct integers >= 0, got {bands_cpr}")
+    if not band_length_orbits > 0:
+        raise ValueError(f"band_length_orbits: expected a positive number, got {band_length_orbits!r}")
+    if kinds != "auto":
+        kinds = tuple(kinds)
+        if len(kinds) != 3 or any(k not in KERNELS for k in kinds):
+            raise ValueError(f"kinds: expected 'auto' or three of 'eq', 'deq', got {kinds!r}")
+    return bands_cpr, float(band_length_orbits), kinds
+
+
+def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: float, *,
+                     bands_cpr=(0, 1, 2, 3), band_length_orbits: float = 1.0, kinds="auto",
+                     max_lag_s: float = 60.0, plot_max_lag_s: float = 600.0, other_arcs=(),
+                     zero_band_length_s: float | None = None) -> tuple[list, tuple, list]:
+    """Short kernels above the bands and :class:`~inference.noise.kernels.Band` terms in
+    them, fitted to the whole-model-error series (see the module docstring).
+
+    Args:
+        series: the whole-model-error series (uniform, ``step_s`` apart).
+        step_s: sampling interval, s.
+        orbit_frequency_hz: one cycle per revolution, Hz.
+        bands_cpr: band centres, cycles per revolution (distinct integers >= 0).
+        band_length_orbits: length of every band's envelope, orbital periods (spectral
+            width 1 / (2 pi length), 0.16 cpr for one period).
+        kinds: the short kernel per axis, three of ``"eq"``/``"deq"``, or ``"auto"``
+            (``"deq"`` only where an EQ kernel would put more than twice the measured power
+            in the lowest band).
+        max_lag_s, plot_max_lag_s: as :func:`fit_gravity_kernels`.
+        other_arcs: more whole-model-error series of the same orbit at other phases (other
+            RAAN, so other Sun geometry and ground track): each band's measured variance is
+            the mean over ``series`` and these (the error an arc of this orbit meets, not
+            the one realisation of ``series``); the short kernels are ``series``'.
+        zero_band_length_s: envelope length of the 0 cpr band, s (default
+            ``band_length_orbits`` periods like the others).  The slow drag changes of the
+            atmosphere (longitude and universal-time structure, not altitude) stay coherent
+            over hours; a one-period envelope would average them down over a long firing.
+
+    Returns:
+        ``(fits, bands, table)``: three :class:`KernelFit` (tau and L of the high-passed
+        series; the autocorrelation kept is the whole series'), scenario-style bands
+        ``(frequency_cpr, length_s, (scale_r, scale_t, scale_n))`` of the bands with power,
+        and per band and axis the measured and short-kernel variances (um^2/s^4).
+    """
+    bands_cpr, band_length_orbits, kinds = check_full_options(bands_cpr, band_length_orbits, kinds)
+    total = series.error_rsw_um_s2
+    f_orb = orbit_frequency_hz
+    lags = _lags(step_s, total.shape[0], max_lag_s, plot_max_lag_s)
+    max_j = lags.size - 1
+    fits, table = [], []
+    band_var = np.zeros((len(bands_cpr), 3))
+    for a, name in enumerate(AXES):
+        v, high = band_variances(total[:, a], step_s, f_orb, bands_cpr)
+        if other_arcs:
+            v = np.mean([v] + [band_variances(o.error_rsw_um_s2[:, a], step_s, f_orb, bands_cpr)[0]
+                               for o in other_arcs], axis=0)
+        rho = autocorrelation(high, max_j)
+        tau = float(np.std(high))
+        L_eq, res_eq = fit_length(lags, rho, max_lag_s)
+        kind = kinds[a] if kinds != "auto" else "eq"
+        lowest = int(np.argmin(bands_cpr))
+        lo, hi = band_edges_hz(bands_cpr[lowest], f_orb)
+        if kinds == "auto" and AxisKernel("eq", tau, L_eq).band_variance(lo, hi) > 2.0 * v[lowest]:
+            kind = "deq"
+        L, res = (L_eq, res_eq) if kind == "eq" else fit_length(lags, rho, max_lag_s, "deq")
+        fit = KernelFit(name, tau, L, float(np.mean(total[:, a])), lags, autocorrelation(total[:, a], max_j),
+                        max_lag_s, res, kind)
+        fits.append(fit)
+        for i, k in enumerate(bands_cpr):
+            short = fit.kernel.band_variance(*band_edges_hz(k, f_orb))
+            band_var[i, a] = max(0.0, v[i] - short)
+            table.append({"axis": name, "frequency_cpr": k, "measured_um2_s4": float(v[i]),
+                          "short_kernel_um2_s4": short, "band_um2_s4": float(band_var[i, a])})
+    period_s = 1.0 / f_orb
+
+    def length(k):
+        return zero_band_length_s if k == 0 and zero_band_length_s is not None else band_length_orbits * period_s
+
+    bands = tuple((float(k), float(length(k)), tuple(float(math.sqrt(x)) for x in band_var[i]))
+                  for i, k in enumerate(bands_cpr) if np.any(band_var[i] > 0))
+    return fits, bands, table
+
+
+def slow_drag_band(bands: tuple, drag_along_um_s2, step_s: float, orbit_frequency_hz: float, length_s: float) -> tuple:
+    """``bands`` with an along-track 0 cpr band of envelope ``length_s`` added for the slow
+    drag error.
+
+    The atmosphere's density changes with longitude and universal time, not only with the
+    altitude the model follows (:mod:`inference.dynamics.atmosphere`): over an arc the drag
+    drifts by a few per cent, coherently for hours, and a firing of several hours cannot
+    tell such a drift from less thrust.  Its power below 1/2 cpr (the mean square over the
+    arcs of the drag component's lowest band, :func:`band_variances`) moves from the
+    one-period 0 cpr band (where a drift would average down over a long firing) to this
+    band of length ``length_s``.
+
+    Args:
+        bands: scenario-style ``(frequency_cpr, length_s, (r, t, n))`` bands.
+        drag_along_um_s2: along-track drag error series, one per arc, um/s^2.
+        step_s: sampling interval, s.
+        orbit_frequency_hz: one cycle per revolution, Hz.
+        length_s: the new band's envelope length, s.
+    """
+    v = float(np.mean([band_variances(np.asarray(x, dtype=float), step_s, orbit_frequency_hz, [0])[0][0]
+                       for x in drag_along_um_s2]))
+    out = []
+    for f, L, sc in bands:
+        if f == 0.0:
+            sc = (sc[0], float(math.sqrt(max(0.0, sc[1] ** 2 - v))), sc[2])
+        out.append((f, L, sc))
+    return tuple(out) + ((0.0, float(length_s), (0.0, float(math.sqrt(v)), 0.0)),)
