@@ -41,6 +41,7 @@ from scipy.integrate import solve_ivp
 
 from oed.constants import GM_EARTH_M3_S2, R_EARTH_M
 from oed.parameters import is_thrust, parameter_group
+from oed.results import plain
 from oed.scenario import Scenario
 
 __all__ = [
@@ -53,6 +54,7 @@ __all__ = [
     "PriorSpec",
     "prior_spec",
     "sample_prior",
+    "prior_provenance",
 ]
 
 J2_EARTH = 0.000484169548456 * math.sqrt(5.0)
@@ -139,7 +141,7 @@ def two_point_velocity(r1_m, r2_m, dt_s: float, *, tol_m: float = 1e-6, max_iter
     r1 = np.asarray(r1_m, dtype=float).reshape(3)
     r2 = np.asarray(r2_m, dtype=float).reshape(3)
     if not dt_s > 0:
-        raise ValueError(f"dt_s: the two measurements must be in time order, got a spacing of {dt_s!r} s")
+        raise ValueError(f"dt_s: the two measurements must be in time order, got a spacing of {plain(dt_s)} s")
     h = np.cross(r1, r2)
     r1n = np.linalg.norm(r1)
     if np.linalg.norm(h) < 0.05 * r1n * np.linalg.norm(r2):
@@ -201,10 +203,10 @@ class PriorSpec:
                 raise ValueError(f"prior of {n}: kind must be one of {_SPEC_KINDS}, got {k!r}")
             if k == "fixed":
                 if s != 0:
-                    raise ValueError(f"prior of {n}: a fixed parameter has zero spread, got {s!r}")
+                    raise ValueError(f"prior of {n}: a fixed parameter has zero spread, got {plain(s)}")
                 continue
             if not (np.isfinite(s) and s > 0):
-                raise ValueError(f"prior of {n}: spread must be positive and finite, got {s!r}")
+                raise ValueError(f"prior of {n}: spread must be positive and finite, got {plain(s)}")
 
     @property
     def sigma(self) -> np.ndarray:
@@ -228,7 +230,7 @@ class PriorSpec:
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``(n, p)`` independent draws (vectorised; one normal and one uniform block)."""
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"ensemble size: expected a positive integer, got {n!r}")
+            raise ValueError(f"ensemble size: expected a positive integer, got {plain(n)}")
         p = len(self.names)
         uni = np.array([k == "uniform" for k in self.kinds])
         z = rng.standard_normal((n, p))
@@ -291,9 +293,9 @@ def prior_spec(scenario: Scenario, times_s, positions_m, *, names: list[str] | N
     drag_kind = _kind(s, "drag_prior")
     thr_kind = _kind(s, "thrust_prior")
     if not s.position_sigma_m > 0:
-        raise ValueError(f"inference.position_sigma_m: expected a positive sigma, got {s.position_sigma_m!r}")
+        raise ValueError(f"inference.position_sigma_m: expected a positive sigma, got {plain(s.position_sigma_m)}")
     if not s.velocity_width_m_s > 0:
-        raise ValueError(f"inference.velocity_width_m_s: expected a positive width, got {s.velocity_width_m_s!r}")
+        raise ValueError(f"inference.velocity_width_m_s: expected a positive width, got {plain(s.velocity_width_m_s)}")
     pos_spread = s.position_sigma_m * (math.sqrt(3.0) if pos_kind == "uniform" else 1.0)
     vel_spread = s.velocity_width_m_s / 2.0 * (1.0 if vel_kind == "uniform" else 1.0 / math.sqrt(3.0))
     dlo, dhi = _range(s, "drag_range_um_s2")
@@ -323,7 +325,7 @@ def prior_spec(scenario: Scenario, times_s, positions_m, *, names: list[str] | N
             center.append(0.5 * (tlo + thi))
             spread.append(0.5 * (thi - tlo) * (1.0 if thr_kind == "uniform" else 1.0 / math.sqrt(3.0)))
         else:
-            raise ValueError(f"parameter {n!r}: no prior is defined for it (known: x0..vz0, drag, a1..aK)")
+            raise ValueError(f"parameter {plain(n)}: no prior is defined for it (known: x0..vz0, drag, a1..aK)")
     return PriorSpec(names, kinds, center, spread)
 
 
@@ -343,6 +345,51 @@ def sample_prior(scenario: Scenario, times_s, positions_m, n: int, rng: np.rando
         rng = scenario.inference.seed
     if not isinstance(rng, np.random.Generator):
         if isinstance(rng, bool) or not isinstance(rng, (int, np.integer)) or rng < 0:
-            raise ValueError(f"seed: expected a non-negative integer, got {rng!r}")
+            raise ValueError(f"seed: expected a non-negative integer, got {plain(rng)}")
         rng = np.random.default_rng(int(rng))
     return prior_spec(scenario, times_s, positions_m, names=names).sample(n, rng)
+
+
+_GROUP_KEYS = {"position": ("position_sigma_m", "m"), "velocity": ("velocity_sigma_m_s", "m/s"),
+               "drag": ("drag_sigma_um_s2", "um/s^2"), "thrust": ("acceleration_sigma_um_s2", "um/s^2")}
+
+
+def prior_provenance(scenario: Scenario, spec: PriorSpec) -> dict:
+    """Which prior the inference used and how it compares with the designer's.
+
+    The inference's prior is ``[inference]`` (seed 000 Section 6, centred on the first two
+    fixes: :func:`prior_spec`); the analytic designer's is ``[prior]`` (seed 001 Eq. 8,
+    Gaussian sigmas, no data).  They are two tables of one scenario; this names both and
+    lists where their 1-sigma differ by more than 1 %, so a sigma is never quoted without
+    the prior that produced it.
+
+    Args:
+        scenario: the scenario (``inference`` and ``prior``).
+        spec: the inference's prior.
+
+    Returns:
+        dict: ``source``, ``summary`` (one line), ``design_prior`` (``[prior]``'s sigma per
+        group, ``None`` where it gives none), ``same_as_design`` and ``differences``.
+    """
+    inf, pr = scenario.inference, scenario.prior
+    first = {}
+    for n, k, sd in zip(spec.names, spec.kinds, spec.sigma):
+        first.setdefault(parameter_group(n), (k, float(sd)))
+    design = {g: getattr(pr, key) for g, (key, _) in _GROUP_KEYS.items()}
+    design["drag"] = pr.acceleration_sigma_um_s2 if design["drag"] is None else design["drag"]
+    parts, diffs = [], []
+    for g, (k, sd) in first.items():
+        u, d = _GROUP_KEYS[g][1], design.get(g)
+        if k == "fixed":
+            parts.append(f"{g} fixed")
+            continue
+        rng = inf.drag_range_um_s2 if g == "drag" else inf.thrust_range_um_s2
+        parts.append(f"{g} U[{rng[0]:g}, {rng[1]:g}] {u}" if g in ("drag", "thrust") and k == "uniform"
+                     else f"{g} {k} sigma {sd:.3g} {u}")
+        if d is None or abs(d - sd) > 0.01 * sd:
+            diffs.append(f"{g}: sigma {sd:.3g} {u} here, " + ("none" if d is None else f"{d:.3g} {u}") + " in [prior]")
+    summary = "[inference] (seed 000 Section 6): " + ", ".join(parts) + (
+        "; the designer's [prior] has the same 1-sigma" if not diffs else
+        "; not the designer's [prior] (seed 001 Eq. 8, planned before any data): " + "; ".join(diffs))
+    return {"source": "[inference], seed 000 Section 6 (position and velocity about the first two fixes)",
+            "summary": summary, "design_prior": design, "same_as_design": not diffs, "differences": diffs}
