@@ -49,7 +49,12 @@ from inference.workflows.campaign import check_executor, run_campaign
 from inference.workflows.figures import pyplot, save_figure
 from inference.workflows.montecarlo import run_sample, summarize_normalized_errors
 from oed.results import output_dir, write_csv, write_json
-from oed.scenario import GP_KEYS, document_with_kernel, load_scenario, scenario_from_dict
+from oed.scenario import (
+    GP_KEYS,
+    document_with_kernel,
+    load_scenario,
+    scenario_from_dict,
+)
 
 BOX = {"altitude_km": (300.0, 600.0), "inclination_deg": (0.0, 98.0), "f107_sfu": (70.0, 250.0)}
 """The factors and their ranges."""

@@ -22,7 +22,13 @@ import tomllib
 
 import pytest
 
-from oed.scenario import BUILTIN_SCENARIOS, Scenario, builtin_toml, load_scenario, scenario_from_dict
+from oed.scenario import (
+    BUILTIN_SCENARIOS,
+    Scenario,
+    builtin_toml,
+    load_scenario,
+    scenario_from_dict,
+)
 
 # the short arc of seed 000's orbit (overrides of the built-in "seed000-example")
 SHORT_ARC = {"maneuver.duration_h": 3.0, "maneuver.segments_h": [[0.0, 1.5]]}

@@ -29,10 +29,20 @@ import numpy as np
 import scipy.linalg
 
 from inference.estimation import enkf
-from inference.estimation.fit import fit_statistics, no_fit, residual_band_rsw, time_blocks
+from inference.estimation.fit import (
+    fit_statistics,
+    no_fit,
+    residual_band_rsw,
+    time_blocks,
+)
 from inference.estimation.observations import Observations
 from inference.estimation.posterior import Posterior
-from inference.estimation.priors import PriorSpec, parameter_names, prior_provenance, prior_spec
+from inference.estimation.priors import (
+    PriorSpec,
+    parameter_names,
+    prior_provenance,
+    prior_spec,
+)
 from inference.estimation.settings import EstimationSettings, check_ensemble_size
 from inference.estimation.verdicts import posterior_verdict
 from inference.noise.step_noise import StepNoise

@@ -23,11 +23,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from inference.dynamics.atmosphere import set_space_weather
 from inference.truth.forces import (
     ForceToggles,
     drag_accelerations,
     force_model_config,
-    set_space_weather,
     spacecraft_parameters,
 )
 from inference.truth.thrust import propagate_piecewise, thrust_control

@@ -11,7 +11,7 @@ provider's at Ap 44 (the day's mean, 4.226e-12 against 4.231e-12 kg/m^3), not at
 starts at 00 UTC is therefore indistinguishable from a quiet day at a higher Kp.
 
 **What this module does instead.**  Within the window the truth's density is the
-NRLMSISE-00 density at the storm's Kp (ap from :func:`inference.truth.forces.kp_to_ap`,
+NRLMSISE-00 density at the storm's Kp (ap from :func:`inference.dynamics.atmosphere.kp_to_ap`,
 Kp 7 -> ap 132; the same F10.7): brahe's own drag term stays at the quiet Kp and the
 control input adds ``accel_drag(x, w(t) (rho_storm - rho_quiet))`` (drag is linear in the
 density), with both densities from ``brahe.density_nrlmsise00`` under the two static
@@ -69,13 +69,13 @@ def storm_drag(forces: "ForceToggles", epoch, quiet: tuple | None):
 
     Raises:
         ValueError: a storm with drag off or another density model, without the epoch, or
-            before the truth's space weather is installed (:func:`inference.truth.forces.set_space_weather`).
+            before the truth's space weather is installed (:func:`inference.dynamics.atmosphere.set_space_weather`).
     """
     if forces.storm_kp is None:
         return None
     import brahe as bh
 
-    from inference.truth import forces as fm
+    from inference.dynamics import atmosphere as fm
 
     if not (forces.drag and forces.drag_scale > 0 and forces.drag_model == "nrlmsise00"):
         raise ValueError("storm_kp: a storm raises the NRLMSISE-00 density; it needs drag on with drag_model "

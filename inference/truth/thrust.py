@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from inference.truth.forces import ForceToggles, current_space_weather, default_propagation_config
+from inference.dynamics.atmosphere import current_space_weather
+from inference.truth.forces import ForceToggles, default_propagation_config
 from inference.truth.storm import storm_drag
 from oed.constants import UM_S2
 from oed.frames import rsw_to_inertial, thrust_direction_rsw

@@ -29,7 +29,13 @@ import numpy as np
 from inference.workflows.figures import pyplot, save_figure
 from oed.parameters import parameter_group
 from oed.results import output_dir, plain, write_csv, write_json
-from oed.scenario import DESIGN_MODELS, Scenario, ScenarioError, load_scenario, scenario_from_dict
+from oed.scenario import (
+    DESIGN_MODELS,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    scenario_from_dict,
+)
 
 __all__ = ["parse_vary", "vary_scenario", "trade", "fit_power_law"]
 

@@ -28,12 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
+from inference.estimation.settings import check_ensemble_size
+from inference.estimation.verdicts import posterior_verdict
 from inference.workflows.figures import pyplot, save_figure
 from oed.design.problem import design_problem
 from oed.frames import rsw_basis
 from oed.measurements import check_times
-from inference.estimation.settings import check_ensemble_size
-from inference.estimation.verdicts import posterior_verdict
 from oed.results import output_dir, plain, write_json
 from oed.scenario import Scenario, load_scenario
 

@@ -18,7 +18,14 @@ from inference.workflows.diagnose import DiagnosisSettings, diagnose
 from inference.workflows.headline import verdict_exit_status
 from inference.workflows.montecarlo import montecarlo
 from inference.workflows.verify import format_verify, verify
-from oed.cli.options import ENSEMBLE_METHODS, at_least, existing_file, int_list, json_file, positive
+from oed.cli.options import (
+    ENSEMBLE_METHODS,
+    at_least,
+    existing_file,
+    int_list,
+    json_file,
+    positive,
+)
 from oed.parameters import is_thrust, model_parameters, thrust_name
 from oed.results import output_dir
 from oed.scenario import load_scenario
@@ -41,6 +48,10 @@ def run_calibrate(args) -> int:
     if args.degree is not None and not 2 <= args.degree < args.reference_degree:
         raise ValueError(f"--degree: expected 2 <= degree < --reference-degree ({args.reference_degree}), "
                          f"got {args.degree}")
+    at_least(args.arcs, "--arcs", 1)
+    for option, value in (("--zero-band-hours", args.zero_band_hours), ("--slow-drag-hours", args.slow_drag_hours)):
+        if value is not None:
+            positive(value, option)
     bands = int_list(args.bands, "--bands")
     kinds = _kinds_arg(args.kernel)
     scenario = load_scenario(args.scenario)
@@ -55,6 +66,9 @@ def run_calibrate(args) -> int:
         error=args.error,
         bands_cpr=bands,
         kinds=kinds,
+        arcs=args.arcs,
+        zero_band_length_h=args.zero_band_hours,
+        slow_drag_hours=args.slow_drag_hours,
     )
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
     files = write_calibration_outputs(cal, args.out, orbit_frequency_hz=f_orb, scenario=scenario)

@@ -137,7 +137,9 @@ class Maneuver:
     def thrust_direction_rsw(self) -> np.ndarray:
         """``(k, 3)`` planned unit thrust direction of each segment, (R, S, W) components
         (:func:`oed.frames.thrust_direction_rsw`)."""
-        from oed.frames import thrust_direction_rsw  # imports CasADi: not at scenario load (the CLI parser)
+        from oed.frames import (
+            thrust_direction_rsw,  # imports CasADi: not at scenario load (the CLI parser)
+        )
 
         return thrust_direction_rsw(self.thrust_pitch_deg, self.thrust_yaw_deg)
 
@@ -252,6 +254,10 @@ class InferenceSettings:
     kernel: str = "explicit"
     gravity_degree: int = 30
     step_s: float = 60.0
+    # drag density: "exponential" in altitude (scale height drag_scale_height_km, default from
+    # NRLMSISE-00 at the orbit) or "constant" (seed 000 Eq. 9); inference.dynamics.atmosphere
+    drag_density: str = "exponential"
+    drag_scale_height_km: float | None = None
     position_sigma_m: float = 10.0 / 3.0
     velocity_width_m_s: float = 2.0
     drag_range_um_s2: tuple[float, float] = (0.0, 7.0)

@@ -17,7 +17,11 @@ import tomli_w
 from inference.estimation.methods import infer
 from inference.estimation.posterior import read_posterior
 from inference.estimation.priors import two_body_j2_acceleration
-from oed.measurements import MeasuredPositions, measurement_vector, write_measurements_csv
+from oed.measurements import (
+    MeasuredPositions,
+    measurement_vector,
+    write_measurements_csv,
+)
 from oed.results import read_json
 
 

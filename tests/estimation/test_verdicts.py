@@ -12,9 +12,21 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from inference.estimation.consistency import InconsistentMeasurements, check_orbit_consistency
-from inference.estimation.settings import EstimationSettings, check_ensemble_size, ensemble_floor
-from inference.estimation.verdicts import FAIL_P_VALUE, PRIOR_SIGMAS_FAIL, chi2_verdict, posterior_verdict
+from inference.estimation.consistency import (
+    InconsistentMeasurements,
+    check_orbit_consistency,
+)
+from inference.estimation.settings import (
+    EstimationSettings,
+    check_ensemble_size,
+    ensemble_floor,
+)
+from inference.estimation.verdicts import (
+    FAIL_P_VALUE,
+    PRIOR_SIGMAS_FAIL,
+    chi2_verdict,
+    posterior_verdict,
+)
 from oed.results import plain
 from oed.scenario import ScenarioError, Spacecraft, scenario_from_dict
 

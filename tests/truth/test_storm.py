@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from inference.dynamics import atmosphere
 from inference.truth import forces
 from inference.truth.simulate import simulate_truth
 from inference.truth.storm import RAMP_S, storm_weight
@@ -47,7 +48,7 @@ def test_storm_inputs_are_checked(short_arc):
 
 
 def _cssi_line(day, kp8, f107=150.0) -> str:
-    ap8 = [int(round(forces.kp_to_ap(k))) for k in kp8]
+    ap8 = [int(round(atmosphere.kp_to_ap(k))) for k in kp8]
     kp = [int(round(10 * k)) for k in kp8]
     return (f"{day.year:4d}{day.month:3d}{day.day:3d}{2600:5d}{1:3d}" + "".join(f"{k:3d}" for k in kp)
             + f"{sum(kp):4d}" + "".join(f"{a:4d}" for a in ap8) + f"{int(round(np.mean(ap8))):4d}"
@@ -69,7 +70,7 @@ def test_brahe_nrlmsise_takes_the_daily_ap_of_a_space_weather_file(tmp_path):
     path.write_text("BEGIN OBSERVED\n" + "\n".join(lines) + "\nEND OBSERVED\n")
     e7 = brahe_epoch(dt.datetime(2022, 1, 1, 7, tzinfo=dt.timezone.utc))
     x = np.array([bh.R_EARTH + 400e3, 0.0, 0.0])
-    key = forces._SPACE_WEATHER
+    key = atmosphere.current_space_weather()
     try:
         bh.set_global_space_weather_provider(bh.FileSpaceWeatherProvider.from_file(str(path), "Hold"))
         assert bh.get_global_ap(e7.mjd()) == 132.0 and bh.get_global_ap_daily(e7.mjd()) == 44.0
@@ -80,8 +81,8 @@ def test_brahe_nrlmsise_takes_the_daily_ap_of_a_space_weather_file(tmp_path):
                 bh.StaticSpaceWeatherProvider.from_values(kp=7.0, ap=ap, f107=150.0, f107a=150.0, s=100))
             rho[ap] = bh.density_nrlmsise00(e7, x)
     finally:  # put the truth's provider back
-        forces._SPACE_WEATHER = None
+        atmosphere._SPACE_WEATHER[0] = None
         if key is not None:
-            forces.set_space_weather(*key[:3])
+            atmosphere.set_space_weather(*key[:3])
     assert rho_file == pytest.approx(rho[44.0], rel=1e-12)
     assert rho[132.0] / rho_file > 1.3

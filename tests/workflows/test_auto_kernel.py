@@ -99,8 +99,8 @@ def test_auto_is_refused_with_gp_keys_and_unresolved(make_scenario):
 
 
 def test_infer_records_the_kernel(make_scenario, counted, tmp_path, capsys):
-    from inference.truth.simulate import simulate_truth
     from inference.truth.io import write_truth_outputs
+    from inference.truth.simulate import simulate_truth
 
     sc = make_scenario(**AUTO)
     path = tmp_path / "auto.toml"
@@ -114,7 +114,7 @@ def test_infer_records_the_kernel(make_scenario, counted, tmp_path, capsys):
     assert rec["inference"]["gp_kernel"] == ["deq", "deq", "deq"] and len(rec["inference"]["gp_bands"]) == 4
     err = capsys.readouterr().err
     assert "calibrating the modelling-error kernel on the orbit of 'auto-arc'" in err
-    assert f"kernel: auto, calibrated on this orbit (calibrated now in" in err and rec["hash"] in err
+    assert "kernel: auto, calibrated on this orbit (calibrated now in" in err and rec["hash"] in err
     assert len(counted) == 1 and abs(post["estimates"]["a1"]["mean"] - 25.0) < 1.0
 
 
