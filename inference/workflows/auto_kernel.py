@@ -44,12 +44,15 @@ __all__ = ["CACHE_ENV", "AUTO_CALIBRATION", "kernel_cache_dir", "calibration_cod
            "kernel_hash", "apply_kernel", "resolve_kernel", "describe_kernel", "kernel_task"]
 
 CACHE_ENV = "THRUST_OED_KERNEL_CACHE"
-AUTO_CALIBRATION = {"error": "full"}
-"""The options of :func:`calibrate_gp` that ``kernel = "auto"`` sets (the rest are its defaults,
-those of ``thrust-oed calibrate SCENARIO --error full``)."""
+AUTO_CALIBRATION = {"error": "full", "arcs": 4, "slow_drag_hours": 8.0}
+"""The options of :func:`calibrate_gp` that ``kernel = "auto"`` sets (the rest are its defaults):
+``thrust-oed calibrate SCENARIO --error full --arcs 4 --slow-drag-hours 8``, the band powers
+averaged over four RAAN of the orbit and the drag's slow drift in an 8 h along-track band
+(README, "Where the bias comes from")."""
 
-_CODE_MODULES = ("inference.workflows.calibrate", "inference.noise.calibration", "inference.noise.kernels",
-                 "inference.truth.model_error", "inference.truth.forces", "inference.dynamics.forces", "oed.frames",
+_CODE_MODULES = ("inference.workflows.calibrate", "inference.noise.calibration", "inference.noise.band_fit",
+                 "inference.noise.kernels", "inference.truth.model_error", "inference.truth.forces",
+                 "inference.truth.thrust", "inference.dynamics.forces", "inference.dynamics.atmosphere", "oed.frames",
                  "oed.constants")
 """The calibration's code: the fit, the model-error series, the truth's forces and the model's
 force terms (what the model absorbs, e.g. its drag, decides what is left as modelling error)."""

@@ -38,14 +38,15 @@ def test_auto_is_the_explicit_calibration_and_is_cached(make_scenario, counted, 
     sc = make_scenario(**AUTO)
     path = tmp_path / "auto.toml"
     path.write_text(tomli_w.dumps(sc.raw))
-    assert main(["calibrate", str(path), "--error", "full", "--out", str(tmp_path / "cal")]) == 0
+    assert main(["calibrate", str(path), "--error", "full", "--arcs", "4", "--slow-drag-hours", "8",
+                 "--out", str(tmp_path / "cal")]) == 0
     explicit = load_scenario(tmp_path / "cal" / "scenario_calibrated.toml")
     assert explicit.inference.kernel == "explicit"
     resolved, rec = auto_kernel.resolve_kernel(sc)
     assert counted == [sc.orbit.semi_major_axis_m] and rec["kernel"] == "auto" and rec["cached"] is False
     for k in GP_KEYS + ("gravity_degree",):
         assert getattr(resolved.inference, k) == getattr(explicit.inference, k), k
-    assert resolved.inference.kernel == "explicit" and len(resolved.inference.gp_bands) == 4
+    assert resolved.inference.kernel == "explicit" and len(resolved.inference.gp_bands) == 5  # 0-3 cpr + slow drag
     assert resolved.inference.gp_kernel == ("deq", "deq", "deq")
     assert resolved.orbit == sc.orbit and resolved.maneuver == sc.maneuver and resolved.name == sc.name
     # the second time: read from the cache, no calibration
@@ -111,7 +112,7 @@ def test_infer_records_the_kernel(make_scenario, counted, tmp_path, capsys):
     post = json.loads((tmp_path / "inf" / "posterior.json").read_text())
     rec = post["extra"]["kernel"]
     assert rec["kernel"] == "auto" and rec["cached"] is False and rec["hash"] == auto_kernel.kernel_hash(sc)
-    assert rec["inference"]["gp_kernel"] == ["deq", "deq", "deq"] and len(rec["inference"]["gp_bands"]) == 4
+    assert rec["inference"]["gp_kernel"] == ["deq", "deq", "deq"] and len(rec["inference"]["gp_bands"]) == 5
     err = capsys.readouterr().err
     assert "calibrating the modelling-error kernel on the orbit of 'auto-arc'" in err
     assert "kernel: auto, calibrated on this orbit (calibrated now in" in err and rec["hash"] in err
