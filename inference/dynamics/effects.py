@@ -216,6 +216,13 @@ class Effect:
         accel: ``(ctx, theta) -> m/s^2`` for dynamics effects.
         measure: ``(position_m, theta) -> m`` for measurement effects.
         reported_as: ``"named"`` or ``"unexplained"`` (the empirical catch-all).
+        signature: where its signature lives: ``"firing"`` (during and right after the
+            thrust: the thrust effects) or ``"arc"`` (over the whole arc); the diagnosis
+            cross-validates a firing effect on interleaved folds (every fold keeps part of
+            the firing) and an arc effect on contiguous blocks.
+        linear: the acceleration (or offset) is linear in the parameters, so its first-order
+            signature is exact (``False``: a pointing error's ``cos y - 1``, a shifted
+            switch, ``1/(1 - q t)``).
     """
 
     name: str
@@ -230,6 +237,12 @@ class Effect:
     accel: Callable | None = None
     measure: Callable | None = None
     reported_as: str = "named"
+    signature: str = "arc"
+    linear: bool = True
+
+    def __post_init__(self):
+        if self.signature not in ("firing", "arc"):
+            raise ValueError(f"signature of effect {self.name!r}: expected 'firing' or 'arc', got {self.signature!r}")
 
     @property
     def n_parameters(self) -> int:
@@ -261,21 +274,21 @@ _LIST = [
            "density varying over the arc and with the day/night bulge", accel=accel_drag_variation),
     Effect("thrust_misalignment_radial", "dynamics", ("pitch_deg",), ("deg",), (2.0,), ((-30.0, 30.0),), "thrust_inplane",
            "a firing at another orbital phase or a longer firing (radial thrust oscillates, along-track drifts)",
-           "thrust pointing error toward radial", accel=accel_thrust_misalignment_radial),
+           "thrust pointing error toward radial", accel=accel_thrust_misalignment_radial, signature="firing", linear=False),
     Effect("thrust_misalignment_crosstrack", "dynamics", ("yaw_deg",), ("deg",), (2.0,), ((-30.0, 30.0),), "out_of_plane",
            "cross-track measurements during and right after the firing (only the thrust acts out of plane then)",
-           "thrust pointing error toward the orbit normal", accel=accel_thrust_misalignment_crosstrack),
+           "thrust pointing error toward the orbit normal", accel=accel_thrust_misalignment_crosstrack, signature="firing", linear=False),
     Effect("thrust_timing_offset", "dynamics", ("start_shift_s", "end_shift_s"), ("s", "s"), (30.0, 30.0),
            ((-3600.0, 3600.0), (-3600.0, 3600.0)), "thrust_timing",
            "dense measurements around the thrust switches",
            "firing started/ended at another time than planned (switch times shifted, smoothed over 20 s)",
-           accel=accel_thrust_timing_offset),
+           accel=accel_thrust_timing_offset, signature="firing", linear=False),
     Effect("thrust_drift", "dynamics", ("drift_frac",), ("1",), (0.05,), ((-0.5, 0.5),), "thrust_profile",
            "several firings or a longer one (mass depletion curves as 1/(1 - q t), drift is linear)",
-           "thrust changing linearly over each segment", accel=accel_thrust_drift),
+           "thrust changing linearly over each segment", accel=accel_thrust_drift, signature="firing"),
     Effect("mass_depletion", "dynamics", ("mdot_over_m0_per_h",), ("1/h",), (0.005,), ((0.0, 0.05),), "thrust_profile",
            "several firings or a longer one (mass depletion curves as 1/(1 - q t), drift is linear)",
-           "thrust rising as propellant is used, a_k m0/(m0 - mdot t)", accel=accel_mass_depletion),
+           "thrust rising as propellant is used, a_k m0/(m0 - mdot t)", accel=accel_mass_depletion, signature="firing", linear=False),
     Effect("measurement_bias", "measurement", ("bias_x_m", "bias_y_m", "bias_z_m"), ("m",) * 3, (1.0, 1.0, 1.0),
            ((-50.0, 50.0), (-50.0, 50.0), (-50.0, 50.0)), "measurement",
            "a second, independent tracking source",

@@ -1,21 +1,30 @@
 """Find the missing effect: fit the base model, measure the gap, screen the candidate
-effects, confirm, add, repeat (``thrust-oed diagnose``).
+effects, confirm, add, repeat (``thrust-oed diagnose``); and, without data, what a planned
+set of measurements could detect (``thrust-oed diagnose SCENARIO --plan``).
 
 The pieces, one module each:
 
 * :mod:`inference.workflows.diagnose_fit`: the whitened least-squares fit of psi (seed 000
   Eq. 4) and effect parameters, in the metric of measurement noise plus the GP modelling
-  error (seed 000 Eqs. 9-10);
+  error (seed 000 Eqs. 9-10), and its linearised cross-validation;
 * :mod:`inference.workflows.diagnose_statistics`: the gap (chi^2/dof with its two-sided
-  acceptance interval; "closed" when chi^2/dof <= the upper bound), Ljung-Box whiteness,
-  Holm's correction;
+  acceptance interval and Ljung-Box whiteness; "closed" when chi^2/dof <= the upper bound
+  and the residuals are white), Holm's correction;
 * :mod:`inference.workflows.diagnose_screening`: the score test of every candidate;
-* :mod:`inference.workflows.diagnose_confirmation`: likelihood ratio, BIC, plausibility,
-  correlation and hold-out checks, and the choice among confirmed candidates (ambiguity);
-* :mod:`inference.workflows.diagnose_report`: diagnosis.json, report.md and the figures.
+* :mod:`inference.workflows.diagnose_power`: the minimum detectable strength of every
+  candidate (80 % power at the family-wise false-alarm level ``alpha``) and the thrust bias
+  it causes if missed;
+* :mod:`inference.workflows.diagnose_confirmation`: likelihood ratio, plausibility,
+  correlation and cross-validation checks, and the choice among confirmed candidates (ambiguity);
+* :mod:`inference.workflows.diagnose_report`: diagnosis.json, report.md, the tables and figures.
 
 **Loop** (this module).  Stop when the gap is closed and no candidate is significant, when
 nothing is significant, when nothing passes confirmation, or after ``max_steps`` additions.
+A confirmed effect is named; it stays in the final model (the thrust reported after) only
+when the gap was open before it was added or it moves a thrust by more than that thrust's
+sigma (or with ``keep_significant``): an effect that does neither only costs thrust sigma.
+When the final gap is open the result says "gap NOT closed" with what is left, and its
+``exit_status`` is :data:`GAP_NOT_CLOSED_EXIT`.
 """
 
 from __future__ import annotations
@@ -29,14 +38,36 @@ import numpy as np
 from inference.dynamics.effects import EFFECT_NAMES, check_effect_names, get_effect
 from inference.workflows.diagnose_confirmation import confirm, select_addition
 from inference.workflows.diagnose_fit import Fit, WhitenedProblem
+from inference.workflows.diagnose_power import DEFAULT_POWER, detectability
 from inference.workflows.diagnose_screening import screen
 from inference.workflows.diagnose_statistics import gap_statistics
 from oed.measurements import check_times
 from oed.parameters import thrust_name
 
-__all__ = ["DiagnosisSettings", "Diagnosis", "diagnose"]
+__all__ = ["GAP_NOT_CLOSED_EXIT", "PLAN_MODEL", "DiagnosisSettings", "Diagnosis", "default_candidates", "diagnose", "plan",
+           "plan_problem"]
 
 MIN_MEASUREMENTS = 10
+GAP_NOT_CLOSED_EXIT = 3
+"""Exit status of ``thrust-oed diagnose`` when the final gap is open (chi^2/dof above its
+bound or residuals not white): the model still misses something."""
+
+
+PLAN_MODEL = {"degree": 4}
+"""The model of the plan's sensitivities: the detectability depends on the trajectory only
+through its geometry (J2 sets it; the truncated field beyond is what the GP covers) and
+on the modelling-error covariance of the same integration grid and step, so a degree-4
+field gives the diagnosis' minimum detectable strengths (degree 30) to 0.1 %
+(tests/workflows/test_diagnose_power.py) and builds in a few seconds instead of ~15 s.
+With ``gravity_harmonics`` among the candidates (GP off) the plan uses the diagnosis' own
+model."""
+
+
+def default_candidates(scenario) -> tuple[str, ...]:
+    """Every registered effect, except gravity_harmonics when the GP modelling error is on:
+    the GP already represents the truncated field (seed 000 Section 5), so testing it again
+    counts it twice (measured: "found" in 27 % of 6-h arcs with nothing hidden when screened)."""
+    return tuple(n for n in EFFECT_NAMES if not (n == "gravity_harmonics" and scenario.inference.process_noise))
 
 
 @dataclass
@@ -44,34 +75,34 @@ class DiagnosisSettings:
     """Tuning of the workflow.
 
     Attributes:
-        alpha: family-wise significance level of the screening and of the LR test.
+        alpha: family-wise significance level of the screening, the LR test and the
+            whiteness test: the false-alarm probability of the minimum detectable strengths.
+        power: detection probability that defines the minimum detectable strength.
         max_steps: most effects added.
         max_confirm: most Holm-significant candidates refitted per step (by statistic).
         max_correlation: largest accepted |correlation| with an accepted effect, and the
             canonical correlation above which two candidates are ambiguous.
-        holdout_fraction: last fraction of the arc held out for the prediction check.
         ambiguity_margin: relative BIC-gain margin within which candidates compete.
         max_iter: Gauss-Newton iteration limit.
-        candidates: effects screened (``None``: every registered effect, except
-            gravity_harmonics when the GP modelling error is on: the GP already represents
-            the truncated field, seed 000 Section 5, so testing it again counts it twice;
-            measured: it is "found" in 27 % of 6-h arcs with nothing hidden when screened).
+        keep_significant: keep every confirmed effect in the final model, also one that
+            neither closes a gap nor moves the thrust beyond its sigma.
+        candidates: effects screened (``None``: :func:`default_candidates`).
     """
 
-    alpha: float = 0.01
+    alpha: float = 0.05
+    power: float = DEFAULT_POWER
     max_steps: int = 4
     max_confirm: int = 4
     max_correlation: float = 0.9
-    holdout_fraction: float = 0.25
     ambiguity_margin: float = 0.1
     max_iter: int = 30
+    keep_significant: bool = False
     candidates: tuple[str, ...] | None = None
 
     def __post_init__(self):
-        if not 0 < self.alpha < 1:
-            raise ValueError(f"alpha: expected 0 < alpha < 1, got {self.alpha:g}")
-        if not 0 < self.holdout_fraction < 0.9:
-            raise ValueError(f"holdout_fraction: expected 0 < f < 0.9, got {self.holdout_fraction:g}")
+        for key in ("alpha", "power"):
+            if not 0 < getattr(self, key) < 1:
+                raise ValueError(f"{key}: expected 0 < {key} < 1, got {getattr(self, key):g}")
         if not 0 < self.max_correlation <= 1:
             raise ValueError(f"max_correlation: expected 0 < rho <= 1, got {self.max_correlation:g}")
         for key in ("max_steps", "max_confirm", "max_iter"):
@@ -80,6 +111,33 @@ class DiagnosisSettings:
                 raise ValueError(f"{key}: expected an integer >= {0 if key == 'max_steps' else 1}, got {v!r}")
         if self.candidates is not None:
             self.candidates = check_effect_names(self.candidates)
+
+
+def thrust_summary(scenario, fit: Fit, true_thrust=None) -> dict:
+    """Per thrust segment: estimate and sigma (um/s^2), and the true value and bias/sigma
+    when ``true_thrust`` (um/s^2 per segment) is given."""
+    out = {}
+    for k in range(scenario.maneuver.n_segments):
+        q = thrust_name(k)
+        d = {"value_um_s2": fit.value(q), "sigma_um_s2": fit.sigma(q)}
+        if true_thrust is not None:
+            d["true_um_s2"] = float(true_thrust[k])
+            d["bias_over_sigma"] = (d["value_um_s2"] - d["true_um_s2"]) / d["sigma_um_s2"]
+        out[q] = d
+    return out
+
+
+def addition_cost(scenario, before: Fit, after: Fit, gap_before: dict) -> dict:
+    """What adding an effect did: per thrust segment the change in units of the sigma
+    before and the sigma ratio, whether the gap was open before (so it closes a gap) and
+    whether it moved a thrust beyond its sigma."""
+    tb, ta = thrust_summary(scenario, before), thrust_summary(scenario, after)
+    seg = {q: {"change_um_s2": ta[q]["value_um_s2"] - b["value_um_s2"],
+               "change_over_sigma": (ta[q]["value_um_s2"] - b["value_um_s2"]) / b["sigma_um_s2"],
+               "sigma_before_um_s2": b["sigma_um_s2"], "sigma_after_um_s2": ta[q]["sigma_um_s2"],
+               "sigma_ratio": ta[q]["sigma_um_s2"] / b["sigma_um_s2"]} for q, b in tb.items()}
+    return {"thrust": seg, "closes_gap": not gap_before["closed"],
+            "moves_thrust": any(abs(v["change_over_sigma"]) > 1.0 for v in seg.values())}
 
 
 class Diagnosis:
@@ -99,9 +157,7 @@ class Diagnosis:
         self.scenario = scenario
         self.settings = settings or DiagnosisSettings()
         if self.settings.candidates is None:
-            cands = tuple(n for n in EFFECT_NAMES
-                          if not (n == "gravity_harmonics" and scenario.inference.process_noise))
-            self.settings = dataclasses.replace(self.settings, candidates=cands)
+            self.settings = dataclasses.replace(self.settings, candidates=default_candidates(scenario))
         t = check_times(times_s, "times_s", min_count=MIN_MEASUREMENTS)
         P = np.asarray(positions_m, dtype=float)
         if P.shape != (t.size, 3):
@@ -123,17 +179,38 @@ class Diagnosis:
         self.fits: list[Fit] = []
 
     def thrust_summary(self, fit: Fit) -> dict:
-        """Per thrust segment: estimate and sigma (um/s^2), and the true value and
-        bias/sigma when known."""
-        out = {}
-        for k in range(self.scenario.maneuver.n_segments):
-            q = thrust_name(k)
-            d = {"value_um_s2": fit.value(q), "sigma_um_s2": fit.sigma(q)}
-            if self.true_thrust is not None:
-                d["true_um_s2"] = float(self.true_thrust[k])
-                d["bias_over_sigma"] = (d["value_um_s2"] - d["true_um_s2"]) / d["sigma_um_s2"]
-            out[q] = d
-        return out
+        """:func:`thrust_summary` with this diagnosis' true thrust."""
+        return thrust_summary(self.scenario, fit, self.true_thrust)
+
+    def _step(self, current: Fit, gap: dict, step: int, scr: list[dict]):
+        """Confirm the shortlist of one step; ``(entry fields, chosen (result, fit, candidate)
+        or None, ambiguity group)``."""
+        st = self.settings
+        shortlist = sorted([c for c in scr if c["significant"]], key=lambda c: -c["statistic"])[:st.max_confirm]
+        for c in scr:
+            c["verdict"] = "significant" if c["significant"] else ("not observable" if not c["observable"]
+                                                                    else "not significant")
+        if not shortlist or step == st.max_steps:
+            return {"stop": ("gap closed, nothing significant" if gap["closed"] and not shortlist else
+                             "nothing significant" if not shortlist else "max_steps reached")}, None, []
+        cv_base: dict = {}
+        passed = []
+        for c in shortlist:
+            res, f = confirm(self.problem, current, c, alpha=st.alpha, max_correlation=st.max_correlation,
+                             cv_base=cv_base)
+            c["confirmation"] = res
+            c["verdict"] = "passed" if res["passed"] else "rejected (" + ", ".join(
+                k for k, v in res["checks"].items() if not v) + ")"
+            if res["passed"]:
+                passed.append((res, f, c))
+        if not passed:
+            return {"stop": "nothing passed confirmation"}, None, []
+        passed.sort(key=lambda v: -v[0]["delta_bic"])
+        chosen, group = select_addition(passed, ambiguity_margin=st.ambiguity_margin,
+                                        max_correlation=st.max_correlation)
+        for g in group:
+            g[2]["verdict"] = "added" if g is chosen else ("ambiguous with " + chosen[2]["name"])
+        return {"added": chosen[2]["name"]}, chosen, group
 
     def run(self) -> dict:
         """The loop; returns the content of ``diagnosis.json``."""
@@ -141,81 +218,88 @@ class Diagnosis:
         st = self.settings
         pb = self.problem
         base = pb.base_fit()
-        fits = [base]
-        current = base
+        fits, current = [base], base
         gaps = [gap_statistics(base, st.alpha)]
-        steps = []
-        named, unexplained, ambiguous = [], [], []
-        split = self.times_s[0] + (1.0 - st.holdout_fraction) * (self.times_s[-1] - self.times_s[0])
-        train_idx = np.nonzero(self.times_s <= split)[0]
-        test_idx = np.nonzero(self.times_s > split)[0]
+        detect = detectability(pb, base, st.candidates, st.alpha, st.power)
+        steps, named, unexplained, ambiguous, costs = [], [], [], [], {}
         for step in range(st.max_steps + 1):
             pool = [c for c in st.candidates if c not in current.active]
             if not pool:
                 break
             scr = screen(pb, current, pool, st.alpha)
-            entry = {"step": step, "model": list(current.active), "chi2_dof": current.chi2_dof, "candidates": []}
-            steps.append(entry)
-            gap_closed = gaps[-1]["closed"]
-            shortlist = sorted([c for c in scr if c["significant"]], key=lambda c: -c["statistic"])[:st.max_confirm]
-            for c in scr:
-                c["verdict"] = "significant" if c["significant"] else ("not observable" if not c["observable"]
-                                                                        else "not significant")
-            if not shortlist or step == st.max_steps:
-                entry["candidates"] = [_public(c) for c in scr]
-                entry["stop"] = ("gap closed, nothing significant" if gap_closed and not shortlist else
-                                 "nothing significant" if not shortlist else "max_steps reached")
+            fields, chosen, group = self._step(current, gaps[-1], step, scr)
+            steps.append({"step": step, "model": list(current.active), "chi2_dof": current.chi2_dof,
+                          "candidates": [_public(c) for c in scr], **fields})
+            if chosen is None:
                 break
-            train_base = pb.fit(current.active, current.psi, current.theta, time_idx=train_idx)
-            results = {}
-            for c in shortlist:
-                res, f = confirm(pb, current, c["name"], train_base, train_idx, test_idx, alpha=st.alpha,
-                                 max_correlation=st.max_correlation)
-                c["confirmation"] = res
-                c["verdict"] = "passed" if res["passed"] else "rejected (" + ", ".join(
-                    k for k, v in res["checks"].items() if not v) + ")"
-                results[c["name"]] = (res, f, c)
-            passed = sorted([v for v in results.values() if v[0]["passed"]], key=lambda v: -v[0]["delta_bic"])
-            if not passed:
-                entry["candidates"] = [_public(c) for c in scr]
-                entry["stop"] = "nothing passed confirmation"
-                break
-            chosen, group = select_addition(passed, ambiguity_margin=st.ambiguity_margin,
-                                            max_correlation=st.max_correlation)
+            name = chosen[2]["name"]
             if len(group) > 1:
                 names = [g[2]["name"] for g in group]
                 ambiguous.append({"step": step, "names": names,
                                   "separated_by": "; ".join(sorted({get_effect(n).separated_by for n in names}))})
-            for g in group:
-                g[2]["verdict"] = "added" if g is chosen else ("ambiguous with " + chosen[2]["name"])
-            entry["candidates"] = [_public(c) for c in scr]
-            name = chosen[2]["name"]
-            entry["added"] = name
+            cost = addition_cost(self.scenario, current, chosen[1], gaps[-1])
+            cost["kept"] = bool(st.keep_significant or cost["closes_gap"] or cost["moves_thrust"])
+            costs[name] = cost
             (unexplained if get_effect(name).reported_as == "unexplained" else named).append(name)
             current = chosen[1]
             fits.append(current)
             gaps.append(gap_statistics(current, st.alpha))
+        final, final_gap = current, gaps[-1]
+        kept = tuple(n for n in current.active if costs[n]["kept"])
+        if kept != current.active:
+            theta = current.theta.copy()
+            for n in current.active:
+                if n not in kept:
+                    theta[pb.theta_slices[n]] = 0.0
+            final = pb.fit(kept, current.psi, theta)
+            fits.append(final)
+            final_gap = gap_statistics(final, st.alpha)
         self.fits = fits
-        return {
+        result = {
             "scenario": self.scenario.name,
             "measurements": int(self.m),
             "model": {"gravity_degree": pb.lin.degree, "step_s": pb.lin.step_max_s,
                       "process_noise": bool(self.scenario.inference.process_noise)},
             "named_effects": named,
             "unexplained": unexplained,
+            "final_model": list(final.active),
+            "not_kept": [n for n in current.active if n not in kept],
+            "costs": costs,
             "gap": [g["chi2_dof"] for g in gaps],
             "gap_details": gaps,
-            "gap_bounds": gaps[-1]["bounds"],
-            "gap_closed": bool(gaps[-1]["closed"]),
+            "final_gap": final_gap,
+            "gap_bounds": final_gap["bounds"],
+            "gap_closed": bool(final_gap["closed"]),
+            "status": "gap closed" if final_gap["closed"] else "gap NOT closed",
+            "left": [] if final_gap["closed"] else _left(final_gap, steps),
+            "exit_status": 0 if final_gap["closed"] else GAP_NOT_CLOSED_EXIT,
             "candidates": steps,
             "ambiguous": [a["names"] for a in ambiguous],
             "ambiguity_details": ambiguous,
+            "detectability": detect,
+            "alpha": st.alpha,
+            "power": st.power,
             "thrust_before": self.thrust_summary(base),
-            "thrust_after": self.thrust_summary(current),
-            "final_parameters": {n: {"value": v, "sigma": current.sigma(n)} for n, v in zip(current.names, current.params)},
+            "thrust_after": self.thrust_summary(final),
+            "final_parameters": {n: {"value": v, "sigma": final.sigma(n)} for n, v in zip(final.names, final.params)},
             "evaluations": pb.n_evaluations,
             "runtime_s": time.perf_counter() - t_start,
         }
+        return result
+
+
+def _left(gap: dict, steps: list[dict]) -> list[str]:
+    """What an open gap leaves: the failed gap tests and the last step's candidates that
+    were significant but not added."""
+    out = list(gap["open"])
+    if steps:
+        last = steps[-1]
+        for c in last["candidates"]:
+            if c.get("significant") and c["name"] != last.get("added"):
+                out.append(f"{c['name']}: score {c['statistic']:.1f} (Holm p {c['p_holm']:.2g}), {c['verdict']}")
+        if not any(c.get("significant") for c in last["candidates"]):
+            out.append("no registered candidate is significant: the missing effect is not in the registry")
+    return out
 
 
 def _public(c: dict) -> dict:
@@ -240,8 +324,9 @@ def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: Diagnosi
 
     Returns:
         ``(result, Diagnosis)``: ``result`` is the content of ``diagnosis.json``
-        (``named_effects``, ``unexplained``, ``gap`` (chi^2/dof per step) with ``gap_bounds``,
-        ``thrust_before`` / ``thrust_after``, ``candidates`` per step, ...).
+        (``named_effects``, ``unexplained``, ``final_model``, ``costs``, ``gap`` (chi^2/dof
+        per step) with ``final_gap``, ``status`` / ``left`` / ``exit_status``,
+        ``detectability``, ``thrust_before`` / ``thrust_after``, ``candidates`` per step, ...).
 
     Example:
         >>> from inference import diagnose, simulate
@@ -249,8 +334,8 @@ def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: Diagnosi
         >>> sc = load_scenario("seed000-example")
         >>> m = simulate(sc).measurements()                                            # doctest: +SKIP
         >>> result, _ = diagnose(sc, m.times_s, m.positions_m)                          # doctest: +SKIP
-        >>> result["named_effects"], [round(g, 3) for g in result["gap"]]               # doctest: +SKIP
-        (['third_body_moon'], [0.876, 0.823])
+        >>> result["named_effects"], result["status"]                                   # doctest: +SKIP
+        (['third_body_moon'], 'gap closed')
     """
     d = Diagnosis(scenario, times_s, positions_m, settings, degree=degree, step_s=step_s,
                   true_thrust_um_s2=true_thrust_um_s2, verbose=verbose)
@@ -260,3 +345,44 @@ def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: Diagnosi
 
         write_outputs(d, result, out_dir, figures=figures)
     return result, d
+
+
+def plan(scenario, times_s=None, *, settings: DiagnosisSettings | None = None, degree=None, step_s=None) -> dict:
+    """What planned measurements could detect, without data: the minimum detectable
+    strength of every candidate and the thrust bias it causes if missed, at the nominal
+    trajectory (:meth:`inference.workflows.diagnose_fit.WhitenedProblem.nominal`), with the
+    sensitivities of :data:`PLAN_MODEL` unless ``degree`` is given (:func:`plan_problem`).
+
+    Args:
+        scenario: the scenario (its uniform schedule, or a designed schedule written into it).
+        times_s: measurement times, s (default ``scenario.uniform_times_s()``).
+        settings: ``alpha``, ``power`` and ``candidates`` of :class:`DiagnosisSettings`.
+        degree, step_s: model gravity degree (default :data:`PLAN_MODEL`'s; given: the
+            diagnosis' model at that degree) and integration step, s (default the diagnosis').
+
+    Returns:
+        ``{"scenario", "measurements", "duration_h", "alpha", "power", "thrust_sigma_um_s2",
+        "detectability", "runtime_s"}`` (``detectability`` as in ``diagnosis.json``).
+    """
+    t0 = time.perf_counter()
+    st = settings or DiagnosisSettings()
+    cands = st.candidates or default_candidates(scenario)
+    t = scenario.uniform_times_s() if times_s is None else times_s
+    pb, fit = plan_problem(scenario, t, cands, degree=degree, step_s=step_s)
+    return {"scenario": scenario.name, "measurements": int(pb.m), "duration_h": scenario.maneuver.duration_s / 3600,
+            "alpha": st.alpha, "power": st.power,
+            "thrust_sigma_um_s2": {q: v["sigma_um_s2"] for q, v in thrust_summary(scenario, fit).items()},
+            "detectability": detectability(pb, fit, cands, st.alpha, st.power),
+            "runtime_s": time.perf_counter() - t0}
+
+
+def plan_problem(scenario, times_s, candidates, *, degree=None, step_s=None):
+    """The plan's problem and its linearisation at the nominal trajectory, ``(problem, fit)``:
+    the model of :data:`PLAN_MODEL`, or the diagnosis' own model when ``degree`` is given
+    or gravity_harmonics is a candidate."""
+    t = check_times(times_s, "times_s", min_count=MIN_MEASUREMENTS, duration_s=scenario.maneuver.duration_s)
+    model = {"degree": degree, "step_s": step_s}
+    if degree is None and "gravity_harmonics" not in candidates:  # gravity_harmonics is not screened
+        model.update(PLAN_MODEL, harmonics_degree=PLAN_MODEL["degree"] + 1)
+    pb, psi = WhitenedProblem.nominal(scenario, t, **model)
+    return pb, pb.linearization_at(psi)

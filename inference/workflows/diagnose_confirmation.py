@@ -4,18 +4,27 @@
 Each Holm-significant candidate is refitted with everything else (seed 000 Eq. 5 residuals
 in the metric of Eqs. 9-10, :mod:`inference.workflows.diagnose_fit`); it is accepted when
 
-1. the likelihood ratio ``LR = cost_before - cost_after`` is significant
-   (``chi2.sf(LR, df) < alpha``) and BIC improves (``LR > df ln n``),
-2. every estimate is plausible (within its bounds, or the bound within 2 sigma),
+1. the likelihood ratio ``LR = cost_before - cost_after`` is significant at the level the
+   screening gave it: ``chi2.sf(LR, r) * h < alpha`` with ``r`` the rank of its
+   orthogonalised columns (the dof it can actually change: a start shift of a firing that
+   begins at the epoch is not observable) and ``h`` its Holm factor;
+2. every estimate is plausible (within its bounds, or the bound within 2 sigma);
 3. no estimate correlates with an already accepted effect parameter beyond
-   ``max_correlation``, and
-4. it improves the prediction of the held-out last part of the arc (both models refitted
-   on the rest).
+   ``max_correlation``; and
+4. it predicts measurements it was not fitted to better than the current model: the
+   linearised K-fold cross-validation chi^2
+   (:meth:`~inference.workflows.diagnose_fit.WhitenedProblem.cross_validation_chi2`) falls.
+   The folds follow where the effect shows (:attr:`inference.dynamics.effects.Effect.signature`):
+   a thrust effect lives in the firing and right after it, so its folds interleave (every
+   fold keeps part of the firing, and a left-out arc end, where the effect has nothing new
+   to say, cannot veto it); an arc-wide effect is held out in contiguous blocks, which it
+   must predict from the rest of the arc (a term that only follows correlated noise does not).
 
-Among accepted candidates the one with the largest BIC gain is added; others within
-``ambiguity_margin`` of it whose orthogonalised columns have a canonical correlation above
-``max_correlation`` with it are ambiguous with it.  A named effect is preferred to
-``empirical_1cpr`` when ambiguous (which is reported as "unexplained", never as a named effect).
+The BIC gain ``LR - r ln n`` is reported and ranks the accepted candidates: the best is
+added; others within ``ambiguity_margin`` of it whose orthogonalised columns have a
+canonical correlation above ``max_correlation`` with it are ambiguous with it.  A named
+effect is preferred to ``empirical_1cpr`` when ambiguous (which is reported as
+"unexplained", never as a named effect).
 """
 
 from __future__ import annotations
@@ -28,7 +37,10 @@ from scipy import stats
 from inference.dynamics.effects import get_effect
 from inference.workflows.diagnose_statistics import canonical_correlation
 
-__all__ = ["plausible", "max_correlation_with", "confirm", "select_addition"]
+__all__ = ["CV_FOLDS", "cv_folds", "plausible", "max_correlation_with", "confirm", "select_addition"]
+
+CV_FOLDS = 5
+"""Folds of the cross-validation."""
 
 
 def plausible(fit, name: str) -> bool:
@@ -55,45 +67,67 @@ def max_correlation_with(fit, name: str, others) -> float:
     return float(np.max(np.abs(C[np.ix_(mine, theirs)])))
 
 
-def confirm(problem, fit, name: str, train_base, train_idx, test_idx, *, alpha: float,
-            max_correlation: float) -> tuple[dict, object]:
-    """Refit with effect ``name`` added and run the four checks of the module docstring.
+def cv_folds(m: int, signature: str, k: int = CV_FOLDS) -> list[np.ndarray]:
+    """Held-out measurement indices of the cross-validation folds.
+
+    Args:
+        m: number of measurements (time order).
+        signature: ``"firing"`` (interleaved: fold j holds measurements j, j + k, ...) or
+            ``"arc"`` (k contiguous blocks of nearly equal size).
+        k: number of folds (2 <= k <= m).
+
+    Example:
+        >>> [f.tolist() for f in cv_folds(7, "firing", 3)], [f.tolist() for f in cv_folds(7, "arc", 3)]
+        ([[0, 3, 6], [1, 4], [2, 5]], [[0, 1, 2], [3, 4], [5, 6]])
+    """
+    if not 2 <= k <= m:
+        raise ValueError(f"k: expected 2 <= folds <= {m} measurements, got {k}")
+    idx = np.arange(m)
+    if signature == "firing":
+        return [idx[j::k] for j in range(k)]
+    if signature == "arc":
+        return np.array_split(idx, k)
+    raise ValueError(f"signature: expected 'firing' or 'arc', got {signature!r}")
+
+
+def confirm(problem, fit, candidate: dict, *, alpha: float, max_correlation: float,
+            cv_base: dict) -> tuple[dict, object]:
+    """Refit with the candidate effect added and run the four checks of the module docstring.
 
     Args:
         problem: :class:`inference.workflows.diagnose_fit.WhitenedProblem`.
-        fit: the current model's fit on all measurements.
-        name: the candidate effect.
-        train_base: the current model refitted on ``train_idx``.
-        train_idx, test_idx: measurement indices of the training part and the held-out part.
-        alpha: significance level of the likelihood-ratio test.
+        fit: the current model's fit.
+        candidate: the screening entry (``name``, ``df``, ``holm_factor``).
+        alpha: family-wise significance level.
         max_correlation: largest accepted |correlation| with already accepted effects.
+        cv_base: cache ``signature -> cross-validation chi^2 of fit`` (filled here).
 
     Returns:
-        ``(result dict, the refit on all measurements)``; ``result["passed"]`` says whether
-        every check holds.
+        ``(result dict, the refit)``; ``result["passed"]`` says whether every check holds.
     """
-    active = fit.active + (name,)
-    f = problem.fit(active, fit.psi, fit.theta)
-    df = len(f.names) - len(fit.names)
+    name = candidate["name"]
+    eff = get_effect(name)
+    f = problem.fit(fit.active + (name,), fit.psi, fit.theta)
+    df = int(candidate["df"])
     LR = fit.cost - f.cost
     n = fit.n_data
     p_lr = float(stats.chi2.sf(max(LR, 0.0), df))
-    dbic = LR - df * math.log(n)
-    ok_values = plausible(f, name)
+    folds = cv_folds(problem.m, eff.signature)
+    if eff.signature not in cv_base:
+        cv_base[eff.signature] = problem.cross_validation_chi2(fit, folds)
+    cv_new = problem.cross_validation_chi2(f, folds)
     corr = max_correlation_with(f, name, fit.active)
-    ft = problem.fit(active, f.psi, f.theta, time_idx=train_idx)
-    ho_base = problem.holdout_chi2(train_base, test_idx)
-    ho_new = problem.holdout_chi2(ft, test_idx)
     checks = {
-        "significant": p_lr < alpha and dbic > 0,
-        "plausible": ok_values,
+        "significant": p_lr * candidate["holm_factor"] < alpha,
+        "plausible": plausible(f, name),
         "uncorrelated": corr < max_correlation,
-        "predicts_better": ho_new < ho_base,
+        "predicts_better": cv_new < cv_base[eff.signature],
     }
-    own = get_effect(name).parameter_set().names
+    own = eff.parameter_set().names
     est = {q: {"value": f.value(q), "sigma": f.sigma(q)} for q in f.names if q in own}
-    res = {"likelihood_ratio": LR, "df": df, "p_lr": p_lr, "delta_bic": dbic, "max_corr_accepted": corr,
-           "holdout_chi2_before": ho_base, "holdout_chi2_after": ho_new, "checks": checks,
+    res = {"likelihood_ratio": LR, "df": df, "p_lr": p_lr, "delta_bic": LR - df * math.log(n),
+           "max_corr_accepted": corr, "cv_folds": f"{len(folds)} {'interleaved' if eff.signature == 'firing' else 'blocks'}",
+           "cv_chi2_before": cv_base[eff.signature], "cv_chi2_after": cv_new, "checks": checks,
            "estimate": est, "chi2_dof_after": f.chi2_dof, "passed": all(checks.values())}
     return res, f
 

@@ -81,16 +81,17 @@ class WhitenedProblem:
         degree, step_s: model gravity degree and integration step (defaults: scenario /
             forward model).
         max_iter: Gauss-Newton iteration limit of every fit.
+        lin: the model, when already built for these times (default: built here).
     """
 
     def __init__(self, scenario, times_s, positions_m, *, degree=None, step_s=None, max_iter: int = 30,
-                 verbose: bool = False):
+                 verbose: bool = False, lin: Linearization | None = None):
         self.scenario = scenario
         self.times_s, self.positions_m = times_s, positions_m
         self.m = times_s.size
         self.max_iter = max_iter
-        self.lin = Linearization(scenario, times_s, effects=EFFECT_NAMES, degree=degree, step_s=step_s,
-                                 verbose=verbose)
+        self.lin = lin or Linearization(scenario, times_s, effects=EFFECT_NAMES, degree=degree, step_s=step_s,
+                                        verbose=verbose)
         self.y = measurement_vector(positions_m)
         spec = prior_spec(scenario, times_s, positions_m, names=self.lin.parameter_names)
         self.prior_mean = spec.center.copy()
@@ -101,6 +102,29 @@ class WhitenedProblem:
         self.n_evaluations = 0
         self._chol: dict = {}
         self.R = None
+
+    @classmethod
+    def nominal(cls, scenario, times_s, **model):
+        """The problem of noiseless measurements of the nominal trajectory (a plan, no data).
+
+        The nominal psi is the scenario's initial state, the prior centre of the drag and
+        the scenario's true thrust (the prior centre where it gives none).
+
+        Args:
+            scenario, times_s: as for the constructor.
+            **model: options of :class:`inference.dynamics.linearization.Linearization`
+                (``degree``, ``step_s``, ``method``, ``harmonics_degree``, ``verbose``).
+
+        Returns:
+            ``(problem, psi_nominal)``.
+        """
+        lin = Linearization(scenario, times_s, effects=EFFECT_NAMES, **model)
+        psi = lin.nominal_psi()
+        centre = prior_spec(scenario, times_s, lin.evaluate(psi)[0], names=lin.parameter_names).center
+        psi[6] = centre[6]
+        if not scenario.maneuver.true_acceleration_um_s2:
+            psi[7:] = centre[7:]
+        return cls(scenario, times_s, lin.evaluate(psi)[0], lin=lin), psi
 
     # ------------------------------------------------------------------ helpers
     def _rows(self, time_idx) -> np.ndarray:
@@ -140,13 +164,13 @@ class WhitenedProblem:
         return names, np.asarray(scales, float), where
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, active=(), psi0=None, theta0=None, time_idx=None) -> Fit:
+    def fit(self, active=(), psi0=None, theta0=None, max_iter: int | None = None) -> Fit:
         """Damped Gauss-Newton fit of psi and the parameters of the ``active`` effects.
 
         Args:
             active: effect names estimated along with psi (others stay at zero).
             psi0, theta0: start (default: the prior centre and zeros).
-            time_idx: measurements used (default all), e.g. the training part of the arc.
+            max_iter: iteration limit (default the problem's; 0: the linearisation at the start).
 
         Returns:
             :class:`Fit`.
@@ -154,8 +178,7 @@ class WhitenedProblem:
         active = check_effect_names(active)
         if self.R is None:
             raise RuntimeError("call base_fit() first: the whitening covariance is set there")
-        time_idx = np.arange(self.m) if time_idx is None else np.asarray(time_idx, int)
-        rows, L = self.whitener(time_idx)
+        rows, L = self.whitener(np.arange(self.m))
         names, scales, where = self._param_layout(active)
         psi = (self.psi_start if psi0 is None else np.asarray(psi0, float)).copy()
         theta = np.zeros(self.lin.n_theta) if theta0 is None else np.asarray(theta0, float).copy()
@@ -188,7 +211,7 @@ class WhitenedProblem:
                     theta[j] += d * sc
             return psi, theta
 
-        gn = damped_gauss_newton(assemble, apply, (psi, theta), max_iter=self.max_iter)
+        gn = damped_gauss_newton(assemble, apply, (psi, theta), max_iter=self.max_iter if max_iter is None else max_iter)
         (psi, theta), z, Ja, cost, (r, chi2) = gn.x, gn.z, gn.Ja, gn.cost, gn.extra
         Hs = Ja.T @ Ja
         cov_s = np.linalg.pinv(Hs, rcond=1e-12)
@@ -198,15 +221,22 @@ class WhitenedProblem:
         return Fit(active, psi, theta, names, params, cov, cost, chi2, n_data, n_data - len(names), gn.iterations,
                    gn.converged, r, z, Ja, scales)
 
-    def base_fit(self) -> Fit:
-        """Fit psi with R from the start point, recompute R at the fit and refit."""
-        psi = self.psi_start.copy()
+    def _set_metric(self, psi) -> None:
         self.R = self.lin.noise_covariance(psi)
         self._chol.clear()
-        f = self.fit((), psi)
-        self.R = self.lin.noise_covariance(f.psi)
-        self._chol.clear()
+
+    def base_fit(self) -> Fit:
+        """Fit psi with R from the start point, recompute R at the fit and refit."""
+        self._set_metric(self.psi_start)
+        f = self.fit((), self.psi_start)
+        self._set_metric(f.psi)
         return self.fit((), f.psi)
+
+    def linearization_at(self, psi) -> Fit:
+        """The base model linearised at ``psi`` (R taken there, no iteration): the
+        Jacobians of a plan without data."""
+        self._set_metric(psi)
+        return self.fit((), psi, max_iter=0)
 
     # ------------------------------------------------------------------ residuals
     def residuals_rsw(self, fit: Fit) -> np.ndarray:
@@ -226,10 +256,37 @@ class WhitenedProblem:
         Xw = scipy.linalg.solve_triangular(L, X[rows], lower=True)
         return np.vstack([Xw, np.zeros((fit.Jw.shape[0] - Xw.shape[0], Xw.shape[1]))])
 
-    def holdout_chi2(self, fit: Fit, test_idx) -> float:
-        """Whitened sum of squares of the prediction of ``fit`` at measurements ``test_idx``."""
-        rows, L = self.whitener(test_idx)
-        pos, _, _ = self.evaluate(fit.psi, fit.theta)
-        r = (self.y - measurement_vector(pos))[rows]
-        w = scipy.linalg.solve_triangular(L, r, lower=True)
-        return float(w @ w)
+    def cross_validation_chi2(self, fit: Fit, folds) -> float:
+        """Linearised K-fold cross-validation of a fit on all measurements: for each fold,
+        one Gauss-Newton step from ``fit`` on the other measurements (and the priors), and
+        the whitened sum of squares of its prediction of the fold (whitened by R restricted
+        to the fold), summed over the folds.  At the optimum of a linear model the step is
+        exactly the refit without the fold.
+
+        Args:
+            fit: a fit on all measurements.
+            folds: index arrays of the held-out measurements, one per fold.
+
+        Returns:
+            The summed held-out chi^2 (dimensionless).
+        """
+        n = fit.n_data
+        if n != 3 * self.m:
+            raise ValueError(f"fit: expected a fit on all {self.m} measurements, got {n // 3}")
+        _, L = self.whitener(np.arange(self.m))
+        J = L @ fit.Jw[:n]  # time-major rows of the scaled Jacobian, m
+        r = fit.residual_m[self._rows(np.arange(self.m))]
+        zp, Jp = fit.z[n:], fit.Jw[n:]
+        total = 0.0
+        for test in folds:
+            test = np.asarray(test, int)
+            train = np.setdiff1d(np.arange(self.m), test)
+            tr, te = (3 * train[:, None] + np.arange(3)).ravel(), (3 * test[:, None] + np.arange(3)).ravel()
+            _, Lt = self.whitener(train)
+            _, Lv = self.whitener(test)
+            A = np.vstack([scipy.linalg.solve_triangular(Lt, J[tr], lower=True), Jp])
+            b = np.concatenate([scipy.linalg.solve_triangular(Lt, r[tr], lower=True), zp])
+            d = np.linalg.lstsq(A, b, rcond=1e-10)[0]
+            e = scipy.linalg.solve_triangular(Lv, r[te] - J[te] @ d, lower=True)
+            total += float(e @ e)
+        return total

@@ -1,6 +1,7 @@
-"""Outputs of ``thrust-oed diagnose``: diagnosis.json, report.md and the figures
-(residuals before/after in R/S/W, their periodogram with the orbital harmonics marked, the
-gap chi^2/dof falling step by step with the thrust estimate)."""
+"""Outputs of ``thrust-oed diagnose``: diagnosis.json, report.md, the detectability table
+(also of ``--plan``) and the figures (residuals before/after in R/S/W, their periodogram
+with the orbital harmonics marked, the gap chi^2/dof falling step by step with the thrust
+estimate)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,53 @@ import numpy as np
 from inference.workflows.figures import pyplot, save_figure
 from oed.results import write_json
 
-__all__ = ["periodogram", "write_outputs", "plot_residuals", "plot_periodogram", "plot_gap"]
+__all__ = ["periodogram", "detectability_rows", "format_detectability", "status_line", "write_outputs",
+           "write_plan", "plot_residuals", "plot_periodogram", "plot_gap"]
+
+
+def detectability_rows(entries) -> list[list[str]]:
+    """One row per candidate parameter: effect, parameter, minimum detectable strength
+    with its unit, df, and the largest thrust bias it causes if missed (um/s^2 and sigma)."""
+    rows = []
+    for e in entries:
+        for p in e["parameters"]:
+            short = p["name"].split(".", 1)[1]
+            if p["mds"] is None:
+                rows.append([e["name"], short, "not observable", str(e["df"]), "-"])
+                continue
+            tb = max(p["thrust_bias"], key=lambda t: abs(t["bias_over_sigma"]))
+            unit = "" if p["unit"] == "1" else " " + p["unit"]
+            rows.append([e["name"], short, f"{p['mds']:.3g}{unit}", str(e["df"]),
+                         f"{tb['bias_um_s2']:+.3g} um/s^2 ({tb['bias_over_sigma']:+.2f} sigma, {tb['segment']})"])
+    return rows
+
+
+_DETECT_HEAD = ["effect", "parameter", "min. detectable", "df", "thrust bias if missed"]
+
+
+def format_detectability(entries, alpha: float, power: float) -> str:
+    """The detectability table as aligned text (the CLI's)."""
+    rows = [_DETECT_HEAD] + detectability_rows(entries)
+    w = [max(len(r[j]) for r in rows) for j in range(len(_DETECT_HEAD))]
+    lines = [f"minimum detectable strength ({power:.0%} power, {alpha:.0%} family-wise false alarm):"]
+    lines += ["  " + "  ".join(c.ljust(w[j]) for j, c in enumerate(r)).rstrip() for r in rows]
+    return "\n".join(lines)
+
+
+def _detectability_md(entries, alpha: float, power: float) -> list[str]:
+    L = [f"## What the data could have seen ({power:.0%} power, {alpha:.0%} family-wise false alarm)", "",
+         "Minimum detectable strength of each candidate, one parameter at a time, for these measurement times "
+         "and this kernel, and the thrust bias that strength causes if the effect is missed.", "",
+         "| " + " | ".join(_DETECT_HEAD) + " |", "|" + "---|" * len(_DETECT_HEAD)]
+    L += ["| " + " | ".join(r) + " |" for r in detectability_rows(entries)]
+    return L
+
+
+def status_line(result) -> str:
+    """``gap closed`` or ``gap NOT closed (...); left: ...`` in one line."""
+    if result["gap_closed"]:
+        return "gap closed"
+    return "gap NOT closed: " + "; ".join(result["left"])
 
 
 def periodogram(times_s, series, period_s: float, max_cpr: float = 6.0, n: int = 600):
@@ -102,6 +149,13 @@ def _report_md(result) -> str:
         for a in result["ambiguity_details"]:
             L.append(f"**Ambiguous at step {a['step']}:** {' / '.join(a['names'])} -- would be separated by: "
                      f"{a['separated_by']}  ")
+    L.append(f"**Final model:** base{''.join(' + ' + n for n in result['final_model'])}  ")
+    if result["gap_closed"]:
+        L.append("**Status: gap closed** (chi^2/dof within its bounds, residuals white)")
+    else:
+        L.append(f"**Status: gap NOT closed** (exit status {result['exit_status']}). What is left:")
+        L.append("")
+        L += [f"- {x}" for x in result["left"]]
     L.append("")
     lo, hi = result["gap_bounds"]
     L.append(f"## The gap (chi^2/dof, acceptance bounds {lo:.3f} .. {hi:.3f})")
@@ -109,9 +163,25 @@ def _report_md(result) -> str:
     L.append("| model | chi^2/dof | dof | Ljung-Box p |")
     L.append("|---|---|---|---|")
     labels = ["base"] + ["+ " + s["added"] for s in result["candidates"] if s.get("added")]
-    for lab, g in zip(labels, result["gap_details"]):
+    gaps = list(result["gap_details"])
+    if result["not_kept"]:
+        labels.append("final: base" + "".join(" + " + n for n in result["final_model"]))
+        gaps.append(result["final_gap"])
+    for lab, g in zip(labels, gaps):
         L.append(f"| {lab} | {g['chi2_dof']:.3f} | {g['dof']} | {g['ljung_box_p']:.3g} |")
     L.append("")
+    if result["costs"]:
+        L.append("## Cost of each named effect (when it was added)")
+        L.append("")
+        L.append("| effect | gap open before | thrust change | thrust sigma before -> after | in the final model |")
+        L.append("|---|---|---|---|---|")
+        for n, c in result["costs"].items():
+            for q, v in c["thrust"].items():
+                L.append(f"| {n} ({q}) | {'yes' if c['closes_gap'] else 'no'} | {v['change_um_s2']:+.3f} um/s^2 "
+                         f"({v['change_over_sigma']:+.2f} sigma) | {v['sigma_before_um_s2']:.3f} -> "
+                         f"{v['sigma_after_um_s2']:.3f} (x{v['sigma_ratio']:.2f}) | "
+                         f"{'yes' if c['kept'] else 'no: closes no gap, moves no thrust beyond its sigma'} |")
+        L.append("")
     L.append("## Thrust estimate before and after")
     L.append("")
     L.append("| segment | base model | final model | bias/sigma before | bias/sigma after |")
@@ -136,8 +206,22 @@ def _report_md(result) -> str:
             L.append(f"| {c['name']} | {c['statistic']:.2f} | {c['df']} | {c['p_value']:.3g} | {c['p_holm']:.3g} | "
                      f"{c['verdict']} |")
     L.append("")
+    L += _detectability_md(result["detectability"], result["alpha"], result["power"])
+    L.append("")
     L.append("Figures: `residuals.png` (before/after, R/S/W), `periodogram.png`, `gap.png`.")
     return "\n".join(L) + "\n"
+
+
+def write_plan(result, out_dir) -> dict:
+    """Write plan.json and plan.md (the detectability table of ``diagnose --plan``)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    md = [f"# Diagnosis plan: {result['scenario']}", "",
+          f"{result['measurements']} measurements over {result['duration_h']:.3g} h; thrust sigma "
+          + ", ".join(f"{q} {v:.3g} um/s^2" for q, v in result["thrust_sigma_um_s2"].items()) + ".", ""]
+    md += _detectability_md(result["detectability"], result["alpha"], result["power"])
+    (out / "plan.md").write_text("\n".join(md) + "\n")
+    return {"plan": write_json(out / "plan.json", result), "report": out / "plan.md"}
 
 
 def write_outputs(diag, result, out_dir, *, figures: bool = True) -> dict:

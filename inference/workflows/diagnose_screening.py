@@ -16,15 +16,10 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
+from inference.workflows.diagnose_power import orthogonal_basis
 from inference.workflows.diagnose_statistics import holm
 
 __all__ = ["screen"]
-
-
-def _orthogonal(fit, X: np.ndarray) -> np.ndarray:
-    """``P X``: the columns X with the span of the fit's Jacobian removed."""
-    Q, _ = np.linalg.qr(fit.Jw)
-    return X - Q @ (Q.T @ X)
 
 
 def screen(problem, fit, candidates, alpha: float) -> list[dict]:
@@ -38,23 +33,25 @@ def screen(problem, fit, candidates, alpha: float) -> list[dict]:
 
     Returns:
         One dict per candidate: ``name, statistic, df, p_value, observable, p_holm,
-        significant`` and, when observable, ``_basis`` (orthonormal basis of ``P X``,
+        holm_factor`` (the multiplier of its raw p-value in Holm's step-down, k - rank),
+        ``significant`` and, when observable, ``_basis`` (orthonormal basis of ``P X``,
         used to compare candidates; not reported).
     """
     out = []
     for name in candidates:
-        X = _orthogonal(fit, problem.candidate_columns(fit, name))
-        U, s, _ = np.linalg.svd(X, full_matrices=False)
-        keep = s > max(1e-8 * (s[0] if s.size else 0.0), 1e-10)
-        r = int(keep.sum())
+        _, U = orthogonal_basis(fit.Jw, problem.candidate_columns(fit, name))
+        r = int(U.shape[1])
         if r == 0:
             out.append({"name": name, "statistic": 0.0, "df": 0, "p_value": 1.0, "observable": False})
             continue
-        u = U[:, keep].T @ fit.z
+        u = U.T @ fit.z
         lm = float(u @ u)
         out.append({"name": name, "statistic": lm, "df": r, "p_value": float(stats.chi2.sf(lm, r)),
-                    "observable": True, "_basis": U[:, keep]})
+                    "observable": True, "_basis": U})
     adj = holm([c["p_value"] for c in out])
+    order = np.argsort([c["p_value"] for c in out], kind="stable")
+    for rank, i in enumerate(order):
+        out[i]["holm_factor"] = len(out) - rank
     for c, a in zip(out, adj):
         c["p_holm"] = float(a)
         c["significant"] = bool(a < alpha and c["observable"])

@@ -80,23 +80,30 @@ def gap_bounds(dof: int, alpha: float) -> tuple[float, float]:
 
 
 def gap_statistics(fit, alpha: float) -> dict:
-    """The gap of a fit: chi^2, dof, chi^2/dof, its acceptance bounds, whether it is closed
-    (chi^2/dof <= the upper bound: a value below the interval means the modelling-error
-    covariance is conservative, not that something is missing) and the Ljung-Box test of
-    the whitened data residuals (at most 20 lags, one per 5 residuals).
+    """The gap of a fit: chi^2, dof, chi^2/dof, its acceptance bounds, the Ljung-Box test of
+    the whitened data residuals (at most 20 lags, one per 5 residuals) and whether the gap
+    is closed: chi^2/dof at most the upper bound (a value below the interval means the
+    modelling-error covariance is conservative, not that something is missing) and the
+    residuals white (Ljung-Box p >= alpha).
 
     Args:
         fit: :class:`inference.workflows.diagnose_fit.Fit`.
-        alpha: significance level of the bounds.
+        alpha: significance level of the bounds and of the whiteness test.
 
     Returns:
-        dict with ``chi2, dof, chi2_dof, bounds, closed, ljung_box_Q, ljung_box_p``.
+        dict with ``chi2, dof, chi2_dof, bounds, closed, ljung_box_Q, ljung_box_p`` and
+        ``open`` (what keeps it open: plain sentences, empty when closed).
     """
     lo, hi = gap_bounds(fit.dof, alpha)
     zw = fit.z[:fit.n_data]
     Q, p = ljung_box(zw, min(20, zw.size // 5))
+    why = []
+    if fit.chi2_dof > hi:
+        why.append(f"chi^2/dof {fit.chi2_dof:.3f} above its bound {hi:.3f}")
+    if p < alpha:
+        why.append(f"residuals not white (Ljung-Box p {p:.2g} < {alpha:g})")
     return {"chi2": fit.chi2, "dof": fit.dof, "chi2_dof": fit.chi2_dof, "bounds": [lo, hi],
-            "closed": fit.chi2_dof <= hi, "ljung_box_Q": Q, "ljung_box_p": p}
+            "closed": not why, "ljung_box_Q": Q, "ljung_box_p": p, "open": why}
 
 
 def canonical_correlation(U1: np.ndarray, U2: np.ndarray) -> float:

@@ -12,13 +12,13 @@ from inference.truth.io import load_times_file, write_truth_outputs
 from inference.truth.simulate import simulate_truth
 from inference.workflows.calibrate import calibrate_gp, write_calibration_outputs
 from inference.workflows.demo import demo
-from inference.workflows.diagnose import DiagnosisSettings, diagnose
-from inference.workflows.montecarlo import montecarlo
+from inference.workflows.diagnose import DiagnosisSettings, diagnose, plan
+from inference.workflows.montecarlo import montecarlo, scheduled_raw
 from inference.workflows.verify import format_verify, verify
 from oed.cli.options import at_least, existing_file, int_list, json_file, positive
 from oed.parameters import model_parameters, parameter_group, thrust_name
 from oed.results import output_dir
-from oed.scenario import load_scenario
+from oed.scenario import load_scenario, scenario_from_dict
 
 
 def run_calibrate(args) -> int:
@@ -83,23 +83,46 @@ def run_demo(args) -> int:
 
 
 def run_diagnose(args) -> int:
-    """``thrust-oed diagnose SCENARIO MEASUREMENTS --out DIR``."""
+    """``thrust-oed diagnose SCENARIO MEASUREMENTS --out DIR`` (exit status 3 when the gap
+    stays open) or ``thrust-oed diagnose SCENARIO --plan [--schedule RESULT_JSON]``."""
+    from inference.workflows.diagnose_report import format_detectability, status_line, write_plan
     from oed.measurements import read_measurements
 
-    existing_file(args.measurements, "MEASUREMENTS")
     positive(args.step, "--step")
-    settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps)  # checks alpha, max_steps
+    settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps,
+                                 keep_significant=args.keep_significant)  # checks alpha, max_steps
     scenario = load_scenario(args.scenario)
+    if args.plan:
+        if args.measurements is not None:
+            raise ValueError("MEASUREMENTS: not with --plan (the plan needs no data)")
+        if args.schedule:
+            scenario = scenario_from_dict(scheduled_raw(scenario, json_file(args.schedule, "--schedule")),
+                                          source=f"{scenario.name} with {args.schedule}")
+        res = plan(scenario, settings=settings, degree=args.degree, step_s=args.step)
+        print(f"diagnose --plan {scenario.name}: {res['measurements']} measurements over {res['duration_h']:.3g} h, "
+              f"thrust sigma " + ", ".join(f"{q} {v:.3g} um/s^2" for q, v in res["thrust_sigma_um_s2"].items())
+              + f" ({res['runtime_s']:.1f} s)")
+        print(format_detectability(res["detectability"], res["alpha"], res["power"]))
+        if args.out:
+            write_plan(res, output_dir(args.out))
+        return 0
+    if args.schedule:
+        raise ValueError("--schedule: only with --plan (the measurements carry their own times)")
+    if args.measurements is None or args.out is None:
+        raise ValueError("MEASUREMENTS and --out: both required without --plan")
+    existing_file(args.measurements, "MEASUREMENTS")
     meas = read_measurements(args.measurements, scenario)
     out = output_dir(args.out)
     true = scenario.maneuver.true_acceleration_um_s2 if getattr(args, "truth_thrust", False) else None
     result, _ = diagnose(scenario, meas.times_s, meas.positions_m, out, settings=settings, degree=args.degree,
                          step_s=args.step, true_thrust_um_s2=true, verbose=True)
+    print(format_detectability(result["detectability"], result["alpha"], result["power"]))
     named = ", ".join(result["named_effects"]) or "none"
-    print(f"named effects: {named}; unexplained: {', '.join(result['unexplained']) or 'none'}; "
-          f"gap chi2/dof: {' -> '.join(f'{g:.3f}' for g in result['gap'])} "
-          f"(bounds {result['gap_bounds'][0]:.3f}..{result['gap_bounds'][1]:.3f}); wrote {out}")
-    return 0
+    print(f"named effects: {named}; unexplained: {', '.join(result['unexplained']) or 'none'}; final model: "
+          f"base{''.join(' + ' + n for n in result['final_model'])}; gap chi2/dof: "
+          f"{' -> '.join(f'{g:.3f}' for g in result['gap'])} "
+          f"(bounds {result['gap_bounds'][0]:.3f}..{result['gap_bounds'][1]:.3f}); {status_line(result)}; wrote {out}")
+    return result["exit_status"]
 
 
 def run_infer(args) -> int:

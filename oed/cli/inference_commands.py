@@ -153,16 +153,27 @@ def add_diagnose(sub) -> None:
         "diagnose",
         help="find the missing effect: fit the base model, screen candidate effects, confirm and add them",
         description="Gauss-Newton fit of the seed 000 low-fidelity model in the metric of measurement noise plus "
-        "GP modelling error; the gap (chi^2/dof, whiteness, R/S/W residuals and periodogram); score-test screening "
-        "of the registered candidate effects (inference.dynamics.effects) with Holm correction; confirmation by likelihood "
-        "ratio, BIC, plausibility, correlation and held-out prediction; loop until the gap closes. Writes "
-        "diagnosis.json, report.md, residuals.png, periodogram.png and gap.png.",
+        "GP modelling error; the gap (chi2/dof, whiteness, R/S/W residuals and periodogram); score-test screening "
+        "of the registered candidate effects (inference.dynamics.effects) with Holm correction; confirmation by "
+        "likelihood ratio, plausibility, correlation and cross-validation; loop until the gap closes. Prints and "
+        "writes the minimum detectable strength of every candidate. Writes diagnosis.json, report.md, residuals.png, "
+        "periodogram.png and gap.png. With --plan (no MEASUREMENTS): the detectability table of the planned "
+        "measurements alone (plan.json, plan.md with --out). Exit status: 0 gap closed, 3 gap NOT closed "
+        "(chi2/dof above its bound or residuals not white: the model still misses something), 2 bad input.",
     )
     p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
-    p.add_argument("measurements", metavar="MEASUREMENTS", help="measurement file (CSV time_s,x_m,y_m,z_m or CCSDS OEM)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--alpha", type=float, default=0.01, help="family-wise significance level (default 0.01)")
+    p.add_argument("measurements", metavar="MEASUREMENTS", nargs="?",
+                   help="measurement file (CSV time_s,x_m,y_m,z_m or CCSDS OEM); not with --plan")
+    p.add_argument("--out", metavar="DIR", help="output folder (required with MEASUREMENTS)")
+    p.add_argument("--plan", action="store_true", help="no data: what the scenario's measurement times (or "
+                   "--schedule's) could detect")
+    p.add_argument("--schedule", metavar="RESULT_JSON", help="--plan: result.json of `thrust-oed schedule` "
+                   "(its measurement times, segments and thrust angles)")
+    p.add_argument("--alpha", type=float, default=0.05, help="family-wise significance level = false-alarm "
+                   "probability of the minimum detectable strengths (default 0.05)")
     p.add_argument("--max-steps", type=int, default=4, help="most effects added (default 4)")
+    p.add_argument("--keep-significant", action="store_true", help="keep every confirmed effect in the final "
+                   "model, also one that neither closes a gap nor moves the thrust beyond its sigma")
     p.add_argument("--degree", type=int, default=None, help="model gravity degree (default: the scenario's)")
     p.add_argument("--step", type=float, default=None, help="maximum integration step, s (default 60)")
     p.add_argument("--truth-thrust", action="store_true",

@@ -1,0 +1,223 @@
+"""The test matrix of ``thrust-oed diagnose`` (issue 12): brahe arcs of seed 000's orbit drawn
+space-filling over arc length, measurement spacing, firing fraction, RAAN and the two
+kernels (seed 000's and the calibrated one), each with one effect hidden at a multiple of
+its minimum detectable strength, or nothing hidden (natural Sun and Moon).
+
+One arc (:func:`run_arc`, the campaign task of ``studies/diagnose_matrix.py``):
+
+1. the scenario: seed 000's orbit at the drawn RAAN, thrust 25 um/s^2 from t = 0 over the
+   drawn fraction of the arc, measurements every ``interval_min`` (no minimum spacing);
+2. the effect's minimum detectable strength along the drawn direction, from the plan of
+   these measurement times (:func:`inference.workflows.diagnose.plan_problem`), and the
+   strength hidden = multiple x that; an arc whose strength leaves the registry's plausible
+   bounds is skipped (reported, not diagnosed): there the effect is not physical;
+3. brahe truth (JGM-3 70x70, NRLMSISE-00, SRP 0.025 m^2/kg with eclipses) with the effect
+   switched on through :class:`inference.truth.forces.ForceToggles` (:data:`KNOBS`); Sun
+   and Moon off in effect arcs (the model lacks them: they would be a second hidden effect)
+   and at natural strength in null arcs;
+4. the diagnosis, and what it named, added and left.
+
+Effects without a truth knob are not in the matrix: ``drag_variation`` (the truth's drag
+varies only as NRLMSISE-00 makes it, in every arc alike), ``gravity_harmonics`` (not
+screened while the GP modelling error is on) and ``empirical_1cpr`` (the catch-all).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+import tomllib
+
+import numpy as np
+from scipy.stats import qmc
+
+from inference.dynamics.effects import get_effect
+from oed.scenario import builtin_toml, scenario_from_dict
+
+__all__ = ["KERNELS", "KNOBS", "MATRIX_EFFECTS", "DOMAIN", "draw_cell", "arc_scenario", "truth_include",
+           "run_arc", "summarize"]
+
+KERNELS = ("seed000-example", "seed000-calibrated")
+DOMAIN = {"duration_h": (6.0, 16.0), "interval_min": (5.0, 20.0), "firing_fraction": (0.25, 0.5),
+          "raan_deg": (0.0, 360.0)}
+THRUST_UM_S2 = 25.0
+QUIET = {"sun": False, "moon": False}
+
+
+def _srp(s, sc):
+    nominal = sc.spacecraft.cr * sc.spacecraft.srp_area_m2 / sc.spacecraft.mass_kg
+    return {**QUIET, "extra_srp_area_to_mass_m2_kg": float(s[0]) - nominal}
+
+
+KNOBS = {
+    "srp": _srp,
+    "third_body_sun": lambda s, sc: {"sun": True, "moon": False, "sun_gm_scale": float(s[0])},
+    "third_body_moon": lambda s, sc: {"sun": False, "moon": True, "moon_gm_scale": float(s[0])},
+    "thrust_misalignment_radial": lambda s, sc: {**QUIET, "thrust_pitch_deg": float(s[0])},
+    "thrust_misalignment_crosstrack": lambda s, sc: {**QUIET, "thrust_yaw_deg": float(s[0])},
+    "thrust_timing_offset": lambda s, sc: {**QUIET, "thrust_start_offset_s": float(s[0]),
+                                           "thrust_end_offset_s": float(s[1])},
+    "thrust_drift": lambda s, sc: {**QUIET, "thrust_drift_frac": float(s[0])},
+    "mass_depletion": lambda s, sc: {**QUIET, "thrust_mass_depletion_per_h": float(s[0])},
+    "measurement_bias": lambda s, sc: {**QUIET, "measurement_bias_m": tuple(float(x) for x in s)},
+}
+"""Effect -> ``(strength in the effect's units, scenario) -> ForceToggles fields``."""
+MATRIX_EFFECTS = tuple(KNOBS)
+
+
+def _direction(effect: str, rng) -> list[float]:
+    """A unit direction of the effect's parameters: random sign for a signed scalar,
+    positive for a strength that cannot be negative, the end shift for the timing (a firing
+    from the epoch has no observable start), uniform on the sphere for the bias."""
+    if effect == "measurement_bias":
+        v = rng.standard_normal(3)
+        return (v / np.linalg.norm(v)).tolist()
+    if effect == "thrust_timing_offset":
+        return [0.0, float(rng.choice([-1.0, 1.0]))]
+    if get_effect(effect).bounds[0][0] >= 0.0:
+        return [1.0]
+    return [float(rng.choice([-1.0, 1.0]))]
+
+
+def draw_cell(effect: str | None, multiple: float, start: int, count: int) -> list[dict]:
+    """Samples ``start .. start + count - 1`` of one cell of the matrix (deterministic).
+
+    The geometry is a scrambled Sobol sequence over :data:`DOMAIN` seeded by the cell
+    (so a cell can be topped up with its next points); kernels alternate.
+
+    Args:
+        effect: a :data:`MATRIX_EFFECTS` name, or ``None`` for the null arcs.
+        multiple: strength in units of the minimum detectable strength (ignored for null arcs).
+        start, count: which samples of the cell.
+    """
+    if effect is not None and effect not in KNOBS:
+        raise ValueError(f"effect: expected one of {', '.join(MATRIX_EFFECTS)} or None, got {effect!r}")
+    cell = "null" if effect is None else f"{effect}@{multiple:g}"
+    seed = int(hashlib.sha256(cell.encode()).hexdigest()[:8], 16)
+    sob = qmc.Sobol(len(DOMAIN), scramble=True, seed=seed)
+    n = start + count
+    u = sob.random(1 << int(np.ceil(np.log2(max(n, 2)))))[start:n]
+    lo = np.array([v[0] for v in DOMAIN.values()])
+    hi = np.array([v[1] for v in DOMAIN.values()])
+    pts = qmc.scale(u, lo, hi)
+    out = []
+    for i, p in zip(range(start, n), pts):
+        rng = np.random.default_rng([seed, i])
+        d = dict(zip(DOMAIN, (float(x) for x in p)))
+        d.update(id=f"{cell}#{i:03d}", cell=cell, effect=effect, multiple=None if effect is None else multiple,
+                 kernel=KERNELS[i % 2], seed=int(seed % 100000) * 1000 + i,
+                 direction=None if effect is None else _direction(effect, rng))
+        out.append(d)
+    return out
+
+
+def arc_scenario(sample: dict):
+    """The arc's scenario (module docstring, step 1)."""
+    doc = tomllib.loads(builtin_toml(sample["kernel"]))
+    T = sample["duration_h"]
+    doc["name"] = f"matrix-{sample['id']}"
+    doc["orbit"]["raan_deg"] = sample["raan_deg"]
+    doc["maneuver"].update(duration_h=T, segments_h=[[0.0, sample["firing_fraction"] * T]],
+                           true_acceleration_um_s2=[THRUST_UM_S2])
+    doc["measurements"]["interval_min"] = sample["interval_min"]
+    doc["measurements"].pop("min_spacing_min", None)
+    return scenario_from_dict(doc, source=f"diagnose matrix {sample['id']}")
+
+
+def truth_include(effect: str | None, strength, scenario) -> dict:
+    """The ForceToggles fields that hide ``effect`` at ``strength`` (its units; null: {})."""
+    return {} if effect is None else KNOBS[effect](np.asarray(strength, float), scenario)
+
+
+def _plausible(effect: str, strength) -> bool:
+    return all(lo <= s <= hi for s, (lo, hi) in zip(strength, get_effect(effect).bounds))
+
+
+def run_arc(sample: dict) -> dict:
+    """One arc of the matrix (module docstring); JSON-serialisable."""
+    from inference.truth.simulate import simulate_truth
+    from inference.workflows.diagnose import DiagnosisSettings, default_candidates, diagnose, plan_problem
+    from inference.workflows.diagnose_power import EffectGeometry, minimum_detectable_along
+
+    t0 = time.perf_counter()
+    sc = arc_scenario(sample)
+    st = DiagnosisSettings()
+    cands = default_candidates(sc)
+    effect = sample["effect"]
+    out = {k: sample[k] for k in ("id", "cell", "effect", "multiple", "kernel", "duration_h", "interval_min",
+                                  "firing_fraction", "raan_deg", "seed")}
+    out["measurements"] = int(sc.measurement_count)
+    strength = None
+    if effect is not None:
+        pb, fit = plan_problem(sc, sc.uniform_times_s(), cands)
+        u = np.asarray(sample["direction"], float)
+        mds = minimum_detectable_along(pb, fit, effect, u, len(cands), st.alpha, st.power)
+        strength = sample["multiple"] * mds * u
+        out.update(mds_along=mds, strength=strength.tolist(), direction=u.tolist())
+        if not (np.isfinite(mds) and _plausible(effect, strength)):
+            out.update(skipped="strength outside the plausible bounds", runtime_s=time.perf_counter() - t0)
+            return out
+        out["predicted_thrust_bias"] = EffectGeometry(pb, fit, effect).thrust_bias(strength)
+    include = truth_include(effect, strength, sc)
+    tr = simulate_truth(sc, seed=sample["seed"], include=include)
+    res, _ = diagnose(sc, tr.times_s, tr.measured_positions_m, settings=st, true_thrust_um_s2=[THRUST_UM_S2])
+    ambiguous = sorted({n for g in res["ambiguous"] for n in g})
+    out.update(
+        include={k: (list(v) if isinstance(v, tuple) else v) for k, v in include.items()},
+        named_effects=res["named_effects"], unexplained=res["unexplained"], final_model=res["final_model"],
+        ambiguous=ambiguous, gap=res["gap"], gap_closed=res["gap_closed"], status=res["status"], left=res["left"],
+        named=effect is not None and effect in res["named_effects"],
+        named_or_ambiguous=effect is not None and (effect in res["named_effects"] or effect in ambiguous),
+        thrust_before=res["thrust_before"]["a1"], thrust_after=res["thrust_after"]["a1"],
+        diagnosis_runtime_s=res["runtime_s"], runtime_s=time.perf_counter() - t0)
+    if effect is not None:
+        row = next(d for d in res["detectability"] if d["name"] == effect)
+        out["data_mds"] = {p["name"]: p["mds"] for p in row["parameters"]}
+    return out
+
+
+def _rate(k: int, n: int) -> dict:
+    """k of n with the Wilson 95 % interval."""
+    if n == 0:
+        return {"k": 0, "n": 0, "rate": None, "interval_95": None}
+    z, p = 1.96, k / n
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return {"k": k, "n": n, "rate": p, "interval_95": [float(c - h), float(c + h)]}
+
+
+REAL_IN_NULL = ("third_body_sun", "third_body_moon")
+
+
+def summarize(results: list[dict]) -> dict:
+    """Rates per cell against the issue's goals: named at 3x >= 90 %, at 1.5x >= 70 %, at 1x
+    80 +/- 15 %; null arcs naming anything but the Sun or Moon <= 5 %; a named effect that
+    biased the base thrust by > 2 sigma leaves < 1 sigma."""
+    done = [r for r in results if "skipped" not in r and "status" in r]
+    cells = {}
+    for r in results:
+        c = cells.setdefault(r["cell"], {"effect": r["effect"], "multiple": r["multiple"], "skipped": 0, "runs": []})
+        if "skipped" in r:
+            c["skipped"] += 1
+        elif "status" in r:
+            c["runs"].append(r)
+    out = {"arcs_diagnosed": len(done), "arcs_skipped": sum(c["skipped"] for c in cells.values()), "cells": {}}
+    for name, c in sorted(cells.items()):
+        runs = c["runs"]
+        s = {"effect": c["effect"], "multiple": c["multiple"], "skipped": c["skipped"],
+             "by_kernel": {k: sum(r["kernel"] == k for r in runs) for k in KERNELS}}
+        if c["effect"] is None:
+            alarms = [r for r in runs if any(n not in REAL_IN_NULL for n in r["named_effects"] + r["unexplained"])]
+            s["false_alarm"] = _rate(len(alarms), len(runs))
+            s["false_alarm_ids"] = [(r["id"], r["named_effects"] + r["unexplained"]) for r in alarms]
+            s["real_detections"] = {n: sum(n in r["named_effects"] for r in runs) for n in REAL_IN_NULL}
+        else:
+            s["named"] = _rate(sum(r["named"] for r in runs), len(runs))
+            s["named_or_ambiguous"] = _rate(sum(r["named_or_ambiguous"] for r in runs), len(runs))
+            s["missed_ids"] = [r["id"] for r in runs if not r["named"]]
+            big = [r for r in runs if r["named"] and abs(r["thrust_before"]["bias_over_sigma"]) > 2]
+            s["bias_removed"] = _rate(sum(abs(r["thrust_after"]["bias_over_sigma"]) < 1 for r in big), len(big))
+        s["gap_not_closed"] = _rate(sum(not r["gap_closed"] for r in runs), len(runs))
+        s["mean_runtime_s"] = float(np.mean([r["runtime_s"] for r in runs])) if runs else None
+        out["cells"][name] = s
+    return out

@@ -1,0 +1,117 @@
+"""The test matrix of ``thrust-oed diagnose`` (issue 12), resumable.
+
+Arcs of seed 000's orbit drawn space-filling over arc length 6-16 h, measurement spacing
+5-20 min, firing fraction 1/4-1/2 (thrust 25 um/s^2 from t = 0), RAAN and the two kernels
+(seed000-example, seed000-calibrated); see :mod:`inference.workflows.diagnose_matrix` for
+one arc.  Cells:
+
+* every effect with a truth knob at 1.5x and 3x its minimum detectable strength
+  (``--per-cell`` arcs each, default 20);
+* the yaw, the timing offset, SRP and the measurement bias at 1x (``--per-check``, default
+  30): the minimum detectable strength itself is checked (80 +/- 15 % named);
+* null arcs with natural Sun and Moon (``--null``, default 60).
+
+An arc whose strength would leave the effect's plausible bounds is skipped; a cell short
+of valid arcs is topped up with its next space-filling points (``--rounds`` passes).
+Finished arcs are kept in OUT/samples (:func:`inference.workflows.campaign.run_campaign`):
+re-run the same command to resume.
+
+    nice -n 10 python studies/diagnose_matrix.py [--out studies/out/diagnose_matrix] [--workers 2]
+        [--executor local|serial|dask|dask=ADDRESS] [--per-cell 20] [--per-check 30] [--null 60]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+from oed.results import write_json
+
+MULTIPLES = (1.5, 3.0)
+CHECKED = ("thrust_misalignment_crosstrack", "thrust_timing_offset", "srp", "measurement_bias")
+
+
+def targets(per_cell: int, per_check: int, null: int) -> dict:
+    """``(effect, multiple) -> valid arcs wanted``; ``(None, 1.0)`` the null arcs."""
+    from inference.workflows.diagnose_matrix import MATRIX_EFFECTS
+
+    out = {(e, m): per_cell for e in MATRIX_EFFECTS for m in MULTIPLES}
+    out.update({(e, 1.0): per_check for e in CHECKED})
+    out[(None, 1.0)] = null
+    return out
+
+
+def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:
+    """The chunks ``(effect, multiple, start, count)`` of the sample list after one more
+    pass: a finished cell short of valid arcs gets as many next points as it misses,
+    scaled by its skip rate so far (at most ``max_factor`` x its target in all).  New
+    chunks are appended, so the list extends the campaign's pinned one."""
+    from inference.workflows.diagnose_matrix import draw_cell
+
+    if not chunks:
+        return [(e, m, 0, n) for (e, m), n in want.items()]
+    out = list(chunks)
+    for (e, m), n_want in want.items():
+        n = sum(c[3] for c in chunks if (c[0], c[1]) == (e, m))
+        rs = [results.get(s["id"]) for s in draw_cell(e, m, 0, n)]
+        if any(r is None for r in rs):
+            continue  # failed arcs: a re-run retries them first
+        valid = sum("skipped" not in r for r in rs)
+        if valid < n_want:
+            extra = min(int(max_factor * n_want) - n, math.ceil((n_want - valid) * n / max(valid, 1)))
+            if extra > 0:
+                out.append((e, m, n, extra))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "diagnose_matrix"))
+    ap.add_argument("--executor", default="local")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--per-cell", type=int, default=20)
+    ap.add_argument("--per-check", type=int, default=30)
+    ap.add_argument("--null", type=int, default=60)
+    ap.add_argument("--rounds", type=int, default=3, help="top-up passes for cells with skipped arcs")
+    args = ap.parse_args(argv)
+    from inference.workflows.campaign import run_campaign
+    from inference.workflows.diagnose_matrix import draw_cell, run_arc, summarize
+
+    t0 = time.perf_counter()
+    want = targets(args.per_cell, args.per_check, args.null)
+    chunks: list = []
+    results: dict = {}
+    for _ in range(args.rounds + 1):
+        new = top_up(want, chunks, results, max_factor=3.0)
+        if new == chunks:
+            break
+        chunks = new
+        samples = [s for e, m, a, n in chunks for s in draw_cell(e, m, a, n)]
+        camp = run_campaign(run_arc, samples, Path(args.out) / "campaign", executor=args.executor,
+                            workers=args.workers, desc="arcs")
+        results = camp.results
+        if camp.failed:
+            print(f"{len(camp.failed)} arcs failed (see {args.out}/campaign/failed); re-run to retry")
+            break
+    summary = summarize(list(results.values()))
+    summary["wall_s"] = time.perf_counter() - t0
+    write_json(Path(args.out) / "summary.json", summary)
+    for name, c in summary["cells"].items():
+        if c["effect"] is None:
+            fa = c["false_alarm"]
+            print(f"{name:40s} n={fa['n']:3d} false alarms {fa['k']} ({(fa['rate'] or 0):.1%}); Sun/Moon named "
+                  f"{c['real_detections']}; gap open {c['gap_not_closed']['k']}")
+        else:
+            nm = c["named"]
+            print(f"{name:40s} n={nm['n']:3d} named {nm['k']:3d} ({(nm['rate'] or 0):.0%}); skipped {c['skipped']}; "
+                  f"bias>2sigma removed {c['bias_removed']['k']}/{c['bias_removed']['n']}; "
+                  f"gap open {c['gap_not_closed']['k']}")
+    print(f"{summary['arcs_diagnosed']} arcs diagnosed, {summary['arcs_skipped']} skipped; "
+          f"wrote {args.out}/summary.json")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
