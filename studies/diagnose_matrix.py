@@ -106,7 +106,8 @@ def main(argv=None) -> int:
         else:
             nm = c["named"]
             print(f"{name:40s} n={nm['n']:3d} named {nm['k']:3d} ({(nm['rate'] or 0):.0%}); skipped {c['skipped']}; "
-                  f"bias>2sigma removed {c['bias_removed']['k']}/{c['bias_removed']['n']}; "
+                  f"base bias >2 sigma: after <1 sigma {c['bias_removed']['k']}/{c['bias_removed']['n']}, "
+                  f"rms {c['bias_after_rms_sigma']}; "
                   f"gap open {c['gap_not_closed']['k']}")
     print(f"{summary['arcs_diagnosed']} arcs diagnosed, {summary['arcs_skipped']} skipped; "
           f"wrote {args.out}/summary.json")

@@ -1,6 +1,5 @@
 """Find the missing effect: fit the base model, measure the gap, screen the candidate
-effects, confirm, add, repeat (``thrust-oed diagnose``); and, without data, what a planned
-set of measurements could detect (``thrust-oed diagnose SCENARIO --plan``).
+effects, confirm, add, repeat (``thrust-oed diagnose``).
 
 The pieces, one module each:
 
@@ -16,7 +15,9 @@ The pieces, one module each:
   it causes if missed;
 * :mod:`inference.workflows.diagnose_confirmation`: likelihood ratio, plausibility,
   correlation and cross-validation checks, and the choice among confirmed candidates (ambiguity);
-* :mod:`inference.workflows.diagnose_report`: diagnosis.json, report.md, the tables and figures.
+* :mod:`inference.workflows.diagnose_report`: diagnosis.json, report.md, the tables and figures;
+* :mod:`inference.workflows.diagnose_plan`: the same detectability without data, for planned
+  measurements (``thrust-oed diagnose SCENARIO --plan``).
 
 **Loop** (this module).  Stop when the gap is closed and no candidate is significant, when
 nothing is significant, when nothing passes confirmation, or after ``max_steps`` additions.
@@ -30,37 +31,28 @@ When the final gap is open the result says "gap NOT closed" with what is left, a
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from inference.dynamics.effects import EFFECT_NAMES, check_effect_names, get_effect
-from inference.workflows.diagnose_confirmation import confirm, select_addition
+from inference.workflows.diagnose_confirmation import competes, confirm, select_addition
 from inference.workflows.diagnose_fit import Fit, WhitenedProblem
 from inference.workflows.diagnose_power import DEFAULT_POWER, detectability
 from inference.workflows.diagnose_screening import screen
-from inference.workflows.diagnose_statistics import gap_statistics
+from inference.workflows.diagnose_statistics import canonical_correlation, gap_statistics
 from oed.measurements import check_times
 from oed.parameters import thrust_name
 
-__all__ = ["GAP_NOT_CLOSED_EXIT", "PLAN_MODEL", "DiagnosisSettings", "Diagnosis", "default_candidates", "diagnose", "plan",
-           "plan_problem"]
+__all__ = ["GAP_NOT_CLOSED_EXIT", "DiagnosisSettings", "Diagnosis", "default_candidates", "thrust_summary",
+           "addition_cost", "diagnose"]
 
 MIN_MEASUREMENTS = 10
 GAP_NOT_CLOSED_EXIT = 3
 """Exit status of ``thrust-oed diagnose`` when the final gap is open (chi^2/dof above its
 bound or residuals not white): the model still misses something."""
-
-
-PLAN_MODEL = {"degree": 4}
-"""The model of the plan's sensitivities: the detectability depends on the trajectory only
-through its geometry (J2 sets it; the truncated field beyond is what the GP covers) and
-on the modelling-error covariance of the same integration grid and step, so a degree-4
-field gives the diagnosis' minimum detectable strengths (degree 30) to 0.1 %
-(tests/workflows/test_diagnose_power.py) and builds in a few seconds instead of ~15 s.
-With ``gravity_harmonics`` among the candidates (GP off) the plan uses the diagnosis' own
-model."""
 
 
 def default_candidates(scenario) -> tuple[str, ...]:
@@ -80,9 +72,11 @@ class DiagnosisSettings:
         power: detection probability that defines the minimum detectable strength.
         max_steps: most effects added.
         max_confirm: most Holm-significant candidates refitted per step (by statistic).
-        max_correlation: largest accepted |correlation| with an accepted effect, and the
-            canonical correlation above which two candidates are ambiguous.
-        ambiguity_margin: relative BIC-gain margin within which candidates compete.
+        max_correlation: largest accepted |correlation| with an accepted effect.
+        ambiguity_margin, ambiguity_chi2: relative and absolute (chi^2 units; default the 95 %
+            point of chi^2(1)) BIC-gain margins within which candidates compete.
+        ambiguity_correlation: canonical correlation above which competing candidates are
+            ambiguous.
         max_iter: Gauss-Newton iteration limit.
         keep_significant: keep every confirmed effect in the final model, also one that
             neither closes a gap nor moves the thrust beyond its sigma.
@@ -95,6 +89,8 @@ class DiagnosisSettings:
     max_confirm: int = 4
     max_correlation: float = 0.9
     ambiguity_margin: float = 0.1
+    ambiguity_chi2: float = 3.84
+    ambiguity_correlation: float = 0.5
     max_iter: int = 30
     keep_significant: bool = False
     candidates: tuple[str, ...] | None = None
@@ -193,21 +189,27 @@ class Diagnosis:
         if not shortlist or step == st.max_steps:
             return {"stop": ("gap closed, nothing significant" if gap["closed"] and not shortlist else
                              "nothing significant" if not shortlist else "max_steps reached")}, None, []
+        ln_n = math.log(current.n_data)
+        bic = {c["name"]: c["statistic"] - c["df"] * ln_n for c in scr if c["observable"]}  # LR ~ score
+        top = max(shortlist, key=lambda c: bic[c["name"]])
+        rivals = [c for c in scr if not c["significant"] and c["observable"]
+                  and competes(bic[top["name"]], bic[c["name"]], canonical_correlation(top["_basis"], c["_basis"]),
+                               margin=st.ambiguity_margin, margin_chi2=st.ambiguity_chi2,
+                               min_correlation=st.ambiguity_correlation)]
         cv_base: dict = {}
-        passed = []
-        for c in shortlist:
+        passed, refitted = [], []
+        for c in shortlist + rivals:
             res, f = confirm(self.problem, current, c, alpha=st.alpha, max_correlation=st.max_correlation,
                              cv_base=cv_base)
             c["confirmation"] = res
             c["verdict"] = "passed" if res["passed"] else "rejected (" + ", ".join(
                 k for k, v in res["checks"].items() if not v) + ")"
-            if res["passed"]:
-                passed.append((res, f, c))
+            (passed if res["passed"] else refitted).append((res, f, c))
         if not passed:
             return {"stop": "nothing passed confirmation"}, None, []
         passed.sort(key=lambda v: -v[0]["delta_bic"])
-        chosen, group = select_addition(passed, ambiguity_margin=st.ambiguity_margin,
-                                        max_correlation=st.max_correlation)
+        chosen, group = select_addition(passed, refitted, margin=st.ambiguity_margin, margin_chi2=st.ambiguity_chi2,
+                                        min_correlation=st.ambiguity_correlation)
         for g in group:
             g[2]["verdict"] = "added" if g is chosen else ("ambiguous with " + chosen[2]["name"])
         return {"added": chosen[2]["name"]}, chosen, group
@@ -236,9 +238,11 @@ class Diagnosis:
             if len(group) > 1:
                 names = [g[2]["name"] for g in group]
                 ambiguous.append({"step": step, "names": names,
-                                  "separated_by": "; ".join(sorted({get_effect(n).separated_by for n in names}))})
+                                  "separated_by": "; ".join(sorted({get_effect(n).separated_by for n in names})),
+                                  "thrust": {g[2]["name"]: thrust_summary(self.scenario, g[1]) for g in group}})
             cost = addition_cost(self.scenario, current, chosen[1], gaps[-1])
-            cost["kept"] = bool(st.keep_significant or cost["closes_gap"] or cost["moves_thrust"])
+            cost["ambiguous"] = len(group) > 1  # its thrust change is then one of several
+            cost["kept"] = bool(st.keep_significant or cost["closes_gap"] or (cost["moves_thrust"] and len(group) == 1))
             costs[name] = cost
             (unexplained if get_effect(name).reported_as == "unexplained" else named).append(name)
             current = chosen[1]
@@ -298,7 +302,7 @@ def _left(gap: dict, steps: list[dict]) -> list[str]:
             if c.get("significant") and c["name"] != last.get("added"):
                 out.append(f"{c['name']}: score {c['statistic']:.1f} (Holm p {c['p_holm']:.2g}), {c['verdict']}")
         if not any(c.get("significant") for c in last["candidates"]):
-            out.append("no registered candidate is significant: the missing effect is not in the registry")
+            out.append("no registered candidate is significant")
     return out
 
 
@@ -345,44 +349,3 @@ def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: Diagnosi
 
         write_outputs(d, result, out_dir, figures=figures)
     return result, d
-
-
-def plan(scenario, times_s=None, *, settings: DiagnosisSettings | None = None, degree=None, step_s=None) -> dict:
-    """What planned measurements could detect, without data: the minimum detectable
-    strength of every candidate and the thrust bias it causes if missed, at the nominal
-    trajectory (:meth:`inference.workflows.diagnose_fit.WhitenedProblem.nominal`), with the
-    sensitivities of :data:`PLAN_MODEL` unless ``degree`` is given (:func:`plan_problem`).
-
-    Args:
-        scenario: the scenario (its uniform schedule, or a designed schedule written into it).
-        times_s: measurement times, s (default ``scenario.uniform_times_s()``).
-        settings: ``alpha``, ``power`` and ``candidates`` of :class:`DiagnosisSettings`.
-        degree, step_s: model gravity degree (default :data:`PLAN_MODEL`'s; given: the
-            diagnosis' model at that degree) and integration step, s (default the diagnosis').
-
-    Returns:
-        ``{"scenario", "measurements", "duration_h", "alpha", "power", "thrust_sigma_um_s2",
-        "detectability", "runtime_s"}`` (``detectability`` as in ``diagnosis.json``).
-    """
-    t0 = time.perf_counter()
-    st = settings or DiagnosisSettings()
-    cands = st.candidates or default_candidates(scenario)
-    t = scenario.uniform_times_s() if times_s is None else times_s
-    pb, fit = plan_problem(scenario, t, cands, degree=degree, step_s=step_s)
-    return {"scenario": scenario.name, "measurements": int(pb.m), "duration_h": scenario.maneuver.duration_s / 3600,
-            "alpha": st.alpha, "power": st.power,
-            "thrust_sigma_um_s2": {q: v["sigma_um_s2"] for q, v in thrust_summary(scenario, fit).items()},
-            "detectability": detectability(pb, fit, cands, st.alpha, st.power),
-            "runtime_s": time.perf_counter() - t0}
-
-
-def plan_problem(scenario, times_s, candidates, *, degree=None, step_s=None):
-    """The plan's problem and its linearisation at the nominal trajectory, ``(problem, fit)``:
-    the model of :data:`PLAN_MODEL`, or the diagnosis' own model when ``degree`` is given
-    or gravity_harmonics is a candidate."""
-    t = check_times(times_s, "times_s", min_count=MIN_MEASUREMENTS, duration_s=scenario.maneuver.duration_s)
-    model = {"degree": degree, "step_s": step_s}
-    if degree is None and "gravity_harmonics" not in candidates:  # gravity_harmonics is not screened
-        model.update(PLAN_MODEL, harmonics_degree=PLAN_MODEL["degree"] + 1)
-    pb, psi = WhitenedProblem.nominal(scenario, t, **model)
-    return pb, pb.linearization_at(psi)

@@ -20,11 +20,13 @@ in the metric of Eqs. 9-10, :mod:`inference.workflows.diagnose_fit`); it is acce
    to say, cannot veto it); an arc-wide effect is held out in contiguous blocks, which it
    must predict from the rest of the arc (a term that only follows correlated noise does not).
 
-The BIC gain ``LR - r ln n`` is reported and ranks the accepted candidates: the best is
-added; others within ``ambiguity_margin`` of it whose orthogonalised columns have a
-canonical correlation above ``max_correlation`` with it are ambiguous with it.  A named
-effect is preferred to ``empirical_1cpr`` when ambiguous (which is reported as
-"unexplained", never as a named effect).
+The BIC gain ``LR - r ln n`` ranks the accepted candidates; the best and those that explain
+the data as well (:func:`competes`: BIC gain within a margin of the best's and correlated
+with it) are ambiguous with each other, also a correlated candidate too weak to pass on its
+own (a rival: at low signal two aliases swap places from one noise draw to the next); the
+group's best explanation is added (:func:`select_addition`).  A named effect is preferred
+to ``empirical_1cpr`` when ambiguous (which is reported as "unexplained", never as a named
+effect).
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from scipy import stats
 from inference.dynamics.effects import get_effect
 from inference.workflows.diagnose_statistics import canonical_correlation
 
-__all__ = ["CV_FOLDS", "cv_folds", "plausible", "max_correlation_with", "confirm", "select_addition"]
+__all__ = ["CV_FOLDS", "cv_folds", "plausible", "max_correlation_with", "confirm", "competes", "select_addition"]
 
 CV_FOLDS = 5
 """Folds of the cross-validation."""
@@ -132,28 +134,45 @@ def confirm(problem, fit, candidate: dict, *, alpha: float, max_correlation: flo
     return res, f
 
 
-def select_addition(passed, *, ambiguity_margin: float, max_correlation: float):
+def competes(best_bic: float, other_bic: float, rho: float, *, margin: float, margin_chi2: float,
+             min_correlation: float) -> bool:
+    """Whether a candidate explains the data as well as the best: its BIC gain within
+    ``max(margin |best|, margin_chi2)`` of the best's (the absolute margin decides at low
+    signal, where a relative one is empty) and a canonical correlation of their
+    orthogonalised columns above ``min_correlation`` (they explain the same residuals;
+    uncorrelated ones can both be present and are screened again next step)."""
+    return best_bic - other_bic <= max(margin * abs(best_bic), margin_chi2) and rho > min_correlation
+
+
+def select_addition(passed, rivals=(), *, margin: float, margin_chi2: float, min_correlation: float):
     """The effect to add among the confirmed ones, and those ambiguous with it.
+
+    The best confirmed candidate (by BIC gain) and every candidate that competes with it
+    (:func:`competes`) form its ambiguity group; rivals (refitted, not significant on their
+    own) join it when plausible.  The group's best BIC gain among the members that pass
+    every check but significance (the group is significant through its best confirmed
+    member) is added: two aliases of one signal share it, and the one with fewer
+    parameters or the better fit is the better explanation.  A named effect is preferred
+    to ``empirical_1cpr`` (reported as unexplained) within the group.
 
     Args:
         passed: ``(result, fit, candidate)`` triples of :func:`confirm` that passed, sorted
             by decreasing BIC gain (``candidate`` carries the screening ``_basis``).
-        ambiguity_margin: relative BIC-gain margin within which two candidates compete.
-        max_correlation: canonical correlation above which competing candidates are ambiguous.
+        rivals: refitted triples that did not pass.
+        margin, margin_chi2, min_correlation: of :func:`competes`.
 
     Returns:
         ``(chosen, group)``: the triple to add and the triples of its ambiguity group
-        (``group[0]`` is the best by BIC; ``chosen`` is in ``group``).
+        (``group[0]`` is the best confirmed one; ``chosen`` is in ``group``).
     """
     best = passed[0]
     group = [best]
-    for other in passed[1:]:
-        close = best[0]["delta_bic"] - other[0]["delta_bic"] <= ambiguity_margin * abs(best[0]["delta_bic"])
-        if close and canonical_correlation(best[2]["_basis"], other[2]["_basis"]) > max_correlation:
+    for other in list(passed[1:]) + [r for r in rivals if r[0]["checks"]["plausible"]]:
+        rho = canonical_correlation(best[2]["_basis"], other[2]["_basis"])
+        if competes(best[0]["delta_bic"], other[0]["delta_bic"], rho, margin=margin, margin_chi2=margin_chi2,
+                    min_correlation=min_correlation):
             group.append(other)
-    chosen = best
-    if get_effect(best[2]["name"]).reported_as == "unexplained":
-        named_alt = [g for g in group if get_effect(g[2]["name"]).reported_as == "named"]
-        if named_alt:
-            chosen = named_alt[0]
+    eligible = [g for g in group if all(v for k, v in g[0]["checks"].items() if k != "significant")]
+    named = [g for g in eligible if get_effect(g[2]["name"]).reported_as == "named"]
+    chosen = max(named or eligible, key=lambda g: g[0]["delta_bic"])
     return chosen, group

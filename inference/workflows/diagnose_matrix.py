@@ -136,7 +136,8 @@ def _plausible(effect: str, strength) -> bool:
 def run_arc(sample: dict) -> dict:
     """One arc of the matrix (module docstring); JSON-serialisable."""
     from inference.truth.simulate import simulate_truth
-    from inference.workflows.diagnose import DiagnosisSettings, default_candidates, diagnose, plan_problem
+    from inference.workflows.diagnose import DiagnosisSettings, default_candidates, diagnose
+    from inference.workflows.diagnose_plan import plan_problem
     from inference.workflows.diagnose_power import EffectGeometry, minimum_detectable_along
 
     t0 = time.perf_counter()
@@ -173,6 +174,7 @@ def run_arc(sample: dict) -> dict:
     if effect is not None:
         row = next(d for d in res["detectability"] if d["name"] == effect)
         out["data_mds"] = {p["name"]: p["mds"] for p in row["parameters"]}
+        out["estimate"] = {q: v for q, v in res["final_parameters"].items() if q.startswith(effect + ".")}
     return out
 
 
@@ -216,7 +218,10 @@ def summarize(results: list[dict]) -> dict:
             s["named_or_ambiguous"] = _rate(sum(r["named_or_ambiguous"] for r in runs), len(runs))
             s["missed_ids"] = [r["id"] for r in runs if not r["named"]]
             big = [r for r in runs if r["named"] and abs(r["thrust_before"]["bias_over_sigma"]) > 2]
-            s["bias_removed"] = _rate(sum(abs(r["thrust_after"]["bias_over_sigma"]) < 1 for r in big), len(big))
+            z = np.array([r["thrust_after"]["bias_over_sigma"] for r in big])
+            s["bias_removed"] = _rate(int(np.sum(np.abs(z) < 1)), len(big))  # ~68 % for a calibrated sigma
+            s["bias_after_within_2_sigma"] = _rate(int(np.sum(np.abs(z) < 2)), len(big))  # ~95 %
+            s["bias_after_rms_sigma"] = float(np.sqrt(np.mean(z**2))) if z.size else None
         s["gap_not_closed"] = _rate(sum(not r["gap_closed"] for r in runs), len(runs))
         s["mean_runtime_s"] = float(np.mean([r["runtime_s"] for r in runs])) if runs else None
         out["cells"][name] = s

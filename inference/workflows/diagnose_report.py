@@ -138,6 +138,12 @@ def plot_gap(result, path):
     return save_figure(fig, path, dpi=110)
 
 
+def _not_kept(cost) -> str:
+    if cost["moves_thrust"]:
+        return "no: closes no gap, and ambiguous: its thrust change is one of several"
+    return "no: closes no gap, moves no thrust beyond its sigma"
+
+
 def _report_md(result) -> str:
     L = [f"# Diagnosis: {result['scenario']}", ""]
     L.append(f"Measurements: {result['measurements']}; model: degree-{result['model']['gravity_degree']} gravity, "
@@ -147,8 +153,10 @@ def _report_md(result) -> str:
     L.append(f"**Unexplained (empirical once-per-rev):** {', '.join(result['unexplained']) or 'none'}  ")
     if result["ambiguous"]:
         for a in result["ambiguity_details"]:
-            L.append(f"**Ambiguous at step {a['step']}:** {' / '.join(a['names'])} -- would be separated by: "
-                     f"{a['separated_by']}  ")
+            alt = "; ".join(f"with {n}: " + ", ".join(f"{q} {v['value_um_s2']:.3f} +- {v['sigma_um_s2']:.3f}"
+                                                      for q, v in th.items()) for n, th in a["thrust"].items())
+            L.append(f"**Ambiguous at step {a['step']}:** {' / '.join(a['names'])} (thrust {alt} um/s^2) -- would be "
+                     f"separated by: {a['separated_by']}  ")
     L.append(f"**Final model:** base{''.join(' + ' + n for n in result['final_model'])}  ")
     if result["gap_closed"]:
         L.append("**Status: gap closed** (chi^2/dof within its bounds, residuals white)")
@@ -180,7 +188,7 @@ def _report_md(result) -> str:
                 L.append(f"| {n} ({q}) | {'yes' if c['closes_gap'] else 'no'} | {v['change_um_s2']:+.3f} um/s^2 "
                          f"({v['change_over_sigma']:+.2f} sigma) | {v['sigma_before_um_s2']:.3f} -> "
                          f"{v['sigma_after_um_s2']:.3f} (x{v['sigma_ratio']:.2f}) | "
-                         f"{'yes' if c['kept'] else 'no: closes no gap, moves no thrust beyond its sigma'} |")
+                         f"{'yes' if c['kept'] else _not_kept(c)} |")
         L.append("")
     L.append("## Thrust estimate before and after")
     L.append("")

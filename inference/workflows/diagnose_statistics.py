@@ -84,11 +84,13 @@ def gap_statistics(fit, alpha: float) -> dict:
     the whitened data residuals (at most 20 lags, one per 5 residuals) and whether the gap
     is closed: chi^2/dof at most the upper bound (a value below the interval means the
     modelling-error covariance is conservative, not that something is missing) and the
-    residuals white (Ljung-Box p >= alpha).
+    residuals white (Ljung-Box p >= alpha / 2).  Each test spends alpha / 2 (the upper
+    bound is the two-sided interval's), so a consistent model is called open with
+    probability at most alpha.
 
     Args:
         fit: :class:`inference.workflows.diagnose_fit.Fit`.
-        alpha: significance level of the bounds and of the whiteness test.
+        alpha: significance level of the bounds and of the gap test.
 
     Returns:
         dict with ``chi2, dof, chi2_dof, bounds, closed, ljung_box_Q, ljung_box_p`` and
@@ -100,8 +102,8 @@ def gap_statistics(fit, alpha: float) -> dict:
     why = []
     if fit.chi2_dof > hi:
         why.append(f"chi^2/dof {fit.chi2_dof:.3f} above its bound {hi:.3f}")
-    if p < alpha:
-        why.append(f"residuals not white (Ljung-Box p {p:.2g} < {alpha:g})")
+    if p < alpha / 2:
+        why.append(f"residuals not white (Ljung-Box p {p:.2g} < {alpha / 2:g})")
     return {"chi2": fit.chi2, "dof": fit.dof, "chi2_dof": fit.chi2_dof, "bounds": [lo, hi],
             "closed": not why, "ljung_box_Q": Q, "ljung_box_p": p, "open": why}
 

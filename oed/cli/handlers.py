@@ -12,7 +12,8 @@ from inference.truth.io import load_times_file, write_truth_outputs
 from inference.truth.simulate import simulate_truth
 from inference.workflows.calibrate import calibrate_gp, write_calibration_outputs
 from inference.workflows.demo import demo
-from inference.workflows.diagnose import DiagnosisSettings, diagnose, plan
+from inference.workflows.diagnose import DiagnosisSettings, diagnose
+from inference.workflows.diagnose_plan import plan
 from inference.workflows.montecarlo import montecarlo, scheduled_raw
 from inference.workflows.verify import format_verify, verify
 from oed.cli.options import at_least, existing_file, int_list, json_file, positive

@@ -174,3 +174,93 @@ def test_bad_inputs(scen):
         diagnose(s, np.arange(20) * 300.0, np.full((20, 3), 7e6), true_thrust_um_s2=[25.0, 10.0])
     with pytest.raises(ValueError, match="max_steps"):
         DiagnosisSettings(max_steps=-1)
+
+
+def test_effect_that_closes_no_gap_is_named_but_not_kept(run):
+    """The Moon on a 12 h arc: the base gap is closed, the Moon is confirmed (named) but
+    moves the thrust by less than its sigma, so the final model leaves it out and the
+    reported thrust (and its sigma) are the base model's; what it would cost is reported."""
+    include, hours, _ = CASES["moon"]
+    res, _ = run("moon", include, hours)
+    assert res["gap_details"][0]["closed"]
+    cost = res["costs"]["third_body_moon"]
+    assert not cost["closes_gap"] and not cost["moves_thrust"] and not cost["kept"]
+    assert abs(cost["thrust"]["a1"]["change_over_sigma"]) < 1.0
+    assert res["final_model"] == [] and res["not_kept"] == ["third_body_moon"]
+    assert res["thrust_after"] == res["thrust_before"]
+    assert res["status"] == "gap closed" and res["exit_status"] == 0
+
+
+def test_keep_significant_keeps_it(scen):
+    s = scen(12.0)
+    tr = simulate_truth(s, seed=3, include=CASES["moon"][0])
+    res, _ = diagnose(s, tr.times_s, tr.measured_positions_m, settings=DiagnosisSettings(keep_significant=True),
+                      true_thrust_um_s2=[25.0])
+    assert "third_body_moon" in res["final_model"] and res["costs"]["third_body_moon"]["kept"]
+    assert res["thrust_after"]["a1"]["sigma_um_s2"] >= res["thrust_before"]["a1"]["sigma_um_s2"]
+
+
+def test_open_gap_is_never_reported_closed(tmp_path, scen, capsys):
+    """With the 20 deg yaw hidden and no addition allowed, the gap stays open: the CLI line,
+    diagnosis.json and report.md say "gap NOT closed" with what is left, exit status 3."""
+    from oed.cli import main
+    from oed.measurements import write_measurements_csv
+
+    s = scen(6.0)
+    tr = simulate_truth(s, seed=3, include=CASES["crosstrack"][0])
+    csv = write_measurements_csv(tmp_path / "m.csv", tr.times_s, tr.measured_positions_m)
+    toml = tmp_path / "s.toml"
+    toml.write_text(tomli_w.dumps(s.raw))
+    rc = main(["diagnose", str(toml), str(csv), "--out", str(tmp_path / "out"), "--max-steps", "0"])
+    assert rc == 3
+    out = capsys.readouterr().out
+    assert "gap NOT closed: chi^2/dof" in out and "min. detectable" in out
+    d = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
+    assert d["status"] == "gap NOT closed" and not d["gap_closed"] and d["exit_status"] == 3
+    assert any("above its bound" in x for x in d["left"])
+    assert any(x.startswith("thrust_misalignment_crosstrack") for x in d["left"])
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "gap NOT closed" in md and "What the data could have seen" in md
+
+
+def test_plan_from_a_schedule_output(tmp_path, scen, capsys):
+    """``diagnose SCENARIO --plan --schedule result.json``: the table of the schedule's
+    times, the same numbers as :func:`plan` on them (and not those of the uniform times)."""
+    from inference.workflows.diagnose_plan import plan
+    from oed.cli import main
+
+    s = scen(6.0)
+    m = s.measurement_count
+    tau = np.linspace(0.0, 0.5, m) ** 2 * s.maneuver.duration_s / 0.25  # crowded early: 0 .. T
+    (tmp_path / "result.json").write_text(json.dumps({"measurement_times_s": tau.tolist()}))
+    toml = tmp_path / "s.toml"
+    toml.write_text(tomli_w.dumps(s.raw))
+    rc = main(["diagnose", str(toml), "--plan", "--schedule", str(tmp_path / "result.json"),
+               "--out", str(tmp_path / "plan")])
+    assert rc == 0 and "min. detectable" in capsys.readouterr().out
+    p = json.loads((tmp_path / "plan" / "plan.json").read_text())
+    ref = plan(s, tau)
+    for a, b in zip(p["detectability"], ref["detectability"]):
+        assert [x["mds"] for x in a["parameters"]] == pytest.approx([x["mds"] for x in b["parameters"]], rel=1e-9)
+    uniform = plan(s)
+    yaw = [next(e for e in r["detectability"] if e["name"] == "thrust_misalignment_crosstrack")["parameters"][0]["mds"]
+           for r in (ref, uniform)]
+    assert yaw[0] != pytest.approx(yaw[1], rel=0.01)
+    assert (tmp_path / "plan" / "plan.md").read_text().count("| thrust_misalignment_crosstrack |") == 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kernel", ["seed000-example", "seed000-calibrated"])
+def test_seed_geometry_yaw_is_named_and_thrust_recovered(kernel):
+    """Issue 12's case: seed 000's own geometry (16 h, every 10 min, 8 h firing at 25
+    um/s^2) with the thrust yawed 20 deg: the cross-track misalignment is named with both
+    kernels and the thrust magnitude comes back within 1 sigma."""
+    from oed.scenario import load_scenario
+
+    s = load_scenario(kernel)
+    tr = simulate_truth(s, seed=0, include={"thrust_yaw_deg": 20.0})
+    res, _ = diagnose(s, tr.times_s, tr.measured_positions_m, true_thrust_um_s2=[25.0])
+    assert "thrust_misalignment_crosstrack" in res["named_effects"]
+    assert "thrust_misalignment_crosstrack" in res["final_model"]
+    assert abs(res["thrust_after"]["a1"]["bias_over_sigma"]) < 1.0
+    assert res["runtime_s"] < 120

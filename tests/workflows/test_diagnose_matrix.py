@@ -1,0 +1,109 @@
+"""The diagnose test matrix (issue 12): its draws and knobs, and the fast subset of its arcs
+(the rest is the resumable study ``studies/diagnose_matrix.py``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from inference.dynamics.effects import get_effect
+from inference.truth.forces import ForceToggles
+from inference.workflows.diagnose_matrix import (
+    DOMAIN,
+    KERNELS,
+    MATRIX_EFFECTS,
+    arc_scenario,
+    draw_cell,
+    run_arc,
+    summarize,
+    truth_include,
+)
+
+
+def test_draws_fill_the_domain_and_extend():
+    s = draw_cell("srp", 1.5, 0, 32)
+    x = np.array([[d[k] for k in DOMAIN] for d in s])
+    lo, hi = np.array([v[0] for v in DOMAIN.values()]), np.array([v[1] for v in DOMAIN.values()])
+    assert np.all(x >= lo) and np.all(x <= hi)
+    # space-filling: every quarter of every axis holds 8 of the 32 points (a Sobol net)
+    q = np.floor(4 * (x - lo) / (hi - lo)).astype(int)
+    for j in range(len(DOMAIN)):
+        assert np.bincount(q[:, j], minlength=4).tolist() == [8, 8, 8, 8]
+    assert [d["kernel"] for d in s[:4]] == [KERNELS[0], KERNELS[1]] * 2
+    assert draw_cell("srp", 1.5, 20, 12) == s[20:]  # a top-up continues the cell's sequence
+    assert draw_cell("srp", 1.5, 0, 3)[0]["seed"] != draw_cell("srp", 3.0, 0, 3)[0]["seed"]
+    for e in MATRIX_EFFECTS:
+        u = np.asarray(draw_cell(e, 3.0, 0, 1)[0]["direction"])
+        assert np.linalg.norm(u) == pytest.approx(1.0) and u.size == get_effect(e).n_parameters
+    with pytest.raises(ValueError, match="effect"):
+        draw_cell("drag_variation", 1.5, 0, 1)
+
+
+def test_knobs_hide_the_effect_at_its_strength():
+    """Every knob is a valid truth toggle that puts the effect's own parameter in the truth."""
+    s = draw_cell("srp", 1.5, 0, 1)[0]
+    sc = arc_scenario(s)
+    assert sc.maneuver.duration_s == pytest.approx(s["duration_h"] * 3600)
+    assert sc.maneuver.segments_s[0, 1] == pytest.approx(s["firing_fraction"] * s["duration_h"] * 3600)
+    assert sc.uniform_times_s()[1] == pytest.approx(s["interval_min"] * 60)
+    assert sc.orbit.raan_deg == pytest.approx(s["raan_deg"])
+    inc = truth_include("srp", [0.3], sc)  # total Cr A/m 0.3 = nominal 0.025 + 0.275
+    assert inc["extra_srp_area_to_mass_m2_kg"] == pytest.approx(0.275)
+    assert not inc["sun"] and not inc["moon"]
+    assert truth_include("thrust_timing_offset", [0.0, -300.0], sc)["thrust_end_offset_s"] == -300.0
+    assert truth_include("measurement_bias", [1.0, 2.0, 3.0], sc)["measurement_bias_m"] == (1.0, 2.0, 3.0)
+    assert truth_include("third_body_moon", [1.7], sc) == {"sun": False, "moon": True, "moon_gm_scale": 1.7}
+    assert truth_include(None, None, sc) == {}
+    for e in MATRIX_EFFECTS:
+        ForceToggles.from_scenario(sc, **truth_include(e, 0.1 * np.ones(get_effect(e).n_parameters), sc))
+
+
+@pytest.fixture(scope="module")
+def short_arcs():
+    """Two arcs of the matrix on 6 h (every 10 min, 3 h firing, seed kernel): a null arc
+    and the yaw at 3x its minimum detectable strength."""
+    fix = {"duration_h": 6.0, "interval_min": 10.0, "firing_fraction": 0.5, "kernel": KERNELS[0]}
+    return [run_arc({**draw_cell(None, 1.0, 0, 1)[0], **fix}),
+            run_arc({**draw_cell("thrust_misalignment_crosstrack", 3.0, 0, 1)[0], **fix})]
+
+
+def test_fast_subset(short_arcs):
+    null, yaw = short_arcs
+    assert null["named_effects"] == [] or set(null["named_effects"]) <= {"third_body_sun", "third_body_moon"}
+    assert yaw["named"] and "thrust_misalignment_crosstrack" in yaw["final_model"]
+    assert abs(yaw["strength"][0]) == pytest.approx(3 * yaw["mds_along"])
+    # the plan's predicted bias of the missed yaw is what the base fit shows (within 1 sigma)
+    assert yaw["thrust_before"]["bias_over_sigma"] == pytest.approx(yaw["predicted_thrust_bias"][0]["bias_over_sigma"],
+                                                                    abs=1.0)
+    assert abs(yaw["thrust_after"]["bias_over_sigma"]) < 2.0
+    # the data's MDS (at the base fit) and the plan's agree within the thrust change
+    assert yaw["data_mds"]["thrust_misalignment_crosstrack.yaw_deg"] == pytest.approx(yaw["mds_along"], rel=0.15)
+    s = summarize(short_arcs)
+    assert s["arcs_diagnosed"] == 2
+    assert s["cells"]["null"]["false_alarm"]["k"] == 0
+    assert s["cells"]["thrust_misalignment_crosstrack@3"]["named"]["rate"] == 1.0
+
+
+def test_summary_counts():
+    runs = [{"id": "srp@3#000", "cell": "srp@3", "effect": "srp", "multiple": 3.0, "kernel": KERNELS[0],
+             "named": True, "named_or_ambiguous": True, "gap_closed": True, "runtime_s": 1.0,
+             "thrust_before": {"bias_over_sigma": 3.0}, "thrust_after": {"bias_over_sigma": 0.5}},
+            {"id": "srp@3#001", "cell": "srp@3", "effect": "srp", "multiple": 3.0, "kernel": KERNELS[1],
+             "named": False, "named_or_ambiguous": True, "gap_closed": False, "runtime_s": 3.0,
+             "thrust_before": {"bias_over_sigma": 0.1}, "thrust_after": {"bias_over_sigma": 0.1}},
+            {"id": "srp@3#002", "cell": "srp@3", "effect": "srp", "multiple": 3.0, "kernel": KERNELS[0],
+             "skipped": "strength outside the plausible bounds", "runtime_s": 0.5},
+            {"id": "null#000", "cell": "null", "effect": None, "multiple": None, "kernel": KERNELS[0],
+             "named_effects": ["third_body_moon"], "unexplained": [], "gap_closed": True, "runtime_s": 1.0},
+            {"id": "null#001", "cell": "null", "effect": None, "multiple": None, "kernel": KERNELS[1],
+             "named_effects": ["srp"], "unexplained": [], "gap_closed": True, "runtime_s": 1.0}]
+    for r in runs:
+        r.setdefault("status", "gap closed")
+    s = summarize(runs)
+    c = s["cells"]["srp@3"]
+    assert (c["named"]["k"], c["named"]["n"], c["skipped"]) == (1, 2, 1)
+    assert c["named_or_ambiguous"]["rate"] == 1.0 and c["bias_removed"]["k"] == 1
+    lo, hi = c["named"]["interval_95"]
+    assert lo < 0.5 < hi  # Wilson interval of 1/2
+    n = s["cells"]["null"]
+    assert n["false_alarm"]["k"] == 1 and n["real_detections"]["third_body_moon"] == 1
