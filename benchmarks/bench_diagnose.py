@@ -1,6 +1,8 @@
 """Wall time of a full diagnosis of a 16 h arc (seed000-example, 97 measurements at 10 min,
-SRP with A/m = 1 m^2/kg hidden in the brahe truth; Sun and Moon off).  Target: < 2 min on
-the 2-core machine.  Writes JSON (default benchmarks/out/diagnose.json, git-ignored).
+SRP with A/m = 1 m^2/kg hidden in the brahe truth; Sun and Moon off), target < 2 min on the
+2-core machine; and of ``thrust-oed diagnose seed000-example --plan`` as a fresh command
+(imports, model build and table), target < 10 s.  Writes JSON (default
+benchmarks/out/diagnose.json, git-ignored).
 
     python benchmarks/bench_diagnose.py [--out PATH] [--hidden srp|none]
 """
@@ -8,6 +10,10 @@ the 2-core machine.  Writes JSON (default benchmarks/out/diagnose.json, git-igno
 from __future__ import annotations
 
 import argparse
+import os
+import resource
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -38,14 +44,25 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     res, d = diagnose(s, tr.times_s, tr.measured_positions_m, true_thrust_um_s2=[25.0])
     t_diag = time.perf_counter() - t0
+    plan_cmd = [sys.executable, "-c", "import sys; from oed.cli import main; sys.exit(main())", "diagnose", s.name,
+                "--plan"]
+    subprocess.run(plan_cmd, check=True, capture_output=True)  # the plan's model: compiled once, then cached
+    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(plan_cmd, check=True, capture_output=True)
+    t_plan = time.perf_counter() - t0
+    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    plan_cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     out = {"scenario": s.name, "hidden": args.hidden, "measurements": int(tr.times_s.size),
            "truth_s": t_truth, "compile_or_load_s": t_setup, "diagnosis_wall_s": t_diag,
+           "plan_wall_s": t_plan, "plan_cpu_s": plan_cpu, "plan_target_s": 10.0, "load_average": os.getloadavg(),
            "evaluations": res["evaluations"], "named_effects": res["named_effects"], "gap": res["gap"],
            "thrust_before": res["thrust_before"], "thrust_after": res["thrust_after"], "target_s": 120.0}
     write_json(args.out, out)
     print(f"diagnosis of a 16 h arc: {t_diag:.1f} s wall ({res['evaluations']} model evaluations; "
           f"truth {t_truth:.1f} s, compile/load {t_setup:.1f} s); named {res['named_effects']}, "
-          f"gap {[round(g, 3) for g in res['gap']]}; wrote {args.out}")
+          f"gap {[round(g, 3) for g in res['gap']]}; --plan {t_plan:.1f} s wall ({plan_cpu:.1f} s CPU); "
+          f"load {os.getloadavg()[0]:.1f}; wrote {args.out}")
     return 0
 
 

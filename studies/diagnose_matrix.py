@@ -23,6 +23,7 @@ re-run the same command to resume.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import time
 from pathlib import Path
@@ -30,6 +31,8 @@ from pathlib import Path
 from oed.results import write_json
 
 MULTIPLES = (1.5, 3.0)
+MAX_FACTOR = 3.0
+"""A cell short of valid arcs is topped up to at most this multiple of its target."""
 CHECKED = ("thrust_misalignment_crosstrack", "thrust_timing_offset", "srp", "measurement_bias")
 
 
@@ -44,17 +47,17 @@ def targets(per_cell: int, per_check: int, null: int) -> dict:
 
 
 def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:
-    """The chunks ``(effect, multiple, start, count)`` of the sample list after one more
-    pass: a finished cell short of valid arcs gets as many next points as it misses,
-    scaled by its skip rate so far (at most ``max_factor`` x its target in all).  New
-    chunks are appended, so the list extends the campaign's pinned one."""
+    """The chunks ``(pass, effect, multiple, start, count)`` of the sample list after one
+    more pass: a finished cell short of valid arcs gets as many next points as it misses,
+    scaled by its skip rate so far (at most ``max_factor`` x its target in all)."""
     from inference.workflows.diagnose_matrix import draw_cell
 
     if not chunks:
-        return [(e, m, 0, n) for (e, m), n in want.items()]
+        return [(0, e, m, 0, n) for (e, m), n in want.items()]
     out = list(chunks)
+    round_ = max(c[0] for c in chunks) + 1
     for (e, m), n_want in want.items():
-        n = sum(c[3] for c in chunks if (c[0], c[1]) == (e, m))
+        n = sum(c[4] for c in chunks if (c[1], c[2]) == (e, m))
         rs = [results.get(s["id"]) for s in draw_cell(e, m, 0, n)]
         if any(r is None for r in rs):
             continue  # failed arcs: a re-run retries them first
@@ -62,8 +65,19 @@ def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:
         if valid < n_want:
             extra = min(int(max_factor * n_want) - n, math.ceil((n_want - valid) * n / max(valid, 1)))
             if extra > 0:
-                out.append((e, m, n, extra))
+                out.append((round_, e, m, n, extra))
     return out
+
+
+def ordered(chunks: list) -> list[dict]:
+    """The samples of the chunks, pass by pass and, within a pass, the cells interleaved
+    (every cell's first point, then every cell's second, ...), so that an interrupted run
+    has covered every cell alike and a new pass extends the pinned list."""
+    from inference.workflows.diagnose_matrix import draw_cell
+
+    keyed = [((r, int(smp["id"].split("#")[1]), k), smp) for k, (r, e, m, a, n) in enumerate(chunks)
+             for smp in draw_cell(e, m, a, n)]
+    return [smp for _, smp in sorted(keyed, key=lambda x: x[0])]
 
 
 def main(argv=None) -> int:
@@ -77,24 +91,29 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=3, help="top-up passes for cells with skipped arcs")
     args = ap.parse_args(argv)
     from inference.workflows.campaign import run_campaign
-    from inference.workflows.diagnose_matrix import draw_cell, run_arc, summarize
+    from inference.workflows.diagnose_matrix import run_arc, summarize
 
     t0 = time.perf_counter()
     want = targets(args.per_cell, args.per_check, args.null)
-    chunks: list = []
-    results: dict = {}
-    for _ in range(args.rounds + 1):
-        new = top_up(want, chunks, results, max_factor=3.0)
+    camp_dir = Path(args.out) / "campaign"
+    results = {f.stem: json.loads(f.read_text()) for f in sorted((camp_dir / "samples").glob("*.json"))}
+    chunks = top_up(want, [], results, MAX_FACTOR)
+    for _ in range(args.rounds):  # the passes a previous run made: the pinned list, rebuilt from its results
+        new = top_up(want, chunks, results, MAX_FACTOR)
         if new == chunks:
             break
         chunks = new
-        samples = [s for e, m, a, n in chunks for s in draw_cell(e, m, a, n)]
-        camp = run_campaign(run_arc, samples, Path(args.out) / "campaign", executor=args.executor,
-                            workers=args.workers, desc="arcs")
+    for _ in range(args.rounds + 1):
+        camp = run_campaign(run_arc, ordered(chunks), camp_dir, executor=args.executor, workers=args.workers,
+                            desc="arcs")
         results = camp.results
         if camp.failed:
-            print(f"{len(camp.failed)} arcs failed (see {args.out}/campaign/failed); re-run to retry")
+            print(f"{len(camp.failed)} arcs failed (see {camp_dir}/failed); re-run to retry")
             break
+        new = top_up(want, chunks, results, MAX_FACTOR)
+        if new == chunks or max(c[0] for c in new) > args.rounds:
+            break
+        chunks = new
     summary = summarize(list(results.values()))
     summary["wall_s"] = time.perf_counter() - t0
     write_json(Path(args.out) / "summary.json", summary)
