@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     Linearization(s, tr.times_s, effects=EFFECT_NAMES)  # diagnose's model: compile (or load the cached library)
     t_setup = time.perf_counter() - t0
     t0 = time.perf_counter()
-    res, d = diagnose(s, tr.times_s, tr.measured_positions_m, true_thrust_um_s2=[25.0])
+    res, _ = diagnose(s, tr.times_s, tr.measured_positions_m, true_thrust_um_s2=[25.0])
     t_diag = time.perf_counter() - t0
     plan_cmd = [sys.executable, "-c", "import sys; from oed.cli import main; sys.exit(main())", "diagnose", s.name,
                 "--plan"]

@@ -1,7 +1,7 @@
 """The test matrix of ``thrust-oed diagnose`` (issue 12), resumable.
 
 Arcs of seed 000's orbit drawn space-filling over arc length 6-16 h, measurement spacing
-5-20 min, firing fraction 1/4-1/2 (thrust 25 um/s^2 from t = 0), RAAN and the two kernels
+5-20 min and firing fraction 1/4-1/2 (thrust 25 um/s^2 from t = 0), with the two kernels
 (seed000-example, seed000-calibrated); see :mod:`inference.workflows.diagnose_matrix` for
 one arc.  Cells:
 

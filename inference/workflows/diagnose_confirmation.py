@@ -39,7 +39,7 @@ from scipy import stats
 from inference.dynamics.effects import get_effect
 from inference.workflows.diagnose_statistics import canonical_correlation
 
-__all__ = ["CV_FOLDS", "cv_folds", "plausible", "max_correlation_with", "confirm", "competes", "select_addition"]
+__all__ = ["CV_FOLDS", "competes", "confirm", "cv_folds", "max_correlation_with", "plausible", "select_addition"]
 
 CV_FOLDS = 5
 """Folds of the cross-validation."""

@@ -1,11 +1,11 @@
 """The test matrix of ``thrust-oed diagnose`` (issue 12): brahe arcs of seed 000's orbit drawn
-space-filling over arc length, measurement spacing, firing fraction, RAAN and the two
+space-filling over arc length, measurement spacing and firing fraction, with the two
 kernels (seed 000's and the calibrated one), each with one effect hidden at a multiple of
 its minimum detectable strength, or nothing hidden (natural Sun and Moon).
 
 One arc (:func:`run_arc`, the campaign task of ``studies/diagnose_matrix.py``):
 
-1. the scenario: seed 000's orbit at the drawn RAAN, thrust 25 um/s^2 from t = 0 over the
+1. the scenario: seed 000's orbit and epoch, thrust 25 um/s^2 from t = 0 over the
    drawn fraction of the arc, measurements every ``interval_min`` (no minimum spacing);
 2. the effect's minimum detectable strength along the drawn direction, from the plan of
    these measurement times (:func:`inference.workflows.diagnose.plan_problem`), and the
@@ -34,12 +34,22 @@ from scipy.stats import qmc
 from inference.dynamics.effects import get_effect
 from oed.scenario import builtin_toml, scenario_from_dict
 
-__all__ = ["KERNELS", "KNOBS", "MATRIX_EFFECTS", "DOMAIN", "draw_cell", "arc_scenario", "truth_include",
-           "run_arc", "summarize"]
+__all__ = [
+    "DOMAIN",
+    "KERNELS",
+    "KNOBS",
+    "MATRIX_EFFECTS",
+    "arc_scenario",
+    "draw_cell",
+    "run_arc",
+    "summarize",
+    "truth_include",
+]
 
 KERNELS = ("seed000-example", "seed000-calibrated")
-DOMAIN = {"duration_h": (6.0, 16.0), "interval_min": (5.0, 20.0), "firing_fraction": (0.25, 0.5),
-          "raan_deg": (0.0, 360.0)}
+DOMAIN = {"duration_h": (6.0, 16.0), "interval_min": (5.0, 20.0), "firing_fraction": (0.25, 0.5)}
+"""The drawn dimensions.  The orbit and epoch stay seed 000's: the calibrated kernel is the
+error budget of that orbit (``calibrate`` fits it there), not of another RAAN."""
 THRUST_UM_S2 = 25.0
 QUIET = {"sun": False, "moon": False}
 
@@ -116,7 +126,6 @@ def arc_scenario(sample: dict):
     doc = tomllib.loads(builtin_toml(sample["kernel"]))
     T = sample["duration_h"]
     doc["name"] = f"matrix-{sample['id']}"
-    doc["orbit"]["raan_deg"] = sample["raan_deg"]
     doc["maneuver"].update(duration_h=T, segments_h=[[0.0, sample["firing_fraction"] * T]],
                            true_acceleration_um_s2=[THRUST_UM_S2])
     doc["measurements"]["interval_min"] = sample["interval_min"]
@@ -136,9 +145,16 @@ def _plausible(effect: str, strength) -> bool:
 def run_arc(sample: dict) -> dict:
     """One arc of the matrix (module docstring); JSON-serialisable."""
     from inference.truth.simulate import simulate_truth
-    from inference.workflows.diagnose import DiagnosisSettings, default_candidates, diagnose
+    from inference.workflows.diagnose import (
+        DiagnosisSettings,
+        default_candidates,
+        diagnose,
+    )
     from inference.workflows.diagnose_plan import plan_problem
-    from inference.workflows.diagnose_power import EffectGeometry, minimum_detectable_along
+    from inference.workflows.diagnose_power import (
+        EffectGeometry,
+        minimum_detectable_along,
+    )
 
     t0 = time.perf_counter()
     sc = arc_scenario(sample)
@@ -146,7 +162,7 @@ def run_arc(sample: dict) -> dict:
     cands = default_candidates(sc)
     effect = sample["effect"]
     out = {k: sample[k] for k in ("id", "cell", "effect", "multiple", "kernel", "duration_h", "interval_min",
-                                  "firing_fraction", "raan_deg", "seed")}
+                                  "firing_fraction", "seed")}
     out["measurements"] = int(sc.measurement_count)
     strength = None
     if effect is not None:
@@ -170,6 +186,7 @@ def run_arc(sample: dict) -> dict:
         named=effect is not None and effect in res["named_effects"],
         named_or_ambiguous=effect is not None and (effect in res["named_effects"] or effect in ambiguous),
         thrust_before=res["thrust_before"]["a1"], thrust_after=res["thrust_after"]["a1"],
+        ambiguity_thrust=[a["thrust"] for a in res["ambiguity_details"]],
         diagnosis_runtime_s=res["runtime_s"], runtime_s=time.perf_counter() - t0)
     if effect is not None:
         row = next(d for d in res["detectability"] if d["name"] == effect)

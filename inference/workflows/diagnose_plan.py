@@ -8,7 +8,12 @@ from __future__ import annotations
 
 import time
 
-from inference.workflows.diagnose import MIN_MEASUREMENTS, DiagnosisSettings, default_candidates, thrust_summary
+from inference.workflows.diagnose import (
+    MIN_MEASUREMENTS,
+    DiagnosisSettings,
+    default_candidates,
+    thrust_summary,
+)
 from inference.workflows.diagnose_fit import WhitenedProblem
 from inference.workflows.diagnose_power import detectability
 from oed.measurements import check_times

@@ -42,8 +42,15 @@ from inference.dynamics.effects import get_effect
 from oed.measurements import measurement_vector
 from oed.parameters import is_thrust
 
-__all__ = ["DEFAULT_POWER", "orthogonal_basis", "detection_threshold", "noncentrality_for_power",
-           "EffectGeometry", "minimum_detectable_along", "detectability"]
+__all__ = [
+    "DEFAULT_POWER",
+    "EffectGeometry",
+    "detectability",
+    "detection_threshold",
+    "minimum_detectable_along",
+    "noncentrality_for_power",
+    "orthogonal_basis",
+]
 
 DEFAULT_POWER = 0.8
 """Detection probability that defines the minimum detectable strength."""
@@ -98,7 +105,7 @@ def noncentrality_for_power(threshold: float, df: int, power: float = DEFAULT_PO
         raise ValueError(f"power: expected 0 < power < 1, got {power:g}")
     if stats.chi2.sf(threshold, df) >= power:
         return 0.0
-    f = lambda lam: float(stats.ncx2.sf(threshold, df, lam)) - power  # noqa: E731
+    f = lambda lam: float(stats.ncx2.sf(threshold, df, lam)) - power
     hi = threshold + 10.0
     while f(hi) < 0:
         hi *= 2.0

@@ -12,8 +12,17 @@ import numpy as np
 from inference.workflows.figures import pyplot, save_figure
 from oed.results import write_json
 
-__all__ = ["periodogram", "detectability_rows", "format_detectability", "status_line", "write_outputs",
-           "write_plan", "plot_residuals", "plot_periodogram", "plot_gap"]
+__all__ = [
+    "detectability_rows",
+    "format_detectability",
+    "periodogram",
+    "plot_gap",
+    "plot_periodogram",
+    "plot_residuals",
+    "status_line",
+    "write_outputs",
+    "write_plan",
+]
 
 
 def detectability_rows(entries) -> list[list[str]]:
@@ -47,8 +56,8 @@ def format_detectability(entries, alpha: float, power: float) -> str:
 
 def _detectability_md(entries, alpha: float, power: float) -> list[str]:
     L = [f"## What the data could have seen ({power:.0%} power, {alpha:.0%} family-wise false alarm)", "",
-         "Minimum detectable strength of each candidate, one parameter at a time, for these measurement times "
-         "and this kernel, and the thrust bias that strength causes if the effect is missed.", "",
+         ("Minimum detectable strength of each candidate, one parameter at a time, for these measurement times "
+          "and this kernel, and the thrust bias that strength causes if the effect is missed."), "",
          "| " + " | ".join(_DETECT_HEAD) + " |", "|" + "---|" * len(_DETECT_HEAD)]
     L += ["| " + " | ".join(r) + " |" for r in detectability_rows(entries)]
     return L
@@ -198,8 +207,9 @@ def _report_md(result) -> str:
         a = result["thrust_after"][k]
         bb = f"{b['bias_over_sigma']:+.2f}" if "bias_over_sigma" in b else "-"
         ab = f"{a['bias_over_sigma']:+.2f}" if "bias_over_sigma" in a else "-"
+        avg = f" (averaged over {' / '.join(a['model_averaged_over'])})" if "model_averaged_over" in a else ""
         L.append(f"| {k} | {b['value_um_s2']:.3f} +- {b['sigma_um_s2']:.3f} | {a['value_um_s2']:.3f} +- "
-                 f"{a['sigma_um_s2']:.3f} | {bb} | {ab} |")
+                 f"{a['sigma_um_s2']:.3f}{avg} | {bb} | {ab} |")
     L.append("")
     L.append("## Screening and confirmation, per step")
     for st in result["candidates"]:

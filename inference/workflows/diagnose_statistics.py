@@ -14,7 +14,7 @@ from scipy import stats
 
 from inference.estimation.enkf import chi2_interval
 
-__all__ = ["holm", "ljung_box", "gap_bounds", "gap_statistics", "canonical_correlation"]
+__all__ = ["canonical_correlation", "gap_bounds", "gap_statistics", "holm", "ljung_box"]
 
 
 def holm(p_values) -> np.ndarray:

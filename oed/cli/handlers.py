@@ -86,7 +86,11 @@ def run_demo(args) -> int:
 def run_diagnose(args) -> int:
     """``thrust-oed diagnose SCENARIO MEASUREMENTS --out DIR`` (exit status 3 when the gap
     stays open) or ``thrust-oed diagnose SCENARIO --plan [--schedule RESULT_JSON]``."""
-    from inference.workflows.diagnose_report import format_detectability, status_line, write_plan
+    from inference.workflows.diagnose_report import (
+        format_detectability,
+        status_line,
+        write_plan,
+    )
     from oed.measurements import read_measurements
 
     positive(args.step, "--step")

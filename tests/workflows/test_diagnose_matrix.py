@@ -18,6 +18,7 @@ from inference.workflows.diagnose_matrix import (
     summarize,
     truth_include,
 )
+from oed.scenario import load_scenario
 
 
 def test_draws_fill_the_domain_and_extend():
@@ -46,7 +47,7 @@ def test_knobs_hide_the_effect_at_its_strength():
     assert sc.maneuver.duration_s == pytest.approx(s["duration_h"] * 3600)
     assert sc.maneuver.segments_s[0, 1] == pytest.approx(s["firing_fraction"] * s["duration_h"] * 3600)
     assert sc.uniform_times_s()[1] == pytest.approx(s["interval_min"] * 60)
-    assert sc.orbit.raan_deg == pytest.approx(s["raan_deg"])
+    assert sc.orbit == load_scenario(s["kernel"]).orbit
     inc = truth_include("srp", [0.3], sc)  # total Cr A/m 0.3 = nominal 0.025 + 0.275
     assert inc["extra_srp_area_to_mass_m2_kg"] == pytest.approx(0.275)
     assert not inc["sun"] and not inc["moon"]

@@ -13,10 +13,14 @@ from scipy import stats
 
 from inference.dynamics.effects import EFFECT_NAMES, get_effect
 from inference.workflows.diagnose import DiagnosisSettings, default_candidates
-from inference.workflows.diagnose_plan import plan, plan_problem
 from inference.workflows.diagnose_confirmation import cv_folds
 from inference.workflows.diagnose_fit import WhitenedProblem
-from inference.workflows.diagnose_power import detection_threshold, minimum_detectable_along, noncentrality_for_power
+from inference.workflows.diagnose_plan import plan, plan_problem
+from inference.workflows.diagnose_power import (
+    detection_threshold,
+    minimum_detectable_along,
+    noncentrality_for_power,
+)
 from inference.workflows.diagnose_screening import screen
 from oed.measurements import measurement_vector
 
