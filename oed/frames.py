@@ -41,6 +41,7 @@ from oed.constants import OMEGA_EARTH_RAD_S
 
 __all__ = [
     "brahe_epoch",
+    "brahe_with_eop",
     "EarthRotation",
     "rotation_model_error_rad",
     "rsw_basis",
@@ -57,7 +58,7 @@ __all__ = [
 _EOP_READY = False
 
 
-def _brahe():
+def brahe_with_eop():
     """brahe with its Earth-orientation data initialised once (offline-safe)."""
     global _EOP_READY
     import brahe
@@ -81,7 +82,7 @@ def brahe_epoch(epoch: datetime):
         raise ValueError(f"epoch: expected a datetime, got {epoch!r}")
     if epoch.tzinfo is None:
         raise ValueError(f"epoch: expected a timezone-aware (UTC) datetime, got naive {epoch!r}")
-    bh = _brahe()
+    bh = brahe_with_eop()
     e = epoch.astimezone(timezone.utc)
     return bh.Epoch(e.year, e.month, e.day, e.hour, e.minute, float(e.second),
                     float(e.microsecond) * 1e3, time_system=bh.UTC)
@@ -130,7 +131,7 @@ class EarthRotation:
         Returns:
             The :class:`EarthRotation`.
         """
-        bh = _brahe()
+        bh = brahe_with_eop()
         e = brahe_epoch(epoch)
         A = np.array(bh.polar_motion(e), dtype=float)
         Q0 = np.array(bh.bias_precession_nutation(e), dtype=float)
@@ -225,7 +226,7 @@ def rotation_model_error_rad(epoch: datetime, duration_s: float, n: int = 97, dr
         raise ValueError(f"duration_s: expected a positive number of seconds, got {duration_s!r}")
     if not (isinstance(n, int) and n >= 2):
         raise ValueError(f"n: expected an integer >= 2, got {n!r}")
-    bh = _brahe()
+    bh = brahe_with_eop()
     rot = EarthRotation.from_epoch(epoch, drift)
     e0 = brahe_epoch(epoch)
     t = np.linspace(0.0, float(duration_s), n)
@@ -380,5 +381,5 @@ def initial_state_eci(orbit) -> np.ndarray:
     """
     if not hasattr(orbit, "keplerian"):
         raise ValueError(f"orbit: expected an oed.scenario.Orbit, got {orbit!r}")
-    bh = _brahe()
+    bh = brahe_with_eop()
     return np.asarray(bh.state_koe_to_eci(orbit.keplerian(), bh.AngleFormat.DEGREES), dtype=float)
