@@ -32,7 +32,7 @@ about the ITRF pole) is worse again, 2.6e-6 rad at 16 h.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 import casadi as ca
 import numpy as np
@@ -40,19 +40,19 @@ import numpy as np
 from oed.constants import OMEGA_EARTH_RAD_S
 
 __all__ = [
+    "EarthRotation",
     "brahe_epoch",
     "brahe_with_eop",
-    "EarthRotation",
+    "inertial_to_rsw",
+    "initial_state_eci",
     "rotation_model_error_rad",
     "rsw_basis",
-    "rsw_to_inertial",
-    "inertial_to_rsw",
     "rsw_basis_sx",
+    "rsw_to_inertial",
     "thrust_direction_rsw",
     "thrust_frame_rsw",
     "to_ecef_sx",
     "to_eci_sx",
-    "initial_state_eci",
 ]
 
 _EOP_READY = False
@@ -83,7 +83,7 @@ def brahe_epoch(epoch: datetime):
     if epoch.tzinfo is None:
         raise ValueError(f"epoch: expected a timezone-aware (UTC) datetime, got naive {epoch!r}")
     bh = brahe_with_eop()
-    e = epoch.astimezone(timezone.utc)
+    e = epoch.astimezone(UTC)
     return bh.Epoch(e.year, e.month, e.day, e.hour, e.minute, float(e.second),
                     float(e.microsecond) * 1e3, time_system=bh.UTC)
 
@@ -120,7 +120,7 @@ class EarthRotation:
             object.__setattr__(self, "q_rad_s", np.zeros(3))
 
     @classmethod
-    def from_epoch(cls, epoch: datetime, drift: bool = True) -> "EarthRotation":
+    def from_epoch(cls, epoch: datetime, drift: bool = True) -> EarthRotation:
         """The model anchored at ``epoch`` with brahe's full rotation there.
 
         Args:

@@ -22,8 +22,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "CSV_HEADER",
-    "MeasurementFileError",
     "MeasuredPositions",
+    "MeasurementFileError",
     "check_covariances",
     "check_times",
     "measurement_covariance",
@@ -74,36 +74,7 @@ class MeasuredPositions:
         """Number of measurements m."""
         return int(self.times_s.size)
 
-    def measurement_vector(self) -> np.ndarray:
-        """The stacked vector ``[x(t1..tm), y(t1..tm), z(t1..tm)]`` of Eq. 3 of seed 000.
-
-        Returns:
-            ``(3m,)`` positions, m (:func:`measurement_vector`).
-        """
-        return measurement_vector(self.positions_m)
-
-    def fix_labels(self) -> tuple[str, ...]:
-        """:attr:`labels`, or ``"fix 1" .. "fix m"`` when the fixes came from memory."""
-        return self.labels if self.labels is not None else tuple(f"fix {i + 1}" for i in range(self.count))
-
-    def subset(self, keep) -> "MeasuredPositions":
-        """The fixes at the indices ``keep`` (e.g. after the outliers were removed)."""
-        k = np.asarray(keep, dtype=int)
-        cov = None if self.covariance_m2 is None else self.covariance_m2[k]
-        return MeasuredPositions(self.times_s[k], self.positions_m[k], self.source, self.epoch, cov,
-                                 tuple(np.asarray(self.fix_labels(), dtype=object)[k]), self.frame, self.time_system)
-
-
-def measurement_vector(self) -> np.ndarray:
-        """The stacked vector ``[x(t1..tm), y(t1..tm), z(t1..tm)]`` of Eq. 3 of seed 000.
-
-        Returns:
-            ``(3m,)`` positions, m (:func:`measurement_vector`).
-        """
-        return measurement_vector(self.positions_m)
-
-
-def measurement_vector(positions_m) -> np.ndarray:
+    def measurement_vector(positions_m) -> np.ndarray:
     """Stack positions into the measurement vector of seed 000 Eq. 3.
 
     Args:
@@ -121,8 +92,7 @@ def measurement_covariance(covariance_m2, sigma_m: float) -> np.ndarray:
     covariances: fix ``i``'s 3x3 block sits at rows and columns ``axis * m + i``.
 
     Args:
-        covariance_m2: ``(m, 3, 3)`` per-fix covariances, m^2, NaN for a fix without one;
-            or ``None`` (no fix has one).
+        covariance_m2: ``(m, 3, 3)`` per-fix covariances, m^2, NaN for a fix without one.
         sigma_m: the per-axis sigma of a fix without its own covariance, m (> 0).
 
     Returns:
@@ -231,7 +201,7 @@ def validate_rows(
     positions_m: np.ndarray,
     where: list[str],
     source: str,
-    scenario: "Scenario | None",
+    scenario: Scenario | None,
     min_rows: int,
 ) -> None:
     """Check the rows; ``where[i]`` names row ``i`` in messages (e.g. ``"line 7"``)."""

@@ -17,7 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from oed.measurements.conversion import canonical_frame, canonical_time_system, resolve_declaration, to_gcrf
+from oed.measurements.conversion import (
+    canonical_frame,
+    canonical_time_system,
+    resolve_declaration,
+    to_gcrf,
+)
 from oed.measurements.core import MeasurementFileError, check_arrays
 
 __all__ = ["looks_like_oem", "read_oem", "write_measurements_oem", "write_trajectory_oem"]
@@ -32,7 +37,7 @@ _CCSDS_FRAME = {"GCRF": "GCRF", "EME2000": "EME2000", "TEME": "TEME", "ITRF": "I
 def looks_like_oem(text: str) -> bool:
     """Whether ``text`` is a CCSDS OEM (KVN header, XML or JSON)."""
     head = text.lstrip()[:4096]
-    return "CCSDS_OEM_VERS" in head or head.startswith("<") or head.startswith("{")
+    return "CCSDS_OEM_VERS" in head or head.startswith(("<", "{"))
 
 
 def _lower_triangle(values, where: str) -> np.ndarray:

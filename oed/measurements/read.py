@@ -17,7 +17,13 @@ from oed.measurements.conversion import (
     seconds_since,
     to_gcrf,
 )
-from oed.measurements.core import MIN_ROWS, MeasuredPositions, MeasurementFileError, check_covariances, validate_rows
+from oed.measurements.core import (
+    MIN_ROWS,
+    MeasuredPositions,
+    MeasurementFileError,
+    check_covariances,
+    validate_rows,
+)
 from oed.measurements.csv_files import read_csv
 from oed.measurements.oem import looks_like_oem, read_oem
 from oed.measurements.sp3 import looks_like_sp3, read_sp3
@@ -62,7 +68,7 @@ def _csv(path: Path, text: str, ref, frame: str | None, time_system: str | None)
     return times, pos, cov, where, where, fr, ts
 
 
-def read_measurements(path: str | Path, scenario: "Scenario | None" = None, *, frame: str | None = None,
+def read_measurements(path: str | Path, scenario: Scenario | None = None, *, frame: str | None = None,
                       time_system: str | None = None, satellite: str | None = None,
                       min_rows: int = MIN_ROWS) -> MeasuredPositions:
     """Read position measurements from a CSV, a CCSDS OEM or an SP3-c/d file.

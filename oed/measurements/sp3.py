@@ -25,7 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from oed.measurements.conversion import canonical_frame, canonical_time_system, parse_epoch
+from oed.measurements.conversion import (
+    canonical_frame,
+    canonical_time_system,
+    parse_epoch,
+)
 from oed.measurements.core import MeasurementFileError
 
 __all__ = ["looks_like_sp3", "read_sp3"]
