@@ -30,19 +30,16 @@ import numpy as np
 from inference.estimation import enkf
 from inference.estimation.fit import fit_statistics, no_fit
 from inference.estimation.observations import Observations
+from inference.estimation.outliers import screen_fit
 from inference.estimation.posterior import Posterior
 from inference.estimation.priors import PriorSpec, prior_spec
 from inference.estimation.settings import EstimationSettings
+from inference.estimation.trajectory import central_sensitivities, fitted_trajectory
 from inference.noise.step_noise import StepNoise
 from oed.measurements import measurement_vector
 from oed.scenario import Scenario
 
 __all__ = ["PriorPredictive", "prior_predictive", "propagate_ensemble", "ensemble_posterior", "ensemble_kalman"]
-
-METRIC = "sigma^2 I"
-"""Measurement covariance of the ensemble methods' fit statistics (the process noise is
-sampled, not in R)."""
-
 
 def _progress(total: int, enabled: bool, desc: str):
     if enabled:
@@ -108,7 +105,9 @@ class PriorPredictive:
         spec: the prior (seed 000 Section 6).
         prior: ``(N, p)`` prior ensemble.
         predicted: ``(N, 3m)`` noise-free-measurement predictions ``f(Psi_i; n_i)``, m.
-        perturbed: ``(N, 3m)`` ``predicted`` plus measurement noise ``nu_i``, m.
+        whitened: ``(N, 3m)`` ``predicted`` whitened by the measurement noise,
+            :meth:`inference.estimation.observations.Observations.whiten`.
+        perturbed: ``(N, 3m)`` ``whitened`` plus the whitened measurement noise ``N(0, I)``.
         noise: the process noise (``None`` when ``inference.process_noise`` is off).
         rng_perturb: the measurement-perturbation stream (ES-MDA draws from it again).
         nis: NIS of the prior predictive, ``None`` when unavailable.
@@ -120,6 +119,7 @@ class PriorPredictive:
     spec: PriorSpec
     prior: np.ndarray
     predicted: np.ndarray
+    whitened: np.ndarray
     perturbed: np.ndarray
     noise: StepNoise | None
     rng_perturb: np.random.Generator
@@ -172,26 +172,49 @@ def prior_predictive(scenario: Scenario, obs: Observations, settings: Estimation
     timings["propagation_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    Lam = enkf.perturb(F, obs.sigma_m, rng_meas)
+    Fw = obs.whiten(F)
+    Lam = enkf.perturb(Fw, 1.0, rng_meas)  # whitened: the measurement noise is N(0, I)
     N, d = Lam.shape
     nis, nis_note = None, None if N > d + 2 else f"NIS needs more than d + 2 = {d + 2} members"
     if N > d + 2:
         try:
-            nis = enkf.nis(Lam, obs.vector_m)
+            nis = enkf.nis(Lam, obs.whiten(obs.vector_m))  # invariant under the whitening
         except ValueError as exc:  # a diagnostic must not stop the inference: say why it is missing
             nis_note = str(exc)
     timings["nis_s"] = time.perf_counter() - t0
-    return PriorPredictive(fm, spec, Psi, F, Lam, noise, rng_meas, nis, nis_note, timings)
+    return PriorPredictive(fm, spec, Psi, F, Fw, Lam, noise, rng_meas, nis, nis_note, timings)
+
+
+def _states_at(fm, obs: Observations):
+    """``psi -> (m, 6)`` the noise-free states at the measurement times."""
+    def states(psi):
+        st = np.asarray(fm.trajectory(np.asarray(psi, dtype=float)), dtype=float)
+        return st[np.asarray(fm.grid.measurement_index, dtype=int)] if st.shape[0] != obs.count else st
+    return states
 
 
 def _residual_fit(fm, psi_mean, obs: Observations, free_parameters: int) -> tuple[dict, dict]:
     """Fit statistics of the noise-free trajectory of ``psi_mean``."""
-    st = np.asarray(fm.trajectory(np.asarray(psi_mean, dtype=float)), dtype=float)
-    if st.shape[0] != obs.count:  # a full-grid trajectory: pick the measurement nodes
-        st = st[np.asarray(fm.grid.measurement_index, dtype=int)]
+    st = _states_at(fm, obs)(psi_mean)
     res = obs.positions_m - st[:, :3]
-    chi2 = float(np.sum((res / obs.sigma_m) ** 2))
-    return fit_statistics(obs.times_s, res, st, chi2=chi2, free_parameters=free_parameters, metric=METRIC)
+    chi2 = float(np.sum(obs.whiten(measurement_vector(res)) ** 2))
+    return fit_statistics(obs.times_s, res, st, chi2=chi2, free_parameters=free_parameters, metric=obs.metric)
+
+
+def _outliers(pp: PriorPredictive, obs: Observations, psi_mean, residual_m, threshold_sigma: float) -> dict:
+    """The outlier screen of an ensemble fit (:mod:`inference.estimation.outliers`): ``J`` and
+    the modelling-error covariance from the prior predictive, by regressing the whitened
+    predictions on the free parameters (``J = (A^+ B)^T``; the part of the predictions the
+    parameters do not explain, ``cov(B - A J^T)``, is the process noise), plus ``I``."""
+    free = np.array([k != "fixed" for k in pp.spec.kinds])
+    A = pp.prior[:, free] - pp.prior[:, free].mean(axis=0)
+    B = pp.whitened - pp.whitened.mean(axis=0)
+    G = np.linalg.lstsq(A, B, rcond=None)[0]  # (p, 3m)
+    E = B - A @ G
+    dof = max(A.shape[0] - 1 - A.shape[1], 1)
+    cov = E.T @ E / dof + np.eye(B.shape[1])
+    return screen_fit(obs, residual_m, cov, G.T, psi_mean, pp.spec, free, threshold_sigma,
+                      "R + modelling error of the prior-predictive ensemble (regressed on the parameters)")
 
 
 def ensemble_posterior(scenario: Scenario, obs: Observations, settings: EstimationSettings, pp: PriorPredictive,
@@ -210,11 +233,18 @@ def ensemble_posterior(scenario: Scenario, obs: Observations, settings: Estimati
     summary = enkf.summarize(posterior)
     timings = pp.timings_s
     free = sum(k != "fixed" for k in pp.spec.kinds)
-    fit, resid = no_fit(METRIC), {}
+    fit, resid, outliers, trajectory = no_fit(obs.metric), {}, None, {}
     if settings.residuals:
         t0 = time.perf_counter()
         fit, resid = _residual_fit(pp.forward, summary.mean, obs, free)
         timings["residuals_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        outliers = _outliers(pp, obs, summary.mean, resid["residual_m"], settings.outlier_sigma)
+        timings["outliers_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        S = central_sensitivities(_states_at(pp.forward, obs), summary.mean, summary.sigma)
+        trajectory = fitted_trajectory(obs.times_s, _states_at(pp.forward, obs)(summary.mean), S, summary.covariance)
+        timings["trajectory_covariance_s"] = time.perf_counter() - t0
     prior_summary = enkf.summarize(pp.prior)
     prior = {**pp.spec.to_dict(), "treatment": "sampled", "ensemble_mean": prior_summary.mean,
              "ensemble_sigma": prior_summary.sigma}
@@ -223,7 +253,7 @@ def ensemble_posterior(scenario: Scenario, obs: Observations, settings: Estimati
         scenario_name=scenario.name, parameters=list(fm.parameter_names), ensemble=posterior, summary=summary,
         method=method, seed=settings.seed, ensemble_size=int(posterior.shape[0]), measurement_count=obs.count,
         wall_time_s=time.perf_counter() - t_start, nis=pp.nis, prior=prior, timings_s=timings, fit=fit,
-        history=history, residuals=resid,
+        outliers=outliers, history=history, residuals=resid, trajectory=trajectory,
         extra={
             "gain": settings.gain,
             **({"iterations": settings.iterations} if method == "es-mda" else {}),
@@ -255,7 +285,7 @@ def ensemble_kalman(scenario: Scenario, obs: Observations, settings: EstimationS
     t_start = time.perf_counter()
     pp = prior_predictive(scenario, obs, settings, model)
     t0 = time.perf_counter()
-    post = enkf.enkf_update(pp.prior, pp.perturbed, obs.vector_m, noise_sigma_m=obs.sigma_m,
-                            predicted=pp.predicted, method=settings.gain)
+    post = enkf.enkf_update(pp.prior, pp.perturbed, obs.whiten(obs.vector_m), noise_sigma_m=1.0,
+                            predicted=pp.whitened, method=settings.gain)
     pp.timings_s["update_s"] = time.perf_counter() - t0
     return ensemble_posterior(scenario, obs, settings, pp, post, "ensemble", history=None, t_start=t_start)

@@ -3,7 +3,8 @@ on the seed 000 problem: ``n_a`` ensemble Kalman updates of the form of seed 000
 
     Psi^(k+1) = Psi^(k) - K_k (Lam_k - lambda*),   Lam_k = f(Psi^(k); sqrt(alpha) n_k) + sqrt(alpha) nu_k,
 
-with the measurement noise and the process noise (Section 5, Eq. 10) inflated by
+with the measurement noise (whitened, :meth:`inference.estimation.observations.Observations.whiten`)
+and the process noise (Section 5, Eq. 10) inflated by
 ``alpha = n_a`` (so that the inflations satisfy ``sum 1/alpha = 1``) and a re-propagation of
 the current ensemble before each update (update k uses process-noise draw k + 1).  It copes
 better than the single update with the nonlinearity of long arcs, at ``n_a`` propagations.
@@ -48,7 +49,8 @@ def es_mda(scenario: Scenario, obs: Observations, settings: EstimationSettings, 
     pp = prior_predictive(scenario, obs, settings, model)
     n_a = settings.iterations
     alpha = float(n_a)
-    s_inf = obs.sigma_m * math.sqrt(alpha)
+    s_inf = math.sqrt(alpha)  # whitened noise N(0, alpha I)
+    yw = obs.whiten(obs.vector_m)
     post, F = pp.prior, pp.predicted
     history = []
     for it in range(n_a):
@@ -61,6 +63,7 @@ def es_mda(scenario: Scenario, obs: Observations, settings: EstimationSettings, 
         pp.timings_s[f"propagation_{it + 1}_s"] = time.perf_counter() - t0
         history.append({"iteration": it + 1, "alpha": alpha, "propagated": propagated,
                         "misfit_rms_m": float(np.sqrt(np.mean((obs.vector_m - F.mean(axis=0)) ** 2)))})
-        Lam = enkf.perturb(F, s_inf, pp.rng_perturb)
-        post = enkf.enkf_update(post, Lam, obs.vector_m, noise_sigma_m=s_inf, predicted=F, method=settings.gain)
+        Fw = obs.whiten(F)
+        Lam = enkf.perturb(Fw, s_inf, pp.rng_perturb)
+        post = enkf.enkf_update(post, Lam, yw, noise_sigma_m=s_inf, predicted=Fw, method=settings.gain)
     return ensemble_posterior(scenario, obs, settings, pp, post, "es-mda", history=history, t_start=t_start)

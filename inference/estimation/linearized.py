@@ -7,7 +7,7 @@ The Gaussian-process modelling error of seed 000 Sections 5-6 enters the measure
 covariance exactly through the sensitivity of the positions to the accelerations along
 the trajectory (no sampling):
 
-    R = sigma^2 I + J_n Sigma_n J_n^T,     J_n = d positions / d noise
+    R = R_meas + J_n Sigma_n J_n^T,     J_n = d positions / d noise
 
 with Sigma_n the covariance of the step-averaged process (the same noise the ensemble
 method samples).  R is evaluated at the prior centre, the fit is made, R is re-evaluated at
@@ -17,8 +17,14 @@ as pseudo-observations, so the posterior is ``(J^T R^-1 J + P^-1)^-1`` at the op
 the seed 000 defaults (uniform velocity, drag in [0, 7], thrust in [0, 40] um/s^2) the data
 dominate and the difference to a flat-within-bounds prior is negligible.
 
-``method="batch"``: the same fit with ``R = sigma^2 I`` - the batch least squares a GMAT or
+``method="batch"``: the same fit with ``R = R_meas`` - the batch least squares a GMAT or
 Orekit user runs when modelling error is ignored (seed 000 argues it is over-confident).
+
+``R_meas`` is the measurement noise of the data (``sigma^2 I``, or the per-fix covariances
+the file gave, :class:`inference.estimation.observations.Observations`).  After the fit, the
+fixes are screened for glitches in the metric ``R_meas + J_n Sigma_n J_n^T`` (for the batch
+fit too) (:mod:`inference.estimation.outliers`), and the fitted states at the measurement
+times get their covariance ``S P S^T`` (:mod:`inference.estimation.trajectory`).
 
 Both return the :class:`inference.estimation.posterior.Posterior` of the ensemble method; its
 ``ensemble`` is a seeded Gaussian sample of the posterior (for the figures) and its
@@ -38,9 +44,11 @@ from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
 from inference.estimation.fit import fit_statistics
 from inference.estimation.gauss_newton import damped_gauss_newton
 from inference.estimation.observations import Observations
+from inference.estimation.outliers import screen_fit
 from inference.estimation.posterior import Posterior
 from inference.estimation.priors import prior_spec
 from inference.estimation.settings import EstimationSettings
+from inference.estimation.trajectory import fitted_trajectory
 from oed.measurements import measurement_vector
 from oed.scenario import Scenario
 
@@ -69,6 +77,11 @@ def _linearization(scenario: Scenario, obs: Observations, settings: EstimationSe
     return model
 
 
+def _whiten_both(obs: Observations, C) -> np.ndarray:
+    """``W C W^T`` for the per-fix whitening ``W`` of ``obs`` (``C`` in Eq. 3 order)."""
+    return obs.whiten(obs.whiten(C).T)
+
+
 def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: EstimationSettings, model=None, *,
                      modelling_error: bool) -> Posterior:
     """Linearised posterior (``modelling_error=True``) or batch least squares (``False``).
@@ -88,7 +101,7 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
         history per pass in ``history``.
     """
     t_start = time.perf_counter()
-    sigma = obs.sigma_m
+    R_meas = obs.noise_covariance()
     timings = {}
     t0 = time.perf_counter()
     lin = _linearization(scenario, obs, settings, model)
@@ -125,11 +138,8 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     histories = []
     passes = 2 if modelling_error else 1
     for k in range(passes):
-        if modelling_error:
-            R = lin.noise_covariance(psi, sigma_m=sigma)
-            L = scipy.linalg.cholesky(R, lower=True)
-        else:
-            L = np.eye(y.size) * sigma
+        R = R_meas + lin.noise_covariance(psi, include_measurement=False) if modelling_error else R_meas
+        L = scipy.linalg.cholesky(R, lower=True)
         res = fit(psi, L)
         psi = res.x
         histories.append(res.history)
@@ -142,19 +152,27 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     rng = np.random.default_rng(settings.seed)
     ens = rng.multivariate_normal(psi, cov, size=settings.samples, method="cholesky")
     m = obs.count
-    states = lin.trajectory(psi)[lin.grid.measurement_index]
+    X, S = (a[lin.grid.measurement_index] for a in lin.node_sensitivities(psi)[:2])
+    states = X
     r_xyz = res.extra["residual_m"].reshape(3, m).T           # Eq. 3 order -> (m, 3)
     fit_stats, resid = fit_statistics(obs.times_s, r_xyz, states, chi2=res.extra["chi2"], free_parameters=fi.size,
-                                      metric="sigma^2 I + GP modelling error" if modelling_error else "sigma^2 I")
+                                      metric=f"{obs.metric} + GP modelling error" if modelling_error else obs.metric)
+    t0 = time.perf_counter()
+    total = R if modelling_error else R_meas + lin.noise_covariance(psi, include_measurement=False)
+    Jp = lin.evaluate(psi)[1][:, fi]
+    outliers = screen_fit(obs, r_xyz, _whiten_both(obs, total), obs.whiten(Jp.T).T, psi, spec, free,
+                          settings.outlier_sigma, f"{obs.metric} + GP modelling error")
+    timings["outliers_s"] = time.perf_counter() - t0
     prior = {**spec.to_dict(), "treatment": "uniform priors moment-matched to Gaussians", "ensemble_mean": None,
              "ensemble_sigma": None}
     return Posterior(
         scenario_name=scenario.name, parameters=names, ensemble=ens, summary=summary, method=method,
         seed=settings.seed, ensemble_size=None, measurement_count=m, wall_time_s=time.perf_counter() - t_start,
-        nis=None, prior=prior, timings_s=timings, fit=fit_stats, history=histories, residuals=resid,
+        nis=None, prior=prior, timings_s=timings, fit=fit_stats, outliers=outliers, history=histories,
+        residuals=resid, trajectory=fitted_trajectory(obs.times_s, states, S[:, :, :len(names)], cov),
         extra={"converged": bool(res.converged), "iterations": res.iterations,
                "gravity_degree": getattr(lin, "degree", settings.degree), "process_noise_in_R": bool(modelling_error),
-               "noise_sigma_m": sigma, "gaussian_samples": settings.samples, "measurement_source": obs.source,
+               "noise_sigma_m": obs.sigma_m, "gaussian_samples": settings.samples, "measurement_source": obs.source,
                "nis_unavailable": "no ensemble: NIS is a diagnostic of the ensemble prior predictive"},
     )
 

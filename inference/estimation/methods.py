@@ -13,8 +13,11 @@
   (:func:`inference.estimation.linearized.batch`).
 
 Every method returns a :class:`inference.estimation.posterior.Posterior`, written as
-``posterior.json`` with the same keys whatever the method.  This module only dispatches:
-the method modules never import it.
+``posterior.json`` with the same keys whatever the method, with the fit's outlier screen
+(:mod:`inference.estimation.outliers`).  With ``settings.outliers = "reject"`` the flagged
+fixes are removed and the method run again, until a fit flags none (at most
+:data:`MAX_REFITS` refits); the removed fixes are listed in ``outliers["rejected"]``.  This
+module only dispatches: the method modules never import it.
 """
 
 from __future__ import annotations
@@ -27,7 +30,10 @@ from inference.estimation.posterior import Posterior
 from inference.estimation.settings import EstimationSettings
 from oed.scenario import Scenario, load_scenario
 
-__all__ = ["METHODS", "estimate", "infer"]
+__all__ = ["MAX_REFITS", "METHODS", "estimate", "infer"]
+
+MAX_REFITS = 5
+"""Most refits after removing outliers (each removes every fix its predecessor flagged)."""
 
 _METHODS = {"ensemble": ensemble_kalman, "es-mda": es_mda, "linearized": linearized, "batch": batch}
 METHODS = tuple(_METHODS)
@@ -60,14 +66,28 @@ def estimate(scenario: Scenario | str, measurements, method: str = "ensemble",
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
     sc = load_scenario(scenario)
     resolved = (settings or EstimationSettings()).resolved(sc)
-    return _METHODS[method](sc, observations(sc, measurements), resolved, model)
+    obs = observations(sc, measurements)
+    post = _METHODS[method](sc, obs, resolved, model)
+    rejected, refits, original = [], 0, list(range(obs.count))
+    while resolved.outliers == "reject" and post.outliers and post.outliers["flagged"] and refits < MAX_REFITS:
+        bad = {f["index"] for f in post.outliers["flagged"]}
+        rejected += [{**f, "index": original[f["index"]]} for f in post.outliers["flagged"]]
+        keep = [i for i in range(obs.count) if i not in bad]
+        obs, original = obs.subset(keep), [original[i] for i in keep]
+        post = _METHODS[method](sc, obs, resolved, None)  # the model was built for the old times
+        refits += 1
+    if post.outliers is not None:  # indices into the measurements as given
+        for key in ("flagged", "worst"):
+            post.outliers[key] = [{**f, "index": original[f["index"]]} for f in post.outliers[key]]
+        post.outliers.update(action=resolved.outliers, rejected=rejected, refits=refits)
+    return post
 
 
 def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | None = None,
           method: str = "ensemble", progress: bool = True, *, degree: int | None = None,
           step_s: float | None = None, chunk_size: int | None = None, compiled: bool = True,
           gain: str = "svd", forward=None, residuals: bool = True, iterations: int = 4,
-          threads: int | None = None) -> Posterior:
+          threads: int | None = None, outliers: str | None = None, outlier_sigma: float | None = None) -> Posterior:
     """Infer the thrust (and the initial state and drag) of seed 000 Eq. 4 from GPS
     positions: :func:`estimate` with the settings as keywords.
 
@@ -86,6 +106,8 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
         residuals: compute the fit statistics of the posterior mean (ensemble methods).
         iterations: ES-MDA updates, >= 1.
         threads: threads of the ensemble propagation (default 2).
+        outliers, outlier_sigma: ``"flag"`` or ``"reject"`` glitched fixes above the threshold
+            (equivalent normal sigmas; defaults ``inference.outliers`` / ``outlier_sigma``).
 
     Returns:
         :class:`inference.estimation.posterior.Posterior`; ``posterior.write(out_dir)`` writes
@@ -102,5 +124,6 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
     """
     settings = EstimationSettings(ensemble_size=ensemble_size, seed=seed, iterations=iterations, degree=degree,
                                   step_s=step_s, chunk_size=chunk_size, threads=threads, compiled=compiled,
-                                  progress=progress, gain=gain, residuals=residuals)
+                                  progress=progress, gain=gain, residuals=residuals, outliers=outliers,
+                                  outlier_sigma=outlier_sigma)
     return estimate(scenario, measurements, method, settings, model=forward)

@@ -19,6 +19,10 @@ m/s, um/s^2):
 * ``fit``: chi-square per degree of freedom of the estimate's residuals with its 95 % band
   and the RMS residuals per RSW axis (:mod:`inference.estimation.fit`; ``null`` values when
   the residuals were not computed);
+* ``outliers``: the per-fix outlier screen of the fit (:mod:`inference.estimation.outliers`):
+  threshold, metric, the ``flagged`` fixes (file line, time, score in sigma, residual), the
+  ``worst`` fixes, the fixes ``rejected`` before the final fit and the number of ``refits``;
+  ``null`` when the residuals were not computed;
 * ``history``: one entry per iteration (ES-MDA updates, Gauss-Newton passes), ``null`` for
   the single ensemble Kalman update;
 * ``extra``: method details (gain, gravity degree, convergence, ...) and anything a caller adds.
@@ -46,7 +50,7 @@ POSTERIOR_JSON = "posterior.json"
 ENSEMBLE_CSV = "posterior_ensemble.csv"
 POSTERIOR_KEYS = ("scenario", "method", "seed", "ensemble_size", "measurement_count", "wall_time_s", "timings_s",
                   "parameters", "units", "mean", "sigma", "covariance", "correlation", "quantiles", "estimates",
-                  "nis", "prior", "fit", "history", "extra")
+                  "nis", "prior", "fit", "outliers", "history", "extra")
 """The keys of ``posterior.json``, the same for every method."""
 
 
@@ -68,8 +72,11 @@ class Posterior:
         prior: the prior's description (:meth:`inference.estimation.priors.PriorSpec.to_dict`).
         timings_s: wall time of the stages, s.
         fit: :func:`inference.estimation.fit.fit_statistics` of the estimate.
+        outliers: :func:`inference.estimation.outliers.outlier_summary` of the fit, or ``None``.
         history: per-iteration records, ``None`` for a method without iterations.
         residuals: arrays for plotting (``times_s``, ``residual_rsw_m`` (m, 3)), not in JSON.
+        trajectory: the fitted trajectory at the measurement times for the OEM output
+            (``times_s`` (m,), ``states`` (m, 6) GCRF m and m/s, ``covariance`` (m, 6, 6)), not in JSON.
         extra: anything else to record (method details, truth values).
     """
 
@@ -86,8 +93,10 @@ class Posterior:
     prior: dict = field(default_factory=dict)
     timings_s: dict = field(default_factory=dict)
     fit: dict = field(default_factory=dict)
+    outliers: dict | None = None
     history: list | None = None
     residuals: dict = field(default_factory=dict, repr=False)
+    trajectory: dict = field(default_factory=dict, repr=False)
     extra: dict = field(default_factory=dict)
 
     @property
@@ -138,6 +147,7 @@ class Posterior:
             "nis": None if self.nis is None else self.nis.to_dict(),
             "prior": self.prior,
             "fit": self.fit,
+            "outliers": self.outliers,
             "history": self.history,
             "extra": self.extra,
         }
@@ -199,5 +209,6 @@ def read_posterior(out_dir: str | Path) -> Posterior:
     return Posterior(scenario_name=d["scenario"], parameters=names, ensemble=E, summary=summary,
                      method=d["method"], seed=d["seed"], ensemble_size=d["ensemble_size"],
                      measurement_count=d["measurement_count"], wall_time_s=d["wall_time_s"], nis=nis,
-                     prior=d["prior"], timings_s=d["timings_s"], fit=d["fit"], history=d["history"],
+                     prior=d["prior"], timings_s=d["timings_s"], fit=d["fit"], outliers=d["outliers"],
+                     history=d["history"],
                      extra=d["extra"])

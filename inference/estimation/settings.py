@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from oed.scenario import Scenario
+from oed.scenario import OUTLIER_ACTIONS, Scenario
 
 __all__ = ["EstimationSettings", "GAINS"]
 
@@ -51,6 +51,10 @@ class EstimationSettings:
             the residual figure (ensemble methods; the Gauss-Newton fits always have them).
         samples: size of the Gaussian sample of a Gauss-Newton posterior, >= 1.
         max_iter: Gauss-Newton iterations per fit, >= 1.
+        outliers: ``"flag"`` the fixes above ``outlier_sigma`` or ``"reject"`` them and refit
+            (default ``inference.outliers``; :mod:`inference.estimation.outliers`).
+        outlier_sigma: the outlier threshold in equivalent normal sigmas, > 0 (default
+            ``inference.outlier_sigma``, 5).
     """
 
     ensemble_size: int | None = None
@@ -66,6 +70,8 @@ class EstimationSettings:
     residuals: bool = True
     samples: int = 2000
     max_iter: int = 30
+    outliers: str | None = None
+    outlier_sigma: float | None = None
 
     def resolved(self, scenario: Scenario) -> "EstimationSettings":
         """These settings with ``None`` replaced by the scenario's values, checked.
@@ -91,4 +97,11 @@ class EstimationSettings:
         _check_int(self.max_iter, "max_iter", 1)
         if self.gain not in GAINS:
             raise ValueError(f"gain: expected one of {', '.join(GAINS)}, got {self.gain!r}")
-        return dataclasses.replace(self, ensemble_size=n, seed=seed, chunk_size=chunk, step_s=step)
+        action = s.outliers if self.outliers is None else self.outliers
+        if action not in OUTLIER_ACTIONS:
+            raise ValueError(f"outliers: expected one of {', '.join(OUTLIER_ACTIONS)}, got {action!r}")
+        threshold = s.outlier_sigma if self.outlier_sigma is None else self.outlier_sigma
+        if not (isinstance(threshold, (int, float)) and threshold > 0):
+            raise ValueError(f"outlier sigma (--outlier-sigma): expected a positive number, got {threshold!r}")
+        return dataclasses.replace(self, ensemble_size=n, seed=seed, chunk_size=chunk, step_s=step, outliers=action,
+                                   outlier_sigma=float(threshold))

@@ -74,7 +74,27 @@ class MeasuredPositions:
         """Number of measurements m."""
         return int(self.times_s.size)
 
-    def measurement_vector(positions_m) -> np.ndarray:
+    def measurement_vector(self) -> np.ndarray:
+        """The stacked vector ``[x(t1..tm), y(t1..tm), z(t1..tm)]`` of Eq. 3 of seed 000.
+
+        Returns:
+            ``(3m,)`` positions, m (:func:`measurement_vector`).
+        """
+        return measurement_vector(self.positions_m)
+
+    def fix_labels(self) -> tuple[str, ...]:
+        """:attr:`labels`, or ``"fix 1" .. "fix m"`` when the fixes came from memory."""
+        return self.labels if self.labels is not None else tuple(f"fix {i + 1}" for i in range(self.count))
+
+    def subset(self, keep) -> "MeasuredPositions":
+        """The fixes at the indices ``keep`` (e.g. after the outliers were removed)."""
+        k = np.asarray(keep, dtype=int)
+        cov = None if self.covariance_m2 is None else self.covariance_m2[k]
+        return MeasuredPositions(self.times_s[k], self.positions_m[k], self.source, self.epoch, cov,
+                                 tuple(self.fix_labels()[i] for i in k), self.frame, self.time_system)
+
+
+def measurement_vector(positions_m) -> np.ndarray:
     """Stack positions into the measurement vector of seed 000 Eq. 3.
 
     Args:

@@ -16,6 +16,7 @@ from oed.scenario.load import BUILTIN_SCENARIOS, builtin_toml, load_scenario
 from oed.scenario.model import (
     CRITERIA,
     DESIGN_MODELS,
+    OUTLIER_ACTIONS,
     OPTIMIZE,
     Design,
     InferenceSettings,
@@ -34,6 +35,7 @@ __all__ = [
     "ScenarioError",
     "CRITERIA",
     "DESIGN_MODELS",
+    "OUTLIER_ACTIONS",
     "OPTIMIZE",
     "Orbit",
     "Spacecraft",

@@ -181,6 +181,7 @@ class Prior:
 CRITERIA = ("A", "D", "variance")
 OPTIMIZE = ("measurements", "segments", "both")
 DESIGN_MODELS = ("cw", "full")
+OUTLIER_ACTIONS = ("flag", "reject")
 
 
 @dataclass(frozen=True)
@@ -243,6 +244,10 @@ class InferenceSettings:
     thrust_prior: str = "uniform"
     # members propagated per batch by the ensemble inference (bounds memory)
     chunk_size: int = 250
+    # glitched fixes (inference.estimation.outliers): flag those above outlier_sigma (equivalent
+    # normal sigmas, in the metric of noise plus modelling error), or "reject": remove them and refit
+    outliers: str = "flag"
+    outlier_sigma: float = 5.0
 
     def gp_bands_hz(self, orbit: "Orbit") -> tuple:
         """``gp_bands`` as ``(frequency_hz, length_s, scales)`` tuples (cycles per

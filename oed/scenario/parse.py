@@ -23,6 +23,7 @@ from oed.parameters import design_parameters
 from oed.scenario.model import (
     CRITERIA,
     DESIGN_MODELS,
+    OUTLIER_ACTIONS,
     OPTIMIZE,
     Design,
     InferenceSettings,
@@ -349,6 +350,9 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if len(inference.gp_kernel) != 3 or any(k not in ("eq", "deq") for k in inference.gp_kernel):
         raise ScenarioError(f"inference.gp_kernel: expected three of 'eq', 'deq' (radial, along-track, "
                             f"cross-track), got {list(inference.gp_kernel)}")
+    if inference.outliers not in OUTLIER_ACTIONS:
+        raise ScenarioError(f"inference.outliers: expected one of {', '.join(OUTLIER_ACTIONS)}, "
+                            f"got {inference.outliers!r}")
     truth = _parse_simple(get_table(data, "truth", required=False), TruthSettings, "truth")
     for body in truth.third_body:
         if body not in ("sun", "moon"):
