@@ -32,7 +32,8 @@ import scipy.special
 
 from oed.parameters import parameter_group
 
-__all__ = ["chi2_3_sigma", "fix_sigmas", "screen", "scoring_prior", "screen_fit", "outlier_summary", "worst_fixes"]
+__all__ = ["chi2_3_sigma", "fix_sigmas", "screen", "scoring_prior", "screen_fit", "outlier_summary", "worst_fixes",
+           "band_warnings"]
 
 DATA_CENTRED_GROUPS = ("position", "velocity")
 """Parameter groups whose seed 000 prior is centred on the data (the first two fixes): flat
@@ -176,3 +177,26 @@ def worst_fixes(outliers: dict | None, count: int = 3) -> str:
     if not outliers:
         return ""
     return ", ".join(f"{f['line']} ({f['sigma']:.3g} sigma)" for f in outliers["worst"][:count])
+
+
+def band_warnings(fit: dict, nis, outliers: dict | None) -> list[str]:
+    """One warning line per consistency figure outside its 95 % band, naming the worst fixes.
+
+    Args:
+        fit: ``posterior.json["fit"]`` (``chi2_per_dof`` and ``chi2_per_dof_bounds_95``).
+        nis: the posterior's :class:`inference.estimation.enkf.NISResult` or ``None``.
+        outliers: ``posterior.json["outliers"]`` or ``None``.
+
+    Returns:
+        Lines such as ``"chi^2/dof = 287 lies outside its 95 % band [0.84, 1.17]; worst fixes:
+        line 37 (312 sigma), ..."`` (empty when both figures are inside).
+    """
+    worst = worst_fixes(outliers)
+    tail = f"; worst fixes: {worst}" if worst else ""
+    lines = []
+    c, band = fit.get("chi2_per_dof"), fit.get("chi2_per_dof_bounds_95")
+    if c is not None and band is not None and not band[0] <= c <= band[1]:
+        lines.append(f"chi^2/dof = {c:.4g} lies outside its 95 % band [{band[0]:.3g}, {band[1]:.3g}]{tail}")
+    if nis is not None and not nis.consistent:
+        lines.append(f"NIS = {nis.value:.4g} lies outside its 95 % band [{nis.lower:.4g}, {nis.upper:.4g}]{tail}")
+    return lines

@@ -89,13 +89,14 @@ class Diagnosis:
         scenario: the scenario (epoch, segments, priors, GP kernels, sigma).
         times_s: (m,) measurement times, s since the epoch (at least 10, increasing).
         positions_m: (m, 3) measured GCRF positions, m.
+        covariance_m2: optional (m, 3, 3) per-fix GCRF noise covariances, m^2 (NaN: ``sigma_m``).
         settings: :class:`DiagnosisSettings`.
         degree, step_s: model gravity degree and integration step (defaults: scenario / forward model).
         true_thrust_um_s2: optional true thrust per segment, um/s^2 (for bias/sigma in the report).
     """
 
     def __init__(self, scenario, times_s, positions_m, settings: DiagnosisSettings | None = None, *,
-                 degree=None, step_s=None, true_thrust_um_s2=None, verbose: bool = False):
+                 covariance_m2=None, degree=None, step_s=None, true_thrust_um_s2=None, verbose: bool = False):
         self.scenario = scenario
         self.settings = settings or DiagnosisSettings()
         if self.settings.candidates is None:
@@ -118,7 +119,7 @@ class Diagnosis:
                                  f"got {self.true_thrust.size}")
         self.times_s, self.positions_m = t, P
         self.m = t.size
-        self.problem = WhitenedProblem(scenario, t, P, degree=degree, step_s=step_s,
+        self.problem = WhitenedProblem(scenario, t, P, covariance_m2=covariance_m2, degree=degree, step_s=step_s,
                                        max_iter=self.settings.max_iter, verbose=verbose)
         self.fits: list[Fit] = []
 
@@ -223,7 +224,8 @@ def _public(c: dict) -> dict:
 
 
 def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: DiagnosisSettings | None = None,
-             degree=None, step_s=None, true_thrust_um_s2=None, figures: bool = True, verbose: bool = False):
+             covariance_m2=None, degree=None, step_s=None, true_thrust_um_s2=None, figures: bool = True,
+             verbose: bool = False):
     """Run the whole workflow; write ``diagnosis.json``, ``report.md`` and figures to
     ``out_dir`` when given.
 
@@ -232,6 +234,8 @@ def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: Diagnosi
         times_s: (m,) measurement times, s since the epoch.
         positions_m: (m, 3) measured GCRF positions, m.
         out_dir: directory for the outputs, or ``None`` to write nothing.
+        covariance_m2: optional (m, 3, 3) per-fix GCRF noise covariances, m^2 (NaN or ``None``:
+            the scenario's ``measurements.sigma_m``; :attr:`oed.measurements.MeasuredPositions.covariance_m2`).
         settings: :class:`DiagnosisSettings` (significance ``alpha``, ``max_steps``, ...).
         degree, step_s: model gravity degree and integration step, s (defaults: the scenario's).
         true_thrust_um_s2: optional true thrust per segment, um/s^2 (bias/sigma in the report).
@@ -252,7 +256,7 @@ def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: Diagnosi
         >>> result["named_effects"], [round(g, 3) for g in result["gap"]]               # doctest: +SKIP
         (['third_body_moon'], [0.876, 0.823])
     """
-    d = Diagnosis(scenario, times_s, positions_m, settings, degree=degree, step_s=step_s,
+    d = Diagnosis(scenario, times_s, positions_m, settings, covariance_m2=covariance_m2, degree=degree, step_s=step_s,
                   true_thrust_um_s2=true_thrust_um_s2, verbose=verbose)
     result = d.run()
     if out_dir is not None:

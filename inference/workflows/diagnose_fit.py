@@ -3,7 +3,8 @@ psi (seed 000 Eq. 4) and the parameters of chosen candidate effects to one set o
 measured positions.
 
 **Metric.**  Residuals ``y - f(psi, theta)`` (seed 000 Eq. 5, Eq. 3 order) are whitened with
-the Cholesky factor of ``R = sigma^2 I + J_n Sigma_n J_n^T`` (measurement noise plus the
+the Cholesky factor of ``R = R_meas + J_n Sigma_n J_n^T`` (measurement noise, ``sigma^2 I`` or
+the data's per-fix covariances (:func:`oed.measurements.measurement_covariance`), plus the
 modelling error implied by the Gaussian-process noise of Eqs. 9-10,
 :meth:`inference.dynamics.linearization.Linearization.noise_covariance`), taken in time-major
 order so that the whitened series are sequential innovations.  R is evaluated at the base
@@ -28,7 +29,7 @@ from inference.dynamics.linearization import Linearization
 from inference.estimation.gauss_newton import damped_gauss_newton
 from inference.estimation.priors import prior_spec
 from oed.frames import inertial_to_rsw
-from oed.measurements import measurement_vector
+from oed.measurements import measurement_covariance, measurement_vector
 
 __all__ = ["Fit", "WhitenedProblem"]
 
@@ -78,13 +79,15 @@ class WhitenedProblem:
         scenario: the scenario (epoch, segments, priors, GP kernels, sigma).
         times_s: (m,) measurement times, s (validated by the caller).
         positions_m: (m, 3) measured GCRF positions, m (validated by the caller).
+        covariance_m2: optional (m, 3, 3) per-fix GCRF noise covariances, m^2 (NaN: the
+            scenario's ``sigma_m``).
         degree, step_s: model gravity degree and integration step (defaults: scenario /
             forward model).
         max_iter: Gauss-Newton iteration limit of every fit.
     """
 
-    def __init__(self, scenario, times_s, positions_m, *, degree=None, step_s=None, max_iter: int = 30,
-                 verbose: bool = False):
+    def __init__(self, scenario, times_s, positions_m, *, covariance_m2=None, degree=None, step_s=None,
+                 max_iter: int = 30, verbose: bool = False):
         self.scenario = scenario
         self.times_s, self.positions_m = times_s, positions_m
         self.m = times_s.size
@@ -92,6 +95,8 @@ class WhitenedProblem:
         self.lin = Linearization(scenario, times_s, effects=EFFECT_NAMES, degree=degree, step_s=step_s,
                                  verbose=verbose)
         self.y = measurement_vector(positions_m)
+        cov = np.full((self.m, 3, 3), np.nan) if covariance_m2 is None else np.asarray(covariance_m2, float)
+        self.R_meas = measurement_covariance(cov, scenario.measurements.sigma_m)
         spec = prior_spec(scenario, times_s, positions_m, names=self.lin.parameter_names)
         self.prior_mean = spec.center.copy()
         self.prior_sigma = spec.sigma.copy()
@@ -201,10 +206,10 @@ class WhitenedProblem:
     def base_fit(self) -> Fit:
         """Fit psi with R from the start point, recompute R at the fit and refit."""
         psi = self.psi_start.copy()
-        self.R = self.lin.noise_covariance(psi)
+        self.R = self.R_meas + self.lin.noise_covariance(psi, include_measurement=False)
         self._chol.clear()
         f = self.fit((), psi)
-        self.R = self.lin.noise_covariance(f.psi)
+        self.R = self.R_meas + self.lin.noise_covariance(f.psi, include_measurement=False)
         self._chol.clear()
         return self.fit((), f.psi)
 

@@ -82,19 +82,26 @@ def run_demo(args) -> int:
     return 0
 
 
-def run_diagnose(args) -> int:
-    """``thrust-oed diagnose SCENARIO MEASUREMENTS --out DIR``."""
+def _read(args, scenario):
+    """The measurement file of ``infer`` / ``diagnose`` with ``--frame``, ``--time-system``, ``--satellite``."""
     from oed.measurements import read_measurements
 
+    return read_measurements(args.measurements, scenario, frame=args.frame, time_system=args.time_system,
+                             satellite=args.satellite)
+
+
+def run_diagnose(args) -> int:
+    """``thrust-oed diagnose SCENARIO MEASUREMENTS --out DIR``."""
     existing_file(args.measurements, "MEASUREMENTS")
     positive(args.step, "--step")
     settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps)  # checks alpha, max_steps
     scenario = load_scenario(args.scenario)
-    meas = read_measurements(args.measurements, scenario)
+    meas = _read(args, scenario)
     out = output_dir(args.out)
     true = scenario.maneuver.true_acceleration_um_s2 if getattr(args, "truth_thrust", False) else None
-    result, _ = diagnose(scenario, meas.times_s, meas.positions_m, out, settings=settings, degree=args.degree,
-                         step_s=args.step, true_thrust_um_s2=true, verbose=True)
+    result, _ = diagnose(scenario, meas.times_s, meas.positions_m, out, settings=settings,
+                         covariance_m2=meas.covariance_m2, degree=args.degree, step_s=args.step,
+                         true_thrust_um_s2=true, verbose=True)
     named = ", ".join(result["named_effects"]) or "none"
     print(f"named effects: {named}; unexplained: {', '.join(result['unexplained']) or 'none'}; "
           f"gap chi2/dof: {' -> '.join(f'{g:.3f}' for g in result['gap'])} "
@@ -106,8 +113,8 @@ def run_infer(args) -> int:
     """Handler of ``thrust-oed infer``: writes posterior.json, posterior_ensemble.csv and
     the figures into ``--out``."""
 
+    from inference.estimation.outliers import band_warnings
     from inference.workflows.plots import write_figures
-    from oed.measurements import read_measurements
 
     scenario = load_scenario(args.scenario)
     if args.ensemble is not None and args.ensemble < 2:
@@ -116,12 +123,16 @@ def run_infer(args) -> int:
         raise ValueError(f"--iterations: expected at least 1, got {args.iterations}")
     if args.seed is not None and args.seed < 0:
         raise ValueError(f"--seed: expected a non-negative integer, got {args.seed}")
+    if args.outlier_sigma is not None:
+        positive(args.outlier_sigma, "--outlier-sigma")
     out = output_dir(args.out)
-    meas = read_measurements(args.measurements, scenario)
+    meas = _read(args, scenario)
     post = infer(scenario, meas, ensemble_size=args.ensemble, seed=args.seed, method=args.method,
                  progress=not args.no_progress, degree=args.degree, step_s=args.step,
-                 chunk_size=args.chunk, iterations=args.iterations)
+                 chunk_size=args.chunk, iterations=args.iterations,
+                 outliers="reject" if args.reject_outliers else None, outlier_sigma=args.outlier_sigma)
     files = post.write(out)
+    files.update(_write_trajectory(post, scenario, out))
     truth = _truth_values(args, scenario)
     files.update(write_figures(post, out, truth=truth, sigma_m=scenario.measurements.sigma_m,
                                segments_s=scenario.maneuver.segments_s))
@@ -137,9 +148,39 @@ def run_infer(args) -> int:
         nd = post.nis
         print(f"  NIS = {nd.value:.1f} (d = {nd.dof}, {100 * nd.confidence:g}% interval "
               f"[{nd.lower:.1f}, {nd.upper:.1f}]{'' if nd.consistent else ', INCONSISTENT'})")
+    _print_outliers(post.outliers)
+    for line in band_warnings(post.fit, post.nis, post.outliers):
+        print(f"warning: {line}")
     for p in files.values():
         print(f"  wrote {p}")
     return 0
+
+
+def _print_outliers(o) -> None:
+    """The fixes flagged by the outlier screen and those removed before the final fit."""
+    if not o:
+        return
+    fmt = lambda fs: ", ".join(f"{f['line']} ({f['sigma']:.3g} sigma)" for f in fs)  # noqa: E731
+    if o["rejected"]:
+        print(f"  rejected {len(o['rejected'])} fix(es) above {o['threshold_sigma']:g} sigma and refitted "
+              f"({o['refits']} refit(s)): {fmt(o['rejected'])}")
+    if o["flagged"]:
+        hint = "" if o["action"] == "reject" else "; --reject-outliers removes them and refits"
+        print(f"warning: {len(o['flagged'])} fix(es) above {o['threshold_sigma']:g} sigma ({o['metric']}): "
+              f"{fmt(o['flagged'])}{hint}")
+
+
+def _write_trajectory(post, scenario, out) -> dict:
+    """``fitted_trajectory.oem``: the fitted states at the measurement times with covariance."""
+    from oed.measurements import write_trajectory_oem
+
+    tr = post.trajectory
+    if not tr:
+        return {}
+    path = write_trajectory_oem(out / "fitted_trajectory.oem", tr["times_s"], tr["states"], tr["covariance"],
+                                scenario.orbit.epoch, object_name=scenario.name,
+                                comment=f"thrust-oed {post.method} fit; covariance S P S^T of the parameter posterior")
+    return {"trajectory_oem": path}
 
 
 def _truth_values(args, scenario) -> dict | None:

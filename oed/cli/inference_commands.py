@@ -74,6 +74,16 @@ def add_calibrate(sub) -> None:
     p.set_defaults(handler=_handler("run_calibrate"))
 
 
+def _measurement_options(p) -> None:
+    """Frame, time system and SP3 satellite of the measurement file (when it does not say)."""
+    p.add_argument("--frame", default=None, help="frame of the positions when the file does not declare it: GCRF, "
+                   "EME2000, TEME or ITRF (ECEF); a file declaring another one is an error")
+    p.add_argument("--time-system", default=None, help="time system of an 'epoch' column when the file does not "
+                   "declare it: UTC, GPS, TAI or TT")
+    p.add_argument("--satellite", default=None, metavar="ID", help="SP3 files: the satellite id (e.g. L51); "
+                   "needed when the file holds several")
+
+
 def add_infer(sub) -> None:
     p = sub.add_parser(
         "infer",
@@ -81,10 +91,17 @@ def add_infer(sub) -> None:
         description="Seed 000 Algorithm 1: sample the Section 6 prior, propagate every member with the "
         "low-fidelity dynamics (truncated gravity, constant drag, thrust, Gaussian-process modelling error), "
         "update with the ensemble Kalman gain. Writes posterior.json, posterior_ensemble.csv, "
-        "posterior_marginals.png, thrust_drag_scatter.png and fit_residuals.png.",
+        "fitted_trajectory.oem (the fitted states with their covariance), posterior_marginals.png, "
+        "thrust_drag_scatter.png and fit_residuals.png.",
     )
     p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
-    p.add_argument("measurements", metavar="MEASUREMENTS", help="measurements.csv (time_s,x_m,y_m,z_m) or CCSDS OEM")
+    p.add_argument("measurements", metavar="MEASUREMENTS", help="measurement CSV (time_s or epoch, x_m, y_m, z_m, "
+                   "optional sigma_x_m, sigma_y_m, sigma_z_m), CCSDS OEM or SP3-c/d")
+    _measurement_options(p)
+    p.add_argument("--outlier-sigma", type=float, default=None, metavar="S", help="flag fixes whose residual "
+                   "exceeds S sigma in the metric of noise plus modelling error (default: inference.outlier_sigma, 5)")
+    p.add_argument("--reject-outliers", action="store_true", help="remove the flagged fixes and refit (default: "
+                   "inference.outliers, 'flag')")
     p.add_argument("--ensemble", type=int, default=None, metavar="N",
                    help="ensemble size (default: the scenario's inference.ensemble_size, 2500)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's inference.seed)")
@@ -159,7 +176,8 @@ def add_diagnose(sub) -> None:
         "diagnosis.json, report.md, residuals.png, periodogram.png and gap.png.",
     )
     p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
-    p.add_argument("measurements", metavar="MEASUREMENTS", help="measurement file (CSV time_s,x_m,y_m,z_m or CCSDS OEM)")
+    p.add_argument("measurements", metavar="MEASUREMENTS", help="measurement file (CSV, CCSDS OEM or SP3)")
+    _measurement_options(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--alpha", type=float, default=0.01, help="family-wise significance level (default 0.01)")
     p.add_argument("--max-steps", type=int, default=4, help="most effects added (default 4)")
