@@ -165,4 +165,5 @@ def to_gcrf(frame: str, epochs, positions_m, covariance_m2=None) -> tuple[np.nda
     if covariance_m2 is None:
         return out, None
     C = np.asarray(covariance_m2, dtype=float)
-    return out, np.einsum("nij,njk,nlk->nil", M, C, M)
+    C = np.einsum("nij,njk,nlk->nil", M, C, M)
+    return out, 0.5 * (C + np.swapaxes(C, 1, 2))

@@ -152,7 +152,7 @@ def check_covariances(covariance_m2, where, source: str, error: type = ValueErro
             continue
         if not np.all(np.isfinite(c)):
             raise error(f"{source}: {where[i]}: covariance with NaN or infinite entries")
-        if not np.allclose(c, c.T, rtol=1e-9, atol=0.0):
+        if not np.allclose(c, c.T, rtol=0.0, atol=1e-9 * np.max(np.abs(c))):
             raise error(f"{source}: {where[i]}: covariance is not symmetric")
         try:
             np.linalg.cholesky(c)

@@ -1,0 +1,104 @@
+"""Glitch screen on seed 000's example with the calibrated kernel (issue 13): ten 1 km glitches
+at random rows of each of ``--arcs`` arcs; is every glitch flagged, and is no clean fix
+rejected?
+
+One brahe truth of ``seed000-calibrated`` (97 fixes over 16 h); per arc a fresh GPS noise draw
+(``measurements.sigma_m`` per axis) and ten distinct random rows moved by 1 km in a random
+direction.  Each arc is fitted with ``--method`` (default ``linearized``) and
+``outliers = "reject"`` (the flagged fixes removed and the fit repeated until none is
+flagged); the arc counts as clean when the union of the rejected fixes is exactly the ten
+glitched rows.  Results go to ``OUT/arcs.jsonl`` (one line per arc, resumable) and
+``OUT/summary.json``.
+
+    python studies/glitch_screen.py --arcs 100 --out out/glitch_screen
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from inference.estimation.methods import estimate
+from inference.estimation.settings import EstimationSettings
+from inference.truth.simulate import simulate_truth
+from oed.measurements import MeasuredPositions
+from oed.scenario import load_scenario
+
+GLITCH_M = 1000.0
+GLITCHES = 10
+
+
+def arc_measurements(truth, sigma_m: float, seed: int, glitches: int = GLITCHES, size_m: float = GLITCH_M):
+    """``(MeasuredPositions, glitched rows)``: the truth's noise-free positions plus Gaussian
+    noise of ``sigma_m`` per axis and ``glitches`` distinct rows moved by ``size_m`` in a random
+    direction (seeded by ``seed``)."""
+    rng = np.random.default_rng(seed)
+    pos = truth.states[:, :3] + rng.normal(0.0, sigma_m, size=truth.states[:, :3].shape)
+    rows = np.sort(rng.choice(pos.shape[0], size=glitches, replace=False))
+    u = rng.standard_normal((glitches, 3))
+    pos[rows] += size_m * u / np.linalg.norm(u, axis=1, keepdims=True)
+    return MeasuredPositions(truth.times_s, pos, f"arc {seed}"), rows
+
+
+def run_arc(scenario, truth, seed: int, method: str) -> dict:
+    """Fit one arc with rejection on and compare the rejected rows with the glitched ones."""
+    meas, rows = arc_measurements(truth, scenario.measurements.sigma_m, seed)
+    t0 = time.perf_counter()
+    post = estimate(scenario, meas, method, EstimationSettings(progress=False, outliers="reject"))
+    rejected = sorted(f["index"] for f in post.outliers["rejected"])
+    glitched = [int(r) for r in rows]
+    return {"seed": seed, "glitched": glitched, "rejected": rejected, "refits": post.outliers["refits"],
+            "missed": sorted(set(glitched) - set(rejected)), "clean_rejected": sorted(set(rejected) - set(glitched)),
+            "min_glitch_sigma": min((f["sigma"] for f in post.outliers["rejected"] if f["index"] in glitched),
+                                    default=None),
+            "final_worst_sigma": post.outliers["worst"][0]["sigma"], "a1": post.estimate("a1"),
+            "chi2_per_dof": post.fit["chi2_per_dof"], "wall_s": time.perf_counter() - t0}
+
+
+def summarize(records: list[dict]) -> dict:
+    n = len(records)
+    return {"arcs": n, "glitches_per_arc": GLITCHES, "glitch_m": GLITCH_M,
+            "arcs_all_glitches_flagged": sum(not r["missed"] for r in records),
+            "arcs_no_clean_fix_rejected": sum(not r["clean_rejected"] for r in records),
+            "fraction_no_clean_fix_rejected": sum(not r["clean_rejected"] for r in records) / max(n, 1),
+            "smallest_glitch_sigma": min((r["min_glitch_sigma"] for r in records if r["min_glitch_sigma"]),
+                                         default=None),
+            "largest_final_sigma": max((r["final_worst_sigma"] for r in records), default=None),
+            "mean_wall_s": float(np.mean([r["wall_s"] for r in records])) if records else None}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--arcs", type=int, default=100)
+    ap.add_argument("--method", default="linearized")
+    ap.add_argument("--scenario", default="seed000-calibrated")
+    ap.add_argument("--out", default="out/glitch_screen")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    sc = load_scenario(args.scenario)
+    truth = simulate_truth(sc, seed=0)
+    log = out / "arcs.jsonl"
+    done = {json.loads(ln)["seed"]: json.loads(ln) for ln in log.read_text().splitlines()} if log.exists() else {}
+    with log.open("a") as fh:
+        for seed in range(args.arcs):
+            if seed in done:
+                continue
+            rec = run_arc(sc, truth, seed, args.method)
+            done[seed] = rec
+            fh.write(json.dumps(rec) + "\n")
+            fh.flush()
+            print(f"arc {seed}: missed {rec['missed']}, clean rejected {rec['clean_rejected']}, "
+                  f"{rec['refits']} refit(s), {rec['wall_s']:.1f} s", flush=True)
+    summary = summarize([done[s] for s in range(args.arcs)])
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
