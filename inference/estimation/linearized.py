@@ -72,7 +72,7 @@ def _linearization(scenario: Scenario, obs: Observations, settings: EstimationSe
     if not isinstance(model, Linearization):
         raise ValueError(f"model: the linearized and batch fits need an inference.dynamics.linearization."
                          f"Linearization, got {type(model).__name__}")
-    if not np.allclose(model.times_s, obs.times_s):
+    if model.measurement_times_s.shape != obs.times_s.shape or not np.allclose(model.measurement_times_s, obs.times_s):
         raise ValueError("model: the linearization was built for other measurement times")
     return model
 
