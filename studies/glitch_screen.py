@@ -44,11 +44,12 @@ def arc_measurements(truth, sigma_m: float, seed: int, glitches: int = GLITCHES,
     return MeasuredPositions(truth.times_s, pos, f"arc {seed}"), rows
 
 
-def run_arc(scenario, truth, seed: int, method: str) -> dict:
-    """Fit one arc with rejection on and compare the rejected rows with the glitched ones."""
+def run_arc(scenario, truth, seed: int, method: str, model=None) -> dict:
+    """Fit one arc with rejection on and compare the rejected rows with the glitched ones
+    (``model``: a ready model for the truth's times, reused by the first fit)."""
     meas, rows = arc_measurements(truth, scenario.measurements.sigma_m, seed)
     t0 = time.perf_counter()
-    post = estimate(scenario, meas, method, EstimationSettings(progress=False, outliers="reject"))
+    post = estimate(scenario, meas, method, EstimationSettings(progress=False, outliers="reject"), model=model)
     rejected = sorted(f["index"] for f in post.outliers["rejected"])
     glitched = [int(r) for r in rows]
     return {"seed": seed, "glitched": glitched, "rejected": rejected, "refits": post.outliers["refits"],
@@ -82,13 +83,18 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     sc = load_scenario(args.scenario)
     truth = simulate_truth(sc, seed=0)
+    model = None
+    if args.method in ("linearized", "batch"):
+        from inference.dynamics.linearization import Linearization
+
+        model = Linearization(sc, truth.times_s, effects=())
     log = out / "arcs.jsonl"
     done = {json.loads(ln)["seed"]: json.loads(ln) for ln in log.read_text().splitlines()} if log.exists() else {}
     with log.open("a") as fh:
         for seed in range(args.arcs):
             if seed in done:
                 continue
-            rec = run_arc(sc, truth, seed, args.method)
+            rec = run_arc(sc, truth, seed, args.method, model)
             done[seed] = rec
             fh.write(json.dumps(rec) + "\n")
             fh.flush()

@@ -287,3 +287,27 @@ def test_ensemble_flags_the_glitch(glitched, arc37):
                     EstimationSettings(progress=False, ensemble_size=600, seed=1))
     assert [f["line"] for f in post.outliers["flagged"]] == ["line 19"]
     assert post.outliers["worst"][1]["sigma"] < 5.0
+
+
+@pytest.mark.slow
+def test_issue_13_glitch_on_the_calibrated_example(builtin):
+    """Issue 13 as reported: seed000-calibrated, fix 41 of 97 1 km off in x, --method
+    linearized: flagged by line, the warning's figures, and rejection returns the clean fit."""
+    from inference.dynamics.linearization import Linearization
+    from inference.estimation.outliers import band_warnings
+
+    sc = builtin("seed000-calibrated")
+    truth = simulate_truth(sc)
+    lin = Linearization(sc, truth.times_s, effects=())
+    labels = tuple(f"line {i + 2}" for i in range(truth.times_s.size))
+    pos = truth.measured_positions_m.copy()
+    pos[39, 0] += 1000.0
+    fit = lambda p, **kw: estimate(sc, MeasuredPositions(truth.times_s, p, labels=labels), "linearized",  # noqa: E731
+                                   EstimationSettings(progress=False, **kw), model=lin)
+    clean, flag, rej = fit(truth.measured_positions_m), fit(pos), fit(pos, outliers="reject")
+    assert [f["line"] for f in flag.outliers["flagged"]] == ["line 41"]
+    (warning,) = band_warnings(flag.fit, flag.nis, flag.outliers)
+    assert warning.startswith("chi^2/dof = ") and "worst fixes: line 41" in warning
+    m0, s0 = clean.estimate("a1")
+    assert abs(flag.estimate("a1")[0] - m0) > 3 * s0
+    assert abs(rej.estimate("a1")[0] - m0) < 0.2 * s0 and clean.outliers["flagged"] == []
