@@ -121,7 +121,8 @@ def plot_residuals(times_s, residual_rsw_m, path: str | Path, sigma_m: float | N
 def write_figures(posterior, out_dir: str | Path, *, truth: dict | None = None, sigma_m: float | None = None,
                   segments_s=None) -> dict[str, Path]:
     """All posterior figures into ``out_dir``: ``posterior_marginals.png``,
-    ``thrust_drag_scatter.png`` and (when residuals were computed) ``fit_residuals.png``."""
+    ``thrust_drag_scatter.png`` and (when residuals were computed) ``fit_residuals.png``, whose
+    title names the fixes the outlier screen rejected or flagged (file lines)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {
@@ -130,6 +131,10 @@ def write_figures(posterior, out_dir: str | Path, *, truth: dict | None = None, 
     }
     r = posterior.residuals
     if r and "residual_rsw_m" in r:
+        o = posterior.outliers or {}
+        tags = [f"{what} {', '.join(f['line'] for f in o[key])}" for key, what in
+                (("rejected", "rejected"), ("flagged", "flagged")) if o.get(key)]
+        title = f"Fit residuals, {posterior.scenario_name}" + (f" ({'; '.join(tags)})" if tags else "")
         paths["residuals"] = plot_residuals(r["times_s"], r["residual_rsw_m"], out / "fit_residuals.png",
-                                            sigma_m, segments_s, f"Fit residuals, {posterior.scenario_name}")
+                                            sigma_m, segments_s, title)
     return paths
