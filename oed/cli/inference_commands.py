@@ -77,9 +77,9 @@ def add_calibrate(sub) -> None:
 def _measurement_options(p) -> None:
     """Frame, time system and SP3 satellite of the measurement file (when it does not say)."""
     p.add_argument("--frame", default=None, help="frame of the positions when the file does not declare it: GCRF, "
-                   "EME2000, TEME or ITRF (ECEF); a file declaring another one is an error")
+                   "EME2000, TEME, TOD, MOD or ITRF (ECEF); a file declaring another one is an error")
     p.add_argument("--time-system", default=None, help="time system of an 'epoch' column when the file does not "
-                   "declare it: UTC, GPS, TAI or TT")
+                   "declare it: UTC, GPS, TAI, TT (or UT1, TDB, TCG, TCB, GST, BDT)")
     p.add_argument("--satellite", default=None, metavar="ID", help="SP3 files: the satellite id (e.g. L51); "
                    "needed when the file holds several")
 

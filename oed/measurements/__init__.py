@@ -4,7 +4,7 @@ Three formats are read by :func:`read_measurements` (the format is detected from
 
 * CSV (:mod:`oed.measurements.csv_files`): the native ``time_s,x_m,y_m,z_m`` (seconds since the
   scenario epoch, GCRF), or a receiver's file with an ISO 8601 ``epoch`` column, positions in
-  ITRF / GCRF / EME2000 / TEME, a declared time system (UTC, GPS, TAI, TT) and optional
+  ITRF / GCRF / EME2000 / TEME / TOD / MOD, a declared time system (UTC, GPS, TAI, TT, ...) and optional
   per-fix sigmas ``sigma_x_m, sigma_y_m, sigma_z_m``;
 * a CCSDS Orbit Ephemeris Message (KVN, XML or JSON, parsed by ``brahe.ccsds.OEM``,
   :mod:`oed.measurements.oem`) in any of those frames and time systems, its states taken as

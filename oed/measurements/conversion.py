@@ -1,16 +1,17 @@
 """Frames and time scales of measurement files, converted once at load time into the model's
 frame and time axis (GCRF, seconds since the scenario epoch) with brahe's transformations.
 
-**Frames** (:data:`FRAMES`): ``GCRF`` (also ``ICRF``), ``EME2000`` (also ``J2000``), ``TEME``
-and the Earth-fixed ``ITRF`` (also ``ECEF``, ``WGS84``, any ``ITRFyyyy`` / ``ITRF-yy``
+**Frames** (:data:`FRAMES`): ``GCRF`` (also ``ICRF``), ``EME2000`` (also ``J2000``), ``TEME``,
+the of-date ``TOD`` and ``MOD`` and the Earth-fixed ``ITRF`` (also ``ECEF``, ``WGS84``, any ``ITRFyyyy`` / ``ITRF-yy``
 realisation and the IGS ones ``IGSyy`` / ``IGbyy``, which agree with each other and with
 WGS-84 at the centimetre level, far below GPS noise).  A position and its covariance go to the
 GCRF as ``r' = M r``, ``C' = M C M^T`` with ``M`` brahe's rotation at the fix's epoch
-(``rotation_itrf_to_gcrf``, ``rotation_teme_to_gcrf``, ``rotation_eme2000_to_gcrf``) and the
+(``rotation_itrf_to_gcrf``, ``rotation_teme_to_gcrf``, ``rotation_eme2000_to_gcrf``,
+``rotation_tod_to_gcrf``, ``rotation_mod_to_gcrf``) and the
 Earth-orientation data brahe provides (:func:`oed.frames.brahe_with_eop`).
 
-**Time scales** (:data:`TIME_SYSTEMS`): ``UTC``, ``GPS``, ``TAI``, ``TT``, as brahe's
-``Epoch`` time systems; differences of epochs are SI seconds whatever the scale (GPS - UTC is
+**Time scales** (:data:`TIME_SYSTEMS`): ``UTC``, ``GPS``, ``TAI``, ``TT`` and the others of
+brahe's ``Epoch`` (``UT1``, ``TDB``, ``TCG``, ``TCB``, Galileo ``GST``, BeiDou ``BDT``); differences of epochs are SI seconds whatever the scale (GPS - UTC is
 18 s in 2017-2025, TT - TAI 32.184 s), so the fixes land on the scenario's time axis exactly.
 """
 
@@ -26,13 +27,14 @@ from oed.measurements.core import MeasurementFileError
 __all__ = ["FRAMES", "TIME_SYSTEMS", "canonical_frame", "canonical_time_system", "parse_epoch",
            "resolve_declaration", "seconds_since", "to_gcrf"]
 
-FRAMES = ("GCRF", "EME2000", "TEME", "ITRF")
+FRAMES = ("GCRF", "EME2000", "TEME", "TOD", "MOD", "ITRF")
 """The frames measurements may be given in (canonical names; see the module docstring for aliases)."""
 
-TIME_SYSTEMS = ("UTC", "GPS", "TAI", "TT")
+TIME_SYSTEMS = ("UTC", "GPS", "TAI", "TT", "UT1", "TDB", "TCG", "TCB", "GST", "BDT")
 """The time scales epochs may be given in."""
 
 _ALIASES = {"GCRF": "GCRF", "ICRF": "GCRF", "EME2000": "EME2000", "J2000": "EME2000", "TEME": "TEME",
+            "TOD": "TOD", "MOD": "MOD",
             "ITRF": "ITRF", "ECEF": "ITRF", "WGS84": "ITRF", "WGS-84": "ITRF"}
 _REALISATION = re.compile(r"^(ITRF-?\d{2,4}|IGS\d{2}|IGB\d{2}|ITR\d{2})$")
 _ISO = re.compile(r"^(\d{4})-(\d{2})-(\d{2})[T ](\d{2}):(\d{2}):(\d{2})(?:\.(\d{1,9}))?(Z?)$")
@@ -141,7 +143,8 @@ def _rotations_to_gcrf(frame: str, epochs) -> np.ndarray:
         return np.broadcast_to(np.eye(3), (n, 3, 3))
     if frame == "EME2000":
         return np.broadcast_to(np.asarray(bh.rotation_eme2000_to_gcrf(), dtype=float), (n, 3, 3))
-    rotate = {"ITRF": bh.rotation_itrf_to_gcrf, "TEME": bh.rotation_teme_to_gcrf}[frame]
+    rotate = {"ITRF": bh.rotation_itrf_to_gcrf, "TEME": bh.rotation_teme_to_gcrf, "TOD": bh.rotation_tod_to_gcrf,
+              "MOD": bh.rotation_mod_to_gcrf}[frame]
     return np.asarray(rotate(list(epochs)), dtype=float).reshape(n, 3, 3)
 
 

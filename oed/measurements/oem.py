@@ -30,8 +30,6 @@ __all__ = ["looks_like_oem", "read_oem", "write_measurements_oem", "write_trajec
 _KVN_DATA_LINE = re.compile(r"^\s*\d{4}-(\d{2}-\d{2}|\d{3})T")
 _KVN_COV_EPOCH = re.compile(r"^\s*EPOCH\s*=")
 KM2_TO_M2 = 1.0e6
-_CCSDS_FRAME = {"GCRF": "GCRF", "EME2000": "EME2000", "TEME": "TEME", "ITRF": "ITRF2000"}
-"""The ``REF_FRAME`` token brahe writes for each frame (brahe knows ITRF2000, not bare ITRF)."""
 
 
 def looks_like_oem(text: str) -> bool:
@@ -121,12 +119,13 @@ def read_oem(path: Path, text: str, *, frame: str | None = None, time_system: st
             "where": where, "covariance_where": cov_where, "frame": frames[0] if frames else None, "time_system": scales[0] if scales else None}
 
 
-def _new_oem(originator: str, object_name: str, object_id: str, frame: str, time_system: str, start, stop):
+def _new_oem(originator: str, object_name: str, object_id: str, start, stop):
+    """An OEM with one empty GCRF / UTC segment from ``start`` to ``stop`` (brahe ``Epoch``)."""
     from brahe.ccsds import OEM
 
     oem = OEM(originator=originator)
-    oem.add_segment(object_name=object_name, object_id=object_id, center_name="EARTH",
-                    ref_frame=_CCSDS_FRAME[frame], time_system=time_system, start_time=start, stop_time=stop)
+    oem.add_segment(object_name=object_name, object_id=object_id, center_name="EARTH", ref_frame="GCRF",
+                    time_system="UTC", start_time=start, stop_time=stop)
     return oem
 
 
@@ -155,7 +154,7 @@ def write_measurements_oem(path: str | Path, times_s, positions_m, epoch: dateti
     else:
         v = np.asarray(velocities_m_s, dtype=float).reshape(p.shape)
     ref = brahe_epoch(epoch)
-    oem = _new_oem(originator, object_name, object_id, "GCRF", "UTC", ref + float(t[0]), ref + float(t[-1]))
+    oem = _new_oem(originator, object_name, object_id, ref + float(t[0]), ref + float(t[-1]))
     seg = oem.segments[0]
     for ti, pi, vi in zip(t.tolist(), p.tolist(), v.tolist()):
         seg.add_state(epoch=ref + ti, position=pi, velocity=vi)
@@ -190,7 +189,7 @@ def write_trajectory_oem(path: str | Path, times_s, states, covariance, epoch: d
     X = np.asarray(states, dtype=float).reshape(t.size, 6)
     P = np.asarray(covariance, dtype=float).reshape(t.size, 6, 6)
     ref = brahe_epoch(epoch)
-    oem = _new_oem(originator, object_name, object_id, "GCRF", "UTC", ref + float(t[0]), ref + float(t[-1]))
+    oem = _new_oem(originator, object_name, object_id, ref + float(t[0]), ref + float(t[-1]))
     seg = oem.segments[0]
     for ti, xi in zip(t.tolist(), X):
         seg.add_state(epoch=ref + ti, position=xi[:3].tolist(), velocity=xi[3:].tolist())

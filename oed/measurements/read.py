@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from oed.measurements.conversion import (
+    FRAMES,
     canonical_frame,
     canonical_time_system,
     parse_epoch,
@@ -51,7 +52,7 @@ def _csv(path: Path, text: str, ref, frame: str | None, time_system: str | None)
     if d["time_column"] == "epoch":
         if fr is None:
             raise MeasurementFileError(f"{path}: no frame: declare it in the file ('# frame = ITRF') or with --frame "
-                                       "(GCRF, EME2000, TEME, ITRF)")
+                                       f"({', '.join(FRAMES)})")
         epochs = [parse_epoch(e, ts, f"{path}: {w}") for e, w in zip(d["epochs"], where)]
         if ref is None and epochs:
             ref = epochs[0]
@@ -79,7 +80,8 @@ def read_measurements(path: str | Path, scenario: Scenario | None = None, *, fra
         scenario: when given, the times count from ``scenario.orbit.epoch`` and must lie in
             the maneuver ``[0, T]`` (s); without, from the first fix.
         frame, time_system: the frame (:data:`oed.measurements.conversion.FRAMES`) and time
-            system (``UTC``, ``GPS``, ``TAI``, ``TT``) when the file does not declare them
+            system (:data:`oed.measurements.conversion.TIME_SYSTEMS`: ``UTC``, ``GPS``, ``TAI``,
+            ``TT``, ...) when the file does not declare them
             (``--frame``, ``--time-system``); a file declaring another one is an error.
         satellite: the SP3 satellite id (needed when the file holds several).
         min_rows: fewest measurements accepted (default 2).

@@ -7,8 +7,9 @@ are 1-based, as in the format description):
 
 * line 1: ``#c`` / ``#d``, the coordinate system (columns 47-51, e.g. ``IGS14``, ``ITRF``);
 * the ``+`` lines: the satellite ids (columns 10-60, 17 ids of 3 characters per line);
-* the first ``%c`` line: the time system (columns 10-12: ``GPS``, ``UTC``, ``TAI``; the SP3-c
-  placeholder ``ccc`` means GPS);
+* the first ``%c`` line: the time system (columns 10-12: ``GPS``, ``UTC``, ``TAI``, ``BDT``,
+  ``GAL`` (Galileo GST), ``QZS`` and ``IRN`` (both steered to GPS time); the SP3-c placeholder
+  ``ccc`` means GPS; ``GLO`` (UTC(SU) + 3 h) is refused);
 * the first ``%f`` line: the base of the position standard deviations (columns 4-13, mm);
 * ``*`` epoch lines (year 4-7, month 9-10, day 12-13, hour 15-16, minute 18-19, second 21-31);
 * ``P`` records of the chosen satellite: x, y, z in km (columns 5-18, 19-32, 33-46) and the
@@ -104,8 +105,8 @@ def read_sp3(path: Path, text: str, satellite: str | None = None) -> dict:
             ids += [s for s in (line[9 + 3 * k:12 + 3 * k].strip() for k in range(17)) if s and s != "0"]
         elif tag == "%c" and time_system is None:
             ts = _field(line, 10, 12)
-            time_system = canonical_time_system("GPS" if ts.lower() == "ccc" else ts, f"{here}: time system "
-                                                "(columns 10-12)")
+            ts = {"ccc": "GPS", "GAL": "GST", "QZS": "GPS", "IRN": "GPS"}.get(ts, ts)
+            time_system = canonical_time_system(ts, f"{here}: time system (columns 10-12)")
         elif tag == "%f" and base_mm is None:
             base_mm = _number(line, 4, 13, here, "the position sigma base")
         elif line.startswith("*"):

@@ -29,13 +29,14 @@ def _iso(epoch, time_system) -> str:
     return f"{y:04d}-{mo:02d}-{d:02d}T{h:02d}:{mi:02d}:{int(s):02d}.{int(round(ns)):09d}"
 
 
-@pytest.mark.parametrize("frame,name", [("ITRF", "GPS"), ("TEME", "TAI"), ("EME2000", "TT")])
+@pytest.mark.parametrize("frame,name", [("ITRF", "GPS"), ("TEME", "TAI"), ("EME2000", "TT"), ("MOD", "UT1"),
+                                        ("TOD", "TDB")])
 def test_csv_in_other_frames_and_time_scales_lands_on_gcrf(tmp_path, seed000, frame, name):
     t, p = _arc()
     ref = brahe_epoch(seed000.orbit.epoch)
     epochs = [ref + float(x) for x in t]
-    to_frame = {"ITRF": lambda e, r: bh.position_gcrf_to_itrf(e, r), "TEME": lambda e, r: bh.position_gcrf_to_teme(e, r),
-                "EME2000": lambda e, r: bh.position_gcrf_to_eme2000(r)}[frame]
+    to_frame = {"ITRF": bh.position_gcrf_to_itrf, "TEME": bh.position_gcrf_to_teme, "MOD": bh.position_gcrf_to_mod,
+                "TOD": bh.position_gcrf_to_tod, "EME2000": lambda e, r: bh.position_gcrf_to_eme2000(r)}[frame]
     q = np.array([to_frame(e, r) for e, r in zip(epochs, p)])
     time_system = getattr(bh, name)
     path = write_measurements_csv(tmp_path / "rx.csv", t, q, epochs=[_iso(e, time_system) for e in epochs],
