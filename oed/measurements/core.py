@@ -82,17 +82,6 @@ class MeasuredPositions:
         """
         return measurement_vector(self.positions_m)
 
-    def fix_labels(self) -> tuple[str, ...]:
-        """:attr:`labels`, or ``"fix 1" .. "fix m"`` when the fixes came from memory."""
-        return self.labels if self.labels is not None else tuple(f"fix {i + 1}" for i in range(self.count))
-
-    def subset(self, keep) -> "MeasuredPositions":
-        """The fixes at the indices ``keep`` (e.g. after the outliers were removed)."""
-        k = np.asarray(keep, dtype=int)
-        cov = None if self.covariance_m2 is None else self.covariance_m2[k]
-        return MeasuredPositions(self.times_s[k], self.positions_m[k], self.source, self.epoch, cov,
-                                 tuple(self.fix_labels()[i] for i in k), self.frame, self.time_system)
-
 
 def measurement_vector(positions_m) -> np.ndarray:
     """Stack positions into the measurement vector of seed 000 Eq. 3.
