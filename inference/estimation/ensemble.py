@@ -41,6 +41,7 @@ from oed.scenario import Scenario
 
 __all__ = ["PriorPredictive", "prior_predictive", "propagate_ensemble", "ensemble_posterior", "ensemble_kalman"]
 
+
 def _progress(total: int, enabled: bool, desc: str):
     if enabled:
         from tqdm.auto import tqdm
@@ -242,8 +243,9 @@ def ensemble_posterior(scenario: Scenario, obs: Observations, settings: Estimati
         outliers = _outliers(pp, obs, summary.mean, resid["residual_m"], settings.outlier_sigma)
         timings["outliers_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        S = central_sensitivities(_states_at(pp.forward, obs), summary.mean, summary.sigma)
-        trajectory = fitted_trajectory(obs.times_s, _states_at(pp.forward, obs)(summary.mean), S, summary.covariance)
+        states_at = _states_at(pp.forward, obs)
+        S = central_sensitivities(states_at, summary.mean, summary.sigma)
+        trajectory = fitted_trajectory(obs.times_s, states_at(summary.mean), S, summary.covariance)
         timings["trajectory_covariance_s"] = time.perf_counter() - t0
     prior_summary = enkf.summarize(pp.prior)
     prior = {**pp.spec.to_dict(), "treatment": "sampled", "ensemble_mean": prior_summary.mean,

@@ -152,8 +152,7 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     rng = np.random.default_rng(settings.seed)
     ens = rng.multivariate_normal(psi, cov, size=settings.samples, method="cholesky")
     m = obs.count
-    X, S = (a[lin.grid.measurement_index] for a in lin.node_sensitivities(psi)[:2])
-    states = X
+    states, S = (a[lin.grid.measurement_index] for a in lin.node_sensitivities(psi)[:2])
     r_xyz = res.extra["residual_m"].reshape(3, m).T           # Eq. 3 order -> (m, 3)
     fit_stats, resid = fit_statistics(obs.times_s, r_xyz, states, chi2=res.extra["chi2"], free_parameters=fi.size,
                                       metric=f"{obs.metric} + GP modelling error" if modelling_error else obs.metric)

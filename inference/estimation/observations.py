@@ -26,7 +26,12 @@ import numpy as np
 
 from inference.estimation.priors import propagate_two_body_j2
 from oed.frames import initial_state_eci
-from oed.measurements import check_covariances, check_times, measurement_covariance, measurement_vector
+from oed.measurements import (
+    check_covariances,
+    check_times,
+    measurement_covariance,
+    measurement_vector,
+)
 from oed.scenario import Scenario
 
 __all__ = ["ORBIT_MATCH_TOLERANCE_M", "Observations", "check_measurements", "observations"]
@@ -95,7 +100,7 @@ class Observations:
         w = np.einsum("mij,...mj->...mi", self._inverse_factors(), x)
         return np.swapaxes(w, -1, -2).reshape(v.shape)
 
-    def subset(self, keep) -> "Observations":
+    def subset(self, keep) -> Observations:
         """The observations of the fixes at the indices ``keep`` (after outliers are removed)."""
         k = np.asarray(keep, dtype=int)
         pos = self.positions_m[k]

@@ -32,8 +32,16 @@ import scipy.special
 
 from oed.parameters import parameter_group
 
-__all__ = ["chi2_3_sigma", "fix_sigmas", "screen", "scoring_prior", "screen_fit", "outlier_summary", "worst_fixes",
-           "band_warnings"]
+__all__ = [
+    "band_warnings",
+    "chi2_3_sigma",
+    "fix_sigmas",
+    "outlier_summary",
+    "scoring_prior",
+    "screen",
+    "screen_fit",
+    "worst_fixes",
+]
 
 DATA_CENTRED_GROUPS = ("position", "velocity")
 """Parameter groups whose seed 000 prior is centred on the data (the first two fixes): flat

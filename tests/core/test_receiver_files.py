@@ -9,7 +9,11 @@ import numpy as np
 import pytest
 
 from oed.frames import brahe_epoch
-from oed.measurements import MeasurementFileError, read_measurements, write_measurements_csv
+from oed.measurements import (
+    MeasurementFileError,
+    read_measurements,
+    write_measurements_csv,
+)
 
 GPS_MINUS_UTC_S = 18.0  # 2017-2025
 TT_MINUS_UTC_S = 69.184
@@ -148,7 +152,7 @@ def test_sp3_one_satellite_in_itrf_gps(tmp_path, seed000):
     ("unknown_frame", "line 1: unknown frame 'MOON_FIXED'"),
     ("no_time_system", "line 3: epoch '2022-01-01T00:00:00.000' has no time system"),
     ("conflict", "line 1: the file declares frame ITRF but GCRF was given"),
-    ("z_vs_gps", "ends in Z (UTC) but the time system is GPS"),
+    ("z_vs_gps", "line 4: epoch '2022-01-01T00:00:00Z' ends in Z (UTC) but the time system is GPS"),
     ("bad_sigma", "line 2: sigmas must be positive finite metres, got 1, -2, 1"),
     ("bad_epoch", "line 4: expected an ISO 8601 epoch"),
 ])
@@ -159,15 +163,12 @@ def test_bad_receiver_csv_names_file_and_line(tmp_path, seed000, case, fragment)
         "unknown_frame": f"# frame = MOON_FIXED\nepoch,x_m,y_m,z_m\n{row}\n{row2}\n",
         "no_time_system": f"# frame = ITRF\nepoch,x_m,y_m,z_m\n{row}\n{row2}\n",
         "conflict": f"# frame = ITRF\n# time_system = UTC\nepoch,x_m,y_m,z_m\n{row}\n{row2}\n",
-        "z_vs_gps": f"# time_system = GPS\nepoch,x_m,y_m,z_m\n{row}Z\n",
-        "bad_sigma": f"time_s,x_m,y_m,z_m,sigma_x_m,sigma_y_m,sigma_z_m\n0.0,6878000.0,0.0,1.0,1,-2,1\n",
-        "bad_epoch": f"# frame = GCRF\n# time_system = UTC\nepoch,x_m,y_m,z_m\n2022-01-01 noon,6878000.0,0.0,1.0\n",
+        "z_vs_gps": "# frame = GCRF\n# time_system = GPS\nepoch,x_m,y_m,z_m\n2022-01-01T00:00:00Z,6878000.0,0.0,1.0\n",
+        "bad_sigma": "time_s,x_m,y_m,z_m,sigma_x_m,sigma_y_m,sigma_z_m\n0.0,6878000.0,0.0,1.0,1,-2,1\n",
+        "bad_epoch": "# frame = GCRF\n# time_system = UTC\nepoch,x_m,y_m,z_m\n2022-01-01 noon,6878000.0,0.0,1.0\n",
     }[case]
     path = tmp_path / "bad.csv"
-    path.write_text(text.replace("Z\n", "Z,6878000.0,0.0,1.0\n", 1) if case == "z_vs_gps" else text)
-    if case == "z_vs_gps":
-        path.write_text("# frame = GCRF\n# time_system = GPS\nepoch,x_m,y_m,z_m\n"
-                        "2022-01-01T00:00:00Z,6878000.0,0.0,1.0\n")
+    path.write_text(text)
     with pytest.raises(MeasurementFileError) as info:
         read_measurements(path, seed000, frame="GCRF" if case == "conflict" else None)
     assert str(path) in str(info.value) and fragment in str(info.value), str(info.value)

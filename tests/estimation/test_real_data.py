@@ -245,7 +245,7 @@ def test_one_glitch_is_flagged_by_line_and_rejection_restores_the_fit(glitched):
 def test_cli_warns_and_lists_the_rejected_line(glitched, capsys, tmp_path):
     from oed.cli import main
 
-    sc, d, bad, *_ = glitched
+    sc, _, bad, *_ = glitched
     toml = tmp_path / "arc.toml"
     toml.write_text(tomli_w.dumps(sc.raw))
     assert main(["infer", str(toml), str(bad), "--method", "batch", "--out", str(tmp_path / "o")]) == 0

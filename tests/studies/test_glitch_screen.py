@@ -19,7 +19,7 @@ class _Truth:
 
 def test_arcs_have_ten_distinct_one_km_glitches():
     a, rows = gs.arc_measurements(_Truth, 0.0, seed=3)
-    b, rows_b = gs.arc_measurements(_Truth, 0.0, seed=3)
+    b, _ = gs.arc_measurements(_Truth, 0.0, seed=3)
     np.testing.assert_array_equal(a.positions_m, b.positions_m)  # seeded
     assert len(set(rows.tolist())) == 10
     off = np.linalg.norm(a.positions_m - _Truth.states[:, :3], axis=1)
