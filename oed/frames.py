@@ -38,8 +38,10 @@ import casadi as ca
 import numpy as np
 
 from oed.constants import OMEGA_EARTH_RAD_S
+from oed.results import plain
 
 __all__ = [
+    "RSW_AXES",
     "EarthRotation",
     "brahe_epoch",
     "brahe_with_eop",
@@ -54,6 +56,9 @@ __all__ = [
     "to_ecef_sx",
     "to_eci_sx",
 ]
+
+RSW_AXES = ("radial", "along-track", "cross-track")
+"""The one name of each RSW axis in figures and on the terminal."""
 
 _EOP_READY = False
 
@@ -223,7 +228,7 @@ def rotation_model_error_rad(epoch: datetime, duration_s: float, n: int = 97, dr
         ``(n, 2)``: time (s), rotation angle of ``M_model(t) M_brahe(t)^T`` (rad).
     """
     if not (isinstance(duration_s, (int, float)) and np.isfinite(duration_s) and duration_s > 0):
-        raise ValueError(f"duration_s: expected a positive number of seconds, got {duration_s!r}")
+        raise ValueError(f"duration_s: expected a positive number of seconds, got {plain(duration_s)}")
     if not (isinstance(n, int) and n >= 2):
         raise ValueError(f"n: expected an integer >= 2, got {n!r}")
     bh = brahe_with_eop()

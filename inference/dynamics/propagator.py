@@ -50,9 +50,10 @@ import casadi as ca
 import numpy as np
 
 from inference.dynamics.codegen import compile_functions
-from inference.dynamics.forces import FRAME_SIZE
+from inference.dynamics.forces import CONSTANTS_SIZE
 from inference.dynamics.orbit_model import OrbitModel
 from inference.dynamics.step import rk_step_function
+from oed.results import plain
 
 __all__ = ["ForwardModel"]
 
@@ -83,7 +84,7 @@ class ForwardModel(OrbitModel):
                  method: str = "dop853", gravity_mode: str = "gauss2", threads: int = 2, backend: str = "simd",
                  simd_width: int = 4, verbose: bool = False):
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
-            raise ValueError(f"threads: expected a positive integer, got {threads!r}")
+            raise ValueError(f"threads: expected a positive integer, got {plain(threads)}")
         if backend not in ("simd", "casadi"):
             raise ValueError(f"backend: expected 'simd' or 'casadi', got {backend!r}")
         super().__init__(scenario, measurement_times_s, degree, step_s, method, gravity_mode, compiled)
@@ -130,7 +131,7 @@ class ForwardModel(OrbitModel):
         t = ca.MX.sym("t_s", 1, K)
         on = ca.MX.sym("thrust_on", self.n_segments, K)
         direction = ca.MX.sym("thrust_direction_rsw", 3, self.n_segments)
-        frame = ca.MX.sym("frame", FRAME_SIZE)
+        frame = ca.MX.sym("frame", CONSTANTS_SIZE)
         thrust = ca.mtimes(direction, ca.repmat(psi[7:], 1, K) * on)  # (3, K) RSW um/s^2
         acc = step.mapaccum("rk_steps", K)
         X = acc(psi[0:6], h, t, thrust, psi[6], noise, frame)
@@ -184,7 +185,7 @@ class ForwardModel(OrbitModel):
         n = psi.shape[0]
         noise = self._check_noise(noise, n)
         if not (isinstance(chunk, int) and chunk >= 1):
-            raise ValueError(f"chunk: expected a positive integer, got {chunk!r}")
+            raise ValueError(f"chunk: expected a positive integer, got {plain(chunk)}")
         if self._simd is not None:
             out = np.empty((n, self.measurement_times_s.size, 3))
             for a in range(0, n, chunk):

@@ -26,15 +26,27 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from inference.estimation import enkf
-from inference.estimation.fit import fit_statistics, no_fit
+from inference.estimation.fit import (
+    fit_statistics,
+    no_fit,
+    residual_band_rsw,
+    time_blocks,
+)
 from inference.estimation.observations import Observations
 from inference.estimation.outliers import screen_fit
 from inference.estimation.posterior import Posterior
-from inference.estimation.priors import PriorSpec, prior_spec
-from inference.estimation.settings import EstimationSettings
+from inference.estimation.priors import (
+    PriorSpec,
+    parameter_names,
+    prior_provenance,
+    prior_spec,
+)
+from inference.estimation.settings import EstimationSettings, check_ensemble_size
 from inference.estimation.trajectory import central_sensitivities, fitted_trajectory
+from inference.estimation.verdicts import posterior_verdict
 from inference.noise.step_noise import StepNoise
 from oed.measurements import measurement_vector
 from oed.scenario import Scenario
@@ -114,6 +126,8 @@ class PriorPredictive:
         nis: NIS of the prior predictive, ``None`` when unavailable.
         nis_note: why ``nis`` is ``None`` (or ``None``).
         timings_s: wall time of the stages, s.
+        forced: the warning of an ensemble run below the floor with ``force``
+            (:func:`inference.estimation.settings.check_ensemble_size`), else ``None``.
     """
 
     forward: object
@@ -127,6 +141,7 @@ class PriorPredictive:
     nis: enkf.NISResult | None
     nis_note: str | None
     timings_s: dict
+    forced: str | None = None
 
 
 def _forward_model(scenario: Scenario, times_s, settings: EstimationSettings):
@@ -150,8 +165,14 @@ def prior_predictive(scenario: Scenario, obs: Observations, settings: Estimation
 
     Returns:
         :class:`PriorPredictive`.
+
+    Raises:
+        ValueError: an ensemble below the floor without ``settings.force``
+            (:func:`inference.estimation.settings.check_ensemble_size`).
     """
     s = scenario.inference
+    forced = check_ensemble_size(settings.ensemble_size, 3 * obs.count, len(parameter_names(scenario)),
+                                 force=settings.force)
     timings = {}
     t0 = time.perf_counter()
     fm = forward if forward is not None else _forward_model(scenario, obs.times_s, settings)
@@ -183,7 +204,13 @@ def prior_predictive(scenario: Scenario, obs: Observations, settings: Estimation
         except ValueError as exc:  # a diagnostic must not stop the inference: say why it is missing
             nis_note = str(exc)
     timings["nis_s"] = time.perf_counter() - t0
-    return PriorPredictive(fm, spec, Psi, F, Fw, Lam, noise, rng_meas, nis, nis_note, timings)
+    return PriorPredictive(fm, spec, Psi, F, Fw, Lam, noise, rng_meas, nis, nis_note, timings, forced)
+
+
+BAND_MEMBERS = 200
+"""Process-noise draws propagated at the posterior mean for the predicted residual band."""
+BAND_STREAM = 1 << 20
+"""The process-noise draw of the band (far from the draws of the ES-MDA updates)."""
 
 
 def _states_at(fm, obs: Observations):
@@ -194,12 +221,27 @@ def _states_at(fm, obs: Observations):
     return states
 
 
-def _residual_fit(fm, psi_mean, obs: Observations, free_parameters: int) -> tuple[dict, dict]:
-    """Fit statistics of the noise-free trajectory of ``psi_mean``."""
-    st = _states_at(fm, obs)(psi_mean)
+def _residual_fit(pp: PriorPredictive, summary: enkf.EnsembleSummary, obs: Observations, settings: EstimationSettings,
+                  free_parameters: int) -> tuple[dict, dict]:
+    """Fit statistics of the noise-free trajectory of the posterior mean (chi-square in the
+    per-fix ``R_meas``), and the predicted band of its residuals ``R S^-1 R`` (= ``R - J P J^T``,
+    :func:`inference.estimation.fit.residual_band_rsw`): ``R`` is ``R_meas`` plus the spread
+    of :data:`BAND_MEMBERS` process-noise draws propagated at the posterior mean, ``S`` the
+    prior-predictive covariance the gain inverts (``C_f + R_meas``)."""
+    fm = pp.forward
+    st = _states_at(fm, obs)(summary.mean)
     res = obs.positions_m - st[:, :3]
     chi2 = float(np.sum(obs.whiten(measurement_vector(res)) ** 2))
-    return fit_statistics(obs.times_s, res, st, chi2=chi2, free_parameters=free_parameters, metric=obs.metric)
+    fit, resid = fit_statistics(obs.times_s, res, st, chi2=chi2, free_parameters=free_parameters, metric=obs.metric)
+    R_meas = obs.noise_covariance()
+    R = R_meas.copy()
+    if pp.noise is not None:  # the modelling error at the estimate
+        R += np.atleast_2d(np.cov(propagate_ensemble(fm, np.tile(summary.mean, (BAND_MEMBERS, 1)), settings.chunk_size,
+                                                     pp.noise, False, "", stream=BAND_STREAM), rowvar=False))
+    S = np.atleast_2d(np.cov(pp.predicted, rowvar=False)) + R_meas
+    C = R @ scipy.linalg.cho_solve(scipy.linalg.cho_factor(S, lower=True), R)
+    resid["band_rsw_m"] = residual_band_rsw(time_blocks(0.5 * (C + C.T), obs.count), st)
+    return fit, resid
 
 
 def _outliers(pp: PriorPredictive, obs: Observations, psi_mean, residual_m, threshold_sigma: float) -> dict:
@@ -237,7 +279,7 @@ def ensemble_posterior(scenario: Scenario, obs: Observations, settings: Estimati
     fit, resid, outliers, trajectory = no_fit(obs.metric), {}, None, {}
     if settings.residuals:
         t0 = time.perf_counter()
-        fit, resid = _residual_fit(pp.forward, summary.mean, obs, free)
+        fit, resid = _residual_fit(pp, summary, obs, settings, free)
         timings["residuals_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         outliers = _outliers(pp, obs, summary.mean, resid["residual_m"], settings.outlier_sigma)
@@ -249,13 +291,18 @@ def ensemble_posterior(scenario: Scenario, obs: Observations, settings: Estimati
         timings["trajectory_covariance_s"] = time.perf_counter() - t0
     prior_summary = enkf.summarize(pp.prior)
     prior = {**pp.spec.to_dict(), "treatment": "sampled", "ensemble_mean": prior_summary.mean,
-             "ensemble_sigma": prior_summary.sigma}
+             "ensemble_sigma": prior_summary.sigma, **prior_provenance(scenario, pp.spec)}
+    # without process noise the residual chi^2 in R_meas is the method's own noise model
+    tested = pp.noise is None and fit["chi2"] is not None
+    verdict = posterior_verdict(method, nis=pp.nis, fit_chi2=(fit["chi2"], fit["dof"]) if tested else None,
+                                prior=prior, mean=summary.mean, note=pp.nis_note)
     fm = pp.forward
     return Posterior(
         scenario_name=scenario.name, parameters=list(fm.parameter_names), ensemble=posterior, summary=summary,
         method=method, seed=settings.seed, ensemble_size=int(posterior.shape[0]), measurement_count=obs.count,
         wall_time_s=time.perf_counter() - t_start, nis=pp.nis, prior=prior, timings_s=timings, fit=fit,
-        outliers=outliers, history=history, residuals=resid, trajectory=trajectory,
+        outliers=outliers, history=history, residuals=resid, trajectory=trajectory, verdict=verdict,
+        spacecraft=scenario.spacecraft,
         extra={
             "gain": settings.gain,
             **({"iterations": settings.iterations} if method == "es-mda" else {}),
@@ -266,6 +313,7 @@ def ensemble_posterior(scenario: Scenario, obs: Observations, settings: Estimati
             "noise_sigma_m": obs.sigma_m,
             "measurement_source": obs.source,
             **({"nis_unavailable": pp.nis_note} if pp.nis_note else {}),
+            **({"forced": pp.forced} if pp.forced else {}),
         },
     )
 

@@ -30,7 +30,7 @@ from inference.estimation.posterior import Posterior
 from inference.estimation.settings import EstimationSettings
 from oed.scenario import Scenario, load_scenario
 
-__all__ = ["MAX_REFITS", "METHODS", "estimate", "infer"]
+__all__ = ["MAX_REFITS", "METHODS", "METHOD_ALIASES", "method_name", "estimate", "infer"]
 
 MAX_REFITS = 5
 """Most refits after removing outliers (each removes every fix its predecessor flagged)."""
@@ -38,6 +38,27 @@ MAX_REFITS = 5
 _METHODS = {"ensemble": ensemble_kalman, "es-mda": es_mda, "linearized": linearized, "batch": batch}
 METHODS = tuple(_METHODS)
 """Names of the estimation methods: ``ensemble``, ``es-mda``, ``linearized``, ``batch``."""
+METHOD_ALIASES = {"linearised": "linearized", "es_mda": "es-mda", "esmda": "es-mda", "enkf": "ensemble"}
+"""Other spellings accepted for :data:`METHODS` (British ``linearised``, ...)."""
+
+
+def method_name(name: str) -> str:
+    """The method of :data:`METHODS` that ``name`` (a name or an alias of
+    :data:`METHOD_ALIASES`, any case) stands for.
+
+    Raises:
+        ValueError: naming the methods and aliases allowed.
+
+    Example:
+        >>> method_name("linearised")
+        'linearized'
+    """
+    key = str(name).strip().lower()
+    key = METHOD_ALIASES.get(key, key)
+    if key not in _METHODS:
+        raise ValueError(f"method: expected one of {', '.join(METHODS)} (or {', '.join(METHOD_ALIASES)}), "
+                         f"got {name!r}")
+    return key
 
 
 def estimate(scenario: Scenario | str, measurements, method: str = "ensemble",
@@ -59,11 +80,12 @@ def estimate(scenario: Scenario | str, measurements, method: str = "ensemble",
         :class:`inference.estimation.posterior.Posterior`.
 
     Raises:
-        ValueError: an unknown method, a bad setting, or measurements that do not belong to
-            the scenario (:func:`inference.estimation.observations.check_measurements`).
+        ValueError: an unknown method (:func:`method_name`), a bad setting, an ensemble
+            below the size floor without ``settings.force``
+            (:func:`inference.estimation.settings.check_ensemble_size`), or measurements that
+            do not belong to the scenario (:func:`inference.estimation.observations.check_measurements`).
     """
-    if method not in _METHODS:
-        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    method = method_name(method)
     sc = load_scenario(scenario)
     resolved = (settings or EstimationSettings()).resolved(sc)
     obs = observations(sc, measurements)
@@ -87,7 +109,8 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
           method: str = "ensemble", progress: bool = True, *, degree: int | None = None,
           step_s: float | None = None, chunk_size: int | None = None, compiled: bool = True,
           gain: str = "svd", forward=None, residuals: bool = True, iterations: int = 4,
-          threads: int | None = None, outliers: str | None = None, outlier_sigma: float | None = None) -> Posterior:
+          threads: int | None = None, outliers: str | None = None, outlier_sigma: float | None = None,
+          force: bool = False) -> Posterior:
     """Infer the thrust (and the initial state and drag) of seed 000 Eq. 4 from GPS
     positions: :func:`estimate` with the settings as keywords.
 
@@ -108,6 +131,8 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
         threads: threads of the ensemble propagation (default 2).
         outliers, outlier_sigma: ``"flag"`` or ``"reject"`` glitched fixes above the threshold
             (equivalent normal sigmas; defaults ``inference.outliers`` / ``outlier_sigma``).
+        force: run an ensemble below the size floor
+            (:func:`inference.estimation.settings.ensemble_floor`).
 
     Returns:
         :class:`inference.estimation.posterior.Posterior`; ``posterior.write(out_dir)`` writes
@@ -125,5 +150,5 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
     settings = EstimationSettings(ensemble_size=ensemble_size, seed=seed, iterations=iterations, degree=degree,
                                   step_s=step_s, chunk_size=chunk_size, threads=threads, compiled=compiled,
                                   progress=progress, gain=gain, residuals=residuals, outliers=outliers,
-                                  outlier_sigma=outlier_sigma)
+                                  outlier_sigma=outlier_sigma, force=force)
     return estimate(scenario, measurements, method, settings, model=forward)

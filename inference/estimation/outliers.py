@@ -33,7 +33,6 @@ import scipy.special
 from oed.parameters import parameter_group
 
 __all__ = [
-    "band_warnings",
     "chi2_3_sigma",
     "fix_sigmas",
     "outlier_summary",
@@ -181,30 +180,9 @@ def outlier_summary(obs, sigmas, flagged, threshold_sigma: float, metric: str, r
 
 def worst_fixes(outliers: dict | None, count: int = 3) -> str:
     """``"line 37 (312 sigma), line 12 (4.1 sigma)"``: the worst fixes of a fit's outlier list,
-    for a warning line (``""`` when there is no list)."""
+    for the verdict line of a fit whose chi^2 or NIS leaves its band
+    (:func:`inference.workflows.headline.thrust_headline`; ``""`` when there is no list)."""
     if not outliers:
         return ""
     return ", ".join(f"{f['line']} ({f['sigma']:.3g} sigma)" for f in outliers["worst"][:count])
 
-
-def band_warnings(fit: dict, nis, outliers: dict | None) -> list[str]:
-    """One warning line per consistency figure outside its 95 % band, naming the worst fixes.
-
-    Args:
-        fit: ``posterior.json["fit"]`` (``chi2_per_dof`` and ``chi2_per_dof_bounds_95``).
-        nis: the posterior's :class:`inference.estimation.enkf.NISResult` or ``None``.
-        outliers: ``posterior.json["outliers"]`` or ``None``.
-
-    Returns:
-        Lines such as ``"chi^2/dof = 287 lies outside its 95 % band [0.84, 1.17]; worst fixes:
-        line 37 (312 sigma), ..."`` (empty when both figures are inside).
-    """
-    worst = worst_fixes(outliers)
-    tail = f"; worst fixes: {worst}" if worst else ""
-    lines = []
-    c, band = fit.get("chi2_per_dof"), fit.get("chi2_per_dof_bounds_95")
-    if c is not None and band is not None and not band[0] <= c <= band[1]:
-        lines.append(f"chi^2/dof = {c:.4g} lies outside its 95 % band [{band[0]:.3g}, {band[1]:.3g}]{tail}")
-    if nis is not None and not nis.consistent:
-        lines.append(f"NIS = {nis.value:.4g} lies outside its 95 % band [{nis.lower:.4g}, {nis.upper:.4g}]{tail}")
-    return lines

@@ -80,7 +80,7 @@ class Band:
     work (its Section 8); these terms add, per axis, the power the whole model error has
     near 0, 1, 2, ... cycles per revolution (drag varying around the orbit, the Sun's and
     the Moon's tides), which the short kernel of Eq. 10 does not represent
-    (:func:`inference.noise.calibration.fit_full_kernels` fits them).
+    (:func:`inference.noise.band_fit.fit_full_kernels` fits them).
     """
 
     frequency_hz: float
@@ -321,7 +321,14 @@ def scenario_kernels(scenario) -> tuple:
 
     Returns:
         ``(AxisKernel, AxisKernel, AxisKernel)`` (radial, along-track, cross-track).
+
+    Raises:
+        ValueError: ``inference.kernel = "auto"`` not resolved yet (the kernel is calibrated
+            by :func:`inference.workflows.auto_kernel.resolve_kernel`).
     """
     s = scenario.inference
+    if s.kernel == "auto":
+        raise ValueError(f"scenario '{scenario.name}': inference.kernel = 'auto' is not resolved; calibrate it with "
+                         "inference.workflows.auto_kernel.resolve_kernel(scenario) first")
     return axis_kernels(s.gp_scale_um_s2, s.gp_length_s, s.gp_kernel, s.gp_floor_um_s2,
                         s.gp_bands_hz(scenario.orbit))

@@ -1,4 +1,5 @@
-"""The truth's force model: which forces brahe applies, and the thrust as a control input.
+"""The truth's force model: which forces brahe applies (the thrust, as control inputs cut at
+its switches, is :mod:`inference.truth.thrust`).
 
 The stand-in for the GMAT model of seed 000, Section 4: JGM-3 gravity to degree/order 70,
 NRLMSISE-00 drag with static space weather (F10.7 = F10.7a = 150, Kp = 3, Section 6),
@@ -22,45 +23,20 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from oed.constants import UM_S2
-from oed.frames import rsw_to_inertial, thrust_direction_rsw
+from inference.truth.storm import check_storm
 
 if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
 
 __all__ = [
     "ForceToggles",
-    "kp_to_ap",
-    "set_space_weather",
     "default_propagation_config",
     "force_model_config",
-    "thrust_control",
     "drag_accelerations",
 ]
 
-# Kp (0, 0+, 1-, 1o, ..., 9) -> ap, the standard conversion table
-_AP_TABLE = np.array(
-    [0, 2, 3, 4, 5, 6, 7, 9, 12, 15, 18, 22, 27, 32, 39, 48, 56, 67, 80, 94, 111, 132, 154, 179, 207, 236, 300, 400],
-    dtype=float,
-)
 _DRAG_MODELS = ("nrlmsise00", "harris_priester")
 _ECLIPSE_MODELS = ("conical", "cylindrical", "none")
-
-
-def kp_to_ap(kp: float) -> float:
-    """The 3-hourly ap index for a Kp value (standard table, linear between thirds).
-
-    Args:
-        kp: planetary Kp index, 0..9.
-
-    Returns:
-        ap (Kp = 3 gives 15).
-    """
-    if not 0.0 <= kp <= 9.0:
-        raise ValueError(f"kp: expected 0..9, got {kp:g}")
-    # the table runs 0o, 0+, 1-, 1o, 1+, ..., 9-, 9o: steps of 1/3 from 0 to 9 (28 entries)
-    grid = np.arange(_AP_TABLE.size) / 3.0
-    return float(np.interp(kp, grid, _AP_TABLE))
 
 
 @dataclass(frozen=True)
@@ -101,6 +77,8 @@ class ForceToggles:
             ``sun`` / ``moon`` is on (a test device to hide a stronger third body; the
             extra ``(scale - 1)`` part is brahe's low-precision ``accel_third_body_*``
             applied through the control input).
+        storm_kp, storm_window_s: a geomagnetic storm: NRLMSISE-00 drag at Kp ``storm_kp``
+            over ``storm_window_s`` = (start, end) s (:mod:`inference.truth.storm`; ``None``: none).
     """
 
     gravity_degree: int = 70
@@ -126,6 +104,8 @@ class ForceToggles:
     measurement_bias_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     sun_gm_scale: float = 1.0
     moon_gm_scale: float = 1.0
+    storm_kp: float | None = None
+    storm_window_s: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self):
         if self.gravity_degree < 0 or self.gravity_degree > 70:
@@ -147,6 +127,7 @@ class ForceToggles:
             raise ValueError(f"thrust_drift_frac: expected |d| < 2, got {self.thrust_drift_frac:g}")
         if self.thrust_mass_depletion_per_h < 0:
             raise ValueError(f"thrust_mass_depletion_per_h: expected >= 0, got {self.thrust_mass_depletion_per_h:g}")
+        check_storm(self.storm_kp, self.storm_window_s)
 
     @property
     def order(self) -> int:
@@ -179,44 +160,21 @@ class ForceToggles:
         return dataclasses.replace(self, **changes)
 
 
-_SPACE_WEATHER: tuple | None = None
-
-
-def set_space_weather(f107: float, f107a: float, kp: float) -> dict:
-    """Install brahe's static space-weather provider (once per set of values).
-
-    Args:
-        f107: daily F10.7 solar flux (sfu).
-        f107a: 81-day average F10.7 (sfu).
-        kp: planetary Kp index (ap from :func:`kp_to_ap`).
-
-    Returns:
-        ``{"f107_sfu", "f107a_sfu", "kp", "ap"}``, as recorded in ``truth.json``.
-    """
-    global _SPACE_WEATHER
-    import brahe
-
-    ap = kp_to_ap(kp)
-    key = (float(f107), float(f107a), float(kp), ap)
-    if _SPACE_WEATHER != key:
-        brahe.set_global_space_weather_provider(
-            brahe.StaticSpaceWeatherProvider.from_values(kp=float(kp), ap=ap, f107=float(f107), f107a=float(f107a), s=100)
-        )
-        _SPACE_WEATHER = key
-    return {"f107_sfu": f107, "f107a_sfu": f107a, "kp": kp, "ap": ap}
-
-
 def default_propagation_config():
-    """The truth integrator: RKF78 with abs_tol 1e-10, rel_tol 1e-13.
+    """The truth integrator: RKF78 with abs_tol 1e-11, rel_tol 1e-14.
 
-    Measured with brahe 1.8 on this machine (two-body + the thrust of Eq. 11, 16 h, against
-    an independent scipy DOP853 integration at rtol 1e-13): RKF78 at these tolerances
-    agrees to 5 cm.  Not the default DP54: at its default tolerances (abs 1e-8, rel 1e-10)
-    brahe's DP54 applies a ``control_input`` acceleration ~9 % too strongly (a constant
-    acceleration over 2 h displaces the orbit by 1.09x the correct amount; RK4, RKF45,
-    RKF78, RKN1210 and DP54 at tight tolerances give 1.000).  Not RKN1210 with drag: it
-    disagrees by ~3 m over 16 h with drag on, RKF78 and RKF45 agree to 2 cm.  Tighter
-    RKF78 tolerances (1e-12/1e-15) are worse (2.6 m), presumably round-off.
+    Measured with brahe 1.8 on this machine over 16 h of seed 000's orbit (thrust switches
+    handled by :func:`inference.truth.thrust.propagate_piecewise`): against an independent
+    SciPy DOP853 integration (rtol 1e-12) of point-mass + J2 + the along-track thrust of
+    Eq. 11 with switches inside the arc, 1.4 mm (abs 1e-10 / rel 1e-13: 10 mm, abs 1e-12 /
+    rel 1e-15: 0.2 mm); with the whole force model, the SRP eclipse transitions dominate:
+    2.8 cm from abs 1e-12 / rel 1e-15 (abs 1e-10 / rel 1e-13: 17 cm), 1 mm with SRP off.
+    It costs ~25 % more than abs 1e-10 / rel 1e-13 (5.2 s against 4.3 s for
+    ``seed000-example``, CPU).  Not the default DP54: at its default tolerances (abs 1e-8,
+    rel 1e-10) brahe's DP54 applies a ``control_input`` acceleration ~9 % too strongly (a
+    constant acceleration over 2 h displaces the orbit by 1.09x the correct amount; RK4,
+    RKF45, RKF78, RKN1210 and DP54 at tight tolerances give 1.000).  Not RKN1210 with drag: it
+    disagrees by ~3 m over 16 h with drag on.
 
     Returns:
         ``brahe.NumericalPropagationConfig``.
@@ -224,7 +182,7 @@ def default_propagation_config():
     import brahe as bh
 
     return (
-        bh.NumericalPropagationConfig.with_method(bh.IntegrationMethod.RKF78).with_abs_tol(1e-10).with_rel_tol(1e-13)
+        bh.NumericalPropagationConfig.with_method(bh.IntegrationMethod.RKF78).with_abs_tol(1e-11).with_rel_tol(1e-14)
     )
 
 
@@ -285,76 +243,6 @@ def force_model_config(forces: ForceToggles, params: np.ndarray):
     if forces.relativity:
         kw["relativity"] = True
     return bh.ForceModelConfig(**kw)
-
-
-def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: ForceToggles, epoch=None,
-                   pitch_deg=None, yaw_deg=None):
-    """The thrust (Eq. 11 of seed 000 along each segment's planned direction, plus the
-    misalignment, timing, drift, depletion and constant RSW terms of ``forces``) as brahe's
-    ``control_input``.
-
-    Args:
-        segments_s: ``(k, 2)`` planned thrust-on intervals, s since the epoch.
-        accel_m_s2: ``(k,)`` acceleration per segment, m/s^2.
-        pitch_deg, yaw_deg: ``(k,)`` planned thrust direction of each segment
-            (``maneuver.thrust_pitch_deg`` / ``thrust_yaw_deg``), deg; default along-track.
-            The flown direction is :func:`oed.frames.thrust_direction_rsw` of the planned
-            angles plus ``forces.thrust_pitch_deg`` / ``thrust_yaw_deg``.
-        forces: the toggles (offsets, pitch/yaw, drift, depletion, extra RSW acceleration,
-            third-body scales).
-        epoch: brahe ``Epoch`` of t = 0; needed for the third-body scales.
-
-    Returns:
-        ``control(t, x, p) -> (6,)`` (zeros for position, the acceleration in m/s^2 for
-        velocity; t in s since the epoch), or ``None`` when there is nothing to apply.
-    """
-    # flown segments (thrust timing offsets applied) and the firing time before each
-    flown = [(float(a) + forces.thrust_start_offset_s, float(b) + forces.thrust_end_offset_s) for a, b in segments_s]
-    fired_before = np.concatenate([[0.0], np.cumsum([b - a for a, b in flown])[:-1]])
-    k = len(flown)
-    pitch = np.zeros(k) if pitch_deg is None else np.asarray(pitch_deg, dtype=float).reshape(-1)
-    yaw = np.zeros(k) if yaw_deg is None else np.asarray(yaw_deg, dtype=float).reshape(-1)
-    if pitch.size != k or yaw.size != k:
-        raise ValueError(f"pitch_deg, yaw_deg: expected {k} angles each (one per segment), got {pitch.size}, "
-                         f"{yaw.size}")
-    # flown thrust direction of each segment in (R, S, W) components
-    u_rsw = thrust_direction_rsw(pitch + forces.thrust_pitch_deg, yaw + forces.thrust_yaw_deg)
-    seg = [(a, b, float(acc), float(f0), u) for (a, b), acc, f0, u in zip(flown, accel_m_s2, fired_before, u_rsw)
-           if acc != 0.0]
-    drift = float(forces.thrust_drift_frac)
-    q_mass = float(forces.thrust_mass_depletion_per_h) / 3600.0
-    extra = np.asarray(forces.extra_acceleration_rsw_um_s2, dtype=float) * UM_S2
-    has_extra = bool(np.any(extra != 0.0))
-    bodies = []
-    if epoch is not None:
-        import brahe as bh
-
-        if forces.sun and forces.sun_gm_scale != 1.0:
-            bodies.append((bh.accel_third_body_sun, forces.sun_gm_scale - 1.0))
-        if forces.moon and forces.moon_gm_scale != 1.0:
-            bodies.append((bh.accel_third_body_moon, forces.moon_gm_scale - 1.0))
-    if not seg and not has_extra and not bodies:
-        return None
-
-    def control(t, x, p):
-        mag, u = 0.0, None
-        for a, b, acc, f0, u_seg in seg:
-            if a <= t < b:
-                mag, u = acc, u_seg
-                if drift:
-                    mag *= 1.0 + drift * ((t - a) / (b - a) - 0.5)
-                if q_mass:
-                    mag /= 1.0 - q_mass * (f0 + t - a)
-                break
-        out = np.zeros(6)
-        for fn, k in bodies:
-            out[3:] += k * np.asarray(fn(epoch + float(t), np.asarray(x[:3], dtype=float)), dtype=float)
-        if mag == 0.0 and not has_extra:
-            return out
-        out[3:] += rsw_to_inertial(x[:3], x[3:6], extra if u is None else mag * u + extra)
-        return out
-
-    return control
 
 
 def drag_accelerations(epoch, times_s: np.ndarray, states: np.ndarray, mass_kg: float, area_m2: float, cd: float,

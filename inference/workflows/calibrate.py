@@ -7,29 +7,33 @@ degree 70; Fig. 1), ``error="full"`` the whole truth-minus-model error (gravity 
 Sun, Moon, SRP and drag varying around the orbit).  The per-axis kernels of Eq. 10 of seed
 000 (and, with ``"full"``, the low-frequency band terms) are fitted to it by
 :mod:`inference.noise.calibration`; :func:`write_calibration_outputs` writes
-``gp_kernel.json``, the figure (seed 000 Figs. 1, 3) and the calibrated scenario.
+``gp_kernel.json``, the calibrated scenario and the figure of the fitted series with the
+kernel in use (:mod:`inference.workflows.calibration_figure`).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from pathlib import Path
 
-import numpy as np
-
+from inference.noise.band_fit import (
+    check_full_options,
+    fit_full_kernels,
+    slow_drag_band,
+)
 from inference.noise.calibration import (
     CalibrationResult,
     ErrorSeries,
-    check_full_options,
-    fit_full_kernels,
     fit_gravity_kernels,
 )
 from inference.truth.model_error import gravity_error_series, model_error_series
+from inference.workflows.calibration_figure import plot_calibration
 from oed.results import output_dir, write_json
-from oed.scenario import Scenario
+from oed.scenario import Scenario, scenario_from_dict
 
-__all__ = ["calibrate_gp", "plot_calibration", "write_calibration_outputs"]
+__all__ = ["calibrate_gp", "write_calibration_outputs"]
 
 
 def calibrate_gp(
@@ -46,6 +50,9 @@ def calibrate_gp(
     bands_cpr=(0, 1, 2, 3),
     band_length_orbits: float = 1.0,
     kinds: str | tuple = ("deq", "deq", "deq"),
+    arcs: int = 1,
+    zero_band_length_h: float | None = None,
+    slow_drag_hours: float | None = None,
 ) -> CalibrationResult:
     """Fit the per-axis kernels of Eq. 10 of seed 000 to the modelling error along the orbit.
 
@@ -61,7 +68,7 @@ def calibrate_gp(
         error: ``"gravity"`` (seed 000: truncation error only, EQ kernels, no bands) or
             ``"full"`` (the whole model error, short kernels fitted above the bands and
             :class:`~inference.noise.kernels.Band` terms at ``bands_cpr`` cycles per
-            revolution, :func:`inference.noise.calibration.fit_full_kernels`).
+            revolution, :func:`inference.noise.band_fit.fit_full_kernels`).
         bands_cpr: ``"full"``: band centres, cycles per revolution (distinct integers >= 0).
         band_length_orbits: ``"full"``: length of every band's envelope, orbital periods
             (spectral width 1 / (2 pi length), 0.16 cpr for one period).
@@ -69,6 +76,16 @@ def calibrate_gp(
             ``"deq"``: no power in the bands, so the spectrum below the top band is the
             bands' alone), or ``"auto"`` (``"deq"`` only where an EQ kernel would put more
             than twice the measured power in the lowest band).
+        arcs: ``"full"``: the band powers are averaged over this many arcs of the orbit,
+            the scenario's and ``arcs - 1`` more at RAAN spaced evenly around 360 deg
+            (other Sun geometry and ground track; see
+            :func:`inference.noise.band_fit.fit_full_kernels`).
+        zero_band_length_h: ``"full"``: envelope length of the 0 cpr band, h (default
+            ``band_length_orbits`` periods).
+        slow_drag_hours: ``"full"``: add an along-track 0 cpr band of this envelope length
+            (h) carrying the drag error's power below 1/2 cpr (averaged over the arcs),
+            taken out of the 0 cpr band's along-track power
+            (:func:`inference.noise.band_fit.slow_drag_band`).
 
     Returns:
         :class:`~inference.noise.calibration.CalibrationResult`; ``scale_um_s2`` = per-axis
@@ -90,58 +107,35 @@ def calibrate_gp(
         fits = fit_gravity_kernels(series, step_s, max_lag_s, plot_max_lag_s)
         return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0)
     bands_cpr, band_length_orbits, kinds = check_full_options(bands_cpr, band_length_orbits, kinds)
+    if not (isinstance(arcs, int) and arcs >= 1):
+        raise ValueError(f"arcs: expected a positive integer, got {arcs!r}")
+    if zero_band_length_h is not None and not zero_band_length_h > 0:
+        raise ValueError(f"zero_band_length_h: expected a positive length in hours, got {zero_band_length_h:g}")
     me = model_error_series(scenario, degree=degree, reference_degree=reference_degree, hours=hours,
                             step_s=step_s, progress=progress)
+    others, drag_along = [], [me.components_rsw_um_s2["drag"][:, 1]] if "drag" in me.components_rsw_um_s2 else []
+    for k in range(1, arcs):
+        raan = (scenario.orbit.raan_deg + 360.0 * k / arcs) % 360.0
+        doc = copy.deepcopy(scenario.raw)
+        doc["orbit"]["raan_deg"] = raan
+        other = scenario_from_dict(doc, source=f"{scenario.name} at RAAN {raan:g} deg")
+        o = model_error_series(other, degree=degree, reference_degree=reference_degree, hours=hours, step_s=step_s,
+                               progress=progress)
+        others.append(ErrorSeries(o.times_s, o.total_rsw_um_s2, o.degree, o.reference_degree))
+        if drag_along:
+            drag_along.append(o.components_rsw_um_s2["drag"][:, 1])
     series = ErrorSeries(me.times_s, me.total_rsw_um_s2, me.degree, me.reference_degree)
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
     fits, bands, table = fit_full_kernels(series, step_s, f_orb, bands_cpr=bands_cpr,
                                           band_length_orbits=band_length_orbits, kinds=kinds, max_lag_s=max_lag_s,
-                                          plot_max_lag_s=plot_max_lag_s)
+                                          plot_max_lag_s=plot_max_lag_s, other_arcs=others,
+                                          zero_band_length_s=None if zero_band_length_h is None
+                                          else zero_band_length_h * 3600.0)
+    if slow_drag_hours is not None and drag_along:
+        bands = slow_drag_band(bands, drag_along, step_s, f_orb, slow_drag_hours * 3600.0)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",
                              bands=bands, band_table=table, component_summary=me.summary(),
                              mean_drag_um_s2=me.mean_drag_um_s2)
-
-
-def plot_calibration(cal: CalibrationResult, path: str | Path) -> Path:
-    """Sample autocorrelation per axis with the fitted short kernel's (seed 000 Fig. 3) and
-    the error series (Fig. 1).
-
-    Args:
-        cal: the calibration.
-        path: the PNG file to write.
-
-    Returns:
-        ``path``.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6))
-    s = cal.series
-    for k, f in enumerate(cal.fits):
-        ax = axes[0, k]
-        ax.plot(f.lags_s, f.autocorrelation, ".", ms=3, label="sample autocorrelation")
-        tt = np.linspace(0, f.lags_s[-1], 400)
-        ax.plot(tt, f.kernel.correlation(tt), "-", label=f"{f.kind.upper()} fit, L = {f.length_s:.1f} s")
-        ax.axvline(f.fit_max_lag_s, color="0.6", ls=":", lw=1)
-        ax.set_title(f"{f.axis.replace('_', '-')}: tau = {f.scale_um_s2:.2f} um/s^2")
-        ax.set_xlabel("lag [s]")
-        ax.set_ylabel("autocorrelation")
-        ax.legend(fontsize=7)
-        ax2 = axes[1, k]
-        sel = s.times_s <= min(s.times_s[-1], 3 * 3600.0)
-        ax2.plot(s.times_s[sel] / 3600.0, s.error_rsw_um_s2[sel, k], lw=0.5)
-        ax2.set_xlabel("time [h]")
-        ax2.set_ylabel(f"{f.axis.replace('_', '-')} error [um/s^2]")
-    what = "gravity error" if cal.error == "gravity" else "whole model error"
-    fig.suptitle(f"{cal.scenario_name}: degree {s.degree} vs {s.reference_degree} {what} (seed 000 Figs. 1, 3)")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, figure: bool = True,
@@ -154,7 +148,8 @@ def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, fi
     Args:
         cal: the calibration.
         out_dir: output directory (created).
-        figure: also write the figure.
+        figure: also write the figure (needs ``scenario``: it draws the calibrated
+            scenario's kernels, :func:`inference.workflows.calibration_figure.plot_calibration`).
         orbit_frequency_hz: adds the orbital-band power comparison to the JSON, Hz.
         scenario: the calibrated scenario to write with the fitted kernel.
 
@@ -163,6 +158,9 @@ def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, fi
     """
     import tomli_w
 
+    if figure and scenario is None:
+        raise ValueError("scenario: the figure draws the calibrated scenario's kernels; pass the scenario "
+                         "(or figure=False)")
     out = output_dir(out_dir)
     files = {"gp_kernel_json": write_json(out / "gp_kernel.json", cal.to_json_dict(orbit_frequency_hz))}
     if scenario is not None:
@@ -170,5 +168,5 @@ def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, fi
         path.write_text(tomli_w.dumps(cal.calibrated_scenario(scenario)))
         files["scenario_toml"] = path
     if figure:
-        files["gp_kernel_png"] = plot_calibration(cal, out / "gp_kernel.png")
+        files["gp_kernel_png"] = plot_calibration(cal, scenario, out / "gp_kernel.png")
     return files

@@ -28,8 +28,14 @@ import numpy as np
 
 from inference.workflows.figures import pyplot, save_figure
 from oed.parameters import parameter_group
-from oed.results import output_dir, write_csv, write_json
-from oed.scenario import DESIGN_MODELS, Scenario, ScenarioError, load_scenario, scenario_from_dict
+from oed.results import output_dir, plain, write_csv, write_json
+from oed.scenario import (
+    DESIGN_MODELS,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    scenario_from_dict,
+)
 
 __all__ = ["parse_vary", "vary_scenario", "trade", "fit_power_law"]
 
@@ -37,7 +43,9 @@ SHARED_MODEL_KEYS = ("maneuver.duration_h", "measurements.interval_min", "measur
 """Sweeps whose points differ only in the times, the segment layout and the GPS noise: with
 ``model="full"`` one full model (of the longest arc) serves them all.  For the duration the
 shorter arcs are linearised about the longest arc's nominal trajectory (its thrust lasts
-longer), a second-order difference (2e-6 relative on sigma(a1), 2 h against 4 h)."""
+longer), a second-order difference (2e-6 relative on sigma(a1), 2 h against 4 h).  With
+``kernel = "auto"`` every point's kernel is calibrated for its own orbit and arc
+(:func:`inference.workflows.auto_kernel.resolve_kernel`), so a duration sweep shares no model."""
 
 _KINDS = ("sigma_uniform", "sigma_optimized", "sigma_full", "sigma_inferred")
 """The sigma kinds of a point: analytic uniform / optimised, full model, inferred."""
@@ -168,19 +176,23 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
     if model not in DESIGN_MODELS:
         raise ValueError(f"model: expected one of {', '.join(DESIGN_MODELS)}, got {model!r}")
     if infer:
-        from inference.estimation.methods import METHODS
+        from inference.estimation.methods import method_name
 
-        if method not in METHODS:
-            raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        method = method_name(method)
         if not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
-            raise ValueError(f"ensemble_size: expected an integer >= 2, got {ensemble_size!r}")
+            raise ValueError(f"ensemble_size: expected an integer >= 2, got {plain(ensemble_size)}")
     sc = load_scenario(scenario)
     key, values = parse_vary(vary)
     scenarios = [vary_scenario(sc, key, v) for v in values]  # every point validated before any solve
     names = _reported_parameters(scenarios, parameters, infer)
-    points, timings, kernel = [], {"sigma_uniform": 0.0}, None
+    points, timings, kernel, kernels = [], {"sigma_uniform": 0.0}, None, None
+    if model == "full" or infer:  # each point's own kernel (kernel = "auto": calibrated on its orbit and arc)
+        from inference.workflows.auto_kernel import resolve_kernel
+
+        resolved = [resolve_kernel(s, progress=progress) for s in scenarios]
+        scenarios, kernels = [s for s, _ in resolved], [r for _, r in resolved]
     shared = None
-    if model == "full" and key in SHARED_MODEL_KEYS:
+    if model == "full" and key in SHARED_MODEL_KEYS and len({r.get("hash") for r in kernels}) == 1:
         from inference.information.design import full_model
 
         t1 = time.perf_counter()  # one model of the longest arc serves every point
@@ -226,6 +238,8 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
               "timings_s": timings, "wall_time_s": time.perf_counter() - t0}
     if kernel is not None:
         result["kernel"] = kernel
+    if kernels is not None:
+        result["kernels"] = kernels
     if out is not None:
         d = output_dir(out)
         write_json(d / "trade.json", result)

@@ -9,15 +9,22 @@ was expected.
 
 Modules: :mod:`~oed.scenario.model` (the dataclasses), :mod:`~oed.scenario.parse` (TOML dict
 -> Scenario, the key validation), :mod:`~oed.scenario.values` (its value validators),
-:mod:`~oed.scenario.load` (files and built-ins).
+:mod:`~oed.scenario.load` (files and built-ins, a document with a fitted kernel written in).
 """
 
-from oed.scenario.load import BUILTIN_SCENARIOS, builtin_toml, load_scenario
+from oed.scenario.load import (
+    BUILTIN_SCENARIOS,
+    builtin_toml,
+    document_with_kernel,
+    load_scenario,
+)
 from oed.scenario.model import (
     CRITERIA,
     DESIGN_MODELS,
-    OUTLIER_ACTIONS,
+    GP_KEYS,
+    KERNEL_MODES,
     OPTIMIZE,
+    OUTLIER_ACTIONS,
     Design,
     InferenceSettings,
     Maneuver,
@@ -35,6 +42,8 @@ __all__ = [
     "ScenarioError",
     "CRITERIA",
     "DESIGN_MODELS",
+    "GP_KEYS",
+    "KERNEL_MODES",
     "OUTLIER_ACTIONS",
     "OPTIMIZE",
     "Orbit",
@@ -48,6 +57,7 @@ __all__ = [
     "Scenario",
     "load_scenario",
     "scenario_from_dict",
+    "document_with_kernel",
     "builtin_toml",
     "BUILTIN_SCENARIOS",
 ]

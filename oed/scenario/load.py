@@ -11,6 +11,7 @@ with :mod:`importlib.resources`, so they work from an installed wheel too):
 
 from __future__ import annotations
 
+import copy
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -18,7 +19,7 @@ from pathlib import Path
 from oed.scenario.model import Scenario, ScenarioError
 from oed.scenario.parse import scenario_from_dict
 
-__all__ = ["BUILTIN_SCENARIOS", "builtin_toml", "load_scenario"]
+__all__ = ["BUILTIN_SCENARIOS", "builtin_toml", "document_with_kernel", "load_scenario"]
 
 # the names of the built-in scenarios, in the order `thrust-oed scenarios` lists them
 BUILTIN_SCENARIOS: tuple[str, ...] = ("single-segment", "three-segment", "three-segment-a2", "seed000-example",
@@ -76,3 +77,21 @@ def load_scenario(spec: "str | Path | Scenario") -> Scenario:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"scenario {text_spec!r}: not readable as TOML: {exc}") from None
     return scenario_from_dict(data, source=str(path))
+
+
+def document_with_kernel(raw: dict, settings: dict) -> dict:
+    """A scenario's TOML document with a calibration's ``[inference]`` keys written in and
+    ``kernel = "explicit"`` (the key dropped: the fitted kernel is now given).
+
+    Args:
+        raw: the document (``Scenario.raw``; not modified).
+        settings: :meth:`inference.noise.calibration.CalibrationResult.inference_settings`.
+
+    Returns:
+        A new document.
+    """
+    d = copy.deepcopy(raw)
+    inf = {k: v for k, v in d.get("inference", {}).items() if k != "kernel"}
+    inf.update(copy.deepcopy(settings))
+    d["inference"] = inf
+    return d

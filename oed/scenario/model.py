@@ -75,14 +75,35 @@ class Orbit:
 
 @dataclass(frozen=True)
 class Spacecraft:
-    """Mass (kg), drag area (m^2) and coefficient, SRP area (m^2) and coefficient: the
-    parameters ``[mass, drag_area, Cd, srp_area, Cr]`` of the truth propagator."""
+    """Mass (kg) with its optional 1-sigma ``mass_sigma_kg``, drag area (m^2) and
+    coefficient, SRP area (m^2) and coefficient: the parameters ``[mass, drag_area, Cd,
+    srp_area, Cr]`` of the truth propagator, and the mass that turns an estimated
+    acceleration into a thrust (:meth:`thrust_mN`)."""
 
     mass_kg: float = 4.0
     drag_area_m2: float = 0.1
     cd: float = 1.0
     srp_area_m2: float = 0.1
     cr: float = 1.0
+    mass_sigma_kg: float = 0.0
+
+    def thrust_mN(self, acceleration_um_s2, sigma_um_s2=0.0) -> tuple[float, float]:
+        """Thrust force of an acceleration, ``F = m a``, with its first-order 1-sigma
+        ``sigma_F = sqrt((m sigma_a)^2 + (a sigma_m)^2)`` (mass and acceleration independent).
+
+        Args:
+            acceleration_um_s2: the acceleration, um/s^2.
+            sigma_um_s2: its 1-sigma, um/s^2.
+
+        Returns:
+            ``(F, sigma_F)`` in mN (1 kg * 1 um/s^2 = 1e-3 mN).
+
+        Example:
+            >>> [round(x, 5) for x in Spacecraft(mass_kg=4.0, mass_sigma_kg=0.1).thrust_mN(25.0, 0.3)]
+            [0.1, 0.00277]
+        """
+        a, sa = float(acceleration_um_s2), float(sigma_um_s2)
+        return self.mass_kg * a * 1e-3, math.hypot(self.mass_kg * sa, a * self.mass_sigma_kg) * 1e-3
 
 
 @dataclass(frozen=True)
@@ -116,7 +137,9 @@ class Maneuver:
     def thrust_direction_rsw(self) -> np.ndarray:
         """``(k, 3)`` planned unit thrust direction of each segment, (R, S, W) components
         (:func:`oed.frames.thrust_direction_rsw`)."""
-        from oed.frames import thrust_direction_rsw  # imports CasADi: not at scenario load (the CLI parser)
+        from oed.frames import (
+            thrust_direction_rsw,  # imports CasADi: not at scenario load (the CLI parser)
+        )
 
         return thrust_direction_rsw(self.thrust_pitch_deg, self.thrust_yaw_deg)
 
@@ -182,6 +205,9 @@ CRITERIA = ("A", "D", "variance")
 OPTIMIZE = ("measurements", "segments", "both")
 DESIGN_MODELS = ("cw", "full")
 OUTLIER_ACTIONS = ("flag", "reject")
+KERNEL_MODES = ("explicit", "auto")
+GP_KEYS = ("gp_scale_um_s2", "gp_length_s", "gp_kernel", "gp_floor_um_s2", "gp_bands")
+"""The ``[inference]`` keys of the modelling-error kernel (written by ``thrust-oed calibrate``)."""
 
 
 @dataclass(frozen=True)
@@ -217,12 +243,22 @@ class InferenceSettings:
     ``position_sigma_m``), uniform initial velocity of width ``velocity_width_m_s`` about a
     two-point fit, uniform drag in ``drag_range_um_s2`` and thrust in ``thrust_range_um_s2``;
     Gaussian-process modelling error with seed 000 Table 3's kernels (scale in um/s^2,
-    length in s, radial / along-track / cross-track)."""
+    length in s, radial / along-track / cross-track).
+
+    ``kernel``: ``"explicit"`` (the ``gp_*`` keys as given, seed 000 Table 3 where absent)
+    or ``"auto"`` (no ``gp_*`` keys: the kernel is calibrated on the scenario's own orbit
+    and epoch, as by ``thrust-oed calibrate SCENARIO --error full``, and cached; resolved by
+    :func:`inference.workflows.auto_kernel.resolve_kernel` before any command uses it)."""
 
     ensemble_size: int = 2500
     seed: int = 0
+    kernel: str = "explicit"
     gravity_degree: int = 30
     step_s: float = 60.0
+    # drag density: "exponential" in altitude (scale height drag_scale_height_km, default from
+    # NRLMSISE-00 at the orbit) or "constant" (seed 000 Eq. 9); inference.dynamics.atmosphere
+    drag_density: str = "exponential"
+    drag_scale_height_km: float | None = None
     position_sigma_m: float = 10.0 / 3.0
     velocity_width_m_s: float = 2.0
     drag_range_um_s2: tuple[float, float] = (0.0, 7.0)

@@ -12,7 +12,6 @@ from oed.design.problem import design_problem
 from oed.design.relaxation import relax
 from oed.scenario import ScenarioError
 
-
 # seed 001's single-segment orbit on a 6 h arc with 20 measurements (sigma 10 m)
 SMALL = {"maneuver.duration_h": 6.0, "maneuver.segments_h": [[0.0, 3.0]], "maneuver.true_acceleration_um_s2": None,
          "measurements.count": 20, "measurements.sigma_m": 10.0,

@@ -8,11 +8,12 @@ brahe = pytest.importorskip("brahe")
 from inference.dynamics.grid import integration_grid  # noqa: E402
 from inference.dynamics.linearization import Linearization  # noqa: E402
 from inference.dynamics.propagator import ForwardModel  # noqa: E402
+from inference.truth.forces import ForceToggles  # noqa: E402
+from inference.truth.thrust import propagate_piecewise, thrust_control  # noqa: E402
 from oed.frames import (  # noqa: E402
     EarthRotation,
     brahe_epoch,
     initial_state_eci,
-    rsw_basis,
     thrust_frame_rsw,
 )
 
@@ -25,22 +26,18 @@ def one_hour_firing(make_scenario):
     return make_scenario("seed000-example", **{"maneuver.segments_h": [[0.0, 1.0]]})
 
 
-def _brahe_positions(scenario, times_s, degree=30, control=None):
+def _brahe_positions(scenario, times_s, degree=30, thrust=None):
     """brahe RKN12(10) (high precision) with JGM-3 degree/order ``degree`` only; stops at
-    every time (its dense output between steps is not accurate to the metre)."""
+    every time (its dense output between steps is not accurate to the metre) and, with a
+    ``thrust`` (:func:`inference.truth.thrust.thrust_control`), restarts at every switch
+    (:func:`inference.truth.thrust.propagate_piecewise`)."""
     brahe.initialize_eop()
     e0 = brahe_epoch(scenario.orbit.epoch)
     force = brahe.ForceModelConfig(gravity=brahe.GravityConfiguration(
         degree=degree, order=degree, model_type=brahe.GravityModelType.JGM3))
-    kw = {} if control is None else {"control_input": control}
-    prop = brahe.NumericalOrbitPropagator(
-        e0, initial_state_eci(scenario.orbit), brahe.NumericalPropagationConfig.high_precision(),
-        force, np.array([4.0, 0.1, 1.0, 0.1, 1.0]), **kw)
-    out = []
-    for t in times_s:
-        prop.propagate_to(e0 + float(t))
-        out.append(np.asarray(prop.current_state())[:3])
-    return np.array(out)
+    trajectory = propagate_piecewise(e0, initial_state_eci(scenario.orbit), force, np.array([4.0, 0.1, 1.0, 0.1, 1.0]),
+                                     times_s, thrust, brahe.NumericalPropagationConfig.high_precision())
+    return np.array([trajectory.state(t)[:3] for t in times_s])
 
 
 # ------------------------------------------------------------------------------ grid
@@ -89,38 +86,45 @@ def two_hours(one_hour_firing):
 
 def test_thrust_vs_brahe(two_hours):
     """Along-track thrust 25 um/s^2 for the first hour, given to brahe's RKN12(10)
-    through control_input (h_hat x r_hat, seed 000 Eq. 11)."""
+    through control_input (h_hat x r_hat, seed 000 Eq. 11), restarted at the switch."""
     s, t, fm = two_hours
-
-    def control(tt, x, p):
-        _, S, _ = rsw_basis(x[:3], x[3:6])
-        return np.concatenate([np.zeros(3), 25e-6 * S if tt < H else np.zeros(3)])
-
-    ref = _brahe_positions(s, t, control=control)
+    thrust = thrust_control(np.array([[0.0, H]]), np.array([25e-6]), ForceToggles())
+    ref = _brahe_positions(s, t, thrust=thrust)
     x0 = initial_state_eci(s.orbit)
     ours = fm.propagate(np.array([np.concatenate([x0, [0.0, 25.0]]), np.concatenate([x0, [0.0, 0.0]])]))
     err = np.linalg.norm(ours[0] - ref, axis=1)
     assert np.linalg.norm(ours[0] - ours[1], axis=1)[-1] > 100.0  # the thrust moves it ~km
-    assert err.max() < 0.05  # measured 5 mm
+    assert err.max() < 0.05  # measured 4.1 mm (the switch inside one propagator moved brahe by 0.17 mm)
 
 
-def test_drag_vs_independent_integration(two_hours):
-    """Drag 5 um/s^2 against v - omega x r.  Reference: scipy DOP853 (rtol 1e-13) on
+def test_drag_vs_independent_integration(two_hours, make_scenario):
+    """Drag 5 um/s^2 against v - omega x r, with the exponential density shape of the
+    scenario (default ``inference.drag_density``).  Reference: scipy DOP853 (rtol 1e-13) on
     brahe's gravity (accel_gravity_spherical_harmonics with our rotation) and a NumPy
-    drag.  (brahe's control_input is not used here: with this velocity-dependent
-    acceleration its RKN12(10) run differs from both by 3.4 m after 2 h.)"""
+    drag ``a_d exp(-(h - h_ref)/H)`` with the ellipsoid altitude h.  (brahe's control_input
+    is not used here: with this velocity-dependent acceleration its RKN12(10) run differs
+    from both by 3.4 m after 2 h.)"""
     from scipy.integrate import solve_ivp
 
-    s, t, fm = two_hours
+    from inference.dynamics.atmosphere import FLATTENING
+    from oed.constants import R_EARTH_M
+
+    s, t, _ = two_hours
+    fm = ForwardModel(make_scenario(s, **{"inference.drag_density": "exponential"}), t, degree=30, compiled=False)
     rot = fm.rotation
     model = brahe.GravityModel.from_model_type(brahe.GravityModelType.JGM3)
     a_d = 5e-6
+    h_ref, inv_h = fm.frame[-2:]
+    assert 1 / inv_h == pytest.approx(60e3, rel=0.25)  # NRLMSISE-00 at 411 km, F10.7 150
+    pole = rot.omega_eci_rad_s / np.linalg.norm(rot.omega_eci_rad_s)
 
     def rhs(tt, x):
         r, v = x[:3], x[3:6]
         v_rel = v - np.cross(rot.omega_eci_rad_s, r)
+        rn = np.linalg.norm(r)
+        h = rn - R_EARTH_M * (1.0 - FLATTENING * (pole @ r / rn) ** 2)
         g = brahe.accel_gravity_spherical_harmonics(r, rot.matrix(tt), model, 30, 30)
-        return np.concatenate([v, g - a_d * v_rel / np.linalg.norm(v_rel)])
+        return np.concatenate([v, g - a_d * np.exp(-(h - h_ref) * inv_h) * v_rel / np.linalg.norm(v_rel)])
 
     x0 = initial_state_eci(s.orbit)
     sol = solve_ivp(rhs, (0.0, t[-1]), x0, method="DOP853", rtol=1e-13, atol=1e-6, t_eval=t)
@@ -211,7 +215,7 @@ def test_one_step_builder_one_map(one_hour_firing):
     assert len(FORCES) == len(BASE_FORCES) + len(effect_layout()[0]) and all(f.candidate for f in FORCES.values()
                                                                               if f not in BASE_FORCES)
     s = one_hour_firing
-    frame = EarthRotation.from_epoch(s.orbit.epoch).frame_vector
+    frame = np.concatenate([EarthRotation.from_epoch(s.orbit.epoch).frame_vector, np.zeros(2)])  # constant drag
     x0 = initial_state_eci(s.orbit)
     h, t, thr, drag, noise = 60.0, 1800.0, 25.0, 3.0, np.array([1.0, -2.0, 0.5])
     tframe = thrust_frame_rsw([30.0], [10.0])  # a pitched and yawed thrust direction

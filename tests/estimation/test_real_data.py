@@ -248,10 +248,12 @@ def test_cli_warns_and_lists_the_rejected_line(glitched, capsys, tmp_path):
     sc, _, bad, *_ = glitched
     toml = tmp_path / "arc.toml"
     toml.write_text(tomli_w.dumps(sc.raw))
-    assert main(["infer", str(toml), str(bad), "--method", "batch", "--out", str(tmp_path / "o")]) == 0
+    assert main(["infer", str(toml), str(bad), "--method", "batch", "--out", str(tmp_path / "o")]) == 1  # FAILED
     out = capsys.readouterr().out
     assert "warning: 1 fix(es) above 5 sigma" in out and "line 19 (" in out
-    assert "warning: chi^2/dof = " in out and "worst fixes: line 19" in out
+    (verdict,) = [line for line in out.splitlines() if "fit chi^2" in line]  # one line, not a second warning
+    assert verdict.startswith("  FAILED: fit chi^2 ") and "over-confident" in verdict
+    assert "worst fixes: line 19" in verdict
     from brahe.ccsds import OEM
 
     oem = OEM.from_file(str(tmp_path / "o" / "fitted_trajectory.oem"))
@@ -294,7 +296,8 @@ def test_issue_13_glitch_on_the_calibrated_example(builtin):
     """Issue 13 as reported: seed000-calibrated, fix 41 of 97 1 km off in x, --method
     linearized: flagged by line, the warning's figures, and rejection returns the clean fit."""
     from inference.dynamics.linearization import Linearization
-    from inference.estimation.outliers import band_warnings
+    from inference.estimation.outliers import worst_fixes
+    from inference.workflows.headline import thrust_headline
 
     sc = builtin("seed000-calibrated")
     truth = simulate_truth(sc)
@@ -306,8 +309,9 @@ def test_issue_13_glitch_on_the_calibrated_example(builtin):
                                    EstimationSettings(progress=False, **kw), model=lin)
     clean, flag, rej = fit(truth.measured_positions_m), fit(pos), fit(pos, outliers="reject")
     assert [f["line"] for f in flag.outliers["flagged"]] == ["line 41"]
-    (warning,) = band_warnings(flag.fit, flag.nis, flag.outliers)
-    assert warning.startswith("chi^2/dof = ") and "worst fixes: line 41" in warning
+    lines = thrust_headline(sc, {"a1": flag.estimate("a1")}, flag.verdict, worst=worst_fixes(flag.outliers))
+    assert flag.verdict["direction"] == "over-confident"
+    assert lines[0].startswith("  FAILED: fit chi^2 ") and "worst fixes: line 41" in lines[0]
     m0, s0 = clean.estimate("a1")
     assert abs(flag.estimate("a1")[0] - m0) > 3 * s0
     assert abs(rej.estimate("a1")[0] - m0) < 0.2 * s0 and clean.outliers["flagged"] == []
