@@ -32,7 +32,7 @@ about the ITRF pole) is worse again, 2.6e-6 rad at 16 h.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 import casadi as ca
 import numpy as np
@@ -42,18 +42,19 @@ from oed.results import plain
 
 __all__ = [
     "RSW_AXES",
-    "brahe_epoch",
     "EarthRotation",
+    "brahe_epoch",
+    "brahe_with_eop",
+    "inertial_to_rsw",
+    "initial_state_eci",
     "rotation_model_error_rad",
     "rsw_basis",
-    "rsw_to_inertial",
-    "inertial_to_rsw",
     "rsw_basis_sx",
+    "rsw_to_inertial",
     "thrust_direction_rsw",
     "thrust_frame_rsw",
     "to_ecef_sx",
     "to_eci_sx",
-    "initial_state_eci",
 ]
 
 RSW_AXES = ("radial", "along-track", "cross-track")
@@ -62,7 +63,7 @@ RSW_AXES = ("radial", "along-track", "cross-track")
 _EOP_READY = False
 
 
-def _brahe():
+def brahe_with_eop():
     """brahe with its Earth-orientation data initialised once (offline-safe)."""
     global _EOP_READY
     import brahe
@@ -86,8 +87,8 @@ def brahe_epoch(epoch: datetime):
         raise ValueError(f"epoch: expected a datetime, got {epoch!r}")
     if epoch.tzinfo is None:
         raise ValueError(f"epoch: expected a timezone-aware (UTC) datetime, got naive {epoch!r}")
-    bh = _brahe()
-    e = epoch.astimezone(timezone.utc)
+    bh = brahe_with_eop()
+    e = epoch.astimezone(UTC)
     return bh.Epoch(e.year, e.month, e.day, e.hour, e.minute, float(e.second),
                     float(e.microsecond) * 1e3, time_system=bh.UTC)
 
@@ -124,7 +125,7 @@ class EarthRotation:
             object.__setattr__(self, "q_rad_s", np.zeros(3))
 
     @classmethod
-    def from_epoch(cls, epoch: datetime, drift: bool = True) -> "EarthRotation":
+    def from_epoch(cls, epoch: datetime, drift: bool = True) -> EarthRotation:
         """The model anchored at ``epoch`` with brahe's full rotation there.
 
         Args:
@@ -135,7 +136,7 @@ class EarthRotation:
         Returns:
             The :class:`EarthRotation`.
         """
-        bh = _brahe()
+        bh = brahe_with_eop()
         e = brahe_epoch(epoch)
         A = np.array(bh.polar_motion(e), dtype=float)
         Q0 = np.array(bh.bias_precession_nutation(e), dtype=float)
@@ -230,7 +231,7 @@ def rotation_model_error_rad(epoch: datetime, duration_s: float, n: int = 97, dr
         raise ValueError(f"duration_s: expected a positive number of seconds, got {plain(duration_s)}")
     if not (isinstance(n, int) and n >= 2):
         raise ValueError(f"n: expected an integer >= 2, got {n!r}")
-    bh = _brahe()
+    bh = brahe_with_eop()
     rot = EarthRotation.from_epoch(epoch, drift)
     e0 = brahe_epoch(epoch)
     t = np.linspace(0.0, float(duration_s), n)
@@ -385,5 +386,5 @@ def initial_state_eci(orbit) -> np.ndarray:
     """
     if not hasattr(orbit, "keplerian"):
         raise ValueError(f"orbit: expected an oed.scenario.Orbit, got {orbit!r}")
-    bh = _brahe()
+    bh = brahe_with_eop()
     return np.asarray(bh.state_koe_to_eci(orbit.keplerian(), bh.AngleFormat.DEGREES), dtype=float)

@@ -31,7 +31,7 @@ def pm(value: float, sigma: float, digits: int = 3) -> str:
 
 
 def thrust_headline(scenario, estimates: dict, verdict: dict, prior: str | None = None,
-                    indent: str = "  ") -> list[str]:
+                    indent: str = "  ", worst: str = "") -> list[str]:
     """The headline lines.
 
     Args:
@@ -41,6 +41,9 @@ def thrust_headline(scenario, estimates: dict, verdict: dict, prior: str | None 
             :func:`inference.estimation.verdicts.posterior_verdict`).
         prior: the one-line description of the prior used, or ``None``.
         indent: prefix of every line.
+        worst: the worst fixes of the fit's outlier screen
+            (:func:`inference.estimation.outliers.worst_fixes`), named on the verdict line when
+            a chi-square test of the verdict lies outside its band (``""``: none).
 
     Returns:
         The lines to print (no trailing newline).
@@ -50,9 +53,11 @@ def thrust_headline(scenario, estimates: dict, verdict: dict, prior: str | None 
     mass = (f"m = {craft.mass_kg:g}" + (f" +/- {craft.mass_sigma_kg:g}" if craft.mass_sigma_kg else "") + " kg"
             + ("" if given else ", the default: the scenario gives no spacecraft.mass_kg"))
     failed = verdict.get("level") == "FAILED"
+    outside = any(t.get("direction") for t in verdict.get("tests") or [])
+    tail = f"; worst fixes: {worst}" if worst and outside else ""
     lines = []
     if failed:
-        lines.append(f"{indent}FAILED: {verdict['message']}")
+        lines.append(f"{indent}FAILED: {verdict['message']}{tail}")
         causes = verdict.get("likely_causes") or []
         if causes:
             lines.append(f"{indent}likely causes: " + "; ".join(causes))
@@ -71,7 +76,7 @@ def thrust_headline(scenario, estimates: dict, verdict: dict, prior: str | None 
         lines.append(f"{indent}{label:>9s} = {text}")
     if not failed:
         level = verdict.get("level", "unchecked")
-        lines.append(f"{indent}verdict: {level}" + (f": {verdict['message']}" if verdict.get("message") else ""))
+        lines.append(f"{indent}verdict: {level}" + (f": {verdict['message']}" if verdict.get("message") else "") + tail)
     if prior:
         lines.append(f"{indent}prior: {prior}")
     return lines

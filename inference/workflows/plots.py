@@ -150,7 +150,8 @@ def plot_residuals(times_s, residual_rsw_m, path: str | Path, sigma_m: float | N
 def write_figures(posterior, out_dir: str | Path, *, truth: dict | None = None, sigma_m: float | None = None,
                   segments_s=None) -> dict[str, Path]:
     """All posterior figures into ``out_dir``: ``posterior_marginals.png``,
-    ``thrust_drag_scatter.png`` and (when residuals were computed) ``fit_residuals.png``."""
+    ``thrust_drag_scatter.png`` and (when residuals were computed) ``fit_residuals.png``, whose
+    title names the fixes the outlier screen rejected or flagged (file lines)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {
@@ -159,7 +160,10 @@ def write_figures(posterior, out_dir: str | Path, *, truth: dict | None = None, 
     }
     r = posterior.residuals
     if r and "residual_rsw_m" in r:
+        o = posterior.outliers or {}
+        tags = [f"{what} {', '.join(f['line'] for f in o[key])}" for key, what in
+                (("rejected", "rejected"), ("flagged", "flagged")) if o.get(key)]
+        title = f"Fit residuals, {posterior.scenario_name} ({'; '.join([posterior.method, *tags])})"
         paths["residuals"] = plot_residuals(r["times_s"], r["residual_rsw_m"], out / "fit_residuals.png",
-                                            sigma_m, segments_s, f"Fit residuals, {posterior.scenario_name} "
-                                            f"({posterior.method})", r.get("band_rsw_m"))
+                                            sigma_m, segments_s, title, r.get("band_rsw_m"))
     return paths

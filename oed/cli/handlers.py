@@ -111,6 +111,14 @@ def run_demo(args) -> int:
     return verdict_exit_status(*res["verdict"].values())
 
 
+def _read(args, scenario):
+    """The measurement file of ``infer`` / ``diagnose`` with ``--frame``, ``--time-system``, ``--satellite``."""
+    from oed.measurements import read_measurements
+
+    return read_measurements(args.measurements, scenario, frame=args.frame, time_system=args.time_system,
+                             satellite=args.satellite)
+
+
 def run_diagnose(args) -> int:
     """``thrust-oed diagnose SCENARIO MEASUREMENTS --out DIR`` or ``thrust-oed diagnose
     SCENARIO --plan [--schedule RESULT_JSON]``; exit status 1 when the final fit's verdict is
@@ -123,7 +131,6 @@ def run_diagnose(args) -> int:
         write_plan,
     )
     from inference.workflows.headline import thrust_headline
-    from oed.measurements import read_measurements
 
     positive(args.step, "--step")
     settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps,
@@ -148,11 +155,12 @@ def run_diagnose(args) -> int:
     if args.measurements is None or args.out is None:
         raise ValueError("MEASUREMENTS and --out: both required without --plan")
     existing_file(args.measurements, "MEASUREMENTS")
-    meas = read_measurements(args.measurements, scenario)
+    meas = _read(args, scenario)
     true = scenario.maneuver.true_acceleration_um_s2 if getattr(args, "truth_thrust", False) else None
     out = args.out  # created by diagnose's outputs, after the data gate
-    result, _ = diagnose(scenario, meas.times_s, meas.positions_m, out, settings=settings, degree=args.degree,
-                         step_s=args.step, true_thrust_um_s2=true, verbose=True, source=str(args.measurements))
+    result, _ = diagnose(scenario, meas.times_s, meas.positions_m, out, settings=settings,
+                         covariance_m2=meas.covariance_m2, degree=args.degree, step_s=args.step,
+                         true_thrust_um_s2=true, verbose=True, source=str(args.measurements))
     print(format_detectability(result["detectability"], result["alpha"], result["power"]))
     named = ", ".join(result["named_effects"]) or "none"
     print(f"named effects: {named}; unexplained: {', '.join(result['unexplained']) or 'none'}; final model: "
@@ -169,12 +177,13 @@ def run_diagnose(args) -> int:
 
 
 def run_infer(args) -> int:
-    """Handler of ``thrust-oed infer``: writes posterior.json, posterior_ensemble.csv and
-    the figures into ``--out``; exit status 1 when the verdict is FAILED."""
+    """Handler of ``thrust-oed infer``: writes posterior.json, posterior_ensemble.csv,
+    fitted_trajectory.oem and the figures into ``--out``; exit status 1 when the verdict is
+    FAILED."""
 
+    from inference.estimation.outliers import worst_fixes
     from inference.workflows.headline import accelerations, thrust_headline
     from inference.workflows.plots import write_figures
-    from oed.measurements import read_measurements
 
     if args.method not in ENSEMBLE_METHODS:
         for option, value in (("--ensemble", args.ensemble), ("--chunk", args.chunk)):
@@ -187,18 +196,22 @@ def run_infer(args) -> int:
         raise ValueError(f"--iterations: expected at least 1, got {args.iterations}")
     if args.seed is not None and args.seed < 0:
         raise ValueError(f"--seed: expected a non-negative integer, got {args.seed}")
+    if args.outlier_sigma is not None:
+        positive(args.outlier_sigma, "--outlier-sigma")
     truth = _truth_values(args.truth) if args.truth else None
     scenario, kernel = resolved_scenario(args.scenario)
-    meas = read_measurements(args.measurements, scenario)
+    meas = _read(args, scenario)
     if args.method in ENSEMBLE_METHODS:  # the floor under the option's name (the estimation layer checks it too)
         check_ensemble_size(args.ensemble or scenario.inference.ensemble_size, 3 * meas.times_s.size,
                             len(scenario.model_parameters.estimated().names), force=args.force, option="--ensemble")
     post = infer(scenario, meas, ensemble_size=args.ensemble, seed=args.seed, method=args.method,
                  progress=not args.no_progress, degree=args.degree, step_s=args.step,
-                 chunk_size=args.chunk, iterations=args.iterations, force=args.force)
+                 chunk_size=args.chunk, iterations=args.iterations, force=args.force,
+                 outliers="reject" if args.reject_outliers else None, outlier_sigma=args.outlier_sigma)
     post.extra["kernel"] = kernel
     out = output_dir(args.out)
     files = post.write(out)
+    files.update(_write_trajectory(post, scenario, out))
     files.update(write_figures(post, out, truth=truth, sigma_m=scenario.measurements.sigma_m,
                                segments_s=scenario.maneuver.segments_s))
     how = (f"Gauss-Newton, {post.extra['iterations']} iterations" if post.ensemble_size is None
@@ -208,10 +221,38 @@ def run_infer(args) -> int:
     if post.extra.get("forced"):
         print(f"warning: {post.extra['forced']}", file=sys.stderr)
     print("\n".join(thrust_headline(scenario, accelerations(post.parameters, post.estimate), post.verdict,
-                                    post.prior.get("summary"))))
+                                    post.prior.get("summary"), worst=worst_fixes(post.outliers))))
+    _print_outliers(post.outliers)
     for p in files.values():
         print(f"  wrote {p}")
     return verdict_exit_status(post.verdict)
+
+
+def _print_outliers(o) -> None:
+    """The fixes flagged by the outlier screen and those removed before the final fit."""
+    if not o:
+        return
+    fmt = lambda fs: ", ".join(f"{f['line']} ({f['sigma']:.3g} sigma)" for f in fs)  # noqa: E731
+    if o["rejected"]:
+        print(f"  rejected {len(o['rejected'])} fix(es) above {o['threshold_sigma']:g} sigma and refitted "
+              f"({o['refits']} refit(s)): {fmt(o['rejected'])}")
+    if o["flagged"]:
+        hint = "" if o["action"] == "reject" else "; --reject-outliers removes them and refits"
+        print(f"warning: {len(o['flagged'])} fix(es) above {o['threshold_sigma']:g} sigma ({o['metric']}): "
+              f"{fmt(o['flagged'])}{hint}")
+
+
+def _write_trajectory(post, scenario, out) -> dict:
+    """``fitted_trajectory.oem``: the fitted states at the measurement times with covariance."""
+    from oed.measurements import write_trajectory_oem
+
+    tr = post.trajectory
+    if not tr:
+        return {}
+    path = write_trajectory_oem(out / "fitted_trajectory.oem", tr["times_s"], tr["states"], tr["covariance"],
+                                scenario.orbit.epoch, object_name=scenario.name,
+                                comment=f"thrust-oed {post.method} fit; covariance S P S^T of the parameter posterior")
+    return {"trajectory_oem": path}
 
 
 def _truth_values(path) -> dict:

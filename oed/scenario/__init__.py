@@ -9,16 +9,22 @@ was expected.
 
 Modules: :mod:`~oed.scenario.model` (the dataclasses), :mod:`~oed.scenario.parse` (TOML dict
 -> Scenario, the key validation), :mod:`~oed.scenario.values` (its value validators),
-:mod:`~oed.scenario.load` (files and built-ins).
+:mod:`~oed.scenario.load` (files and built-ins, a document with a fitted kernel written in).
 """
 
-from oed.scenario.load import BUILTIN_SCENARIOS, builtin_toml, load_scenario
+from oed.scenario.load import (
+    BUILTIN_SCENARIOS,
+    builtin_toml,
+    document_with_kernel,
+    load_scenario,
+)
 from oed.scenario.model import (
     CRITERIA,
     DESIGN_MODELS,
     GP_KEYS,
     KERNEL_MODES,
     OPTIMIZE,
+    OUTLIER_ACTIONS,
     Design,
     InferenceSettings,
     Maneuver,
@@ -30,7 +36,7 @@ from oed.scenario.model import (
     Spacecraft,
     TruthSettings,
 )
-from oed.scenario.parse import document_with_kernel, scenario_from_dict
+from oed.scenario.parse import scenario_from_dict
 
 __all__ = [
     "ScenarioError",
@@ -38,6 +44,7 @@ __all__ = [
     "DESIGN_MODELS",
     "GP_KEYS",
     "KERNEL_MODES",
+    "OUTLIER_ACTIONS",
     "OPTIMIZE",
     "Orbit",
     "Spacecraft",

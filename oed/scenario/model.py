@@ -204,6 +204,7 @@ class Prior:
 CRITERIA = ("A", "D", "variance")
 OPTIMIZE = ("measurements", "segments", "both")
 DESIGN_MODELS = ("cw", "full")
+OUTLIER_ACTIONS = ("flag", "reject")
 KERNEL_MODES = ("explicit", "auto")
 GP_KEYS = ("gp_scale_um_s2", "gp_length_s", "gp_kernel", "gp_floor_um_s2", "gp_bands")
 """The ``[inference]`` keys of the modelling-error kernel (written by ``thrust-oed calibrate``)."""
@@ -279,6 +280,10 @@ class InferenceSettings:
     thrust_prior: str = "uniform"
     # members propagated per batch by the ensemble inference (bounds memory)
     chunk_size: int = 250
+    # glitched fixes (inference.estimation.outliers): flag those above outlier_sigma (equivalent
+    # normal sigmas, in the metric of noise plus modelling error), or "reject": remove them and refit
+    outliers: str = "flag"
+    outlier_sigma: float = 5.0
 
     def gp_bands_hz(self, orbit: "Orbit") -> tuple:
         """``gp_bands`` as ``(frequency_hz, length_s, scales)`` tuples (cycles per

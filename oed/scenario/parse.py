@@ -26,6 +26,7 @@ from oed.scenario.model import (
     GP_KEYS,
     KERNEL_MODES,
     OPTIMIZE,
+    OUTLIER_ACTIONS,
     Design,
     InferenceSettings,
     Maneuver,
@@ -46,7 +47,7 @@ from oed.scenario.values import (
     number_list,
 )
 
-__all__ = ["scenario_from_dict", "document_with_kernel"]
+__all__ = ["scenario_from_dict"]
 
 
 _TOP_KEYS = {"name", "orbit", "spacecraft", "maneuver", "measurements", "prior", "design", "inference", "truth"}
@@ -394,6 +395,9 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if len(inference.gp_kernel) != 3 or any(k not in ("eq", "deq") for k in inference.gp_kernel):
         raise ScenarioError(f"inference.gp_kernel: expected three of 'eq', 'deq' (radial, along-track, "
                             f"cross-track), got {list(inference.gp_kernel)}")
+    if inference.outliers not in OUTLIER_ACTIONS:
+        raise ScenarioError(f"inference.outliers: expected one of {', '.join(OUTLIER_ACTIONS)}, "
+                            f"got {inference.outliers!r}")
     if inference.kernel not in KERNEL_MODES:
         raise ScenarioError(f"inference.kernel: expected one of {', '.join(KERNEL_MODES)}, got {inference.kernel!r}")
     given = [k for k in GP_KEYS if k in inf_table or (k == "gp_bands" and bands)]
@@ -407,20 +411,3 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     return Scenario(name, orbit, spacecraft, maneuver, measurements, prior, design, inference, truth, source,
                     copy.deepcopy(data))
 
-
-def document_with_kernel(raw: dict, settings: dict) -> dict:
-    """A scenario's TOML document with a calibration's ``[inference]`` keys written in and
-    ``kernel = "explicit"`` (the key dropped: the fitted kernel is now given).
-
-    Args:
-        raw: the document (``Scenario.raw``; not modified).
-        settings: :meth:`inference.noise.calibration.CalibrationResult.inference_settings`.
-
-    Returns:
-        A new document.
-    """
-    d = copy.deepcopy(raw)
-    inf = {k: v for k, v in d.get("inference", {}).items() if k != "kernel"}
-    inf.update(copy.deepcopy(settings))
-    d["inference"] = inf
-    return d
