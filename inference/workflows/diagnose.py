@@ -24,9 +24,10 @@ nothing is significant, when nothing passes confirmation, or after ``max_steps``
 A confirmed effect is named; it stays in the final model (the thrust reported after) only
 when the gap was open before it was added or it moves a thrust by more than that thrust's
 sigma and is not ambiguous (or with ``keep_significant``): an effect that does neither only
-costs thrust sigma.  When a kept effect is ambiguous, the thrust reported after is the
-BIC-weighted average over its ambiguity group, its sigma widened by their spread
-(:func:`model_average`).
+costs thrust sigma.  An ambiguous effect reports the thrust each member of its group gives
+(``ambiguity_details``): members can mean different things by the thrust (with
+``mass_depletion`` a_k is the initial thrust, with ``thrust_drift`` the mean), so they are
+not averaged.
 When the final gap is open the result says "gap NOT closed" with what is left, and its
 ``exit_status`` is :data:`GAP_NOT_CLOSED_EXIT`.
 """
@@ -50,7 +51,7 @@ from inference.workflows.diagnose_statistics import (
     gap_statistics,
 )
 from oed.measurements import check_times
-from oed.parameters import is_thrust, thrust_name
+from oed.parameters import thrust_name
 
 __all__ = [
     "GAP_NOT_CLOSED_EXIT",
@@ -59,7 +60,6 @@ __all__ = [
     "addition_cost",
     "default_candidates",
     "diagnose",
-    "model_average",
     "thrust_summary",
 ]
 
@@ -123,40 +123,17 @@ class DiagnosisSettings:
             self.candidates = check_effect_names(self.candidates)
 
 
-def thrust_summary(scenario, fit: Fit, true_thrust=None, averages=()) -> dict:
+def thrust_summary(scenario, fit: Fit, true_thrust=None) -> dict:
     """Per thrust segment: estimate and sigma (um/s^2), and the true value and bias/sigma
-    when ``true_thrust`` (um/s^2 per segment) is given.  ``averages``: :func:`model_average`
-    of the ambiguous effects kept in ``fit``; their shifts are added to the estimate and
-    their between-model variances to its variance."""
+    when ``true_thrust`` (um/s^2 per segment) is given."""
     out = {}
     for k in range(scenario.maneuver.n_segments):
         q = thrust_name(k)
-        d = {"value_um_s2": fit.value(q) + sum(a["thrust"][q]["shift_um_s2"] for a in averages),
-             "sigma_um_s2": math.sqrt(fit.sigma(q) ** 2 + sum(a["thrust"][q]["spread_um_s2"] ** 2 for a in averages))}
-        if averages:
-            d["model_averaged_over"] = [n for a in averages for n in a["weights"]]
+        d = {"value_um_s2": fit.value(q), "sigma_um_s2": fit.sigma(q)}
         if true_thrust is not None:
             d["true_um_s2"] = float(true_thrust[k])
             d["bias_over_sigma"] = (d["value_um_s2"] - d["true_um_s2"]) / d["sigma_um_s2"]
         out[q] = d
-    return out
-
-
-def model_average(group, chosen) -> dict:
-    """The thrust over an ambiguity group, weighted by BIC (``w_i ~ exp(dBIC_i / 2)``, the
-    BIC approximation of posterior model probabilities): per segment the weighted mean,
-    its shift from the chosen member's estimate and the between-model spread
-    ``sqrt(sum w_i (a_i - mean)^2)`` (um/s^2), which the reported sigma must carry when
-    the data cannot tell the members apart."""
-    b = np.array([g[0]["delta_bic"] for g in group])
-    w = np.exp(0.5 * (b - b.max()))
-    w /= w.sum()
-    out = {"weights": {g[2]["name"]: float(x) for g, x in zip(group, w)}, "thrust": {}}
-    for q in (n for n in chosen[1].names if is_thrust(n)):
-        a = np.array([g[1].value(q) for g in group])
-        mean = float(w @ a)
-        out["thrust"][q] = {"mean_um_s2": mean, "shift_um_s2": mean - chosen[1].value(q),
-                            "spread_um_s2": float(np.sqrt(w @ (a - mean) ** 2))}
     return out
 
 
@@ -279,8 +256,6 @@ class Diagnosis:
                                   "thrust": {g[2]["name"]: thrust_summary(self.scenario, g[1]) for g in group}})
             cost = addition_cost(self.scenario, current, chosen[1], gaps[-1])
             cost["ambiguous"] = len(group) > 1  # its thrust change is then one of several
-            if len(group) > 1:
-                cost["model_average"] = model_average(group, chosen)
             cost["kept"] = bool(st.keep_significant or cost["closes_gap"] or (cost["moves_thrust"] and len(group) == 1))
             costs[name] = cost
             (unexplained if get_effect(name).reported_as == "unexplained" else named).append(name)
@@ -289,15 +264,17 @@ class Diagnosis:
             gaps.append(gap_statistics(current, st.alpha))
         final, final_gap = current, gaps[-1]
         kept = tuple(n for n in current.active if costs[n]["kept"])
-        if kept != current.active:
+        earlier = [i for i, f in enumerate(fits) if f.active == kept]
+        if earlier:  # the kept set is a model fitted on the way (the base one at least)
+            final, final_gap = fits[earlier[0]], gaps[earlier[0]]
+        else:
             theta = current.theta.copy()
             for n in current.active:
                 if n not in kept:
                     theta[pb.theta_slices[n]] = 0.0
             final = pb.fit(kept, current.psi, theta)
-            fits.append(final)
             final_gap = gap_statistics(final, st.alpha)
-        self.fits = fits
+        self.fits = fits + ([final] if final is not current else [])  # the figures show base and final
         result = {
             "scenario": self.scenario.name,
             "measurements": int(self.m),
@@ -323,8 +300,7 @@ class Diagnosis:
             "alpha": st.alpha,
             "power": st.power,
             "thrust_before": self.thrust_summary(base),
-            "thrust_after": thrust_summary(self.scenario, final, self.true_thrust,
-                                           [costs[n]["model_average"] for n in kept if "model_average" in costs[n]]),
+            "thrust_after": self.thrust_summary(final),
             "final_parameters": {n: {"value": v, "sigma": final.sigma(n)} for n, v in zip(final.names, final.params)},
             "evaluations": pb.n_evaluations,
             "runtime_s": time.perf_counter() - t_start,

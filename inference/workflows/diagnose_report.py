@@ -207,9 +207,8 @@ def _report_md(result) -> str:
         a = result["thrust_after"][k]
         bb = f"{b['bias_over_sigma']:+.2f}" if "bias_over_sigma" in b else "-"
         ab = f"{a['bias_over_sigma']:+.2f}" if "bias_over_sigma" in a else "-"
-        avg = f" (averaged over {' / '.join(a['model_averaged_over'])})" if "model_averaged_over" in a else ""
         L.append(f"| {k} | {b['value_um_s2']:.3f} +- {b['sigma_um_s2']:.3f} | {a['value_um_s2']:.3f} +- "
-                 f"{a['sigma_um_s2']:.3f}{avg} | {bb} | {ab} |")
+                 f"{a['sigma_um_s2']:.3f} | {bb} | {ab} |")
     L.append("")
     L.append("## Screening and confirmation, per step")
     for st in result["candidates"]:

@@ -231,7 +231,7 @@ def test_plan_from_a_schedule_output(tmp_path, scen, capsys):
 
     s = scen(6.0)
     m = s.measurement_count
-    tau = np.linspace(0.0, 0.5, m) ** 2 * s.maneuver.duration_s / 0.25  # crowded early: 0 .. T
+    tau = np.sin(np.linspace(0.0, 0.5 * np.pi, m)) * s.maneuver.duration_s  # crowded late: 0 .. T
     (tmp_path / "result.json").write_text(json.dumps({"measurement_times_s": tau.tolist()}))
     toml = tmp_path / "s.toml"
     toml.write_text(tomli_w.dumps(s.raw))
@@ -241,7 +241,8 @@ def test_plan_from_a_schedule_output(tmp_path, scen, capsys):
     p = json.loads((tmp_path / "plan" / "plan.json").read_text())
     ref = plan(s, tau)
     for a, b in zip(p["detectability"], ref["detectability"]):
-        assert [x["mds"] for x in a["parameters"]] == pytest.approx([x["mds"] for x in b["parameters"]], rel=1e-9)
+        mds = [[-1.0 if x["mds"] is None else x["mds"] for x in e["parameters"]] for e in (a, b)]
+        assert mds[0] == pytest.approx(mds[1], rel=1e-9)
     uniform = plan(s)
     yaw = [next(e for e in r["detectability"] if e["name"] == "thrust_misalignment_crosstrack")["parameters"][0]["mds"]
            for r in (ref, uniform)]
