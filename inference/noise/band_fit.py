@@ -95,8 +95,7 @@ def check_full_options(bands_cpr, band_length_orbits: float, kinds) -> tuple[lis
 
 def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: float, *,
                      bands_cpr=(0, 1, 2, 3), band_length_orbits: float = 1.0, kinds="auto",
-                     max_lag_s: float = 60.0, plot_max_lag_s: float = 600.0, other_arcs=(),
-                     zero_band_length_s: float | None = None) -> tuple[list, tuple, list]:
+                     max_lag_s: float = 60.0, plot_max_lag_s: float = 600.0, other_arcs=()) -> tuple[list, tuple, list]:
     """Short kernels above the bands and :class:`~inference.noise.kernels.Band` terms in
     them, fitted to the whole-model-error series (see the module docstring).
 
@@ -115,10 +114,6 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
             RAAN, so other Sun geometry and ground track): each band's measured variance is
             the mean over ``series`` and these (the error an arc of this orbit meets, not
             the one realisation of ``series``); the short kernels are ``series``'.
-        zero_band_length_s: envelope length of the 0 cpr band, s (default
-            ``band_length_orbits`` periods like the others).  The slow drag changes of the
-            atmosphere (longitude and universal-time structure, not altitude) stay coherent
-            over hours; a one-period envelope would average them down over a long firing.
 
     Returns:
         ``(fits, bands, table)``: three :class:`KernelFit` (tau and L of the high-passed
@@ -156,11 +151,7 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
             table.append({"axis": name, "frequency_cpr": k, "measured_um2_s4": float(v[i]),
                           "short_kernel_um2_s4": short, "band_um2_s4": float(band_var[i, a])})
     period_s = 1.0 / f_orb
-
-    def length(k):
-        return zero_band_length_s if k == 0 and zero_band_length_s is not None else band_length_orbits * period_s
-
-    bands = tuple((float(k), float(length(k)), tuple(float(math.sqrt(x)) for x in band_var[i]))
+    bands = tuple((float(k), band_length_orbits * period_s, tuple(float(math.sqrt(x)) for x in band_var[i]))
                   for i, k in enumerate(bands_cpr) if np.any(band_var[i] > 0))
     return fits, bands, table
 

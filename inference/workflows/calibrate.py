@@ -51,7 +51,6 @@ def calibrate_gp(
     band_length_orbits: float = 1.0,
     kinds: str | tuple = ("deq", "deq", "deq"),
     arcs: int = 1,
-    zero_band_length_h: float | None = None,
     slow_drag_hours: float | None = None,
 ) -> CalibrationResult:
     """Fit the per-axis kernels of Eq. 10 of seed 000 to the modelling error along the orbit.
@@ -80,8 +79,6 @@ def calibrate_gp(
             the scenario's and ``arcs - 1`` more at RAAN spaced evenly around 360 deg
             (other Sun geometry and ground track; see
             :func:`inference.noise.band_fit.fit_full_kernels`).
-        zero_band_length_h: ``"full"``: envelope length of the 0 cpr band, h (default
-            ``band_length_orbits`` periods).
         slow_drag_hours: ``"full"``: add an along-track 0 cpr band of this envelope length
             (h) carrying the drag error's power below 1/2 cpr (averaged over the arcs),
             taken out of the 0 cpr band's along-track power
@@ -109,8 +106,8 @@ def calibrate_gp(
     bands_cpr, band_length_orbits, kinds = check_full_options(bands_cpr, band_length_orbits, kinds)
     if not (isinstance(arcs, int) and arcs >= 1):
         raise ValueError(f"arcs: expected a positive integer, got {arcs!r}")
-    if zero_band_length_h is not None and not zero_band_length_h > 0:
-        raise ValueError(f"zero_band_length_h: expected a positive length in hours, got {zero_band_length_h:g}")
+    if slow_drag_hours is not None and not slow_drag_hours > 0:
+        raise ValueError(f"slow_drag_hours: expected a positive length in hours, got {slow_drag_hours:g}")
     me = model_error_series(scenario, degree=degree, reference_degree=reference_degree, hours=hours,
                             step_s=step_s, progress=progress)
     others, drag_along = [], [me.components_rsw_um_s2["drag"][:, 1]] if "drag" in me.components_rsw_um_s2 else []
@@ -128,9 +125,7 @@ def calibrate_gp(
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
     fits, bands, table = fit_full_kernels(series, step_s, f_orb, bands_cpr=bands_cpr,
                                           band_length_orbits=band_length_orbits, kinds=kinds, max_lag_s=max_lag_s,
-                                          plot_max_lag_s=plot_max_lag_s, other_arcs=others,
-                                          zero_band_length_s=None if zero_band_length_h is None
-                                          else zero_band_length_h * 3600.0)
+                                          plot_max_lag_s=plot_max_lag_s, other_arcs=others)
     if slow_drag_hours is not None and drag_along:
         bands = slow_drag_band(bands, drag_along, step_s, f_orb, slow_drag_hours * 3600.0)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",

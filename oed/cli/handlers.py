@@ -50,9 +50,8 @@ def run_calibrate(args) -> int:
         raise ValueError(f"--degree: expected 2 <= degree < --reference-degree ({args.reference_degree}), "
                          f"got {args.degree}")
     at_least(args.arcs, "--arcs", 1)
-    for option, value in (("--zero-band-hours", args.zero_band_hours), ("--slow-drag-hours", args.slow_drag_hours)):
-        if value is not None:
-            positive(value, option)
+    if args.slow_drag_hours is not None:
+        positive(args.slow_drag_hours, "--slow-drag-hours")
     bands = int_list(args.bands, "--bands")
     kinds = _kinds_arg(args.kernel)
     scenario = load_scenario(args.scenario)
@@ -68,7 +67,6 @@ def run_calibrate(args) -> int:
         bands_cpr=bands,
         kinds=kinds,
         arcs=args.arcs,
-        zero_band_length_h=args.zero_band_hours,
         slow_drag_hours=args.slow_drag_hours,
     )
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)

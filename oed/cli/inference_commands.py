@@ -77,8 +77,6 @@ def add_calibrate(sub) -> None:
                    "(default 0,1,2,3)")
     p.add_argument("--arcs", type=int, default=1, help="--error full: average the band powers over this many arcs "
                    "of the orbit at RAAN spaced around 360 deg (other Sun geometry and ground track; default 1)")
-    p.add_argument("--zero-band-hours", type=float, default=None, help="--error full: envelope length of the 0 cpr "
-                   "band, h (default one orbital period, like the other bands)")
     p.add_argument("--slow-drag-hours", type=float, default=None, help="--error full: add an along-track 0 cpr "
                    "band of this envelope length (h) for the drag's slow drift (default none)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
