@@ -16,10 +16,13 @@ the geodetic altitude at LEO), ``h_ref`` the orbit-mean altitude of the initial 
 (so ``a_d`` stays the arc's mean drag) and ``H`` the density scale height at the orbit:
 ``inference.drag_scale_height_km`` or, by default, NRLMSISE-00 (brahe) at the scenario's
 epoch, altitude and ``[truth]`` space weather, averaged around the initial orbit.
-``inference.drag_density = "constant"`` restores seed 000's Eq. 9 (``1/H = 0``).
+``inference.drag_density = "constant"`` restores seed 000's Eq. 9 (``1/H = 0``);
+``"nrlmsise"`` multiplies the exponential by NRLMSISE-00's slow drift along the orbit,
+``exp(g(t))`` (:mod:`inference.dynamics.density_trend`).
 
-The shape travels to the compiled step as two numbers after the Earth-rotation factors
-(:data:`DRAG_SHAPE_SIZE`, :func:`inference.dynamics.forces.split_constants`).
+The shape travels to the compiled step after the Earth-rotation factors
+(:data:`DRAG_SHAPE_SIZE` numbers ``[h_ref, 1/H, 2/T, c_0..c_n]``,
+:func:`inference.dynamics.forces.split_constants`).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from inference.dynamics.density_trend import TREND_SIZE, density_trend, trend_sx, zero_trend
 from oed.constants import R_EARTH_M
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -39,8 +43,8 @@ __all__ = ["DRAG_DENSITIES", "DRAG_SHAPE_SIZE", "FLATTENING", "altitude_sx", "de
            "reference_altitude_m", "scale_height_m", "drag_shape", "kp_to_ap", "set_space_weather",
            "current_space_weather"]
 
-DRAG_DENSITIES = ("constant", "exponential")
-DRAG_SHAPE_SIZE = 2  # [h_ref (m), 1/H (1/m)]
+DRAG_DENSITIES = ("constant", "exponential", "nrlmsise")
+DRAG_SHAPE_SIZE = 2 + TREND_SIZE  # [h_ref (m), 1/H (1/m), 2/T (1/s), c_0..c_n]
 FLATTENING = 1.0 / 298.257223563  # WGS-84
 
 # Ap for Kp = 0o, 0+, 1-, 1o, ..., 9o (the standard 28-entry conversion table)
@@ -55,23 +59,32 @@ def altitude_sx(r, pole):
     return rn - R_EARTH_M * (1.0 - FLATTENING * s * s)
 
 
-def density_ratio_sx(r, pole, shape):
-    """``exp(-(h(r) - h_ref) / H)`` with ``shape = [h_ref (m), 1/H (1/m)]`` (1 for ``1/H = 0``)."""
-    return ca.exp(-(altitude_sx(r, pole) - shape[0]) * shape[1])
+def density_ratio_sx(r, pole, shape, t=0.0):
+    """``exp(-(h(r) - h_ref) / H + g(t))`` with ``shape = [h_ref (m), 1/H (1/m), 2/T, c_0..c_n]``
+    (1 for ``1/H = 0`` and no drift), ``t`` the time since the epoch (s)."""
+    return ca.exp(-(altitude_sx(r, pole) - shape[0]) * shape[1] + trend_sx(t, shape[2:DRAG_SHAPE_SIZE]))
 
 
 _RATIO_FN: list = []
 
 
-def density_ratio(r_m, pole, shape) -> np.ndarray:
-    """:func:`density_ratio_sx` at ``(n, 3)`` positions ``r_m`` (m) with poles ``pole`` ((3,) or (n, 3))."""
+def density_ratio(r_m, pole, shape, t_s=0.0) -> np.ndarray:
+    """:func:`density_ratio_sx` at ``(n, 3)`` positions ``r_m`` (m) with poles ``pole`` ((3,) or
+    (n, 3)) at times ``t_s`` (scalar or (n,), s); ``shape`` of length 2 means no drift."""
     if not _RATIO_FN:
-        r, k, s = ca.SX.sym("r", 3), ca.SX.sym("pole", 3), ca.SX.sym("shape", DRAG_SHAPE_SIZE)
-        _RATIO_FN.append(ca.Function("density_ratio", [r, k, s], [density_ratio_sx(r, k, s)]))
+        r, k, s, t = (ca.SX.sym("r", 3), ca.SX.sym("pole", 3), ca.SX.sym("shape", DRAG_SHAPE_SIZE),
+                      ca.SX.sym("t"))
+        _RATIO_FN.append(ca.Function("density_ratio", [r, k, s, t], [density_ratio_sx(r, k, s, t)]))
     r_m = np.atleast_2d(np.asarray(r_m, dtype=float))
     k = np.broadcast_to(np.asarray(pole, dtype=float), r_m.shape)
+    shape = np.asarray(shape, dtype=float)
+    if shape.size == 2:
+        shape = np.concatenate([shape, zero_trend()])
+    if shape.size != DRAG_SHAPE_SIZE:
+        raise ValueError(f"shape: expected 2 or {DRAG_SHAPE_SIZE} numbers [h_ref, 1/H, 2/T, c_0..], got {shape.size}")
+    t = np.broadcast_to(np.asarray(t_s, dtype=float), (r_m.shape[0],))
     f = _RATIO_FN[0].map(r_m.shape[0])
-    return np.asarray(f(r_m.T, k.T, np.asarray(shape, dtype=float))).reshape(-1)
+    return np.asarray(f(r_m.T, k.T, shape, t[None, :])).reshape(-1)
 
 
 def reference_altitude_m(orbit) -> float:
@@ -154,12 +167,15 @@ def scale_height_m(scenario: "Scenario", delta_m: float = 10.0e3, samples: int =
 
 
 def drag_shape(scenario: "Scenario") -> np.ndarray:
-    """``[h_ref (m), 1/H (1/m)]`` of the scenario's drag density (``[0, 0]`` for ``"constant"``)."""
+    """``[h_ref (m), 1/H (1/m), 2/T, c_0..c_n]`` of the scenario's drag density (``1/H = 0``
+    for ``"constant"``; no drift, ``c = 0``, unless ``"nrlmsise"``)."""
     inf = scenario.inference
     if inf.drag_density == "constant":
-        return np.zeros(DRAG_SHAPE_SIZE)
+        return np.concatenate([np.zeros(2), zero_trend()])
     if inf.drag_scale_height_km is not None:
         H = inf.drag_scale_height_km * 1e3
     else:
         H = scale_height_m(scenario)
-    return np.array([reference_altitude_m(scenario.orbit), 1.0 / H])
+    h_ref = reference_altitude_m(scenario.orbit)
+    trend = density_trend(scenario, h_ref, 1.0 / H) if inf.drag_density == "nrlmsise" else zero_trend()
+    return np.concatenate([[h_ref, 1.0 / H], trend])

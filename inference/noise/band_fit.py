@@ -175,8 +175,19 @@ def slow_drag_band(bands: tuple, drag_along_um_s2, step_s: float, orbit_frequenc
         orbit_frequency_hz: one cycle per revolution, Hz.
         length_s: the new band's envelope length, s.
     """
-    v = float(np.mean([band_variances(np.asarray(x, dtype=float), step_s, orbit_frequency_hz, [0])[0][0]
-                       for x in drag_along_um_s2]))
+    # the drift: each arc's one-revolution running mean (it nulls 1, 2, 3 .. cpr, whose
+    # periodogram leakage would otherwise pass for drift: 0.076 um/s^2 at 350 km SSO against
+    # 0.003 of running-mean drift), less its mean, which the estimated drag absorbs
+    n = max(1, int(round(1.0 / (orbit_frequency_hz * step_s))))
+    drift = []
+    for x in drag_along_um_s2:
+        x = np.asarray(x, dtype=float)
+        if x.size <= n:
+            raise ValueError(f"drag_along_um_s2: expected series longer than one revolution ({n} samples), got {x.size}")
+        c = np.concatenate([[0.0], np.cumsum(x)])
+        rm = (c[n:] - c[:-n]) / n
+        drift.append(np.mean((rm - rm.mean()) ** 2))
+    v = float(np.mean(drift))
     out = []
     for f, L, sc in bands:
         if f == 0.0:

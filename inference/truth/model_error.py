@@ -20,7 +20,7 @@ cross-track (Eq. 11 of seed 000):
 * ``srp``: cannonball SRP (``cr``, ``srp_area_m2``, conical eclipse), when the truth has it;
 * ``drag``: NRLMSISE-00 drag minus the model's ``a_d (rho / rho_ref) (-v_rel / |v_rel|)``
   (:mod:`inference.dynamics.atmosphere`; ``rho / rho_ref = 1`` for ``drag_density =
-  "constant"``) with ``a_d`` fitted by least squares (what the estimated drag absorbs).
+  "constant"``) with ``a_d`` the along-track arc mean (what the estimated drag absorbs).
 
 The thrust is not a modelling error (both sides have it) and is left out.
 """
@@ -155,10 +155,13 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
         omega = np.array([0.0, 0.0, OMEGA_EARTH_RAD_S])
         v_rel = X[:, 3:] - np.cross(omega, X[:, :3])
         u = -v_rel / np.linalg.norm(v_rel, axis=1)[:, None]
-        # the model's drag a_d rho(r)/rho_ref u with a_d fitted (least squares; the mean
-        # along -v_rel for a constant density)
-        ratio = density_ratio(X[:, :3], [0.0, 0.0, 1.0], drag_shape(scenario))
-        mean_drag = float(np.sum(np.sum(acc["drag"] * u, axis=1) * ratio) / np.sum(ratio**2))
+        # the model's drag a_d rho(r)/rho_ref u with a_d what the fit estimates: the along-
+        # track position follows the arc mean of the along-track drag, so a_d matches that
+        # mean and the error left has none (a least-squares a_d, weighted by the ratio,
+        # left -0.08 um/s^2 of mean at 350 km SSO: a constant the estimated drag absorbs,
+        # which the kernel's slow band then counted as error)
+        ratio = density_ratio(X[:, :3], [0.0, 0.0, 1.0], drag_shape(scenario), times)
+        mean_drag = float(np.sum(np.sum(acc["drag"] * u, axis=1)) / np.sum(ratio))
         acc["drag"] = acc["drag"] - mean_drag * ratio[:, None] * u
     rsw = {k: inertial_to_rsw(X[:, :3], X[:, 3:], v) / UM_S2 for k, v in acc.items()}
     return ModelErrorSeries(times, rsw, degree, reference_degree, mean_drag / UM_S2)

@@ -52,7 +52,8 @@ averaged over four RAAN of the orbit and the drag's slow drift in an 8 h along-t
 
 _CODE_MODULES = ("inference.workflows.calibrate", "inference.noise.calibration", "inference.noise.band_fit",
                  "inference.noise.kernels", "inference.truth.model_error", "inference.truth.forces",
-                 "inference.truth.thrust", "inference.dynamics.forces", "inference.dynamics.atmosphere", "oed.frames",
+                 "inference.truth.thrust", "inference.dynamics.forces", "inference.dynamics.atmosphere",
+                 "inference.dynamics.density_trend", "oed.frames",
                  "oed.constants")
 """The calibration's code: the fit, the model-error series, the truth's forces and the model's
 force terms (what the model absorbs, e.g. its drag, decides what is left as modelling error)."""

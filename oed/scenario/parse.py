@@ -389,8 +389,9 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     inf_table = dict(get_table(data, "inference", required=False))
     bands = _parse_gp_bands(inf_table.pop("gp_bands", []))
     inference = dataclasses.replace(_parse_simple(inf_table, InferenceSettings, "inference"), gp_bands=bands)
-    if inference.drag_density not in ("constant", "exponential"):
-        raise ScenarioError(f"inference.drag_density: expected 'constant' (seed 000 Eq. 9) or 'exponential', got "
+    if inference.drag_density not in ("constant", "exponential", "nrlmsise"):
+        raise ScenarioError(f"inference.drag_density: expected 'constant' (seed 000 Eq. 9), 'exponential' or "
+                            f"'nrlmsise', got "
                             f"{inference.drag_density!r}")
     if len(inference.gp_kernel) != 3 or any(k not in ("eq", "deq") for k in inference.gp_kernel):
         raise ScenarioError(f"inference.gp_kernel: expected three of 'eq', 'deq' (radial, along-track, "

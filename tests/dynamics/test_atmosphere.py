@@ -13,6 +13,7 @@ from inference.dynamics.atmosphere import (
     reference_altitude_m,
     scale_height_m,
 )
+from inference.dynamics.density_trend import zero_trend
 from inference.dynamics.forces import ForceContext, accel_drag, frame_factors
 from oed.constants import OMEGA_EARTH_RAD_S, R_EARTH_M, UM_S2
 from oed.frames import EarthRotation
@@ -59,7 +60,8 @@ def test_scale_height_is_physical_and_follows_the_sun(make_scenario):
     assert H[70.0] < H[150.0] < H[250.0]
     sc = make_scenario(**{"inference.drag_density": "exponential", "inference.drag_scale_height_km": 48.0})
     assert drag_shape(sc)[1] == pytest.approx(1 / 48e3)
-    assert np.all(drag_shape(make_scenario(**{"inference.drag_density": "constant"})) == 0.0)
+    const = drag_shape(make_scenario(**{"inference.drag_density": "constant"}))
+    assert np.all(const[:2] == 0.0) and np.all(const[3:] == 0.0)  # no altitude term, no drift
 
 
 def test_model_drag_term_matches_numpy(make_scenario):
@@ -67,7 +69,7 @@ def test_model_drag_term_matches_numpy(make_scenario):
     frame = EarthRotation.from_epoch(sc.orbit.epoch).frame_vector
     r = np.array([6790e3, 120e3, -40e3])
     v = np.array([-100.0, 4800.0, 5900.0])
-    shape = np.array([410e3, 1.0 / 60e3])
+    shape = np.concatenate([[410e3, 1.0 / 60e3], zero_trend()])
     ctx = ForceContext(r=ca.DM(r), v=ca.DM(v), frame=frame_factors(ca.DM(frame)), drag_shape=ca.DM(shape))
     a = np.asarray(accel_drag(ctx, [2.5])).ravel()
     omega = np.asarray(ctx.omega_eci).ravel()
@@ -80,7 +82,7 @@ def test_model_drag_term_matches_numpy(make_scenario):
 def test_bad_drag_density_settings_are_refused(make_scenario):
     from oed.scenario import ScenarioError
 
-    with pytest.raises(ScenarioError, match=r"inference.drag_density: expected 'constant' .* or 'exponential', got "
+    with pytest.raises(ScenarioError, match=r"inference.drag_density: expected 'constant' .*, 'exponential' or 'nrlmsise', got "
                                             r"'linear'"):
         make_scenario(**{"inference.drag_density": "linear"})
     with pytest.raises(ScenarioError, match=r"inference.drag_scale_height_km"):

@@ -97,11 +97,13 @@ def test_thrust_vs_brahe(two_hours):
     assert err.max() < 0.05  # measured 4.1 mm (the switch inside one propagator moved brahe by 0.17 mm)
 
 
-def test_drag_vs_independent_integration(two_hours, make_scenario):
+@pytest.mark.parametrize("density", ["exponential", "nrlmsise"])
+def test_drag_vs_independent_integration(two_hours, make_scenario, density):
     """Drag 5 um/s^2 against v - omega x r, with the exponential density shape of the
-    scenario (default ``inference.drag_density``).  Reference: scipy DOP853 (rtol 1e-13) on
-    brahe's gravity (accel_gravity_spherical_harmonics with our rotation) and a NumPy
-    drag ``a_d exp(-(h - h_ref)/H)`` with the ellipsoid altitude h.  (brahe's control_input
+    scenario, and with NRLMSISE-00's slow drift on top.  Reference: scipy DOP853 (rtol 1e-13)
+    on brahe's gravity (accel_gravity_spherical_harmonics with our rotation) and a NumPy
+    drag ``a_d exp(-(h - h_ref)/H + g(t))`` with the ellipsoid altitude h and NumPy's
+    Chebyshev series g.  (brahe's control_input
     is not used here: with this velocity-dependent acceleration its RKN12(10) run differs
     from both by 3.4 m after 2 h.)"""
     from scipy.integrate import solve_ivp
@@ -110,11 +112,16 @@ def test_drag_vs_independent_integration(two_hours, make_scenario):
     from oed.constants import R_EARTH_M
 
     s, t, _ = two_hours
-    fm = ForwardModel(make_scenario(s, **{"inference.drag_density": "exponential"}), t, degree=30, compiled=False)
+    from inference.dynamics.density_trend import trend_values
+    from inference.dynamics.forces import FRAME_SIZE
+
+    fm = ForwardModel(make_scenario(s, **{"inference.drag_density": density}), t, degree=30, compiled=False)
     rot = fm.rotation
     model = brahe.GravityModel.from_model_type(brahe.GravityModelType.JGM3)
     a_d = 5e-6
-    h_ref, inv_h = fm.frame[-2:]
+    h_ref, inv_h = fm.frame[FRAME_SIZE:FRAME_SIZE + 2]
+    trend = fm.frame[FRAME_SIZE + 2:]
+    assert np.any(trend[1:] != 0.0) == (density == "nrlmsise")
     assert 1 / inv_h == pytest.approx(60e3, rel=0.25)  # NRLMSISE-00 at 411 km, F10.7 150
     pole = rot.omega_eci_rad_s / np.linalg.norm(rot.omega_eci_rad_s)
 
@@ -124,7 +131,8 @@ def test_drag_vs_independent_integration(two_hours, make_scenario):
         rn = np.linalg.norm(r)
         h = rn - R_EARTH_M * (1.0 - FLATTENING * (pole @ r / rn) ** 2)
         g = brahe.accel_gravity_spherical_harmonics(r, rot.matrix(tt), model, 30, 30)
-        return np.concatenate([v, g - a_d * np.exp(-(h - h_ref) * inv_h) * v_rel / np.linalg.norm(v_rel)])
+        rho = np.exp(-(h - h_ref) * inv_h + trend_values(tt, trend))
+        return np.concatenate([v, g - a_d * rho * v_rel / np.linalg.norm(v_rel)])
 
     x0 = initial_state_eci(s.orbit)
     sol = solve_ivp(rhs, (0.0, t[-1]), x0, method="DOP853", rtol=1e-13, atol=1e-6, t_eval=t)
@@ -215,7 +223,10 @@ def test_one_step_builder_one_map(one_hour_firing):
     assert len(FORCES) == len(BASE_FORCES) + len(effect_layout()[0]) and all(f.candidate for f in FORCES.values()
                                                                               if f not in BASE_FORCES)
     s = one_hour_firing
-    frame = np.concatenate([EarthRotation.from_epoch(s.orbit.epoch).frame_vector, np.zeros(2)])  # constant drag
+    from inference.dynamics.density_trend import zero_trend
+
+    # constant drag: no altitude term, no drift
+    frame = np.concatenate([EarthRotation.from_epoch(s.orbit.epoch).frame_vector, np.zeros(2), zero_trend()])
     x0 = initial_state_eci(s.orbit)
     h, t, thr, drag, noise = 60.0, 1800.0, 25.0, 3.0, np.array([1.0, -2.0, 0.5])
     tframe = thrust_frame_rsw([30.0], [10.0])  # a pitched and yawed thrust direction

@@ -186,19 +186,24 @@ def test_ensemble_and_linearized_agree_with_bands(make_scenario):
 
 
 def test_slow_drag_band_moves_the_drag_drift_out_of_the_one_orbit_band():
-    """The drag error's power below 1/2 cpr (here a constant 0.03 um/s^2 and a 0.02 um/s^2
-    drift over the arc, averaged over two arcs) leaves the 0 cpr band's along-track power and
-    becomes an 8 h along-track band; the other axes and bands are untouched."""
-    from inference.noise.band_fit import band_variances, slow_drag_band
+    """The drag error's drift (its one-revolution running mean about the arc mean: here a
+    0.02 um/s^2 ramp over the arc, under a 1 cpr line of 1.5 um/s^2 and a constant 0.03 the
+    estimated drag absorbs, averaged over two arcs) leaves the 0 cpr band's along-track power
+    and becomes an 8 h along-track band; the other axes and bands are untouched."""
+    from inference.noise.band_fit import slow_drag_band
 
-    step, f_orb = 5.0, 1.0 / 5560.0
+    step, P = 5.0, 5560.0
+    f_orb = 1.0 / P
     t = np.arange(0.0, 16 * 3600.0, step)
-    arcs = [np.full(t.size, 0.03), 0.02 * (t / t[-1] - 0.5)]
-    v = np.mean([band_variances(x, step, f_orb, [0])[0][0] for x in arcs])
-    assert v == pytest.approx((0.03**2 + 0.02**2 / 12) / 2, rel=0.1)  # mean square below 1/2 cpr
+    line = 1.5 * np.sin(2 * np.pi * t / P + 0.3)
+    arcs = [0.03 + line, 0.02 * (t / t[-1] - 0.5) + line]
+    n = int(round(P / step))
+    ramp = 0.02 * t[: t.size - n + 1] / t[-1]  # the running mean of a ramp is a ramp, one revolution shorter
+    v = np.mean([0.0, np.var(ramp)])  # NumPy: no drift in arc 1; the ramp's variance in arc 2
+    assert v == pytest.approx(0.02**2 / 12 * ((t[-1] - P) / t[-1]) ** 2 / 2, rel=0.02)
     bands = ((0.0, 5560.0, (0.6, 0.05, 0.5)), (1.0, 5560.0, (0.5, 0.7, 1.1)))
     out = slow_drag_band(bands, arcs, step, f_orb, 8 * 3600.0)
     assert out[0][:2] == (0.0, 5560.0) and out[0][2][0] == 0.6 and out[0][2][2] == 0.5
-    assert out[0][2][1] == pytest.approx(np.sqrt(0.05**2 - v), rel=1e-12)
+    assert out[0][2][1] == pytest.approx(np.sqrt(0.05**2 - v), rel=1e-3)
     assert out[1] == bands[1]
-    assert out[2] == (0.0, 8 * 3600.0, (0.0, pytest.approx(np.sqrt(v), rel=1e-12), 0.0))
+    assert out[2] == (0.0, 8 * 3600.0, (0.0, pytest.approx(np.sqrt(v), rel=1e-3), 0.0))
