@@ -80,6 +80,30 @@ def ordered(chunks: list) -> list[dict]:
     return [smp for _, smp in sorted(keyed, key=lambda x: x[0])]
 
 
+def _pct(r: dict) -> str:
+    return "-" if not r["n"] else f"{r['k']}/{r['n']} ({r['rate']:.0%})"
+
+
+def markdown(summary: dict) -> str:
+    """The summary as the README's table."""
+    head = ("| cell | arcs (seed / calibrated) | skipped | named | named or ambiguous | base bias > 2 sigma: "
+            "after < 1 sigma / < 2 sigma | gap NOT closed |\n| --- | --- | --- | --- | --- | --- | --- |")
+    rows = []
+    for name, c in summary["cells"].items():
+        k = c["by_kernel"]
+        arcs = f"{sum(k.values())} ({' / '.join(str(v) for v in k.values())})"
+        if c["effect"] is None:
+            real = ", ".join(f"{n} {v}" for n, v in c["real_detections"].items())
+            rows.append(f"| null (natural Sun, Moon) | {arcs} | - | false alarms {_pct(c['false_alarm'])} | "
+                        f"real: {real} | - | {_pct(c['gap_not_closed'])} |")
+            continue
+        b = c["bias_removed"]
+        bias = "-" if not b["n"] else f"{b['k']}/{b['n']} / {c['bias_after_within_2_sigma']['k']}/{b['n']}"
+        rows.append(f"| {name} | {arcs} | {c['skipped']} | {_pct(c['named'])} | {_pct(c['named_or_ambiguous'])} | "
+                    f"{bias} | {_pct(c['gap_not_closed'])} |")
+    return head + "\n" + "\n".join(rows) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "diagnose_matrix"))
@@ -117,6 +141,7 @@ def main(argv=None) -> int:
     summary = summarize(list(results.values()))
     summary["wall_s"] = time.perf_counter() - t0
     write_json(Path(args.out) / "summary.json", summary)
+    (Path(args.out) / "summary.md").write_text(markdown(summary))
     for name, c in summary["cells"].items():
         if c["effect"] is None:
             fa = c["false_alarm"]
@@ -129,7 +154,7 @@ def main(argv=None) -> int:
                   f"rms {c['bias_after_rms_sigma']}; "
                   f"gap open {c['gap_not_closed']['k']}")
     print(f"{summary['arcs_diagnosed']} arcs diagnosed, {summary['arcs_skipped']} skipped; "
-          f"wrote {args.out}/summary.json")
+          f"wrote {args.out}/summary.json and summary.md")
     return 0
 
 
