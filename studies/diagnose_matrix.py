@@ -49,7 +49,8 @@ def targets(per_cell: int, per_check: int, null: int) -> dict:
 def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:
     """The chunks ``(pass, effect, multiple, start, count)`` of the sample list after one
     more pass: a finished cell short of valid arcs gets as many next points as it misses,
-    scaled by its skip rate so far (at most ``max_factor`` x its target in all)."""
+    scaled by its skip rate so far (at most ``max_factor`` x its target in all); a cell
+    none of whose arcs was plausible is left as it is."""
     from inference.workflows.diagnose_matrix import draw_cell
 
     if not chunks:
@@ -62,7 +63,7 @@ def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:
         if any(r is None for r in rs):
             continue  # failed arcs: a re-run retries them first
         valid = sum("skipped" not in r for r in rs)
-        if valid < n_want:
+        if 0 < valid < n_want:  # a cell with no plausible arc at all is reported as such, not topped up
             extra = min(int(max_factor * n_want) - n, math.ceil((n_want - valid) * n / max(valid, 1)))
             if extra > 0:
                 out.append((round_, e, m, n, extra))

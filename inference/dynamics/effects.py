@@ -243,6 +243,9 @@ class Effect:
     def __post_init__(self):
         if self.signature not in ("firing", "arc"):
             raise ValueError(f"signature of effect {self.name!r}: expected 'firing' or 'arc', got {self.signature!r}")
+        if self.kind == "measurement" and not self.linear:
+            raise ValueError(f"effect {self.name!r}: a measurement effect must be an offset linear in its parameters "
+                             "(the diagnosis puts it into the first-fix prior by its Jacobian)")
 
     @property
     def n_parameters(self) -> int:

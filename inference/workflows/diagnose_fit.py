@@ -9,7 +9,9 @@ modelling error implied by the Gaussian-process noise of Eqs. 9-10,
 order so that the whitened series are sequential innovations.  R is evaluated at the base
 fit and held for every refit (it depends on the trajectory only through the transition
 matrices).  The scenario's priors (:func:`inference.estimation.priors.prior_spec`, uniform
-ones by their mean and standard deviation) enter as weak Gaussian pseudo-observations.
+ones by their mean and standard deviation) enter as weak Gaussian pseudo-observations; the
+position prior is the first fix, so it carries a measurement effect's offset as that fix
+does (:meth:`WhitenedProblem.first_fix_prior_rows`).
 
 **Fit.**  Damped Gauss-Newton (Levenberg-Marquardt with Marquardt scaling) in scaled
 parameters (psi by the prior sigmas, effect parameters by their registry scales).
@@ -99,6 +101,8 @@ class WhitenedProblem:
         self.psi_free = np.array([k != "fixed" for k in spec.kinds])
         self.psi_start = spec.center.copy()
         self.theta_slices = self.lin.theta_slices()
+        self._measurement_theta = {k for n, sl in self.theta_slices.items() if get_effect(n).kind == "measurement"
+                                   for k in range(sl.start, sl.stop)}
         self.n_evaluations = 0
         self._chol: dict = {}
         self.R = None
@@ -187,6 +191,9 @@ class WhitenedProblem:
                 theta[self.theta_slices[e]] = 0.0
         free_psi = np.nonzero(self.psi_free)[0]
 
+        meas = [i for i, (kind, j) in enumerate(where) if kind == "theta" and j in self._measurement_theta]
+        meas_theta = [where[i][1] for i in meas]
+
         def assemble(x):
             psi, theta = x
             pos, Jp, Jt = self.evaluate(psi, theta)
@@ -198,6 +205,10 @@ class WhitenedProblem:
             zp = (self.prior_mean[free_psi] - psi[free_psi]) / self.prior_sigma[free_psi]
             Jpr = np.zeros((free_psi.size, len(names)))
             Jpr[np.arange(free_psi.size), np.arange(free_psi.size)] = scales[:free_psi.size] / self.prior_sigma[free_psi]
+            if meas:  # the position prior is the first fix: it carries the measurement offset
+                D = self.first_fix_prior_rows(Jt[:, meas_theta])
+                zp -= D @ theta[meas_theta]
+                Jpr[:, meas] = D * scales[meas][None, :]
             z = np.concatenate([zw, zp])
             Ja = np.vstack([Jw, Jpr])
             return z, Ja, float(z @ z), (r, float(zw @ zw))
@@ -245,16 +256,45 @@ class WhitenedProblem:
         res = fit.residual_m.reshape(3, self.m).T
         return inertial_to_rsw(X[:, :3], X[:, 3:], res)
 
+    def first_fix_prior_rows(self, J_measurement: np.ndarray) -> np.ndarray:
+        """Rows of the prior pseudo-observations for measurement-effect parameters.
+
+        The position prior is centred on the first measured position (seed 000 Section 6,
+        :func:`inference.estimation.priors.prior_spec`), so a measurement offset (a bias)
+        enters it as it enters that fix: the position rows get the offset's Jacobian at the
+        first measurement, divided by the prior sigma (exact for an offset linear in its
+        parameters, as the registry's measurement effects are; the back-propagation of a
+        first fix later than t = 0 is not applied to it).
+
+        Args:
+            J_measurement: (3m, q) Jacobian of the measured positions (Eq. 3 rows) with
+                respect to measurement-effect parameters (natural units).
+
+        Returns:
+            (free psi, q) rows, zero outside the position parameters.
+        """
+        free = np.nonzero(self.psi_free)[0]
+        D = np.zeros((free.size, J_measurement.shape[1]))
+        for i, j in enumerate(free):
+            if j < 3:  # x0, y0, z0 (Eq. 4 order): the row of axis j at the first measurement
+                D[i] = J_measurement[j * self.m] / self.prior_sigma[j]
+        return D
+
     def candidate_columns(self, fit: Fit, name: str) -> np.ndarray:
         """Whitened, scaled sensitivity columns of effect ``name`` at ``fit`` (augmented
-        rows: zeros on the prior pseudo-observations), ``(rows of fit.Jw, n parameters)``."""
+        rows: on the prior pseudo-observations zeros, or for a measurement effect its
+        offset of the first fix, :meth:`first_fix_prior_rows`), ``(rows of fit.Jw, n
+        parameters)``."""
         _, _, Jt = self.evaluate(fit.psi, fit.theta)
         rows, L = self.whitener(np.arange(self.m))
         eff = get_effect(name)
         sl = self.theta_slices[name]
-        X = Jt[:, sl] * np.asarray(eff.scales)[None, :]
-        Xw = scipy.linalg.solve_triangular(L, X[rows], lower=True)
-        return np.vstack([Xw, np.zeros((fit.Jw.shape[0] - Xw.shape[0], Xw.shape[1]))])
+        sc = np.asarray(eff.scales)[None, :]
+        Xw = scipy.linalg.solve_triangular(L, (Jt[:, sl] * sc)[rows], lower=True)
+        prior = np.zeros((fit.Jw.shape[0] - Xw.shape[0], Xw.shape[1]))
+        if eff.kind == "measurement":
+            prior = self.first_fix_prior_rows(Jt[:, sl]) * sc
+        return np.vstack([Xw, prior])
 
     def cross_validation_chi2(self, fit: Fit, folds) -> float:
         """Linearised K-fold cross-validation of a fit on all measurements: for each fold,
