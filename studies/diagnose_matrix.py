@@ -49,7 +49,8 @@ def targets(per_cell: int, per_check: int, null: int) -> dict:
 def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:
     """The chunks ``(pass, effect, multiple, start, count)`` of the sample list after one
     more pass: a finished cell short of valid arcs gets as many next points as it misses,
-    scaled by its skip rate so far (at most ``max_factor`` x its target in all)."""
+    scaled by its skip rate so far (at most ``max_factor`` x its target in all); a cell
+    none of whose arcs was plausible is left as it is."""
     from inference.workflows.diagnose_matrix import draw_cell
 
     if not chunks:
@@ -62,7 +63,7 @@ def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:
         if any(r is None for r in rs):
             continue  # failed arcs: a re-run retries them first
         valid = sum("skipped" not in r for r in rs)
-        if valid < n_want:
+        if 0 < valid < n_want:  # a cell with no plausible arc at all is reported as such, not topped up
             extra = min(int(max_factor * n_want) - n, math.ceil((n_want - valid) * n / max(valid, 1)))
             if extra > 0:
                 out.append((round_, e, m, n, extra))
@@ -78,6 +79,30 @@ def ordered(chunks: list) -> list[dict]:
     keyed = [((r, int(smp["id"].split("#")[1]), k), smp) for k, (r, e, m, a, n) in enumerate(chunks)
              for smp in draw_cell(e, m, a, n)]
     return [smp for _, smp in sorted(keyed, key=lambda x: x[0])]
+
+
+def _pct(r: dict) -> str:
+    return "-" if not r["n"] else f"{r['k']}/{r['n']} ({r['rate']:.0%})"
+
+
+def markdown(summary: dict) -> str:
+    """The summary as the README's table."""
+    head = ("| cell | arcs (seed / calibrated) | skipped | named | named or ambiguous | base bias > 2 sigma: "
+            "after < 1 sigma / < 2 sigma | gap NOT closed |\n| --- | --- | --- | --- | --- | --- | --- |")
+    rows = []
+    for name, c in summary["cells"].items():
+        k = c["by_kernel"]
+        arcs = f"{sum(k.values())} ({' / '.join(str(v) for v in k.values())})"
+        if c["effect"] is None:
+            real = ", ".join(f"{n} {v}" for n, v in c["real_detections"].items())
+            rows.append(f"| null (natural Sun, Moon) | {arcs} | - | false alarms {_pct(c['false_alarm'])} | "
+                        f"real: {real} | - | {_pct(c['gap_not_closed'])} |")
+            continue
+        b = c["bias_removed"]
+        bias = "-" if not b["n"] else f"{b['k']}/{b['n']} / {c['bias_after_within_2_sigma']['k']}/{b['n']}"
+        rows.append(f"| {name} | {arcs} | {c['skipped']} | {_pct(c['named'])} | {_pct(c['named_or_ambiguous'])} | "
+                    f"{bias} | {_pct(c['gap_not_closed'])} |")
+    return head + "\n" + "\n".join(rows) + "\n"
 
 
 def main(argv=None) -> int:
@@ -117,6 +142,7 @@ def main(argv=None) -> int:
     summary = summarize(list(results.values()))
     summary["wall_s"] = time.perf_counter() - t0
     write_json(Path(args.out) / "summary.json", summary)
+    (Path(args.out) / "summary.md").write_text(markdown(summary))
     for name, c in summary["cells"].items():
         if c["effect"] is None:
             fa = c["false_alarm"]
@@ -129,7 +155,7 @@ def main(argv=None) -> int:
                   f"rms {c['bias_after_rms_sigma']}; "
                   f"gap open {c['gap_not_closed']['k']}")
     print(f"{summary['arcs_diagnosed']} arcs diagnosed, {summary['arcs_skipped']} skipped; "
-          f"wrote {args.out}/summary.json")
+          f"wrote {args.out}/summary.json and summary.md")
     return 0
 
 
