@@ -76,9 +76,10 @@ def orbit_points(n: int, seed: int = 0) -> list[dict]:
     return [{"id": f"o{i:03d}", **{k: float(v) for k, v in zip(BOX, row)}} for i, row in enumerate(x)]
 
 
-def orbit_document(base, point: dict) -> dict:
+def orbit_document(base, point: dict, drag_density: str | None = "nrlmsise") -> dict:
     """The base scenario's document with the point's circular orbit (base epoch and RAAN,
-    argument of latitude 0), the truth's F10.7 = F10.7a = the point's, and ``kernel = "auto"``."""
+    argument of latitude 0), the truth's F10.7 = F10.7a = the point's, ``kernel = "auto"`` and
+    ``drag_density`` (``None``: the base's)."""
     d = copy.deepcopy(base.raw)
     orbit = {"epoch": base.orbit.epoch.isoformat(), "altitude_km": point["altitude_km"],
              "inclination_deg": point["inclination_deg"], "raan_deg": base.orbit.raan_deg, "arg_latitude_deg": 0.0}
@@ -87,6 +88,8 @@ def orbit_document(base, point: dict) -> dict:
     d.setdefault("truth", {}).update({"f107": point["f107_sfu"], "f107a": point["f107_sfu"]})
     inf = {k: v for k, v in d.get("inference", {}).items() if k not in GP_KEYS}
     inf["kernel"] = "auto"
+    if drag_density is not None:
+        inf["drag_density"] = drag_density
     d["inference"] = inf
     scenario_from_dict(d, source=d["name"])  # validated before any work
     return d
@@ -182,7 +185,7 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
                              n_draws: int = 16, storm_every: int = 8, storm_draws: int = 8,
                              ensemble_every: int = 4, ensemble_size: int = 1000, storm_h: float = STORM_H,
                              seed: int = 0, executor: str = "local", workers: int | None = None,
-                             progress: bool = True) -> dict:
+                             progress: bool = True, drag_density: str | None = "nrlmsise") -> dict:
     """Design, run (or resume) and summarise the campaign; writes the files listed above.
 
     Args:
@@ -195,6 +198,7 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
         storm_h: storm duration, h.
         seed: seed of the design and the draws.
         executor, workers: see :func:`inference.workflows.campaign.run_campaign`.
+        drag_density: the model's ``inference.drag_density`` on every orbit (``None``: the base's).
 
     Returns:
         dict: design, strata (:func:`strata`), timings and the extrapolated 2-core wall time.
@@ -206,7 +210,7 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
                          f"got {sc.maneuver.n_segments} segment(s) in '{sc.name}'")
     d = output_dir(out)
     pts = orbit_points(orbits, seed)
-    docs = {p["id"]: orbit_document(sc, p) for p in pts}
+    docs = {p["id"]: orbit_document(sc, p, drag_density) for p in pts}
     samples = draws(pts, n_draws, storm_every, storm_draws, ensemble_every, sc.maneuver.duration_h, storm_h, seed)
     t0 = time.perf_counter()
     code = calibration_code_version()
@@ -233,7 +237,8 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
     meta, where = {s["id"]: s for s in samples}, {p["id"]: p for p in pts}
     rows = [{**{k: meta[i][k] for k in ("orbit", "kind", "method")}, **r, "z": r["normalized_error"],
              **{f: where[meta[i]["orbit"]][f] for f in BOX}} for i, r in sres.results.items()]
-    report = {"base": sc.name, "box": BOX, "design": {"orbits": orbits, "draws": n_draws, "storm_every": storm_every,
+    report = {"base": sc.name, "box": BOX, "drag_density": drag_density or sc.inference.drag_density,
+              "design": {"orbits": orbits, "draws": n_draws, "storm_every": storm_every,
               "storm_draws": storm_draws, "storm_kp": STORM_KP, "storm_h": storm_h, "ensemble_every": ensemble_every,
               "ensemble_size": ensemble_size, "seed": seed, "samples": len(samples)},
               "kernel_code_version": code, "strata": strata(rows, pts, storm_h), "timing": timing(kernels, rows, samples, pts),
@@ -352,13 +357,17 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--executor", default="local")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--drag-density", default="nrlmsise", choices=("constant", "exponential", "nrlmsise", "base"),
+                    help="the model's inference.drag_density on every orbit ('base': the base scenario's; "
+                         "default nrlmsise)")
     ap.add_argument("--out", default="studies/out/calibration_campaign")
     args = ap.parse_args(argv)
     rep = run_calibration_campaign(args.base, args.out, orbits=args.orbits, n_draws=args.draws,
                                    storm_every=args.storm_every, storm_draws=args.storm_draws,
                                    ensemble_every=args.ensemble_every, ensemble_size=args.ensemble,
-                                   storm_h=args.storm_h, seed=args.seed,
-                                   executor=args.executor, workers=args.workers)
+                                   storm_h=args.storm_h, seed=args.seed, executor=args.executor,
+                                   workers=args.workers,
+                                   drag_density=None if args.drag_density == "base" else args.drag_density)
     print(markdown_table(rep))
     if rep["failed"]:
         print(f"failed samples (id: seed): {rep['failed']}")

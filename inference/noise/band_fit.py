@@ -95,7 +95,8 @@ def check_full_options(bands_cpr, band_length_orbits: float, kinds) -> tuple[lis
 
 def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: float, *,
                      bands_cpr=(0, 1, 2, 3), band_length_orbits: float = 1.0, kinds="auto",
-                     max_lag_s: float = 60.0, plot_max_lag_s: float = 600.0, other_arcs=()) -> tuple[list, tuple, list]:
+                     max_lag_s: float = 60.0, plot_max_lag_s: float = 600.0, other_arcs=(),
+                     absorbed_mean_axes=()) -> tuple[list, tuple, list]:
     """Short kernels above the bands and :class:`~inference.noise.kernels.Band` terms in
     them, fitted to the whole-model-error series (see the module docstring).
 
@@ -114,6 +115,9 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
             RAAN, so other Sun geometry and ground track): each band's measured variance is
             the mean over ``series`` and these (the error an arc of this orbit meets, not
             the one realisation of ``series``); the short kernels are ``series``'.
+        absorbed_mean_axes: axes (0 radial, 1 along-track, 2 cross-track) whose arc mean a
+            model parameter absorbs (along-track: the estimated drag), removed from each
+            arc before its band variances.
 
     Returns:
         ``(fits, bands, table)``: three :class:`KernelFit` (tau and L of the high-passed
@@ -129,9 +133,12 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
     fits, table = [], []
     band_var = np.zeros((len(bands_cpr), 3))
     for a, name in enumerate(AXES):
-        v, high = band_variances(total[:, a], step_s, f_orb, bands_cpr)
+        def seen(x):
+            return x - np.mean(x) if a in absorbed_mean_axes else x
+
+        v, high = band_variances(seen(total[:, a]), step_s, f_orb, bands_cpr)
         if other_arcs:
-            v = np.mean([v] + [band_variances(o.error_rsw_um_s2[:, a], step_s, f_orb, bands_cpr)[0]
+            v = np.mean([v] + [band_variances(seen(o.error_rsw_um_s2[:, a]), step_s, f_orb, bands_cpr)[0]
                                for o in other_arcs], axis=0)
         rho = autocorrelation(high, max_j)
         tau = float(np.std(high))

@@ -125,7 +125,8 @@ def calibrate_gp(
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
     fits, bands, table = fit_full_kernels(series, step_s, f_orb, bands_cpr=bands_cpr,
                                           band_length_orbits=band_length_orbits, kinds=kinds, max_lag_s=max_lag_s,
-                                          plot_max_lag_s=plot_max_lag_s, other_arcs=others)
+                                          plot_max_lag_s=plot_max_lag_s, other_arcs=others,
+                                          absorbed_mean_axes=(1,) if scenario.maneuver.estimate_drag else ())
     if slow_drag_hours is not None and drag_along:
         bands = slow_drag_band(bands, drag_along, step_s, f_orb, slow_drag_hours * 3600.0)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",

@@ -255,11 +255,11 @@ class InferenceSettings:
     kernel: str = "explicit"
     gravity_degree: int = 30
     step_s: float = 60.0
-    # drag density: "exponential" in altitude (scale height drag_scale_height_km, default from
-    # NRLMSISE-00 at the orbit), "nrlmsise" (that times NRLMSISE-00's slow drift along the
-    # orbit, inference.dynamics.density_trend) or "constant" (seed 000 Eq. 9);
-    # inference.dynamics.atmosphere
-    drag_density: str = "exponential"
+    # drag density: "nrlmsise" (default: exponential in altitude times NRLMSISE-00's slow
+    # drift along the orbit, inference.dynamics.density_trend), "exponential" (in altitude
+    # only; scale height drag_scale_height_km, default from NRLMSISE-00 at the orbit) or
+    # "constant" (seed 000 Eq. 9); inference.dynamics.atmosphere
+    drag_density: str = "nrlmsise"
     drag_scale_height_km: float | None = None
     position_sigma_m: float = 10.0 / 3.0
     velocity_width_m_s: float = 2.0

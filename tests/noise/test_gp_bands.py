@@ -207,3 +207,37 @@ def test_slow_drag_band_moves_the_drag_drift_out_of_the_one_orbit_band():
     assert out[0][2][1] == pytest.approx(np.sqrt(0.05**2 - v), rel=1e-3)
     assert out[1] == bands[1]
     assert out[2] == (0.0, 8 * 3600.0, (0.0, pytest.approx(np.sqrt(v), rel=1e-3), 0.0))
+
+
+def test_an_absorbed_along_track_mean_is_not_band_power():
+    """A constant along-track error (0.5 um/s^2, what the estimated drag absorbs) leaves the
+    along-track 0 cpr band with ``absorbed_mean_axes=(1,)`` and stays in it without; the
+    radial axis, whose mean no parameter absorbs, keeps its constant either way.  The
+    along-track 0 cpr variance is checked against a NumPy Hann periodogram of the demeaned
+    series."""
+    from inference.noise.band_fit import band_variances, fit_full_kernels
+    from inference.noise.calibration import ErrorSeries
+
+    step, P = 5.0, 5560.0
+    t = np.arange(0.0, 12 * 3600.0, step)
+    rng = np.random.default_rng(4)
+    x = 0.05 * rng.standard_normal((t.size, 3)) + np.outer(np.cos(2 * np.pi * t / P), [1.0, 1.2, 0.8])
+    x[:, :2] += 0.5  # a constant radial and along-track error
+    series = ErrorSeries(t, x, 30, 70)
+    kw = dict(bands_cpr=(0, 1), kinds=("eq", "eq", "eq"))
+    _, _, plain = fit_full_kernels(series, step, 1.0 / P, **kw)
+    _, _, absorbed = fit_full_kernels(series, step, 1.0 / P, absorbed_mean_axes=(1,), **kw)
+
+    def measured(table, band, axis):
+        return next(r for r in table if r["frequency_cpr"] == band and r["axis"] == axis)["measured_um2_s4"]
+
+    y = x[:, 1] - x[:, 1].mean()
+    w = np.hanning(y.size + 2)[1:-1]
+    p = 2.0 * np.abs(np.fft.rfft(y * w)) ** 2 / (y.size * np.sum(w**2))
+    p[0] /= 2.0
+    f = np.fft.rfftfreq(y.size, step)
+    assert measured(absorbed, 0, "along_track") == pytest.approx(p[f < 0.5 / P].sum(), rel=1e-9)
+    assert measured(absorbed, 0, "along_track") < 0.01 < 0.2 < measured(plain, 0, "along_track")
+    assert measured(absorbed, 0, "radial") == pytest.approx(measured(plain, 0, "radial"), rel=1e-12)
+    assert measured(plain, 0, "radial") > 0.2
+    assert band_variances(y, step, 1.0 / P, [0])[0][0] == pytest.approx(measured(absorbed, 0, "along_track"))

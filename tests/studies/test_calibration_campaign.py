@@ -66,6 +66,7 @@ def test_campaign_end_to_end_on_two_samples(make_scenario, tmp_path, monkeypatch
     assert rep["design"]["samples"] == 2 and rep["computed_now"] == 3 and not rep["failed"]
     point = cc.orbit_points(1)[0]
     doc = cc.orbit_document(base, point)
+    assert scenario_from_dict(doc).inference.drag_density == "nrlmsise"  # the default of the campaign
     orbit = scenario_from_dict(doc)
     assert orbit.truth.f107 == orbit.truth.f107a == point["f107_sfu"] and orbit.inference.kernel == "auto"
     assert orbit.orbit.semi_major_axis_m == pytest.approx(6378136.3 + 1e3 * point["altitude_km"])
