@@ -19,8 +19,11 @@ from inference.noise.calibration import (
 )
 from inference.noise.kernels import KERNELS, AxisKernel
 
-__all__ = ["band_edges_hz", "periodogram", "band_variances", "check_full_options", "fit_full_kernels",
-           "slow_drag_band"]
+__all__ = ["band_edges_hz", "periodogram", "band_variances", "band_centroids", "check_full_options",
+           "fit_full_kernels", "slow_drag_band", "BAND_CENTRES"]
+
+BAND_CENTRES = ("centroid", "integer")
+"""Where a band term is centred: the power centroid of its band, per axis, or its integer cpr."""
 
 
 def band_edges_hz(k: int, f_orb_hz: float) -> tuple[float, float]:
@@ -79,6 +82,20 @@ def band_variances(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr) -> 
     return np.array(v), np.fft.irfft(Xh, m)
 
 
+def band_centroids(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr) -> tuple[np.ndarray, np.ndarray]:
+    """Power-weighted mean frequency (cpr) and power of the bands ``[k - 1/2, k + 1/2)`` of
+    :func:`periodogram` (``(len(bands_cpr),)`` each; the centre ``k`` where a band has no power)."""
+    f, p = periodogram(np.asarray(x, dtype=float), step_s)
+    fc, pw = [], []
+    for k in bands_cpr:
+        lo, hi = band_edges_hz(int(k), f_orb_hz)
+        m = (f >= lo) & (f < hi)
+        w = float(p[m].sum())
+        pw.append(w)
+        fc.append(float(np.sum(f[m] * p[m]) / w / f_orb_hz) if w > 0 else float(k))
+    return np.array(fc), np.array(pw)
+
+
 def check_full_options(bands_cpr, band_length_orbits: float, kinds) -> tuple[list[int], float, str | tuple]:
     """Validated options of :func:`fit_full_kernels`: ``(bands_cpr, band_length_orbits, kinds)``."""
     bands_cpr = [int(k) for k in bands_cpr]
@@ -96,7 +113,7 @@ def check_full_options(bands_cpr, band_length_orbits: float, kinds) -> tuple[lis
 def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: float, *,
                      bands_cpr=(0, 1, 2, 3), band_length_orbits: float = 1.0, kinds="auto",
                      max_lag_s: float = 60.0, plot_max_lag_s: float = 600.0, other_arcs=(),
-                     absorbed_mean_axes=()) -> tuple[list, tuple, list]:
+                     absorbed_mean_axes=(), band_centres: str = "integer") -> tuple[list, tuple, list]:
     """Short kernels above the bands and :class:`~inference.noise.kernels.Band` terms in
     them, fitted to the whole-model-error series (see the module docstring).
 
@@ -118,20 +135,32 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
         absorbed_mean_axes: axes (0 radial, 1 along-track, 2 cross-track) whose arc mean a
             model parameter absorbs (along-track: the estimated drag), removed from each
             arc before its band variances.
+        band_centres: ``"integer"`` (default): every band term at ``k`` cpr;
+            ``"centroid"``: each band term of each axis at the measured power centroid of
+            its band (power-weighted mean over the arcs), so power at 0.1-0.4 cpr is not
+            modelled as centred on a constant.  Measured at 350 km SSO (``calibrate --arcs 4
+            --slow-drag-hours 8``, centroids 0.14 / 0.21 / 0.19 cpr in the lowest band): the
+            16 h thrust sigma falls 12 %, but over the Monte Carlo's 2-16 h arcs the error
+            falls with it and the normalised error's std moved 0.807 -> 0.778 (99 samples),
+            so it is not the default.
 
     Returns:
         ``(fits, bands, table)``: three :class:`KernelFit` (tau and L of the high-passed
         series; the autocorrelation kept is the whole series'), scenario-style bands
-        ``(frequency_cpr, length_s, (scale_r, scale_t, scale_n))`` of the bands with power,
-        and per band and axis the measured and short-kernel variances (um^2/s^4).
+        ``(frequency_cpr, length_s, (scale_r, scale_t, scale_n))`` of the bands with power
+        (with ``"centroid"`` one per band and axis, the other axes' scales zero), and per band
+        and axis the measured and short-kernel variances (um^2/s^4) and the centre (cpr).
     """
     bands_cpr, band_length_orbits, kinds = check_full_options(bands_cpr, band_length_orbits, kinds)
+    if band_centres not in BAND_CENTRES:
+        raise ValueError(f"band_centres: expected one of {', '.join(BAND_CENTRES)}, got {band_centres!r}")
     total = series.error_rsw_um_s2
     f_orb = orbit_frequency_hz
     lags = _lags(step_s, total.shape[0], max_lag_s, plot_max_lag_s)
     max_j = lags.size - 1
     fits, table = [], []
     band_var = np.zeros((len(bands_cpr), 3))
+    centre = np.tile(np.asarray(bands_cpr, dtype=float)[:, None], (1, 3))
     for a, name in enumerate(AXES):
         def seen(x):
             return x - np.mean(x) if a in absorbed_mean_axes else x
@@ -140,6 +169,12 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
         if other_arcs:
             v = np.mean([v] + [band_variances(seen(o.error_rsw_um_s2[:, a]), step_s, f_orb, bands_cpr)[0]
                                for o in other_arcs], axis=0)
+        if band_centres == "centroid":
+            cs = [band_centroids(seen(x), step_s, f_orb, bands_cpr)
+                  for x in [total[:, a]] + [o.error_rsw_um_s2[:, a] for o in other_arcs]]
+            pw = np.sum([c[1] for c in cs], axis=0)
+            fw = np.sum([c[0] * c[1] for c in cs], axis=0)
+            centre[:, a] = np.where(pw > 0, fw / np.where(pw > 0, pw, 1.0), centre[:, a])
         rho = autocorrelation(high, max_j)
         tau = float(np.std(high))
         L_eq, res_eq = fit_length(lags, rho, max_lag_s)
@@ -156,10 +191,16 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
             short = fit.kernel.band_variance(*band_edges_hz(k, f_orb))
             band_var[i, a] = max(0.0, v[i] - short)
             table.append({"axis": name, "frequency_cpr": k, "measured_um2_s4": float(v[i]),
-                          "short_kernel_um2_s4": short, "band_um2_s4": float(band_var[i, a])})
-    period_s = 1.0 / f_orb
-    bands = tuple((float(k), band_length_orbits * period_s, tuple(float(math.sqrt(x)) for x in band_var[i]))
-                  for i, k in enumerate(bands_cpr) if np.any(band_var[i] > 0))
+                          "short_kernel_um2_s4": short, "band_um2_s4": float(band_var[i, a]),
+                          "centre_cpr": float(centre[i, a])})
+    length = band_length_orbits / f_orb
+    if band_centres == "integer":
+        bands = tuple((float(k), length, tuple(float(math.sqrt(x)) for x in band_var[i]))
+                      for i, k in enumerate(bands_cpr) if np.any(band_var[i] > 0))
+    else:
+        bands = tuple((round(float(centre[i, a]), 4), length,
+                       tuple(float(math.sqrt(band_var[i, a])) if j == a else 0.0 for j in range(3)))
+                      for i in range(len(bands_cpr)) for a in range(3) if band_var[i, a] > 0)
     return fits, bands, table
 
 
@@ -195,9 +236,12 @@ def slow_drag_band(bands: tuple, drag_along_um_s2, step_s: float, orbit_frequenc
         rm = (c[n:] - c[:-n]) / n
         drift.append(np.mean((rm - rm.mean()) ** 2))
     v = float(np.mean(drift))
+    # the lowest band's along-track term (at 0 cpr, or at its centroid below 1/2 cpr)
+    low = [i for i, (f, _, sc) in enumerate(bands) if f < 0.5 and sc[1] > 0]
+    first = min(low, key=lambda i: bands[i][0]) if low else None
     out = []
-    for f, L, sc in bands:
-        if f == 0.0:
+    for i, (f, L, sc) in enumerate(bands):
+        if i == first:
             sc = (sc[0], float(math.sqrt(max(0.0, sc[1] ** 2 - v))), sc[2])
         out.append((f, L, sc))
     return tuple(out) + ((0.0, float(length_s), (0.0, float(math.sqrt(v)), 0.0)),)

@@ -52,6 +52,7 @@ def calibrate_gp(
     kinds: str | tuple = ("deq", "deq", "deq"),
     arcs: int = 1,
     slow_drag_hours: float | None = None,
+    band_centres: str = "integer",
 ) -> CalibrationResult:
     """Fit the per-axis kernels of Eq. 10 of seed 000 to the modelling error along the orbit.
 
@@ -83,6 +84,9 @@ def calibrate_gp(
             (h) carrying the drag error's power below 1/2 cpr (averaged over the arcs),
             taken out of the 0 cpr band's along-track power
             (:func:`inference.noise.band_fit.slow_drag_band`).
+        band_centres: ``"full"``: ``"integer"`` (default: every band term at ``k`` cpr) or
+            ``"centroid"`` (each band term of each axis at the power centroid of its band), see
+            :func:`inference.noise.band_fit.fit_full_kernels`.
 
     Returns:
         :class:`~inference.noise.calibration.CalibrationResult`; ``scale_um_s2`` = per-axis
@@ -126,7 +130,8 @@ def calibrate_gp(
     fits, bands, table = fit_full_kernels(series, step_s, f_orb, bands_cpr=bands_cpr,
                                           band_length_orbits=band_length_orbits, kinds=kinds, max_lag_s=max_lag_s,
                                           plot_max_lag_s=plot_max_lag_s, other_arcs=others,
-                                          absorbed_mean_axes=(1,) if scenario.maneuver.estimate_drag else ())
+                                          absorbed_mean_axes=(1,) if scenario.maneuver.estimate_drag else (),
+                                          band_centres=band_centres)
     if slow_drag_hours is not None and drag_along:
         bands = slow_drag_band(bands, drag_along, step_s, f_orb, slow_drag_hours * 3600.0)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",

@@ -79,6 +79,9 @@ def add_calibrate(sub) -> None:
                    "of the orbit at RAAN spaced around 360 deg (other Sun geometry and ground track; default 1)")
     p.add_argument("--slow-drag-hours", type=float, default=None, help="--error full: add an along-track 0 cpr "
                    "band of this envelope length (h) for the drag's slow drift (default none)")
+    p.add_argument("--band-centres", choices=("integer", "centroid"), default="integer", help="--error full: "
+                   "centre each band term on its integer cycles per revolution (default) or on the power centroid "
+                   "of its band, per axis")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(handler=_handler("run_calibrate"))
 

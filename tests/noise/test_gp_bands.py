@@ -241,3 +241,40 @@ def test_an_absorbed_along_track_mean_is_not_band_power():
     assert measured(absorbed, 0, "radial") == pytest.approx(measured(plain, 0, "radial"), rel=1e-12)
     assert measured(plain, 0, "radial") > 0.2
     assert band_variances(y, step, 1.0 / P, [0])[0][0] == pytest.approx(measured(absorbed, 0, "along_track"))
+
+
+def test_band_terms_sit_at_the_power_centroid_of_their_band():
+    """Power at 0.35 cpr (inside the lowest band) is centred there, not at 0 cpr, on the
+    axis that has it; a line at 1 cpr stays at 1.  Against a NumPy power-weighted mean of
+    the Hann periodogram; ``"integer"`` (the default) keeps the bands at 0 and 1 cpr, shared
+    by the axes."""
+    from inference.noise.band_fit import band_centroids, fit_full_kernels
+    from inference.noise.calibration import ErrorSeries
+
+    step, P = 5.0, 5560.0
+    t = np.arange(0.0, 16 * 3600.0, step)
+    rng = np.random.default_rng(8)
+    x = 0.02 * rng.standard_normal((t.size, 3))
+    x[:, 1] += 0.3 * np.cos(2 * np.pi * 0.35 * t / P + 0.4) + 1.0 * np.cos(2 * np.pi * t / P)
+    x[:, 0] += 0.5 * np.cos(2 * np.pi * t / P + 1.0)
+    fc, pw = band_centroids(x[:, 1], step, 1.0 / P, [0, 1])
+    w = np.hanning(t.size + 2)[1:-1]
+    p = 2.0 * np.abs(np.fft.rfft(x[:, 1] * w)) ** 2 / (t.size * np.sum(w**2))
+    p[0] /= 2.0
+    f = np.fft.rfftfreq(t.size, step) * P
+    m = f < 0.5
+    assert fc[0] == pytest.approx(np.sum(f[m] * p[m]) / np.sum(p[m]), rel=1e-12)
+    assert fc[0] == pytest.approx(0.35, abs=0.03) and fc[1] == pytest.approx(1.0, abs=0.01)
+    assert pw[0] == pytest.approx(np.sum(p[m]), rel=1e-12)
+    series = ErrorSeries(t, x, 30, 70)
+    kw = dict(bands_cpr=(0, 1), kinds=("eq", "eq", "eq"))
+    _, bands, table = fit_full_kernels(series, step, 1.0 / P, band_centres="centroid", **kw)
+    along = [b for b in bands if b[2][1] > 0]
+    assert [round(b[0], 2) for b in along] == [pytest.approx(0.35, abs=0.03), pytest.approx(1.0, abs=0.01)]
+    assert all(sum(s > 0 for s in b[2]) == 1 for b in bands)  # one axis per term
+    assert next(r for r in table if r["axis"] == "along_track" and r["frequency_cpr"] == 0)["centre_cpr"] == \
+        pytest.approx(along[0][0], abs=1e-4)
+    _, flat, _ = fit_full_kernels(series, step, 1.0 / P, **kw)
+    assert [b[0] for b in flat] == [0.0, 1.0]
+    with pytest.raises(ValueError, match="band_centres: expected one of centroid, integer"):
+        fit_full_kernels(series, step, 1.0 / P, band_centres="peak", **kw)
