@@ -17,6 +17,7 @@ from inference.noise.calibration import (
     autocorrelation,
     fit_length,
 )
+from inference.noise.band_shapes import BAND_SHAPES, SHAPES, fit_band_shapes, shape_lines
 from inference.noise.kernels import KERNELS, AxisKernel
 
 __all__ = ["band_edges_hz", "periodogram", "band_variances", "band_centroids", "check_full_options",
@@ -113,7 +114,8 @@ def check_full_options(bands_cpr, band_length_orbits: float, kinds) -> tuple[lis
 def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: float, *,
                      bands_cpr=(0, 1, 2, 3), band_length_orbits: float = 1.0, kinds="auto",
                      max_lag_s: float = 60.0, plot_max_lag_s: float = 600.0, other_arcs=(),
-                     absorbed_mean_axes=(), band_centres: str = "integer") -> tuple[list, tuple, list]:
+                     absorbed_mean_axes=(), band_centres: str = "integer",
+                     band_shapes: str = "fitted") -> tuple[list, tuple, list]:
     """Short kernels above the bands and :class:`~inference.noise.kernels.Band` terms in
     them, fitted to the whole-model-error series (see the module docstring).
 
@@ -143,6 +145,10 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
             16 h thrust sigma falls 12 %, but over the Monte Carlo's 2-16 h arcs the error
             falls with it and the normalised error's std moved 0.807 -> 0.778 (99 samples),
             so it is not the default.
+        band_shapes: ``"fitted"`` (default): each band's power split between a narrow line,
+            the envelope line and a flat floor by a fit to the periodogram averaged over the
+            arcs (:mod:`inference.noise.band_shapes`; integer centres only); ``"line"``: one
+            envelope line per band.
 
     Returns:
         ``(fits, bands, table)``: three :class:`KernelFit` (tau and L of the high-passed
@@ -154,6 +160,13 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
     bands_cpr, band_length_orbits, kinds = check_full_options(bands_cpr, band_length_orbits, kinds)
     if band_centres not in BAND_CENTRES:
         raise ValueError(f"band_centres: expected one of {', '.join(BAND_CENTRES)}, got {band_centres!r}")
+    if band_shapes not in BAND_SHAPES:
+        raise ValueError(f"band_shapes: expected one of {', '.join(BAND_SHAPES)}, got {band_shapes!r}")
+    if band_shapes == "fitted" and band_centres != "integer":
+        raise ValueError("band_centres: 'centroid' moves one envelope line per band; it needs band_shapes='line', "
+                         "got band_shapes='fitted'")
+    length = band_length_orbits / orbit_frequency_hz
+    shape_var = {}
     total = series.error_rsw_um_s2
     f_orb = orbit_frequency_hz
     lags = _lags(step_s, total.shape[0], max_lag_s, plot_max_lag_s)
@@ -187,14 +200,27 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
         fit = KernelFit(name, tau, L, float(np.mean(total[:, a])), lags, autocorrelation(total[:, a], max_j),
                         max_lag_s, res, kind)
         fits.append(fit)
+        if band_shapes == "fitted":
+            arcs = [seen(x) for x in [total[:, a]] + [o.error_rsw_um_s2[:, a] for o in other_arcs]]
+            w, _ = fit_band_shapes(arcs, step_s, f_orb, bands_cpr, fit.kernel, length,
+                                   skip_bins=2 if a in absorbed_mean_axes else 0)
+            for key, var in w.items():
+                shape_var.setdefault(key, np.zeros(3))[a] = var
         for i, k in enumerate(bands_cpr):
             short = fit.kernel.band_variance(*band_edges_hz(k, f_orb))
             band_var[i, a] = max(0.0, v[i] - short)
-            table.append({"axis": name, "frequency_cpr": k, "measured_um2_s4": float(v[i]),
-                          "short_kernel_um2_s4": short, "band_um2_s4": float(band_var[i, a]),
-                          "centre_cpr": float(centre[i, a])})
-    length = band_length_orbits / f_orb
-    if band_centres == "integer":
+            row = {"axis": name, "frequency_cpr": k, "measured_um2_s4": float(v[i]),
+                   "short_kernel_um2_s4": short, "band_um2_s4": float(band_var[i, a]),
+                   "centre_cpr": float(centre[i, a])}
+            if band_shapes == "fitted":
+                row.update({f"{sh}_um2_s4": float(shape_var[(k, sh)][a]) for sh in SHAPES})
+            table.append(row)
+    if band_shapes == "fitted":
+        arc_s = total.shape[0] * step_s
+        bands = tuple((fc, float(L), tuple(float(math.sqrt(share * x)) for x in shape_var[(k, sh)]))
+                      for k in bands_cpr for sh in SHAPES if np.any(shape_var[(k, sh)] > 0)
+                      for fc, L, share in shape_lines(k, sh, f_orb, arc_s, length))
+    elif band_centres == "integer":
         bands = tuple((float(k), length, tuple(float(math.sqrt(x)) for x in band_var[i]))
                       for i, k in enumerate(bands_cpr) if np.any(band_var[i] > 0))
     else:

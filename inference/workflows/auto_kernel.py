@@ -51,7 +51,7 @@ averaged over four RAAN of the orbit and the drag's slow drift in an 8 h along-t
 (README, "Where the bias comes from")."""
 
 _CODE_MODULES = ("inference.workflows.calibrate", "inference.noise.calibration", "inference.noise.band_fit",
-                 "inference.noise.kernels", "inference.truth.model_error", "inference.truth.forces",
+                 "inference.noise.kernels", "inference.noise.band_shapes", "inference.truth.model_error", "inference.truth.forces",
                  "inference.truth.thrust", "inference.dynamics.forces", "inference.dynamics.atmosphere",
                  "inference.dynamics.density_trend", "oed.frames",
                  "oed.constants")

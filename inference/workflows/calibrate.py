@@ -53,6 +53,7 @@ def calibrate_gp(
     arcs: int = 1,
     slow_drag_hours: float | None = None,
     band_centres: str = "integer",
+    band_shapes: str = "fitted",
 ) -> CalibrationResult:
     """Fit the per-axis kernels of Eq. 10 of seed 000 to the modelling error along the orbit.
 
@@ -87,6 +88,9 @@ def calibrate_gp(
         band_centres: ``"full"``: ``"integer"`` (default: every band term at ``k`` cpr) or
             ``"centroid"`` (each band term of each axis at the power centroid of its band), see
             :func:`inference.noise.band_fit.fit_full_kernels`.
+        band_shapes: ``"full"``: ``"fitted"`` (default: each band's power split between a
+            narrow line, the envelope line and a flat floor, fitted to the periodogram;
+            :mod:`inference.noise.band_shapes`) or ``"line"`` (one envelope line per band).
 
     Returns:
         :class:`~inference.noise.calibration.CalibrationResult`; ``scale_um_s2`` = per-axis
@@ -131,7 +135,7 @@ def calibrate_gp(
                                           band_length_orbits=band_length_orbits, kinds=kinds, max_lag_s=max_lag_s,
                                           plot_max_lag_s=plot_max_lag_s, other_arcs=others,
                                           absorbed_mean_axes=(1,) if scenario.maneuver.estimate_drag else (),
-                                          band_centres=band_centres)
+                                          band_centres=band_centres, band_shapes=band_shapes)
     if slow_drag_hours is not None and drag_along:
         bands = slow_drag_band(bands, drag_along, step_s, f_orb, slow_drag_hours * 3600.0)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",

@@ -69,6 +69,7 @@ def run_calibrate(args) -> int:
         arcs=args.arcs,
         slow_drag_hours=args.slow_drag_hours,
         band_centres=args.band_centres,
+        band_shapes=args.band_shapes,
     )
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
     files = write_calibration_outputs(cal, args.out, orbit_frequency_hz=f_orb, scenario=scenario)

@@ -81,7 +81,10 @@ def add_calibrate(sub) -> None:
                    "band of this envelope length (h) for the drag's slow drift (default none)")
     p.add_argument("--band-centres", choices=("integer", "centroid"), default="integer", help="--error full: "
                    "centre each band term on its integer cycles per revolution (default) or on the power centroid "
-                   "of its band, per axis")
+                   "of its band, per axis (needs --band-shapes line)")
+    p.add_argument("--band-shapes", choices=("fitted", "line"), default="fitted", help="--error full: split each "
+                   "band's power between a narrow line, a one-period line and a flat floor fitted to the "
+                   "periodogram (default), or one one-period line per band")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(handler=_handler("run_calibrate"))
 

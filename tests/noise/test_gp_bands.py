@@ -268,13 +268,13 @@ def test_band_terms_sit_at_the_power_centroid_of_their_band():
     assert pw[0] == pytest.approx(np.sum(p[m]), rel=1e-12)
     series = ErrorSeries(t, x, 30, 70)
     kw = dict(bands_cpr=(0, 1), kinds=("eq", "eq", "eq"))
-    _, bands, table = fit_full_kernels(series, step, 1.0 / P, band_centres="centroid", **kw)
+    _, bands, table = fit_full_kernels(series, step, 1.0 / P, band_centres="centroid", band_shapes="line", **kw)
     along = [b for b in bands if b[2][1] > 0]
     assert [round(b[0], 2) for b in along] == [pytest.approx(0.35, abs=0.03), pytest.approx(1.0, abs=0.01)]
     assert all(sum(s > 0 for s in b[2]) == 1 for b in bands)  # one axis per term
     assert next(r for r in table if r["axis"] == "along_track" and r["frequency_cpr"] == 0)["centre_cpr"] == \
         pytest.approx(along[0][0], abs=1e-4)
-    _, flat, _ = fit_full_kernels(series, step, 1.0 / P, **kw)
+    _, flat, _ = fit_full_kernels(series, step, 1.0 / P, band_shapes="line", **kw)
     assert [b[0] for b in flat] == [0.0, 1.0]
     with pytest.raises(ValueError, match="band_centres: expected one of centroid, integer"):
         fit_full_kernels(series, step, 1.0 / P, band_centres="peak", **kw)

@@ -46,7 +46,9 @@ def test_auto_is_the_explicit_calibration_and_is_cached(make_scenario, counted, 
     assert counted == [sc.orbit.semi_major_axis_m] and rec["kernel"] == "auto" and rec["cached"] is False
     for k in GP_KEYS + ("gravity_degree",):
         assert getattr(resolved.inference, k) == getattr(explicit.inference, k), k
-    assert resolved.inference.kernel == "explicit" and len(resolved.inference.gp_bands) == 5  # 0-3 cpr + slow drag
+    bands = resolved.inference.gp_bands  # the fitted shapes of the 0-3 cpr bands, then the slow drag band
+    assert resolved.inference.kernel == "explicit" and len(bands) >= 5 and bands[-1][:2] == (0.0, 28800.0)
+    assert {round(b[0] % 1, 3) for b in bands} <= {0.0, 0.125, 0.375, 0.625, 0.875}
     assert resolved.inference.gp_kernel == ("deq", "deq", "deq")
     assert resolved.orbit == sc.orbit and resolved.maneuver == sc.maneuver and resolved.name == sc.name
     # the second time: read from the cache, no calibration
@@ -112,7 +114,7 @@ def test_infer_records_the_kernel(make_scenario, counted, tmp_path, capsys):
     post = json.loads((tmp_path / "inf" / "posterior.json").read_text())
     rec = post["extra"]["kernel"]
     assert rec["kernel"] == "auto" and rec["cached"] is False and rec["hash"] == auto_kernel.kernel_hash(sc)
-    assert rec["inference"]["gp_kernel"] == ["deq", "deq", "deq"] and len(rec["inference"]["gp_bands"]) == 5
+    assert rec["inference"]["gp_kernel"] == ["deq", "deq", "deq"] and rec["inference"]["gp_bands"][-1]["length_s"] == 28800.0
     err = capsys.readouterr().err
     assert "calibrating the modelling-error kernel on the orbit of 'auto-arc'" in err
     assert "kernel: auto, calibrated on this orbit (calibrated now in" in err and rec["hash"] in err

@@ -1,0 +1,145 @@
+"""The shape of the modelling error's spectrum in each low-frequency band, fitted to the
+measured periodogram (``calibrate --error full``, ``band_shapes = "fitted"``, the default).
+
+With ``band_shapes = "line"`` every band ``[k - 1/2, k + 1/2)`` cycles per revolution carries its
+measured power as one :class:`~inference.noise.kernels.Band` line at ``k`` cpr with a one-period
+envelope (spectral width 0.16 cpr).  That shape is assumed, not measured, and it is wrong in two
+opposite ways on the whole model error (measured at 350 km SSO, 16 h arcs, four RAAN):
+
+* the radial and cross-track error is broadband: its periodogram is within a factor 2 of flat
+  from 0 to 3.5 cpr (gravity truncation seen along the ground track), so a line at 0 cpr puts
+  2.5x the measured density at 0-0.1 cpr, where a firing of hours and the drag live, and a
+  tenth of it between the lines;
+* the along-track error is the drag's once- and twice-per-revolution line, narrower than the
+  envelope: the periodogram drops 25x from 1.0 to 0.86 cpr, where the line puts a third of its
+  peak.
+
+Here each band's power is split between three shapes per axis: a *narrow* line at ``k`` (an
+envelope as long as the arc: a sinusoid of slowly varying amplitude), the *envelope* line of
+``band_length_orbits`` (as before), and a *flat* floor across the band (lines every 1/4 cpr of spectral width 1/8 cpr,
+:data:`FLAT_OFFSETS_CPR`).  Their weights are the non-negative least-squares
+fit of the shapes' expected periodograms to the periodogram averaged over the calibration arcs,
+with the short kernel's expected periodogram subtracted and each bin's residual taken relative to
+the fitted power itself (iterated: the Whittle likelihood's score, as the periodogram's scatter
+is proportional to its mean; weights from the data instead would pull the fit towards the bins
+that happen to fall low).  The expected periodogram of a kernel is exact for the arc's length
+and Hann window (:func:`expected_periodogram`), so a line's leakage is modelled, not mistaken for
+power elsewhere.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import nnls
+
+from inference.noise.kernels import Band
+
+__all__ = ["BAND_SHAPES", "expected_periodogram", "shape_lines", "fit_band_shapes"]
+
+BAND_SHAPES = ("fitted", "line")
+"""``"fitted"``: narrow, envelope and flat shapes weighted by the periodogram fit; ``"line"``: one
+envelope line per band at its integer cpr."""
+FLAT_OFFSETS_CPR = (0.125, 0.375)
+FLAT_WIDTH_CPR = 0.125
+"""The flat floor: lines every 1/4 cpr (``k -/+ 1/8``, ``k -/+ 3/8``; one band's lines continue the
+next's spacing) of spectral standard deviation 1/8 cpr, half their spacing: their sum is flat
+within 1.5 % (a Gaussian comb of spacing D and width D/2 ripples by ~2 exp(-pi^2 / 2))."""
+
+
+def hann(m: int) -> np.ndarray:
+    """The Hann window of :func:`inference.noise.band_fit.periodogram` (no zero end points)."""
+    return np.hanning(m + 2)[1:-1]
+
+
+def expected_periodogram(cov, m: int, step_s: float) -> np.ndarray:
+    """Expected value of :func:`inference.noise.band_fit.periodogram` for ``m`` samples ``step_s``
+    apart of a zero-mean stationary process of covariance ``cov(dt_s)``.
+
+    ``E|sum_j w_j x_j e^(-2 pi i q j / m)|^2 = sum_tau c_w(tau) k(tau dt) e^(-2 pi i q tau / m)``
+    with ``c_w`` the window's autocorrelation, folded onto ``tau = 0..m-1``.
+
+    Returns:
+        ``(m // 2 + 1,)`` expected power per bin (units of ``cov``), normalised as the periodogram.
+    """
+    w = hann(m)
+    W = np.fft.rfft(w, 2 * m)
+    cw = np.fft.irfft(np.abs(W) ** 2, 2 * m)[:m]
+    g = cw * np.asarray(cov(np.arange(m) * float(step_s)), dtype=float)
+    h = g.copy()
+    h[1:] += g[1:][::-1]
+    p = 2.0 * np.fft.rfft(h).real / (m * np.sum(w**2))
+    p[0] /= 2.0
+    if m % 2 == 0:
+        p[-1] /= 2.0
+    return p
+
+
+def shape_lines(k: int, shape: str, f_orb_hz: float, arc_s: float, envelope_s: float) -> list[tuple[float, float, float]]:
+    """The :class:`Band` lines ``(frequency_cpr, length_s, share_of_variance)`` of one shape of band ``k``."""
+    if shape == "narrow":
+        return [(float(k), float(arc_s), 1.0)]
+    if shape == "envelope":
+        return [(float(k), float(envelope_s), 1.0)]
+    if shape == "flat":
+        length = 1.0 / (2.0 * math.pi * FLAT_WIDTH_CPR * f_orb_hz)
+        if k == 0:  # with their mirrors at -0.125 and -0.375 cpr
+            return [(o, length, 0.5) for o in FLAT_OFFSETS_CPR]
+        return [(k + sign * o, length, 0.25) for o in FLAT_OFFSETS_CPR[::-1] for sign in (-1, 1)]
+    raise ValueError(f"shape: expected narrow, envelope or flat, got {shape!r}")
+
+
+SHAPES = ("narrow", "envelope", "flat")
+WHITTLE_ITERATIONS = 30
+
+
+def fit_band_shapes(arcs, step_s: float, f_orb_hz: float, bands_cpr, short_kernel, envelope_s: float,
+                    *, skip_bins: int = 0) -> tuple[dict, np.ndarray]:
+    """Weights of the band shapes of one axis (see the module docstring).
+
+    Args:
+        arcs: the axis' error series, one ``(m,)`` array per arc (equal lengths; the arc mean
+            removed where a parameter absorbs it).
+        step_s: sampling interval, s.
+        f_orb_hz: one cycle per revolution, Hz.
+        bands_cpr: band centres, cpr (integers >= 0).
+        short_kernel: the axis' short :class:`~inference.noise.kernels.AxisKernel` (its expected
+            power is subtracted).
+        envelope_s: the envelope shape's length, s.
+        skip_bins: lowest periodogram bins left out of the fit (2 where the arc mean was removed:
+            the window spreads the mean over bins 0 and 1).
+
+    Returns:
+        ``({(k, shape): variance um^2/s^4}, fitted expected periodogram on the fitted bins)``.
+    """
+    m = {np.size(a) for a in arcs}
+    if len(m) != 1:
+        raise ValueError(f"arcs: expected series of one length, got lengths {sorted(m)}")
+    m = m.pop()
+    from inference.noise.band_fit import band_edges_hz, periodogram
+
+    f, _ = periodogram(np.asarray(arcs[0], dtype=float), step_s)
+    data = np.mean([periodogram(np.asarray(a, dtype=float), step_s)[1] for a in arcs], axis=0)
+    top = band_edges_hz(int(max(bands_cpr)), f_orb_hz)[1]
+    sel = (f < top) & (np.arange(f.size) >= skip_bins)
+    arc_s = m * step_s
+    keys, cols = [], []
+    for k in bands_cpr:
+        for shape in SHAPES:
+            col = np.zeros(f.size)
+            for fc, length, share in shape_lines(int(k), shape, f_orb_hz, arc_s, envelope_s):
+                col += share * expected_periodogram(Band(fc * f_orb_hz, length, 1.0).value, m, step_s)
+            keys.append((int(k), shape))
+            cols.append(col[sel])
+    A = np.array(cols).T
+    b = data[sel] - expected_periodogram(short_kernel.value, m, step_s)[sel]
+    floor = 1e-3 * max(float(np.max(np.abs(b))), 1e-300)
+    scale = np.maximum(np.convolve(data[sel], np.ones(3) / 3.0, mode="same"), floor)
+    for _ in range(WHITTLE_ITERATIONS):  # Whittle: relative residuals against the model's own power
+        x, _ = nnls(A / scale[:, None], b / scale)
+        model = np.maximum(A @ x, floor)
+        if np.allclose(model, scale, rtol=1e-6, atol=0.0):
+            break
+        scale = model
+    return dict(zip(keys, (float(v) for v in x))), A @ x
