@@ -93,7 +93,7 @@ def brahe_orbit_samples(scenario: "Scenario", force_config, params, hours: float
     x0 = initial_state_eci(scenario.orbit)
     T = hours * 3600.0
     trajectory = propagate_piecewise(epoch, x0, force_config, params, [T])  # no thrust: one propagator
-    times = np.arange(0.0, T + 1e-9, step_s)
+    times = np.minimum(np.arange(0.0, T + 1e-9, step_s), T)  # the last sample inside the propagated arc
     X = np.empty((times.size, 6))
     R = np.empty((times.size, 3, 3))
     it = range(times.size)
