@@ -26,13 +26,13 @@ The coefficients travel to the compiled step after ``[h_ref, 1/H]`` in the drag 
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
+from inference.noise.calibration import running_mean
 from oed.constants import R_EARTH_M
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -106,13 +106,11 @@ def reference_density(scenario: "Scenario", t_s: np.ndarray) -> tuple[np.ndarray
     return rho, h
 
 
-def _running_mean(y: np.ndarray, window: int) -> np.ndarray:
-    c = np.concatenate([[0.0], np.cumsum(y)])
-    return (c[window:] - c[:-window]) / window
+_TRENDS: dict[tuple, tuple] = {}
+_TRENDS_MAX = 64  # cached drifts (the oldest is dropped)
 
 
-@functools.lru_cache(maxsize=64)
-def _trend_cached(scenario, h_ref_m: float, inv_h: float, arc_s: float) -> tuple:
+def _trend(scenario, h_ref_m: float, inv_h: float, arc_s: float) -> tuple:
     orb = scenario.orbit
     period = 2.0 * math.pi / orb.mean_motion_rad_s
     dt = period / _PER_REV
@@ -123,8 +121,8 @@ def _trend_cached(scenario, h_ref_m: float, inv_h: float, arc_s: float) -> tuple
     if not np.all(np.isfinite(rho)) or np.any(rho <= 0.0):
         raise ValueError(f"scenario '{scenario.name}': NRLMSISE-00 gives no positive density along the orbit; "
                          "set inference.drag_density = 'exponential'")
-    slow = np.log(_running_mean(rho, _PER_REV)) - np.log(_running_mean(np.exp(-(h - h_ref_m) * inv_h), _PER_REV))
-    tc = (t[:-_PER_REV + 1] if _PER_REV > 1 else t) + half * dt  # centre of each window
+    slow = np.log(running_mean(rho, _PER_REV)) - np.log(running_mean(np.exp(-(h - h_ref_m) * inv_h), _PER_REV))
+    tc = t[: t.size - _PER_REV + 1] + half * dt  # centre of each window
     keep = (tc >= 0.0) & (tc <= n_arc * dt)
     tc, slow = tc[keep], slow[keep] - slow[keep].mean()
     T = max(arc_s, tc[-1])
@@ -144,24 +142,12 @@ def density_trend(scenario: "Scenario", h_ref_m: float, inv_h_per_m: float) -> n
     arc = float(scenario.maneuver.duration_s)
     if not arc > 0.0:
         raise ValueError(f"scenario '{scenario.name}': maneuver.duration_s: expected > 0 for the density drift")
-    key = (tuple(orb.keplerian()), str(orb.epoch), sw.f107, sw.f107a, sw.kp, arc)
-    return np.array(_trend_cached(_Keyed(key, scenario), float(h_ref_m), float(inv_h_per_m), arc))
-
-
-class _Keyed:
-    """A scenario hashed by ``key`` (what the drift depends on), for the cache."""
-
-    def __init__(self, key, scenario):
-        self.key, self.scenario = key, scenario
-
-    def __hash__(self):
-        return hash(self.key)
-
-    def __eq__(self, other):
-        return isinstance(other, _Keyed) and other.key == self.key
-
-    def __getattr__(self, name):
-        return getattr(self.scenario, name)
+    key = (tuple(orb.keplerian()), str(orb.epoch), sw.f107, sw.f107a, sw.kp, arc, float(h_ref_m), float(inv_h_per_m))
+    if key not in _TRENDS:  # keyed by what the drift depends on
+        if len(_TRENDS) >= _TRENDS_MAX:
+            _TRENDS.pop(next(iter(_TRENDS)))
+        _TRENDS[key] = _trend(scenario, float(h_ref_m), float(inv_h_per_m), arc)
+    return np.array(_TRENDS[key])
 
 
 def zero_trend() -> np.ndarray:

@@ -16,6 +16,7 @@ from inference.noise.calibration import (
     _lags,
     autocorrelation,
     fit_length,
+    running_mean,
 )
 from inference.noise.band_shapes import BAND_SHAPES, SHAPES, fit_band_shapes, shape_lines
 from inference.noise.kernels import KERNELS, AxisKernel
@@ -48,7 +49,7 @@ def periodogram(x: np.ndarray, step_s: float) -> tuple[np.ndarray, np.ndarray]:
     return np.fft.rfftfreq(x.size, step_s), p
 
 
-def band_variances(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr) -> tuple[np.ndarray, np.ndarray]:
+def band_variances(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr, spectrum=None) -> tuple[np.ndarray, np.ndarray]:
     """Variance of a uniformly sampled series in the bands ``[k - 1/2, k + 1/2)`` cycles per
     revolution (the lowest from 0, with the series mean), from its Hann-windowed
     periodogram, and the series with every frequency below the highest band's upper edge
@@ -59,6 +60,7 @@ def band_variances(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr) -> 
         step_s: sampling interval, s.
         f_orb_hz: orbital frequency, Hz.
         bands_cpr: band centres, cycles per revolution (integers >= 0).
+        spectrum: ``x``'s :func:`periodogram` if already computed.
 
     The window matters: the series does not repeat over the arc, and a plain periodogram
     leaks the strong once-per-revolution drag line into the lowest band (its ends jump).
@@ -71,7 +73,7 @@ def band_variances(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr) -> 
     """
     x = np.asarray(x, dtype=float)
     m = x.size
-    f, p = periodogram(x, step_s)
+    f, p = periodogram(x, step_s) if spectrum is None else spectrum
     X = np.fft.rfft(x)
     v = []
     for k in bands_cpr:
@@ -83,10 +85,11 @@ def band_variances(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr) -> 
     return np.array(v), np.fft.irfft(Xh, m)
 
 
-def band_centroids(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr) -> tuple[np.ndarray, np.ndarray]:
+def band_centroids(x: np.ndarray, step_s: float, f_orb_hz: float, bands_cpr, spectrum=None) -> tuple[np.ndarray, np.ndarray]:
     """Power-weighted mean frequency (cpr) and power of the bands ``[k - 1/2, k + 1/2)`` of
-    :func:`periodogram` (``(len(bands_cpr),)`` each; the centre ``k`` where a band has no power)."""
-    f, p = periodogram(np.asarray(x, dtype=float), step_s)
+    :func:`periodogram` (``(len(bands_cpr),)`` each; the centre ``k`` where a band has no power;
+    ``spectrum``: ``x``'s periodogram if already computed)."""
+    f, p = periodogram(np.asarray(x, dtype=float), step_s) if spectrum is None else spectrum
     fc, pw = [], []
     for k in bands_cpr:
         lo, hi = band_edges_hz(int(k), f_orb_hz)
@@ -178,13 +181,14 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
         def seen(x):
             return x - np.mean(x) if a in absorbed_mean_axes else x
 
-        v, high = band_variances(seen(total[:, a]), step_s, f_orb, bands_cpr)
+        arcs = [seen(x) for x in [total[:, a]] + [o.error_rsw_um_s2[:, a] for o in other_arcs]]
+        spectra = [periodogram(x, step_s) for x in arcs]  # one periodogram per arc serves every use
+        v, high = band_variances(arcs[0], step_s, f_orb, bands_cpr, spectra[0])
         if other_arcs:
-            v = np.mean([v] + [band_variances(seen(o.error_rsw_um_s2[:, a]), step_s, f_orb, bands_cpr)[0]
-                               for o in other_arcs], axis=0)
+            v = np.mean([v] + [band_variances(x, step_s, f_orb, bands_cpr, sp)[0]
+                               for x, sp in zip(arcs[1:], spectra[1:])], axis=0)
         if band_centres == "centroid":
-            cs = [band_centroids(seen(x), step_s, f_orb, bands_cpr)
-                  for x in [total[:, a]] + [o.error_rsw_um_s2[:, a] for o in other_arcs]]
+            cs = [band_centroids(x, step_s, f_orb, bands_cpr, sp) for x, sp in zip(arcs, spectra)]
             pw = np.sum([c[1] for c in cs], axis=0)
             fw = np.sum([c[0] * c[1] for c in cs], axis=0)
             centre[:, a] = np.where(pw > 0, fw / np.where(pw > 0, pw, 1.0), centre[:, a])
@@ -201,9 +205,8 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
                         max_lag_s, res, kind)
         fits.append(fit)
         if band_shapes == "fitted":
-            arcs = [seen(x) for x in [total[:, a]] + [o.error_rsw_um_s2[:, a] for o in other_arcs]]
             w, _ = fit_band_shapes(arcs, step_s, f_orb, bands_cpr, fit.kernel, length,
-                                   skip_bins=2 if a in absorbed_mean_axes else 0)
+                                   skip_bins=2 if a in absorbed_mean_axes else 0, spectra=spectra)
             for key, var in w.items():
                 shape_var.setdefault(key, np.zeros(3))[a] = var
         for i, k in enumerate(bands_cpr):
@@ -258,8 +261,7 @@ def slow_drag_band(bands: tuple, drag_along_um_s2, step_s: float, orbit_frequenc
         x = np.asarray(x, dtype=float)
         if x.size <= n:
             raise ValueError(f"drag_along_um_s2: expected series longer than one revolution ({n} samples), got {x.size}")
-        c = np.concatenate([[0.0], np.cumsum(x)])
-        rm = (c[n:] - c[:-n]) / n
+        rm = running_mean(x, n)
         drift.append(np.mean((rm - rm.mean()) ** 2))
     v = float(np.mean(drift))
     # the lowest band's along-track term (at 0 cpr, or at its centroid below 1/2 cpr)

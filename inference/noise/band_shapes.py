@@ -95,7 +95,7 @@ WHITTLE_ITERATIONS = 30
 
 
 def fit_band_shapes(arcs, step_s: float, f_orb_hz: float, bands_cpr, short_kernel, envelope_s: float,
-                    *, skip_bins: int = 0) -> tuple[dict, np.ndarray]:
+                    *, skip_bins: int = 0, spectra=None) -> tuple[dict, np.ndarray]:
     """Weights of the band shapes of one axis (see the module docstring).
 
     Args:
@@ -109,6 +109,7 @@ def fit_band_shapes(arcs, step_s: float, f_orb_hz: float, bands_cpr, short_kerne
         envelope_s: the envelope shape's length, s.
         skip_bins: lowest periodogram bins left out of the fit (2 where the arc mean was removed:
             the window spreads the mean over bins 0 and 1).
+        spectra: the arcs' :func:`~inference.noise.band_fit.periodogram` if already computed.
 
     Returns:
         ``({(k, shape): variance um^2/s^4}, fitted expected periodogram on the fitted bins)``.
@@ -119,8 +120,10 @@ def fit_band_shapes(arcs, step_s: float, f_orb_hz: float, bands_cpr, short_kerne
     m = m.pop()
     from inference.noise.band_fit import band_edges_hz, periodogram
 
-    f, _ = periodogram(np.asarray(arcs[0], dtype=float), step_s)
-    data = np.mean([periodogram(np.asarray(a, dtype=float), step_s)[1] for a in arcs], axis=0)
+    if spectra is None:
+        spectra = [periodogram(np.asarray(a, dtype=float), step_s) for a in arcs]
+    f = spectra[0][0]
+    data = np.mean([sp[1] for sp in spectra], axis=0)
     top = band_edges_hz(int(max(bands_cpr)), f_orb_hz)[1]
     sel = (f < top) & (np.arange(f.size) >= skip_bins)
     arc_s = m * step_s

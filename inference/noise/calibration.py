@@ -36,7 +36,8 @@ from oed.scenario import document_with_kernel
 if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
 
-__all__ = ["AXES", "SEED000_TABLE3", "ErrorSeries", "KernelFit", "CalibrationResult", "autocorrelation", "fit_length", "fit_gravity_kernels"]
+__all__ = ["AXES", "SEED000_TABLE3", "ErrorSeries", "KernelFit", "CalibrationResult", "autocorrelation", "fit_length", "fit_gravity_kernels",
+           "running_mean"]
 
 AXES = ("radial", "along_track", "cross_track")
 SEED000_TABLE3 = {"scale_um_s2": (6.780, 4.763, 4.788), "length_s": (26.8, 20.7, 42.4)}
@@ -197,6 +198,13 @@ class CalibrationResult:
             "toml": self.toml_snippet(),
             "runtime_s": self.runtime_s,
         }
+
+
+def running_mean(y: np.ndarray, window: int) -> np.ndarray:
+    """Means of every ``window`` consecutive samples of ``y``: ``(len(y) - window + 1,)`` (a
+    one-revolution window nulls every whole number of cycles per revolution)."""
+    c = np.concatenate([[0.0], np.cumsum(np.asarray(y, dtype=float))])
+    return (c[window:] - c[:-window]) / window
 
 
 def autocorrelation(x: np.ndarray, max_lag: int) -> np.ndarray:
