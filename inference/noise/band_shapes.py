@@ -19,10 +19,10 @@ envelope as long as the arc: a sinusoid of slowly varying amplitude), the *envel
 ``band_length_orbits`` (as before), and a *flat* floor across the band (lines every 1/4 cpr of spectral width 1/8 cpr,
 :data:`FLAT_OFFSETS_CPR`).  Their weights are the non-negative least-squares
 fit of the shapes' expected periodograms to the periodogram averaged over the calibration arcs,
-with the short kernel's expected periodogram subtracted and each bin's residual taken relative to
-the fitted power itself (iterated: the Whittle likelihood's score, as the periodogram's scatter
-is proportional to its mean; weights from the data instead would pull the fit towards the bins
-that happen to fall low).  The expected periodogram of a kernel is exact for the arc's length
+with the short kernel's expected periodogram added to the model: the weights maximise the
+Whittle likelihood ``-sum(log m + d / m)`` of the periodogram ``d`` averaged over the calibration
+arcs under the expected periodogram ``m`` (the periodogram's scatter is proportional to its mean,
+so the weak bins count as much as the strong ones), from a relative least-squares start.  The expected periodogram of a kernel is exact for the arc's length
 and Hann window (:func:`expected_periodogram`), so a line's leakage is modelled, not mistaken for
 power elsewhere.
 """
@@ -91,7 +91,7 @@ def shape_lines(k: int, shape: str, f_orb_hz: float, arc_s: float, envelope_s: f
 
 
 SHAPES = ("narrow", "envelope", "flat")
-WHITTLE_ITERATIONS = 30
+START_FLOOR = 1e-3  # the starting fit's floor, a fraction of the largest bin
 
 
 def fit_band_shapes(arcs, step_s: float, f_orb_hz: float, bands_cpr, short_kernel, envelope_s: float,
@@ -136,13 +136,36 @@ def fit_band_shapes(arcs, step_s: float, f_orb_hz: float, bands_cpr, short_kerne
             keys.append((int(k), shape))
             cols.append(col[sel])
     A = np.array(cols).T
-    b = data[sel] - expected_periodogram(short_kernel.value, m, step_s)[sel]
-    floor = 1e-3 * max(float(np.max(np.abs(b))), 1e-300)
-    scale = np.maximum(np.convolve(data[sel], np.ones(3) / 3.0, mode="same"), floor)
-    for _ in range(WHITTLE_ITERATIONS):  # Whittle: relative residuals against the model's own power
-        x, _ = nnls(A / scale[:, None], b / scale)
-        model = np.maximum(A @ x, floor)
-        if np.allclose(model, scale, rtol=1e-6, atol=0.0):
-            break
-        scale = model
+    short = expected_periodogram(short_kernel.value, m, step_s)[sel]
+    d = data[sel]
+    # start: relative least squares against the data smoothed over 3 bins (floored), iterated once
+    # against the fit itself; then the Whittle likelihood's maximum from there
+    floor = START_FLOOR * max(float(np.max(d)), 1e-300)
+    scale = np.maximum(np.convolve(d, np.ones(3) / 3.0, mode="same"), floor)
+    for _ in range(2):
+        x0, _ = nnls(A / scale[:, None], (d - short) / scale)
+        scale = np.maximum(A @ x0 + short, floor)
+    x = _whittle(A, short, d, x0, len(spectra))
     return dict(zip(keys, (float(v) for v in x))), A @ x
+
+
+def _whittle(A: np.ndarray, short: np.ndarray, d: np.ndarray, x0: np.ndarray, arcs: int) -> np.ndarray:
+    """The non-negative weights ``x`` maximising the Whittle likelihood of the arc-averaged
+    periodogram ``d`` under the expected periodogram ``m = short + A x``:
+    ``min sum(log m + d / m)`` (per arc; the arcs' periodograms averaged), L-BFGS-B from ``x0``.
+    Relative weights taken from the data pull a fit towards the bins that happen to fall low,
+    and a floor under them leaves the weakest bins (the along-track 0.1-0.5 cpr, 1e-4 of the drag
+    line at 350 km SSO) unweighted; the likelihood needs neither."""
+    from scipy.optimize import minimize
+
+    tiny = 1e-12 * max(float(np.max(d)), 1e-300)
+    s = np.where(x0 > 0, x0, 0.0) + 1e-6 * max(float(np.max(x0)), 1e-300)  # parameter scaling
+
+    def nll(u):
+        m = short + A @ (u * s) + tiny
+        r = d / m
+        return float(np.sum(np.log(m) + r)), (A.T @ ((1.0 - r) / m)) * s
+
+    res = minimize(nll, x0 / s, jac=True, method="L-BFGS-B", bounds=[(0.0, None)] * x0.size,
+                   options={"maxiter": 2000, "ftol": 1e-13, "gtol": 1e-10})
+    return res.x * s

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from inference.noise.band_fit import periodogram
+from inference.noise.band_shapes import expected_periodogram
 from inference.noise.calibration import AXES, CalibrationResult, autocorrelation
 from inference.noise.kernels import AxisKernel, scenario_kernels
 from inference.workflows.figures import pyplot, save_figure
@@ -48,7 +49,10 @@ def calibration_figure(cal: CalibrationResult, scenario: Scenario):
     Lines of the overlay carry matplotlib gids: ``"kernel-correlation"`` (the kernel's
     :meth:`~inference.noise.kernels.AxisKernel.correlation` at the plotted lags, s) and
     ``"kernel-spectrum"`` (``2 S(f)``, :meth:`~inference.noise.kernels.AxisKernel.spectral_density`,
-    against cycles per revolution).
+    against cycles per revolution, on a fine grid that holds the band lines) and
+    ``"kernel-expected-periodogram"`` (the periodogram a series of the kernel would show on this
+    arc and window, :func:`inference.noise.band_shapes.expected_periodogram`: the like-for-like
+    comparison with the measured one).
 
     Args:
         cal: the calibration.
@@ -94,8 +98,13 @@ def calibration_figure(cal: CalibrationResult, scenario: Scenario):
         f_hz, p = periodogram(x, step)
         f_hz, density = f_hz[1:], p[1:] / (f_hz[1] - f_hz[0])
         ax.loglog(f_hz / f_orb, density, lw=0.4, color="C0", label="periodogram (Hann)")
-        ax.loglog(f_hz / f_orb, 2.0 * kernel.spectral_density(f_hz), "-", color="C3", lw=1.2, gid="kernel-spectrum",
+        fine = np.union1d(np.geomspace(f_hz[0], f_hz[-1], 4000),  # narrow band lines fall between the bins
+                          [b.frequency_hz for b in kernel.bands if f_hz[0] <= b.frequency_hz <= f_hz[-1]])
+        ax.loglog(fine / f_orb, 2.0 * kernel.spectral_density(fine), "-", color="C3", lw=1.2, gid="kernel-spectrum",
                   label="kernel in use, 2 S(f)")
+        expected = expected_periodogram(kernel.value, x.size, step)[1:] / (f_hz[1] - f_hz[0])
+        ax.loglog(f_hz / f_orb, expected, "-", color="k", lw=0.8, alpha=0.7, gid="kernel-expected-periodogram",
+                  label="its expected periodogram on this arc")
         if kernel.bands:
             ax.loglog(f_hz / f_orb, 2.0 * dataclasses.replace(kernel, bands=()).spectral_density(f_hz), "--",
                       color="C2", lw=1.0, label="its short kernel alone")

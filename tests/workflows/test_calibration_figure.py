@@ -66,6 +66,10 @@ def test_full_figure_draws_the_kernel_in_use_with_its_bands(seed000, tmp_path):
         assert rho[orbit] > 0.03 and abs(AxisKernel("deq", 1.0, in_use[j].length_s).correlation(lags_s[orbit])) < 1e-6
     for j, (cpr, psd) in enumerate(_lines(fig, 2, "kernel-spectrum")):
         np.testing.assert_allclose(psd, 2 * by_hand[j].spectral_density(cpr * f_orb), rtol=1e-12)
+    # the expected periodogram: a kernel series' periodogram sums to its variance (bin 0 not drawn)
+    for j, (cpr, p) in enumerate(_lines(fig, 2, "kernel-expected-periodogram")):
+        df = (cpr[1] - cpr[0]) * f_orb
+        assert p.sum() * df == pytest.approx(by_hand[j].variance_um2_s4, rel=0.02)
     axes = np.asarray(fig.axes).reshape(3, 3)
     assert "whole model error" in fig._suptitle.get_text()
     assert [ax.get_ylabel() for ax in axes[:, 1]] == ["along-track error [um/s^2]", "autocorrelation [-]",
