@@ -8,7 +8,8 @@ one arc.  Cells:
 * every effect with a truth knob at 1.5x and 3x its minimum detectable strength
   (``--per-cell`` arcs each, default 20);
 * the yaw, the timing offset, SRP and the measurement bias at 1x (``--per-check``, default
-  30): the minimum detectable strength itself is checked (80 +/- 15 % named);
+  30): the minimum detectable strength itself is checked (80 +/- 15 % found by the first
+  screening, which is what it predicts; the named rate beside it adds the confirmation);
 * null arcs with natural Sun and Moon (``--null``, default 60).
 
 An arc whose strength would leave the effect's plausible bounds is skipped; a cell short
@@ -87,20 +88,22 @@ def _pct(r: dict) -> str:
 
 def markdown(summary: dict) -> str:
     """The summary as the README's table."""
-    head = ("| cell | arcs (seed / calibrated) | skipped | named | named or ambiguous | base bias > 2 sigma: "
-            "after < 1 sigma / < 2 sigma | gap NOT closed |\n| --- | --- | --- | --- | --- | --- | --- |")
+    head = ("| cell | arcs (seed / calibrated) | skipped | found by the first screening | named | named or ambiguous | "
+            "base bias > 2 sigma: after < 1 sigma / < 2 sigma | gap NOT closed |\n"
+            "| --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
     for name, c in summary["cells"].items():
         k = c["by_kernel"]
         arcs = f"{sum(k.values())} ({' / '.join(str(v) for v in k.values())})"
         if c["effect"] is None:
             real = ", ".join(f"{n} {v}" for n, v in c["real_detections"].items())
-            rows.append(f"| null (natural Sun, Moon) | {arcs} | - | false alarms {_pct(c['false_alarm'])} | "
+            rows.append(f"| null (natural Sun, Moon) | {arcs} | - | - | false alarms {_pct(c['false_alarm'])} | "
                         f"real: {real} | - | {_pct(c['gap_not_closed'])} |")
             continue
         b = c["bias_removed"]
         bias = "-" if not b["n"] else f"{b['k']}/{b['n']} / {c['bias_after_within_2_sigma']['k']}/{b['n']}"
-        rows.append(f"| {name} | {arcs} | {c['skipped']} | {_pct(c['named'])} | {_pct(c['named_or_ambiguous'])} | "
+        screened = _pct(c["screened"]) if "screened" in c else "-"
+        rows.append(f"| {name} | {arcs} | {c['skipped']} | {screened} | {_pct(c['named'])} | {_pct(c['named_or_ambiguous'])} | "
                     f"{bias} | {_pct(c['gap_not_closed'])} |")
     return head + "\n" + "\n".join(rows) + "\n"
 

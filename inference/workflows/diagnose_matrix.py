@@ -42,6 +42,7 @@ __all__ = [
     "arc_scenario",
     "draw_cell",
     "run_arc",
+    "screened_first",
     "summarize",
     "truth_include",
 ]
@@ -184,6 +185,7 @@ def run_arc(sample: dict) -> dict:
         named_effects=res["named_effects"], unexplained=res["unexplained"], final_model=res["final_model"],
         ambiguous=ambiguous, gap=res["gap"], gap_closed=res["gap_closed"], status=res["status"], left=res["left"],
         named=effect is not None and effect in res["named_effects"],
+        screened=effect is not None and screened_first(res, effect),
         named_or_ambiguous=effect is not None and (effect in res["named_effects"] or effect in ambiguous),
         thrust_before=res["thrust_before"]["a1"], thrust_after=res["thrust_after"]["a1"],
         ambiguity_thrust=[a["thrust"] for a in res["ambiguity_details"]],
@@ -193,6 +195,15 @@ def run_arc(sample: dict) -> dict:
         out["data_mds"] = {p["name"]: p["mds"] for p in row["parameters"]}
         out["estimate"] = {q: v for q, v in res["final_parameters"].items() if q.startswith(effect + ".")}
     return out
+
+
+def screened_first(result: dict, effect: str) -> bool:
+    """Whether the first screening of a diagnosis (``result``: ``diagnosis.json``) found ``effect``
+    significant: the event the minimum detectable strength predicts (score statistic above the
+    Holm threshold, :mod:`inference.workflows.diagnose_power`), before the confirmation that
+    naming also needs."""
+    steps = result.get("candidates") or []
+    return bool(steps) and any(c["name"] == effect and c["significant"] for c in steps[0]["candidates"])
 
 
 def _rate(k: int, n: int) -> dict:
@@ -210,7 +221,8 @@ REAL_IN_NULL = ("third_body_sun", "third_body_moon")
 
 def summarize(results: list[dict]) -> dict:
     """Rates per cell against the issue's goals: named at 3x >= 90 %, at 1.5x >= 70 %, at 1x
-    80 +/- 15 %; null arcs naming anything but the Sun or Moon <= 5 %; a named effect that
+    80 +/- 15 % (``screened``: found significant by the first screening, the event the minimum
+    detectable strength predicts, and ``named``: also confirmed); null arcs naming anything but the Sun or Moon <= 5 %; a named effect that
     biased the base thrust by > 2 sigma leaves < 1 sigma."""
     done = [r for r in results if "skipped" not in r and "status" in r]
     cells = {}
@@ -232,6 +244,8 @@ def summarize(results: list[dict]) -> dict:
             s["real_detections"] = {n: sum(n in r["named_effects"] for r in runs) for n in REAL_IN_NULL}
         else:
             s["named"] = _rate(sum(r["named"] for r in runs), len(runs))
+            if all("screened" in r for r in runs):  # arcs recorded before the field have none
+                s["screened"] = _rate(sum(r["screened"] for r in runs), len(runs))
             s["named_or_ambiguous"] = _rate(sum(r["named_or_ambiguous"] for r in runs), len(runs))
             s["missed_ids"] = [r["id"] for r in runs if not r["named"]]
             big = [r for r in runs if r["named"] and abs(r["thrust_before"]["bias_over_sigma"]) > 2]

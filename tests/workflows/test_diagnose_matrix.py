@@ -15,6 +15,7 @@ from inference.workflows.diagnose_matrix import (
     arc_scenario,
     draw_cell,
     run_arc,
+    screened_first,
     summarize,
     truth_include,
 )
@@ -72,6 +73,7 @@ def test_fast_subset(short_arcs):
     null, yaw = short_arcs
     assert null["named_effects"] == [] or set(null["named_effects"]) <= {"third_body_sun", "third_body_moon"}
     assert yaw["named"] and "thrust_misalignment_crosstrack" in yaw["final_model"]
+    assert yaw["screened"] and not null["screened"]  # named implies found by the first screening
     assert abs(yaw["strength"][0]) == pytest.approx(3 * yaw["mds_along"])
     # the plan's predicted bias of the missed yaw is what the base fit shows (within 1 sigma)
     assert yaw["thrust_before"]["bias_over_sigma"] == pytest.approx(yaw["predicted_thrust_bias"][0]["bias_over_sigma"],
@@ -83,6 +85,15 @@ def test_fast_subset(short_arcs):
     assert s["arcs_diagnosed"] == 2
     assert s["cells"]["null"]["false_alarm"]["k"] == 0
     assert s["cells"]["thrust_misalignment_crosstrack@3"]["named"]["rate"] == 1.0
+    assert s["cells"]["thrust_misalignment_crosstrack@3"]["screened"]["rate"] == 1.0
+
+
+def test_screened_first_reads_the_first_screening():
+    res = {"candidates": [{"step": 0, "candidates": [{"name": "srp", "significant": True},
+                                                     {"name": "measurement_bias", "significant": False}]},
+                          {"step": 1, "candidates": [{"name": "measurement_bias", "significant": True}]}]}
+    assert screened_first(res, "srp") and not screened_first(res, "measurement_bias")
+    assert not screened_first({"candidates": []}, "srp")
 
 
 def test_summary_counts():
@@ -103,6 +114,7 @@ def test_summary_counts():
     s = summarize(runs)
     c = s["cells"]["srp@3"]
     assert (c["named"]["k"], c["named"]["n"], c["skipped"]) == (1, 2, 1)
+    assert "screened" not in c  # these runs were recorded without the field
     assert c["named_or_ambiguous"]["rate"] == 1.0 and c["bias_removed"]["k"] == 1
     lo, hi = c["named"]["interval_95"]
     assert lo < 0.5 < hi  # Wilson interval of 1/2
