@@ -29,7 +29,6 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-import casadi as ca
 import numpy as np
 
 from inference.noise.calibration import running_mean
