@@ -76,8 +76,8 @@ def test_functional_is_the_fit_on_model_data_with_an_injected_error(arc):
 def test_check_reproduces_the_linearised_fit_on_noise_free_brahe_data(arc):
     """Two arcs at the check's RAAN: noise-free brahe truth (70x70, NRLMSISE-00, SRP, Sun and
     Moon) fitted by ``infer --method linearized``; its thrust error against the check's
-    g . n of the model-error series of the same arc.  Measured: 0.599 against 0.571 and 0.046
-    against 0.022 um/s^2 here (the fit iterates and re-linearises R, and the series is sampled
+    g . n of the model-error series of the same arc.  Measured: 0.592 against 0.564 and 0.053
+    against 0.030 um/s^2 here (the fit iterates and re-linearises R, and the series is sampled
     along an orbit without the firing), -0.046 / -0.045 and +0.039 / +0.043 at 350 km SSO, 16 h."""
     from inference.estimation.methods import infer
     from inference.truth.simulate import simulate_truth
