@@ -289,13 +289,15 @@ class Linearization(OrbitModel):
             self._axis_cov = [k.step_average_covariance(t0, h) for k in scenario_kernels(self.scenario)]
         return self._axis_cov
 
-    def noise_covariance(self, psi, theta=None, sigma_m: float | None = None, *, include_measurement: bool = True):
+    def noise_covariance(self, psi, theta=None, sigma_m: float | None = None, *, include_measurement: bool = True,
+                         jacobian: np.ndarray | None = None):
         """Covariance of the measured positions, ``R = sigma^2 I + J_n Sigma_n J_n^T`` (3m, 3m), m^2.
 
         Args:
             psi, theta: where the Jacobians are taken.
             sigma_m: measurement noise per axis (default ``scenario.measurements.sigma_m``).
             include_measurement: add ``sigma^2 I`` (False: the modelling-error part only).
+            jacobian: :meth:`noise_jacobian` at ``psi, theta`` if the caller has it already.
         """
         sigma = self.scenario.measurements.sigma_m if sigma_m is None else float(sigma_m)
         if not (sigma >= 0):
@@ -303,7 +305,7 @@ class Linearization(OrbitModel):
         R = np.zeros((3 * self.m, 3 * self.m))
         s = self.scenario.inference
         if s.process_noise and self.grid.n_steps:
-            Jn = self.noise_jacobian(psi, theta)
+            Jn = self.noise_jacobian(psi, theta) if jacobian is None else jacobian
             for j, Sj in enumerate(self.axis_step_covariances()):
                 Jj = Jn[:, j::3]
                 R += Jj @ Sj @ Jj.T

@@ -13,8 +13,9 @@ noise-free data, per axis and in total, and the cross-axis terms ``2 E[(g_a . n_
 show what the independent-axis kernel leaves out.
 
 Measured at 350 km SSO (16 h, 8 h firing, 24 arcs): the radial part is 2.6x its prediction, the
-along-track 1.3x, and the radial/along-track cross term cancels 0.0028 (um/s^2)^2 of their 0.0047,
-so the total is 0.75x the prediction (README, "Open: the width").
+along-track 1.09x, and the radial/along-track cross term cancels 0.0028 (um/s^2)^2 of their
+0.0047, so the total is 0.67x the prediction; on seed 000's orbit (16 arcs) 0.64, the axes
+conservative by themselves (README, "The kernel check").
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ def thrust_functional(scenario: Scenario, times_s=None, *, compiled: bool = True
     fi = np.array([i for i, k in enumerate(spec.kinds) if k != "fixed"])
     Jn = lin.noise_jacobian(psi)
     sig = lin.axis_step_covariances()
-    R = lin.noise_covariance(psi)
+    R = lin.noise_covariance(psi, jacobian=Jn)
     J = Jp[:, fi]
     RiJ = np.linalg.solve(R, J)
     F = J.T @ RiJ + np.diag(1.0 / spec.sigma[fi] ** 2)
