@@ -17,11 +17,12 @@ the geodetic altitude at LEO), ``h_ref`` the orbit-mean altitude of the initial 
 ``inference.drag_scale_height_km`` or, by default, NRLMSISE-00 (brahe) at the scenario's
 epoch, altitude and ``[truth]`` space weather, averaged around the initial orbit.
 ``inference.drag_density = "constant"`` restores seed 000's Eq. 9 (``1/H = 0``);
-``"nrlmsise"`` multiplies the exponential by NRLMSISE-00's slow drift along the orbit,
-``exp(g(t))`` (:mod:`inference.dynamics.density_trend`).
+``"nrlmsise"`` multiplies the exponential by the rest of NRLMSISE-00's density along the
+reference orbit, ``exp(g(t))``: its variation around the orbit (harmonics of the argument of
+latitude) and over the arc (:mod:`inference.dynamics.density_trend`).
 
 The shape travels to the compiled step after the Earth-rotation factors
-(:data:`DRAG_SHAPE_SIZE` numbers ``[h_ref, 1/H, 2/T, c_0..c_n]``,
+(:data:`DRAG_SHAPE_SIZE` numbers ``[h_ref, 1/H]`` then the trend ``[2/T, w, phi_0, c..]``,
 :func:`inference.dynamics.forces.split_constants`).
 """
 
@@ -44,7 +45,7 @@ __all__ = ["DRAG_DENSITIES", "DRAG_SHAPE_SIZE", "FLATTENING", "altitude_sx", "de
            "current_space_weather"]
 
 DRAG_DENSITIES = ("constant", "exponential", "nrlmsise")
-DRAG_SHAPE_SIZE = 2 + TREND_SIZE  # [h_ref (m), 1/H (1/m), 2/T (1/s), c_0..c_n]
+DRAG_SHAPE_SIZE = 2 + TREND_SIZE  # [h_ref (m), 1/H (1/m), then the trend: 2/T (1/s), w (rad/s), phi_0, c..]
 FLATTENING = 1.0 / 298.257223563  # WGS-84
 
 # Ap for Kp = 0o, 0+, 1-, 1o, ..., 9o (the standard 28-entry conversion table)
@@ -60,8 +61,9 @@ def altitude_sx(r, pole):
 
 
 def density_ratio_sx(r, pole, shape, t=0.0):
-    """``exp(-(h(r) - h_ref) / H + g(t))`` with ``shape = [h_ref (m), 1/H (1/m), 2/T, c_0..c_n]``
-    (1 for ``1/H = 0`` and no drift), ``t`` the time since the epoch (s)."""
+    """``exp(-(h(r) - h_ref) / H + g(t))`` with ``shape = [h_ref (m), 1/H (1/m), trend..]``
+    (:func:`inference.dynamics.density_trend.trend_sx`; 1 for ``1/H = 0`` and a zero trend),
+    ``t`` the time since the epoch (s)."""
     return ca.exp(-(altitude_sx(r, pole) - shape[0]) * shape[1] + trend_sx(t, shape[2:DRAG_SHAPE_SIZE]))
 
 
@@ -81,7 +83,7 @@ def density_ratio(r_m, pole, shape, t_s=0.0) -> np.ndarray:
     if shape.size == 2:
         shape = np.concatenate([shape, zero_trend()])
     if shape.size != DRAG_SHAPE_SIZE:
-        raise ValueError(f"shape: expected 2 or {DRAG_SHAPE_SIZE} numbers [h_ref, 1/H, 2/T, c_0..], got {shape.size}")
+        raise ValueError(f"shape: expected 2 or {DRAG_SHAPE_SIZE} numbers [h_ref, 1/H, 2/T, w, phi_0, c..], got {shape.size}")
     t = np.broadcast_to(np.asarray(t_s, dtype=float), (r_m.shape[0],))
     f = _RATIO_FN[0].map(r_m.shape[0])
     return np.asarray(f(r_m.T, k.T, shape, t[None, :])).reshape(-1)
@@ -166,9 +168,10 @@ def scale_height_m(scenario: "Scenario", delta_m: float = 10.0e3, samples: int =
     return 2.0 * delta_m / math.log(rho[0] / rho[1])
 
 
-def drag_shape(scenario: "Scenario") -> np.ndarray:
-    """``[h_ref (m), 1/H (1/m), 2/T, c_0..c_n]`` of the scenario's drag density (``1/H = 0``
-    for ``"constant"``; no drift, ``c = 0``, unless ``"nrlmsise"``)."""
+def drag_shape(scenario: "Scenario", arc_s: float | None = None) -> np.ndarray:
+    """``[h_ref (m), 1/H (1/m), trend..]`` of the scenario's drag density (``1/H = 0``
+    for ``"constant"``; a zero trend unless ``"nrlmsise"``, fitted over ``[0, arc_s]``, by
+    default the maneuver's duration)."""
     inf = scenario.inference
     if inf.drag_density == "constant":
         return np.concatenate([np.zeros(2), zero_trend()])
@@ -177,5 +180,5 @@ def drag_shape(scenario: "Scenario") -> np.ndarray:
     else:
         H = scale_height_m(scenario)
     h_ref = reference_altitude_m(scenario.orbit)
-    trend = density_trend(scenario, h_ref, 1.0 / H) if inf.drag_density == "nrlmsise" else zero_trend()
+    trend = density_trend(scenario, h_ref, 1.0 / H, arc_s) if inf.drag_density == "nrlmsise" else zero_trend()
     return np.concatenate([[h_ref, 1.0 / H], trend])

@@ -1,27 +1,38 @@
-"""The slow drift of NRLMSISE-00's density along the orbit, beyond what the altitude explains.
+"""NRLMSISE-00's density along the orbit, beyond what the altitude explains.
 
-The exponential density of :mod:`inference.dynamics.atmosphere` follows the altitude.  Over
-a 16 h arc the density at a fixed altitude also drifts with universal time and with the
-ground track (the diurnal bulge and the geomagnetic pole turn under the orbit): measured at
-350 km sun-synchronous, 0.5-1.5 % of the drag over the arc, with a sign set by the local
-time of the node.  A drag estimated as one number reads a drift of that size as thrust
-(a mean normalised thrust error of +0.31 at 350 km SSO with the exponential density alone,
-:mod:`studies.error_budget`).  ``inference.drag_density = "nrlmsise"`` therefore multiplies
-the exponential density by the drift NRLMSISE-00 predicts along the initial orbit:
+The exponential density of :mod:`inference.dynamics.atmosphere` follows the altitude.  At a
+fixed altitude NRLMSISE-00's density also varies around the orbit and over the arc: the
+day-night bulge and the high-latitude heating pass under the orbit once and twice a
+revolution, and they drift as the Earth turns under the plane.  Along the 350 km
+sun-synchronous thrusting orbit the log-density varies with std 0.19-0.20, almost all of it
+at 1 and 2 cpr; a drag model that keeps only the altitude term (or a one-revolution mean)
+leaves that variation as the largest low-frequency band of the modelling error, and its
+Sun-locked part aliases onto solar radiation pressure in ``diagnose`` (README, "The density
+model").  ``inference.drag_density = "nrlmsise"`` therefore multiplies the exponential
+density by the rest of NRLMSISE-00 along the reference orbit,
 
-    rho / rho_ref = exp(-(h(r) - h_ref) / H + g(t)),   g(t) = sum_k c_k T_k(2 t / T - 1)
+    rho / rho_ref = exp(-(h(r) - h_ref) / H + g(t)),
+    g(t) = sum_k c_k T_k(x) + sum_{m=1..M} [A_m(x) cos(m phi) + B_m(x) sin(m phi)],
+    A_m(x) = sum_j a_mj T_j(x),  B_m(x) = sum_j b_mj T_j(x),  x = 2 t / T - 1,  phi = phi_0 + w t,
 
-with T_k the Chebyshev polynomials over the arc [0, T] and ``g`` the logarithm of the
-one-revolution running mean of NRLMSISE-00's density along the initial orbit (a circle of
-the initial radius and plane, the Earth turning under it, the ``[truth]`` space weather),
-less the running mean of the exponential density there, centred to zero mean over the arc
-(so ``a_d`` stays the arc's mean drag).  The running mean removes the once- and
-twice-per-revolution variation, which the modelling-error kernel carries; only the drift
-slower than a revolution enters the model.  The same ``a_d`` then scales the density the
-whole arc, as an estimated ``C_D`` scales a density model in orbit determination.
+with T_k the Chebyshev polynomials over the arc [0, T] (degree :data:`TREND_DEGREE` for the
+slow part, :data:`HARMONIC_DEGREE` for the harmonics' amplitudes), ``M =``
+:data:`HARMONICS` harmonics of the argument of latitude ``phi`` (its mean rate ``w`` and
+value ``phi_0`` at the epoch from the reference orbit), and ``g`` the least-squares fit of
+``ln rho_NRLMSISE + (h - h_ref) / H`` sampled 72 times a revolution along the reference
+orbit (:func:`reference_states`: the initial state under the point mass and J2, the Earth
+turning under it, the ``[truth]`` space weather), centred to zero mean over the arc (so
+``a_d`` stays the arc's mean drag).  The thrust's altitude change is the exponential term's;
+its phase change (<= 1 deg over 16 h at 25 um/s^2) moves ``g`` by < 0.5 %.
+
+Measured: the fit leaves a log-density std of 0.001-0.002 on 16 h arcs (0.004-0.005 on
+48 h); along brahe's thrusting truth (12-20 h, a 4 h firing, 350-500 km, 20-97 deg) the
+model's density differs from NRLMSISE-00's by 0.0014-0.0017 in log, against 0.28-0.39 for
+the altitude term alone (``tests/dynamics/test_density_trend.py``) and 0.17-0.21 at 350 km
+SSO for the one-revolution mean that earlier versions carried.
 
 The coefficients travel to the compiled step after ``[h_ref, 1/H]`` in the drag shape
-(:data:`TREND_SIZE` numbers: ``2 / T`` then ``c_0 .. c_{TREND_DEGREE}``).
+(:data:`TREND_SIZE` numbers: ``2 / T, w, phi_0``, then ``c``, then ``a_1, b_1, ..., a_M, b_M``).
 """
 
 from __future__ import annotations
@@ -29,120 +40,178 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import casadi as ca
 import numpy as np
 
-from inference.noise.calibration import running_mean
 from oed.constants import R_EARTH_M
 
 if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
 
-__all__ = ["TREND_DEGREE", "TREND_SIZE", "trend_sx", "trend_values", "density_trend", "reference_density", "zero_trend"]
+__all__ = ["TREND_DEGREE", "HARMONIC_DEGREE", "HARMONICS", "TREND_SIZE", "trend_sx", "trend_values", "density_trend",
+           "reference_states", "reference_density", "zero_trend"]
 
 TREND_DEGREE = 8
-"""Chebyshev degree of the drift ``g(t)`` (9 coefficients over the arc)."""
-TREND_SIZE = 2 + TREND_DEGREE
-"""``[2 / T, c_0 .. c_TREND_DEGREE]``."""
+"""Chebyshev degree of the slow part of ``g`` (9 coefficients over the arc)."""
+HARMONIC_DEGREE = 6
+"""Chebyshev degree of each harmonic's amplitudes ``A_m, B_m``."""
+HARMONICS = 8
+"""Harmonics of the argument of latitude (1..8 cpr)."""
+_HEAD = 3  # [2 / T, w, phi_0]
+_N_SLOW = TREND_DEGREE + 1
+_N_AMP = HARMONIC_DEGREE + 1
+TREND_SIZE = _HEAD + _N_SLOW + 2 * HARMONICS * _N_AMP
+"""``[2 / T, w, phi_0, c_0..c_8, a_1 (7), b_1 (7), ..., a_8, b_8]``."""
 _PER_REV = 72  # density samples per revolution
 
 
+def _chebyshev_sx(x, degree: int) -> list:
+    out = [1.0, x]
+    for _ in range(2, degree + 1):
+        out.append(2.0 * x * out[-1] - out[-2])
+    return out[: degree + 1]
+
+
 def trend_sx(t, trend):
-    """``g(t) = sum_k c_k T_k(x)``, ``x = t (2 / T) - 1``, for ``trend = [2 / T, c_0..c_n]`` (CasADi)."""
+    """``g(t)`` of the module doc for ``trend`` (:data:`TREND_SIZE` numbers), CasADi."""
     x = t * trend[0] - 1.0
-    t_prev, t_k = 1.0, x
-    g = trend[1] + trend[2] * x
-    for k in range(2, TREND_SIZE - 1):
-        t_prev, t_k = t_k, 2.0 * x * t_k - t_prev
-        g = g + trend[1 + k] * t_k
+    tk = _chebyshev_sx(x, max(TREND_DEGREE, HARMONIC_DEGREE))
+    g = 0.0
+    for k in range(_N_SLOW):
+        g = g + trend[_HEAD + k] * tk[k]
+    phi = trend[2] + trend[1] * t
+    c1, s1 = ca.cos(phi), ca.sin(phi)
+    cm, sm = c1, s1
+    i = _HEAD + _N_SLOW
+    for m in range(1, HARMONICS + 1):
+        a = 0.0
+        b = 0.0
+        for j in range(_N_AMP):
+            a = a + trend[i + j] * tk[j]
+            b = b + trend[i + _N_AMP + j] * tk[j]
+        g = g + a * cm + b * sm
+        i += 2 * _N_AMP
+        cm, sm = cm * c1 - sm * s1, sm * c1 + cm * s1
     return g
 
 
+def _basis(t_s, two_over_t: float, w: float, phi0: float) -> np.ndarray:
+    """The columns of ``g``'s coefficients at times ``t_s`` (NumPy), in the trend's order."""
+    t = np.asarray(t_s, dtype=float)
+    x = t * two_over_t - 1.0
+    cols = [np.polynomial.chebyshev.chebvander(x, TREND_DEGREE)]
+    amp = np.polynomial.chebyshev.chebvander(x, HARMONIC_DEGREE)
+    for m in range(1, HARMONICS + 1):
+        ph = m * (phi0 + w * t)
+        cols += [amp * np.cos(ph)[..., None], amp * np.sin(ph)[..., None]]
+    return np.concatenate(cols, axis=-1)
+
+
 def trend_values(t_s, trend) -> np.ndarray:
-    """:func:`trend_sx` at the times ``t_s`` (s) with NumPy's Chebyshev series."""
+    """:func:`trend_sx` at the times ``t_s`` (s) with NumPy."""
     trend = np.asarray(trend, dtype=float)
-    x = np.asarray(t_s, dtype=float) * trend[0] - 1.0
-    return np.polynomial.chebyshev.chebval(x, trend[1:])
+    if trend.size != TREND_SIZE:
+        raise ValueError(f"trend: expected {TREND_SIZE} numbers [2/T, w, phi_0, c..], got {trend.size}")
+    return _basis(t_s, trend[0], trend[1], trend[2]) @ trend[_HEAD:]
 
 
-def reference_density(scenario: "Scenario", t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """NRLMSISE-00 density (kg/m^3) and ellipsoid altitude (m) along the initial orbit at
-    times ``t_s`` (s since the epoch, may start before it) with the ``[truth]`` space weather.
-
-    The orbit is brahe's numerical propagation of the initial state under the point mass and
-    J2 (JGM-3), without drag or thrust: the nodal regression and the mean radius of the real
-    orbit, whose ground track sets the density; the thrust's altitude change is the
-    exponential term's.  Measured over 12 h arcs with a 4 h firing (brahe truth, degree 8):
-    the model's per-revolution density change follows the truth drag's within 1.7e-3 at
-    350 km SSO and 0.7e-3 at 400 km / 51.6 deg, against 1.4e-2 and 3.1e-3 with the
-    altitude term alone (``tests/dynamics/test_density_trend.py``).
-    """
+def reference_states(scenario: "Scenario", t_s: np.ndarray) -> np.ndarray:
+    """``(n, 6)`` inertial states (m, m/s) of the reference orbit at times ``t_s`` (s since the
+    epoch, ascending, may start before it): brahe's numerical propagation of the initial state
+    under the point mass and J2 (JGM-3), without drag or thrust, written at every sample
+    (brahe's between-step interpolant is not accurate enough here)."""
     import brahe as bh
 
-    from inference.dynamics.atmosphere import FLATTENING, set_space_weather
     from oed.frames import brahe_epoch, initial_state_eci
 
-    orb, sw = scenario.orbit, scenario.truth
-    set_space_weather(sw.f107, sw.f107a, sw.kp)
-    epoch = brahe_epoch(orb.epoch)
+    epoch = brahe_epoch(scenario.orbit.epoch)
     t_s = np.asarray(t_s, dtype=float)
     fc = bh.ForceModelConfig(gravity=bh.GravityConfiguration(degree=2, order=0, model_type=bh.GravityModelType.JGM3))
     pconf = bh.NumericalPropagationConfig.with_method(bh.IntegrationMethod.RKF78).with_abs_tol(1e-9).with_rel_tol(1e-12)
-    x0 = initial_state_eci(orb)
+    x0 = initial_state_eci(scenario.orbit)
     params = np.array([float(scenario.spacecraft.mass_kg), 0.0, 0.0, 0.0, 0.0])
-    r = np.empty((t_s.size, 3))
-    # integrator output at every sample (brahe's between-step interpolant is not accurate
-    # enough here): forward from the epoch, and backward for the samples before it
-    for idx in (np.flatnonzero(t_s >= 0.0), np.flatnonzero(t_s < 0.0)[::-1]):
+    X = np.empty((t_s.size, 6))
+    for idx in (np.flatnonzero(t_s >= 0.0), np.flatnonzero(t_s < 0.0)[::-1]):  # forward, then backward
         prop = bh.NumericalOrbitPropagator(epoch, x0, pconf, fc, params)
         for i in idx:
             if t_s[i] != 0.0:
                 prop.propagate_to(epoch + float(t_s[i]))
-            r[i] = np.asarray(prop.current_state(), dtype=float)[:3]
+            X[i] = np.asarray(prop.current_state(), dtype=float)[:6]
+    return X
+
+
+def reference_density(scenario: "Scenario", t_s: np.ndarray, states: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """NRLMSISE-00 density (kg/m^3) and ellipsoid altitude (m) along the reference orbit
+    (:func:`reference_states`, or ``states``) at times ``t_s`` with the ``[truth]`` space weather."""
+    import brahe as bh
+
+    from inference.dynamics.atmosphere import FLATTENING, set_space_weather
+    from oed.frames import brahe_epoch
+
+    sw = scenario.truth
+    set_space_weather(sw.f107, sw.f107a, sw.kp)
+    epoch = brahe_epoch(scenario.orbit.epoch)
+    t_s = np.asarray(t_s, dtype=float)
+    r = (reference_states(scenario, t_s) if states is None else np.asarray(states, dtype=float))[:, :3]
     rho = np.array([bh.density_nrlmsise00(epoch + float(tk), np.asarray(bh.rotation_eci_to_ecef(epoch + float(tk))) @ ri)
                     for tk, ri in zip(t_s, r)])
     rn = np.linalg.norm(r, axis=1)
-    h = rn - R_EARTH_M * (1.0 - FLATTENING * (r[:, 2] / rn) ** 2)
-    return rho, h
+    return rho, rn - R_EARTH_M * (1.0 - FLATTENING * (r[:, 2] / rn) ** 2)
+
+
+def _latitude_phase(t: np.ndarray, X: np.ndarray) -> tuple[float, float]:
+    """Mean rate (rad/s) and epoch value (rad) of the argument of latitude of states ``X``."""
+    r, v = X[:, :3], X[:, 3:6]
+    h = np.cross(r, v)
+    h /= np.linalg.norm(h, axis=1)[:, None]
+    node = np.cross([0.0, 0.0, 1.0], h)
+    norm = np.linalg.norm(node, axis=1)
+    # an equatorial orbit has no node: the argument of latitude is then measured from x
+    node = np.where(norm[:, None] > 1e-9, node / np.maximum(norm, 1e-300)[:, None], [1.0, 0.0, 0.0])
+    u = np.unwrap(np.arctan2(np.sum(np.cross(h, node) * r, axis=1), np.sum(node * r, axis=1)))
+    w, phi0 = np.polyfit(t, u, 1)
+    return float(w), float(phi0)
 
 
 _TRENDS: dict[tuple, tuple] = {}
-_TRENDS_MAX = 64  # cached drifts (the oldest is dropped)
+_TRENDS_MAX = 64  # cached fits (the oldest is dropped)
 
 
 def _trend(scenario, h_ref_m: float, inv_h: float, arc_s: float) -> tuple:
-    orb = scenario.orbit
-    period = 2.0 * math.pi / orb.mean_motion_rad_s
-    dt = period / _PER_REV
-    half = _PER_REV // 2
-    n_arc = max(int(math.ceil(arc_s / dt)), 4 * TREND_DEGREE)
-    t = (np.arange(-half, n_arc + half + 1)) * dt  # one revolution of margin, centred windows
-    rho, h = reference_density(scenario, t)
+    period = 2.0 * math.pi / scenario.orbit.mean_motion_rad_s
+    n = max(int(math.ceil(arc_s / period * _PER_REV)) + 1, 3 * TREND_SIZE)
+    t = np.linspace(0.0, arc_s, n)
+    X = reference_states(scenario, t)
+    rho, h = reference_density(scenario, t, X)
     if not np.all(np.isfinite(rho)) or np.any(rho <= 0.0):
         raise ValueError(f"scenario '{scenario.name}': NRLMSISE-00 gives no positive density along the orbit; "
                          "set inference.drag_density = 'exponential'")
-    slow = np.log(running_mean(rho, _PER_REV)) - np.log(running_mean(np.exp(-(h - h_ref_m) * inv_h), _PER_REV))
-    tc = t[: t.size - _PER_REV + 1] + half * dt  # centre of each window
-    keep = (tc >= 0.0) & (tc <= n_arc * dt)
-    tc, slow = tc[keep], slow[keep] - slow[keep].mean()
-    T = max(arc_s, tc[-1])
-    coef = np.polynomial.chebyshev.chebfit(tc * (2.0 / T) - 1.0, slow, TREND_DEGREE)
-    return (2.0 / T, *coef)
+    y = np.log(rho) + (h - h_ref_m) * inv_h
+    y -= y.mean()
+    w, phi0 = _latitude_phase(t, X)
+    # on arcs shorter than a revolution the columns are nearly dependent: lstsq's minimum-norm
+    # solution then fits the samples without large cancelling coefficients
+    coef, *_ = np.linalg.lstsq(_basis(t, 2.0 / arc_s, w, phi0), y, rcond=1e-10)
+    return (2.0 / arc_s, w, phi0, *coef)
 
 
-def density_trend(scenario: "Scenario", h_ref_m: float, inv_h_per_m: float) -> np.ndarray:
-    """``[2 / T, c_0..c_n]`` of NRLMSISE-00's slow density drift over the arc (module doc).
+def density_trend(scenario: "Scenario", h_ref_m: float, inv_h_per_m: float, arc_s: float | None = None) -> np.ndarray:
+    """The :data:`TREND_SIZE` numbers of ``g`` over the arc (module doc).
 
     Args:
         scenario: orbit, epoch, arc length (``maneuver.duration_s``) and ``[truth]`` space weather.
         h_ref_m: the exponential density's reference altitude, m.
         inv_h_per_m: its inverse scale height, 1/m.
+        arc_s: the interval [0, arc_s] the fit covers, s (default the maneuver's duration;
+            a model-error series of another length passes its own).
     """
     orb, sw = scenario.orbit, scenario.truth
-    arc = float(scenario.maneuver.duration_s)
+    arc = float(scenario.maneuver.duration_s if arc_s is None else arc_s)
     if not arc > 0.0:
-        raise ValueError(f"scenario '{scenario.name}': maneuver.duration_s: expected > 0 for the density drift")
+        raise ValueError(f"scenario '{scenario.name}': arc length {arc:g} s: expected > 0 for the density model")
     key = (tuple(orb.keplerian()), str(orb.epoch), sw.f107, sw.f107a, sw.kp, arc, float(h_ref_m), float(inv_h_per_m))
-    if key not in _TRENDS:  # keyed by what the drift depends on
+    if key not in _TRENDS:  # keyed by what the fit depends on
         if len(_TRENDS) >= _TRENDS_MAX:
             _TRENDS.pop(next(iter(_TRENDS)))
         _TRENDS[key] = _trend(scenario, float(h_ref_m), float(inv_h_per_m), arc)
@@ -150,7 +219,7 @@ def density_trend(scenario: "Scenario", h_ref_m: float, inv_h_per_m: float) -> n
 
 
 def zero_trend() -> np.ndarray:
-    """No drift: ``g = 0`` (``2 / T = 1``)."""
+    """No variation: ``g = 0`` (``2 / T = 1``)."""
     out = np.zeros(TREND_SIZE)
     out[0] = 1.0
     return out

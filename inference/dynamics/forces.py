@@ -73,7 +73,7 @@ FRAME_SIZE = 21
 
 CONSTANTS_SIZE = FRAME_SIZE + DRAG_SHAPE_SIZE
 """Length of the step's ``frame`` input: the Earth-rotation factors, then the drag-density
-shape ``[h_ref (m), 1/H (1/m), 2/T, c_0..c_n]`` (:func:`inference.dynamics.atmosphere.drag_shape`)."""
+shape ``[h_ref (m), 1/H (1/m), 2/T, w, phi_0, c..]`` (:func:`inference.dynamics.atmosphere.drag_shape`)."""
 
 
 def split_constants(frame):
@@ -121,7 +121,7 @@ class ForceContext:
             segment k (:func:`oed.frames.thrust_frame_rsw`); the ensemble step, which has
             no segments, passes its step's thrust vector as ``u`` of one unit segment.
         drag_um_s2: the base model's drag magnitude a_d (um/s^2).
-        drag_shape: ``[h_ref (m), 1/H (1/m), 2/T, c_0..c_n]`` of the drag density
+        drag_shape: ``[h_ref (m), 1/H (1/m), 2/T, w, phi_0, c..]`` of the drag density
             (:mod:`inference.dynamics.atmosphere`; ``1/H = 0``: constant, seed 000 Eq. 9).
         segment_accel_um_s2: (n_segments) the base model's thrust magnitudes a_k (um/s^2).
         segment_fraction: elapsed fraction tau in [0, 1] of the active thrust segment.

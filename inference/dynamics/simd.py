@@ -37,8 +37,8 @@ CASADI_SYMBOL_EXPORT int traj_simd(int K, int ngroups, const int* rec_slot,
     const double* h, const double* t, const double* frame, int nframe, double* out, int nrec) {
   /* x0: groups x 6 x W; drag: groups x W; thrust, noise: groups x K x 3 x W (RSW);
      h, t: K; frame: nframe; out: groups x nrec x 3 x W; rec_slot: K+1 (-1: not recorded) */
-  vreal fr[64];
-  if (nframe > 64) return 1;
+  vreal fr[NFRAME];
+  if (nframe != NFRAME) return 1;
   for (int i = 0; i < nframe; ++i) fr[i] = VB(frame[i]);
   for (int g = 0; g < ngroups; ++g) {
     vreal x[6], xn[6], hv, tv, thr[3], dr, nz[3];
@@ -109,6 +109,7 @@ def simd_source(step: ca.Function, width: int = 4) -> str:
 #define CASADI_SYMBOL_EXPORT __attribute__((visibility("default")))
 typedef long long int casadi_int;
 #define W {width}
+#define NFRAME {step.numel_in(6)}
 typedef double vreal __attribute__((vector_size({8 * width})));
 typedef double vreal_u __attribute__((vector_size({8 * width}), aligned(8)));
 #define VB(c) ((vreal){{0}} + (c))
@@ -165,6 +166,8 @@ class SimdPropagator:
         self._on = np.asarray(grid.thrust_on, dtype=float)
         self._direction = np.asarray(thrust_direction_rsw, dtype=float).reshape(self._on.shape[1], 3)
         self._frame = np.ascontiguousarray(frame, dtype=float)
+        if self._frame.size != step.numel_in(6):
+            raise ValueError(f"frame: expected the step's {step.numel_in(6)} constants, got {self._frame.size}")
 
     def propagate(self, psi: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
         """``(N, m, 3)`` positions; ``psi`` (N, 7 + n_seg), ``noise`` (N, K, 3) or None."""

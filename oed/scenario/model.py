@@ -255,8 +255,8 @@ class InferenceSettings:
     kernel: str = "explicit"
     gravity_degree: int = 30
     step_s: float = 60.0
-    # drag density: "nrlmsise" (default: exponential in altitude times NRLMSISE-00's slow
-    # drift along the orbit, inference.dynamics.density_trend), "exponential" (in altitude
+    # drag density: "nrlmsise" (default: exponential in altitude times NRLMSISE-00's variation
+    # around and along the reference orbit, inference.dynamics.density_trend), "exponential" (in altitude
     # only; scale height drag_scale_height_km, default from NRLMSISE-00 at the orbit) or
     # "constant" (seed 000 Eq. 9); inference.dynamics.atmosphere
     drag_density: str = "nrlmsise"
