@@ -6,7 +6,9 @@ its minimum detectable strength, or nothing hidden (natural Sun and Moon).
 One arc (:func:`run_arc`, the campaign task of ``studies/diagnose_matrix.py``):
 
 1. the scenario: seed 000's orbit and epoch, thrust 25 um/s^2 from t = 0 over the
-   drawn fraction of the arc, measurements every ``interval_min`` (no minimum spacing);
+   drawn fraction of the arc, measurements every ``interval_min`` (no minimum spacing), the
+   model's drag density :data:`DRAG_DENSITY` (the default of new scenarios; the built-ins
+   keep seed 000's constant drag);
 2. the effect's minimum detectable strength along the drawn direction, from the plan of
    these measurement times (:func:`inference.workflows.diagnose.plan_problem`), and the
    strength hidden = multiple x that; an arc whose strength leaves the registry's plausible
@@ -36,6 +38,7 @@ from oed.scenario import builtin_toml, scenario_from_dict
 
 __all__ = [
     "DOMAIN",
+    "DRAG_DENSITY",
     "KERNELS",
     "KNOBS",
     "MATRIX_EFFECTS",
@@ -52,6 +55,10 @@ DOMAIN = {"duration_h": (6.0, 16.0), "interval_min": (5.0, 20.0), "firing_fracti
 """The drawn dimensions.  The orbit and epoch stay seed 000's: the calibrated kernel is the
 error budget of that orbit (``calibrate`` fits it there), not of another RAAN."""
 THRUST_UM_S2 = 25.0
+DRAG_DENSITY = "nrlmsise"
+"""The model's ``inference.drag_density`` on every arc: what a user's new scenario has.  With
+the built-ins' constant drag, NRLMSISE-00's day-night density variation (Sun-locked, like SRP)
+took 15-40 % of the SRP signal's amplitude away on every arc (README, "The test matrix")."""
 QUIET = {"sun": False, "moon": False}
 
 
@@ -131,6 +138,7 @@ def arc_scenario(sample: dict):
                            true_acceleration_um_s2=[THRUST_UM_S2])
     doc["measurements"]["interval_min"] = sample["interval_min"]
     doc["measurements"].pop("min_spacing_min", None)
+    doc.setdefault("inference", {})["drag_density"] = DRAG_DENSITY
     return scenario_from_dict(doc, source=f"diagnose matrix {sample['id']}")
 
 
