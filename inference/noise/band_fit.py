@@ -5,6 +5,7 @@ the series and the fit of Eq. 10 of seed 000)."""
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -243,7 +244,8 @@ def slow_drag_band(bands: tuple, drag_along_um_s2, step_s: float, orbit_frequenc
     tell such a drift from less thrust.  Its power below 1/2 cpr (the mean square over the
     arcs of the drag component's lowest band, :func:`band_variances`) moves from the
     one-period 0 cpr band (where a drift would average down over a long firing) to this
-    band of length ``length_s``.
+    band of length ``length_s``.  When the drift holds more than that band, the band is
+    emptied, the along-track total grows by the difference, and a warning says so.
 
     Args:
         bands: scenario-style ``(frequency_cpr, length_s, (r, t, n))`` bands.
@@ -270,6 +272,11 @@ def slow_drag_band(bands: tuple, drag_along_um_s2, step_s: float, orbit_frequenc
     out = []
     for i, (f, L, sc) in enumerate(bands):
         if i == first:
+            if sc[1] ** 2 < v:  # the drift is more than the band holds: it empties, the total grows
+                logging.getLogger("thrust_oed").warning(
+                    "slow drag band: the drift's along-track variance %.3g (um/s^2)^2 exceeds the %.3g of the "
+                    "lowest band (%g cpr); that band is emptied and the along-track total grows by %.3g",
+                    v, sc[1] ** 2, f, v - sc[1] ** 2)
             sc = (sc[0], float(math.sqrt(max(0.0, sc[1] ** 2 - v))), sc[2])
         out.append((f, L, sc))
     return tuple(out) + ((0.0, float(length_s), (0.0, float(math.sqrt(v)), 0.0)),)

@@ -209,6 +209,27 @@ def test_slow_drag_band_moves_the_drag_drift_out_of_the_one_orbit_band():
     assert out[2] == (0.0, 8 * 3600.0, (0.0, pytest.approx(np.sqrt(v), rel=1e-3), 0.0))
 
 
+def test_slow_drag_band_says_when_the_drift_exceeds_the_band(caplog, monkeypatch):
+    """A drift larger than the lowest band's along-track power empties that band (not below
+    zero), keeps the drift's whole variance in the new band and warns with both figures."""
+    import logging
+
+    from inference.noise.band_fit import slow_drag_band
+
+    step, P = 5.0, 5560.0
+    t = np.arange(0.0, 16 * 3600.0, step)
+    arcs = [0.2 * (t / t[-1] - 0.5)]
+    bands = ((0.0, 5560.0, (0.6, 0.01, 0.5)),)
+    monkeypatch.setattr(logging.getLogger("thrust_oed"), "disabled", False)
+    with caplog.at_level(logging.WARNING, logger="thrust_oed"):
+        out = slow_drag_band(bands, arcs, step, 1.0 / P, 8 * 3600.0)
+    assert out[0][2] == (0.6, 0.0, 0.5)
+    v = out[1][2][1] ** 2
+    assert v > 0.01**2
+    msg = " ".join(r.getMessage() for r in caplog.records)
+    assert "slow drag band" in msg and f"{v:.3g}" in msg and f"{v - 0.01**2:.3g}" in msg
+
+
 def test_an_absorbed_along_track_mean_is_not_band_power():
     """A constant along-track error (0.5 um/s^2, what the estimated drag absorbs) leaves the
     along-track 0 cpr band with ``absorbed_mean_axes=(1,)`` and stays in it without; the
