@@ -75,6 +75,7 @@ def main(argv=None) -> int:
             print(f"  {ax:12s} predicted {d['predicted_um2_s4'][ax]:.3g}  realised {d['realised_um2_s4'][ax]:.3g}  "
                   f"ratio {d['axis_ratio'][ax]:.2f}")
         print("  cross terms (realised): " + ", ".join(f"{k} {v:+.3g}" for k, v in d["cross_um2_s4"].items()))
+        print("  realised by force: " + ", ".join(f"{k} {v:.3g}" for k, v in d["realised_by_force_um2_s4"].items()))
     print(f"wrote {out / 'kernel_check.json'} and {out / 'kernel_check.png'}")
     return 0
 

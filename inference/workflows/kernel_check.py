@@ -124,6 +124,14 @@ class KernelCheck:
     errors_um_s2: np.ndarray  # (p, arcs, 3): g_a . n_a of every arc
     sigma_um_s2: np.ndarray  # (p,)
     extra: dict = field(default_factory=dict)
+    force_errors_um_s2: dict = field(default_factory=dict)  # force -> (p, arcs): its total g . n
+
+    @property
+    def realised_by_force_um2_s4(self) -> dict:
+        """Per force of the model error (gravity truncation, drag, SRP, Sun, Moon): ``(p,)``
+        mean square over the arcs of the thrust error it alone causes (the functional is
+        linear, so the forces' errors add up to the total; their squares need not)."""
+        return {k: np.mean(v**2, axis=1) for k, v in self.force_errors_um_s2.items()}
 
     @property
     def realised_um2_s4(self) -> np.ndarray:
@@ -154,7 +162,8 @@ class KernelCheck:
                 "axis_ratio": dict(zip(AXES, (real / np.where(pred > 0, pred, np.nan)).tolist())),
                 "cross_um2_s4": dict(zip(("radial_along", "radial_cross", "along_cross"), self.cross_um2_s4[p].tolist())),
                 "ratio": float(self.ratio[p]), "ratio_95": [lo, hi],
-                "normalised_errors": (total / math.sqrt(pred.sum())).tolist()}
+                "normalised_errors": (total / math.sqrt(pred.sum())).tolist(),
+                "realised_by_force_um2_s4": {k: float(v[p]) for k, v in self.realised_by_force_um2_s4.items()}}
         return {**out, **self.extra}
 
 
@@ -189,7 +198,7 @@ def kernel_check(scenario: Scenario, arcs: int = 12, *, step_s: float = 5.0, pro
         raise ValueError("scenario: kernel = 'auto' is unresolved; pass the scenario through resolve_kernel first")
     fn = thrust_functional(scenario, compiled=compiled)
     hours = (math.floor(float(fn.nodes_s[-1]) / step_s) + 1) * step_s / 3600.0  # covers the grid
-    raans, errors = [], []
+    raans, errors, by_force = [], [], {}
     for j in range(arcs):
         raan = (scenario.orbit.raan_deg + 360.0 * (j + 0.5) / arcs) % 360.0
         doc = copy.deepcopy(scenario.raw)
@@ -197,5 +206,8 @@ def kernel_check(scenario: Scenario, arcs: int = 12, *, step_s: float = 5.0, pro
         other = scenario_from_dict(doc, source=f"{scenario.name} at RAAN {raan:g} deg")
         me = model_error_series(other, hours=hours, step_s=step_s, progress=progress)
         errors.append(fn.apply(step_averages(fn.nodes_s, me.times_s, me.total_rsw_um_s2)))
+        for force, part in me.components_rsw_um_s2.items():
+            by_force.setdefault(force, []).append(fn.apply(step_averages(fn.nodes_s, me.times_s, part)).sum(axis=1))
         raans.append(float(raan))
-    return KernelCheck(scenario.name, fn.names, raans, fn.predicted_um2_s4, np.stack(errors, axis=1), fn.sigma_um_s2)
+    return KernelCheck(scenario.name, fn.names, raans, fn.predicted_um2_s4, np.stack(errors, axis=1), fn.sigma_um_s2,
+                       force_errors_um_s2={k: np.stack(v, axis=1) for k, v in by_force.items()})

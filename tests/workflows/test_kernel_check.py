@@ -78,7 +78,8 @@ def test_check_reproduces_the_linearised_fit_on_noise_free_brahe_data(arc):
     Moon) fitted by ``infer --method linearized``; its thrust error against the check's
     g . n of the model-error series of the same arc.  Measured: 0.436 against 0.449 and 0.223
     against 0.190 um/s^2 here (the fit iterates and re-linearises R, and the series is sampled
-    along an orbit without the firing), -0.046 / -0.045 and +0.039 / +0.043 at 350 km SSO, 16 h."""
+    along an orbit without the firing), -0.046 / -0.045 and +0.039 / +0.043 at 350 km SSO, 16 h.
+    The split by force adds up to the total, and the gravity truncation sets it."""
     from inference.estimation.methods import infer
     from inference.truth.simulate import simulate_truth
 
@@ -98,6 +99,16 @@ def test_check_reproduces_the_linearised_fit_on_noise_free_brahe_data(arc):
     d = kc.to_dict()["parameters"]["a1"]
     assert d["ratio"] == pytest.approx(np.mean(kc.errors_um_s2[0].sum(1) ** 2) / kc.predicted_um2_s4[0].sum())
     assert d["ratio_95"][0] < d["ratio"] < d["ratio_95"][1]
+    # the split by force: linear, so the forces' thrust errors add up to each arc's total
+    parts = kc.force_errors_um_s2
+    assert {"gravity", "drag", "srp", "sun", "moon"} <= set(parts)
+    np.testing.assert_allclose(sum(parts.values())[0], kc.errors_um_s2[0].sum(axis=1), rtol=1e-10, atol=1e-12)
+    by_force = d["realised_by_force_um2_s4"]
+    assert by_force["gravity"] == pytest.approx(np.mean(parts["gravity"][0] ** 2))
+    # measured: gravity truncation 0.144 (um/s^2)^2, Moon 2e-3, SRP 1.5e-4, Sun 5e-5, and the
+    # drag 7.5e-8 now that the model density follows NRLMSISE-00 around the orbit
+    assert by_force["gravity"] > 10 * sum(v for k, v in by_force.items() if k != "gravity")
+    assert by_force["drag"] < 1e-4
 
 
 def test_bad_inputs(arc, make_scenario):
