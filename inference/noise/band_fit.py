@@ -119,7 +119,7 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
                      bands_cpr=(0, 1, 2, 3), band_length_orbits: float = 1.0, kinds="auto",
                      max_lag_s: float = 60.0, plot_max_lag_s: float = 600.0, other_arcs=(),
                      absorbed_mean_axes=(), band_centres: str = "integer",
-                     band_shapes: str = "fitted") -> tuple[list, tuple, list]:
+                     band_shapes: str = "fitted", mean_bins: str = "skip") -> tuple[list, tuple, list]:
     """Short kernels above the bands and :class:`~inference.noise.kernels.Band` terms in
     them, fitted to the whole-model-error series (see the module docstring).
 
@@ -153,6 +153,11 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
             the envelope line and a flat floor by a fit to the periodogram averaged over the
             arcs (:mod:`inference.noise.band_shapes`; integer centres only); ``"line"``: one
             envelope line per band.
+        mean_bins: with ``"fitted"`` shapes, the periodogram bins 0 and 1 of an axis whose arc
+            mean is absorbed: ``"skip"`` (default) leaves them out of the fit; ``"model"`` fits
+            them with the shapes' expected periodograms of the demeaned process, so the power
+            below 0.2 cpr of a 16 h arc (where the thrust functional looks) is measured, not
+            extrapolated from the bins above.
 
     Returns:
         ``(fits, bands, table)``: three :class:`KernelFit` (tau and L of the high-passed
@@ -166,6 +171,8 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
         raise ValueError(f"band_centres: expected one of {', '.join(BAND_CENTRES)}, got {band_centres!r}")
     if band_shapes not in BAND_SHAPES:
         raise ValueError(f"band_shapes: expected one of {', '.join(BAND_SHAPES)}, got {band_shapes!r}")
+    if mean_bins not in ("skip", "model"):
+        raise ValueError(f"mean_bins: expected 'skip' or 'model', got {mean_bins!r}")
     if band_shapes == "fitted" and band_centres != "integer":
         raise ValueError("band_centres: 'centroid' moves one envelope line per band; it needs band_shapes='line', "
                          "got band_shapes='fitted'")
@@ -206,8 +213,10 @@ def fit_full_kernels(series: ErrorSeries, step_s: float, orbit_frequency_hz: flo
                         max_lag_s, res, kind)
         fits.append(fit)
         if band_shapes == "fitted":
+            absorbed = a in absorbed_mean_axes
             w, _ = fit_band_shapes(arcs, step_s, f_orb, bands_cpr, fit.kernel, length,
-                                   skip_bins=2 if a in absorbed_mean_axes else 0, spectra=spectra)
+                                   skip_bins=2 if absorbed and mean_bins == "skip" else 0,
+                                   demeaned=absorbed and mean_bins == "model", spectra=spectra)
             for key, var in w.items():
                 shape_var.setdefault(key, np.zeros(3))[a] = var
         for i, k in enumerate(bands_cpr):

@@ -53,23 +53,36 @@ def hann(m: int) -> np.ndarray:
     return np.hanning(m + 2)[1:-1]
 
 
-def expected_periodogram(cov, m: int, step_s: float) -> np.ndarray:
+def expected_periodogram(cov, m: int, step_s: float, demeaned: bool = False) -> np.ndarray:
     """Expected value of :func:`inference.noise.band_fit.periodogram` for ``m`` samples ``step_s``
     apart of a zero-mean stationary process of covariance ``cov(dt_s)``.
 
     ``E|sum_j w_j x_j e^(-2 pi i q j / m)|^2 = sum_tau c_w(tau) k(tau dt) e^(-2 pi i q tau / m)``
-    with ``c_w`` the window's autocorrelation, folded onto ``tau = 0..m-1``.
+    with ``c_w`` the window's autocorrelation, folded onto ``tau = 0..m-1``.  With ``demeaned``
+    the series is ``x - mean(x)`` (an arc mean a parameter absorbs): with ``X``, ``W`` the
+    windowed transforms of ``x`` and of ones, ``E|X - xbar W|^2 = E|X|^2 - 2 Re(W* E[X xbar])
+    + |W|^2 E[xbar^2]``, where ``E[X xbar] = sum_j w_j c_j e^(-2 pi i q j / m) / m`` and
+    ``c_j = sum_l k((j - l) dt)``, ``E[xbar^2] = mean(c) / m``: exact, O(m log m).
 
     Returns:
         ``(m // 2 + 1,)`` expected power per bin (units of ``cov``), normalised as the periodogram.
     """
     w = hann(m)
+    k = np.asarray(cov(np.arange(m) * float(step_s)), dtype=float)
     W = np.fft.rfft(w, 2 * m)
     cw = np.fft.irfft(np.abs(W) ** 2, 2 * m)[:m]
-    g = cw * np.asarray(cov(np.arange(m) * float(step_s)), dtype=float)
+    g = cw * k
     h = g.copy()
     h[1:] += g[1:][::-1]
-    p = 2.0 * np.fft.rfft(h).real / (m * np.sum(w**2))
+    e = np.fft.rfft(h).real
+    if demeaned:
+        cs = np.cumsum(k)
+        j = np.arange(m)
+        c = cs[j] + cs[m - 1 - j] - k[0]  # row sums of the Toeplitz covariance
+        Wq = np.fft.rfft(w)
+        V = np.fft.rfft(w * c) / m
+        e = e - 2.0 * np.real(np.conj(Wq) * V) + np.abs(Wq) ** 2 * (np.mean(c) / m)
+    p = 2.0 * e / (m * np.sum(w**2))
     p[0] /= 2.0
     if m % 2 == 0:
         p[-1] /= 2.0
@@ -95,7 +108,7 @@ START_FLOOR = 1e-3  # the starting fit's floor, a fraction of the largest bin
 
 
 def fit_band_shapes(arcs, step_s: float, f_orb_hz: float, bands_cpr, short_kernel, envelope_s: float,
-                    *, skip_bins: int = 0, spectra=None) -> tuple[dict, np.ndarray]:
+                    *, skip_bins: int = 0, demeaned: bool = False, spectra=None) -> tuple[dict, np.ndarray]:
     """Weights of the band shapes of one axis (see the module docstring).
 
     Args:
@@ -107,8 +120,11 @@ def fit_band_shapes(arcs, step_s: float, f_orb_hz: float, bands_cpr, short_kerne
         short_kernel: the axis' short :class:`~inference.noise.kernels.AxisKernel` (its expected
             power is subtracted).
         envelope_s: the envelope shape's length, s.
-        skip_bins: lowest periodogram bins left out of the fit (2 where the arc mean was removed:
-            the window spreads the mean over bins 0 and 1).
+        skip_bins: lowest periodogram bins left out of the fit (2 where the arc mean was removed
+            and ``demeaned`` is off: the window spreads the mean over bins 0 and 1).
+        demeaned: the arcs' mean was removed; the shapes' expected periodograms are those of
+            the demeaned process (:func:`expected_periodogram`), so bins 0 and 1 can be fitted,
+            and the narrow 0 cpr line (which the mean absorbs) is left out (weight 0).
         spectra: the arcs' :func:`~inference.noise.band_fit.periodogram` if already computed.
 
     Returns:
@@ -130,13 +146,17 @@ def fit_band_shapes(arcs, step_s: float, f_orb_hz: float, bands_cpr, short_kerne
     keys, cols = [], []
     for k in bands_cpr:
         for shape in SHAPES:
+            if demeaned and int(k) == 0 and shape == "narrow":
+                # a line as narrow as the arc at 0 cpr is what the removed mean absorbs: the
+                # demeaned data cannot measure it, and a fit would give it any weight
+                continue
             col = np.zeros(f.size)
             for fc, length, share in shape_lines(int(k), shape, f_orb_hz, arc_s, envelope_s):
-                col += share * expected_periodogram(Band(fc * f_orb_hz, length, 1.0).value, m, step_s)
+                col += share * expected_periodogram(Band(fc * f_orb_hz, length, 1.0).value, m, step_s, demeaned)
             keys.append((int(k), shape))
             cols.append(col[sel])
     A = np.array(cols).T
-    short = expected_periodogram(short_kernel.value, m, step_s)[sel]
+    short = expected_periodogram(short_kernel.value, m, step_s, demeaned)[sel]
     d = data[sel]
     # start: relative least squares against the data smoothed over 3 bins (floored), iterated once
     # against the fit itself; then the Whittle likelihood's maximum from there
@@ -146,7 +166,10 @@ def fit_band_shapes(arcs, step_s: float, f_orb_hz: float, bands_cpr, short_kerne
         x0, _ = nnls(A / scale[:, None], (d - short) / scale)
         scale = np.maximum(A @ x0 + short, floor)
     x = _whittle(A, short, d, x0, len(spectra))
-    return dict(zip(keys, (float(v) for v in x))), A @ x
+    out = dict(zip(keys, (float(v) for v in x)))
+    if demeaned and 0 in [int(k) for k in bands_cpr]:
+        out[(0, "narrow")] = 0.0
+    return out, A @ x
 
 
 def _whittle(A: np.ndarray, short: np.ndarray, d: np.ndarray, x0: np.ndarray, arcs: int) -> np.ndarray:

@@ -54,6 +54,7 @@ def calibrate_gp(
     slow_drag_hours: float | None = None,
     band_centres: str = "integer",
     band_shapes: str = "fitted",
+    mean_bins: str = "skip",
 ) -> CalibrationResult:
     """Fit the per-axis kernels of Eq. 10 of seed 000 to the modelling error along the orbit.
 
@@ -91,6 +92,9 @@ def calibrate_gp(
         band_shapes: ``"full"``: ``"fitted"`` (default: each band's power split between a
             narrow line, the envelope line and a flat floor, fitted to the periodogram;
             :mod:`inference.noise.band_shapes`) or ``"line"`` (one envelope line per band).
+        mean_bins: ``"full"`` with fitted shapes: ``"skip"`` (default) or ``"model"``, the
+            along-track periodogram's two lowest bins fitted with the demeaned process's
+            expected periodogram (:func:`inference.noise.band_fit.fit_full_kernels`).
 
     Returns:
         :class:`~inference.noise.calibration.CalibrationResult`; ``scale_um_s2`` = per-axis
@@ -135,7 +139,8 @@ def calibrate_gp(
                                           band_length_orbits=band_length_orbits, kinds=kinds, max_lag_s=max_lag_s,
                                           plot_max_lag_s=plot_max_lag_s, other_arcs=others,
                                           absorbed_mean_axes=(1,) if scenario.maneuver.estimate_drag else (),
-                                          band_centres=band_centres, band_shapes=band_shapes)
+                                          band_centres=band_centres, band_shapes=band_shapes,
+                                          mean_bins=mean_bins)
     if slow_drag_hours is not None and drag_along:
         bands = slow_drag_band(bands, drag_along, step_s, f_orb, slow_drag_hours * 3600.0)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",

@@ -70,6 +70,7 @@ def run_calibrate(args) -> int:
         slow_drag_hours=args.slow_drag_hours,
         band_centres=args.band_centres,
         band_shapes=args.band_shapes,
+        mean_bins=args.mean_bins,
     )
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
     files = write_calibration_outputs(cal, args.out, orbit_frequency_hz=f_orb, scenario=scenario)

@@ -85,6 +85,9 @@ def add_calibrate(sub) -> None:
     p.add_argument("--band-shapes", choices=("fitted", "line"), default="fitted", help="--error full: split each "
                    "band's power between a narrow line, a one-period line and a flat floor fitted to the "
                    "periodogram (default), or one one-period line per band")
+    p.add_argument("--mean-bins", choices=("skip", "model"), default="skip", help="--error full, fitted shapes: "
+                   "leave the two lowest along-track periodogram bins (spread by the removed arc mean) out of the "
+                   "fit (default), or fit them with the demeaned process's expected periodogram")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(handler=_handler("run_calibrate"))
 

@@ -32,6 +32,16 @@ def test_expected_periodogram_is_the_quadratic_form(m, step, f):
     p = expected_periodogram(ker.value, m, step)
     np.testing.assert_allclose(p, brute, rtol=1e-10, atol=1e-12 * brute.max())
     assert p.sum() == pytest.approx(ker.value(0.0), rel=1e-10)
+    # the demeaned series x - mean(x): the same quadratic form with P K P, P = I - 1 1^T / m
+    P = np.eye(m) - 1.0 / m
+    brute_dm = np.real(np.einsum("qi,ij,qj->q", E, P @ K @ P, E.conj())) * 2 / (m * np.sum(w**2))
+    brute_dm[0] /= 2
+    if m % 2 == 0:
+        brute_dm[-1] /= 2
+    p_dm = expected_periodogram(ker.value, m, step, demeaned=True)
+    np.testing.assert_allclose(p_dm, brute_dm, rtol=1e-9, atol=1e-11 * brute.max())
+    # it sums to the window-weighted mean square of the demeaned series
+    assert p_dm.sum() == pytest.approx(np.sum(w**2 * np.diag(P @ K @ P)) / np.sum(w**2), rel=1e-9)
 
 
 def _draws(kernel_value, m, step, n, seed):
@@ -66,6 +76,32 @@ def test_shape_fit_recovers_known_weights(period_s, hours):
     assert fitted.sum() == pytest.approx(data[: fitted.size].sum(), rel=0.05)
 
 
+def test_demeaned_fit_measures_the_lowest_bins():
+    """Arcs whose mean a parameter absorbs (the along-track axis and the estimated drag): 60
+    demeaned 16 h arcs of a flat floor in the 0 cpr band (0.3) under a narrow 1 cpr line
+    (1.0).  Fitting bins 0 and 1 with the demeaned process's expected periodogram, without the
+    narrow 0 cpr line the mean absorbs, recovers the 0 cpr band within 25 % and matches the
+    data's two lowest bins within 20 %; skipping the two bins extrapolates 18x too much."""
+    period_s, step = 5560.0, 60.0
+    f_orb = 1.0 / period_s
+    m = int(16 * 3600 / step)
+    truth = {(0, "flat"): 0.3, (1, "narrow"): 1.0}
+    bands = [Band(fc * f_orb, L, math.sqrt(share * v)) for (k, sh), v in truth.items()
+             for fc, L, share in shape_lines(k, sh, f_orb, m * step, period_s)]
+    ker = AxisKernel("eq", 0.0, 30.0, 0.0, tuple(bands))
+    x = _draws(ker.value, m, step, 60, seed=5)
+    x = x - x.mean(axis=1, keepdims=True)
+    w, fitted = fit_band_shapes(list(x), step, f_orb, [0, 1], AxisKernel("eq", 0.0, 30.0), period_s, demeaned=True)
+    ws, _ = fit_band_shapes(list(x), step, f_orb, [0, 1], AxisKernel("eq", 0.0, 30.0), period_s, skip_bins=2)
+    assert w[(0, "flat")] == pytest.approx(0.3, rel=0.25)
+    band0 = sum(v for (k, _), v in w.items() if k == 0)
+    assert w[(0, "narrow")] == 0.0 and band0 == pytest.approx(0.3, rel=0.25)
+    # skipping the two bins instead leaves the 0 cpr narrow line unmeasured: measured 5.5 here
+    assert sum(v for (k, _), v in ws.items() if k == 0) > 3 * band0
+    data = np.mean([periodogram(a, step)[1] for a in x], axis=0)
+    np.testing.assert_allclose(fitted[:2], data[:2], rtol=0.2)
+
+
 def test_fitted_shapes_follow_a_broadband_error_and_a_narrow_line():
     """Radial: broadband (white below 3.5 cpr); along-track: a pure 1 cpr sinusoid.  The fitted
     kernel's spectral density at 0 cpr is within 30 % of the measured flat level on the radial
@@ -98,5 +134,11 @@ def test_fitted_shapes_follow_a_broadband_error_and_a_narrow_line():
     assert density(fitted, 1, 0.8) < 0.05 * density(line, 1, 0.8)
     with pytest.raises(ValueError, match="band_shapes: expected one of fitted, line"):
         fit_full_kernels(arcs[0], step, 1.0 / P, band_shapes="wide", **kw)
+    with pytest.raises(ValueError, match="mean_bins: expected 'skip' or 'model'"):
+        fit_full_kernels(arcs[0], step, 1.0 / P, mean_bins="drop", **kw)
+    # the along-track axis with its mean absorbed: "model" fits its lowest bins, the radial is unchanged
+    _, modelled, _ = fit_full_kernels(arcs[0], step, 1.0 / P, absorbed_mean_axes=(1,), mean_bins="model", **kw)
+    assert density(modelled, 0, 0.0) == pytest.approx(density(fitted, 0, 0.0), rel=1e-9)
+    assert density(modelled, 1, 0.8) < 0.05 * density(line, 1, 0.8)
     with pytest.raises(ValueError, match="band_centres: 'centroid'.*band_shapes='line'"):
         fit_full_kernels(arcs[0], step, 1.0 / P, band_centres="centroid", **kw)
