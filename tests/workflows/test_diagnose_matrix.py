@@ -9,10 +9,13 @@ import pytest
 from inference.dynamics.effects import get_effect
 from inference.truth.forces import ForceToggles
 from inference.workflows.diagnose_matrix import (
+    AUTO_KERNEL,
+    BASE,
     DOMAIN,
     KERNELS,
     MATRIX_EFFECTS,
     arc_scenario,
+    auto_kernel_settings,
     draw_cell,
     run_arc,
     screened_first,
@@ -48,7 +51,7 @@ def test_knobs_hide_the_effect_at_its_strength():
     assert sc.maneuver.duration_s == pytest.approx(s["duration_h"] * 3600)
     assert sc.maneuver.segments_s[0, 1] == pytest.approx(s["firing_fraction"] * s["duration_h"] * 3600)
     assert sc.uniform_times_s()[1] == pytest.approx(s["interval_min"] * 60)
-    assert sc.orbit == load_scenario(s["kernel"]).orbit
+    assert sc.orbit == load_scenario(BASE).orbit
     inc = truth_include("srp", [0.3], sc)  # total Cr A/m 0.3 = nominal 0.025 + 0.275
     assert inc["extra_srp_area_to_mass_m2_kg"] == pytest.approx(0.275)
     assert not inc["sun"] and not inc["moon"]
@@ -95,8 +98,31 @@ def test_arcs_model_the_density_as_a_new_scenario_does():
     constant drag (whose missing day-night variation aliased onto SRP)."""
     sample = draw_cell("srp", 1.0, 0, 1)[0]
     sc = arc_scenario(sample)
-    assert sc.inference.drag_density == "nrlmsise" != load_scenario(sample["kernel"]).inference.drag_density
+    assert sc.inference.drag_density == "nrlmsise" != load_scenario(BASE).inference.drag_density
     assert sc.maneuver.duration_h == pytest.approx(sample["duration_h"])
+
+
+def test_calibrated_arm_uses_the_auto_kernel_of_this_model():
+    """The calibrated arm's kernel is ``kernel = "auto"`` on seed 000's 16 h arc against the
+    ``"nrlmsise"`` model (one calibration for every arc), not Table 3's nor the built-in
+    ``seed000-calibrated`` (fitted against constant drag)."""
+    seed_arm, auto_arm = (arc_scenario({**draw_cell("srp", 1.0, 0, 1)[0], "kernel": k}) for k in KERNELS)
+    assert KERNELS == (BASE, AUTO_KERNEL)
+    keys = auto_kernel_settings()
+    assert auto_arm.inference.kernel == "explicit" and auto_arm.inference.drag_density == "nrlmsise"
+    assert list(auto_arm.inference.gp_scale_um_s2) == pytest.approx(keys["gp_scale_um_s2"])
+    assert len(auto_arm.inference.gp_bands) == len(keys["gp_bands"]) > 0
+    assert list(seed_arm.inference.gp_scale_um_s2) == pytest.approx(load_scenario(BASE).inference.gp_scale_um_s2)
+    assert seed_arm.inference.gp_bands == ()  # Table 3: no band terms
+    # the 1 cpr line (the Sun-locked direction SRP shows in): the built-in calibrated kernel,
+    # fitted against constant drag, carries the day-night density variation there; the
+    # nrlmsise model follows it, so this kernel's line is much weaker (measured along-track
+    # 0.052 against 0.696 um/s^2, radial 0.166 against 0.517)
+    line = {b[0]: b[2] for b in auto_arm.inference.gp_bands if b[1] > 20000}
+    old = {b[0]: b[2] for b in load_scenario("seed000-calibrated").inference.gp_bands}
+    assert line[1.0][0] < 0.5 * old[1.0][0] and line[1.0][1] < 0.2 * old[1.0][1]
+    with pytest.raises(ValueError, match="kernel"):
+        arc_scenario({**draw_cell("srp", 1.0, 0, 1)[0], "kernel": "seed000-calibrated"})
 
 
 def test_screened_first_reads_the_first_screening():
