@@ -185,7 +185,8 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
                              n_draws: int = 16, storm_every: int = 8, storm_draws: int = 8,
                              ensemble_every: int = 4, ensemble_size: int = 1000, storm_h: float = STORM_H,
                              seed: int = 0, executor: str = "local", workers: int | None = None,
-                             progress: bool = True, drag_density: str | None = "nrlmsise") -> dict:
+                             progress: bool = True, drag_density: str | None = "nrlmsise",
+                             calibration: dict | None = None) -> dict:
     """Design, run (or resume) and summarise the campaign; writes the files listed above.
 
     Args:
@@ -199,6 +200,8 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
         seed: seed of the design and the draws.
         executor, workers: see :func:`inference.workflows.campaign.run_campaign`.
         drag_density: the model's ``inference.drag_density`` on every orbit (``None``: the base's).
+        calibration: options of the auto calibration over its defaults (a trial, e.g.
+            ``{"mean_bins": "model"}``; :func:`inference.workflows.auto_kernel.resolve_kernel`).
 
     Returns:
         dict: design, strata (:func:`strata`), timings and the extrapolated 2-core wall time.
@@ -218,7 +221,8 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
     if executor == "local":  # one core per local worker (spawned workers inherit this)
         os.environ["THRUST_OED_WORKER_THREADS"] = str(max(1, (os.cpu_count() or 1) // (workers or os.cpu_count() or 1)))
     try:
-        kres = run_campaign(kernel_task, [{"id": p["id"], "scenario_raw": docs[p["id"]], "code": code} for p in pts],
+        kres = run_campaign(kernel_task, [{"id": p["id"], "scenario_raw": docs[p["id"]], "code": code,
+                                           **({"calibration": calibration} if calibration else {})} for p in pts],
                             d / "kernels", executor=executor, workers=workers, progress=progress, desc="kernels")
         if kres.failed:
             raise RuntimeError(f"kernel calibration failed for {', '.join(kres.failed)} (see {d / 'kernels' / 'failed'})")
@@ -238,6 +242,7 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
     rows = [{**{k: meta[i][k] for k in ("orbit", "kind", "method")}, **r, "z": r["normalized_error"],
              **{f: where[meta[i]["orbit"]][f] for f in BOX}} for i, r in sres.results.items()]
     report = {"base": sc.name, "box": BOX, "drag_density": drag_density or sc.inference.drag_density,
+              "calibration": calibration or {},
               "design": {"orbits": orbits, "draws": n_draws, "storm_every": storm_every,
               "storm_draws": storm_draws, "storm_kp": STORM_KP, "storm_h": storm_h, "ensemble_every": ensemble_every,
               "ensemble_size": ensemble_size, "seed": seed, "samples": len(samples)},
@@ -360,6 +365,9 @@ def main(argv=None) -> int:
     ap.add_argument("--drag-density", default="nrlmsise", choices=("constant", "exponential", "nrlmsise", "base"),
                     help="the model's inference.drag_density on every orbit ('base': the base scenario's; "
                          "default nrlmsise)")
+    ap.add_argument("--mean-bins", default="skip", choices=("skip", "model"),
+                    help="the auto calibration's along-track lowest bins (calibrate --mean-bins; default skip, "
+                         "the default of kernel = 'auto')")
     ap.add_argument("--out", default="studies/out/calibration_campaign")
     args = ap.parse_args(argv)
     rep = run_calibration_campaign(args.base, args.out, orbits=args.orbits, n_draws=args.draws,
@@ -367,7 +375,8 @@ def main(argv=None) -> int:
                                    ensemble_every=args.ensemble_every, ensemble_size=args.ensemble,
                                    storm_h=args.storm_h, seed=args.seed, executor=args.executor,
                                    workers=args.workers,
-                                   drag_density=None if args.drag_density == "base" else args.drag_density)
+                                   drag_density=None if args.drag_density == "base" else args.drag_density,
+                                   calibration=None if args.mean_bins == "skip" else {"mean_bins": args.mean_bins})
     print(markdown_table(rep))
     if rep["failed"]:
         print(f"failed samples (id: seed): {rep['failed']}")

@@ -86,19 +86,25 @@ def calibration_code_version() -> str:
     return h.hexdigest()[:16]
 
 
-def _calibration_settings(scenario: Scenario) -> dict:
+def _calibration_settings(scenario: Scenario, options: dict | None = None) -> dict:
     """:func:`calibrate_gp`'s keyword arguments under ``kernel = "auto"`` (its defaults with
-    :data:`AUTO_CALIBRATION`; degree and arc from the scenario)."""
+    :data:`AUTO_CALIBRATION`, then ``options``; degree and arc from the scenario)."""
     skip = {"scenario", "progress"}
     out = {k: p.default for k, p in inspect.signature(_calibrate.calibrate_gp).parameters.items() if k not in skip}
     out.update(AUTO_CALIBRATION)
+    unknown = sorted(set(options or {}) - set(out))
+    if unknown:
+        raise ValueError(f"calibration: expected options of calibrate_gp ({', '.join(sorted(out))}), "
+                         f"got {', '.join(unknown)}")
+    out.update(options or {})
     out["degree"] = scenario.inference.gravity_degree if out["degree"] is None else out["degree"]
     out["hours"] = scenario.maneuver.duration_h if out["hours"] is None else out["hours"]
     return out
 
 
-def kernel_inputs(scenario: Scenario) -> dict:
-    """Everything the auto calibration of ``scenario`` depends on (the input of :func:`kernel_hash`).
+def kernel_inputs(scenario: Scenario, options: dict | None = None) -> dict:
+    """Everything the auto calibration of ``scenario`` (with the calibration ``options`` over
+    :data:`AUTO_CALIBRATION`) depends on (the input of :func:`kernel_hash`).
 
     Returns:
         dict of plain values: ``orbit`` (epoch, elements), ``spacecraft``, ``truth`` (force
@@ -111,7 +117,7 @@ def kernel_inputs(scenario: Scenario) -> dict:
     truth = {k: v for k, v in dataclasses.asdict(scenario.truth).items() if k not in _TRUTH_NOT_READ}
     orbit = {"epoch": o.epoch.isoformat(), "elements": o.keplerian().tolist()}
     d = {"orbit": orbit, "spacecraft": dataclasses.asdict(scenario.spacecraft), "truth": truth, "model": inference,
-         "calibration": _calibration_settings(scenario), "code": calibration_code_version()}
+         "calibration": _calibration_settings(scenario, options), "code": calibration_code_version()}
     return _drop_none(to_jsonable(d))
 
 
@@ -121,9 +127,9 @@ def _drop_none(d):
     return d
 
 
-def kernel_hash(scenario: Scenario) -> str:
+def kernel_hash(scenario: Scenario, options: dict | None = None) -> str:
     """SHA-256 (16 hex digits) of :func:`kernel_inputs`: the cache key."""
-    return hashlib.sha256(json.dumps(kernel_inputs(scenario), sort_keys=True).encode()).hexdigest()[:16]
+    return hashlib.sha256(json.dumps(kernel_inputs(scenario, options), sort_keys=True).encode()).hexdigest()[:16]
 
 
 def apply_kernel(scenario: Scenario, settings: dict) -> Scenario:
@@ -168,8 +174,8 @@ def _read_cached(path: Path, key: str) -> dict | None:
     return doc
 
 
-def resolve_kernel(scenario: Scenario, *, progress: bool = False, cache_dir: str | Path | None = None
-                   ) -> tuple[Scenario, dict]:
+def resolve_kernel(scenario: Scenario, *, progress: bool = False, cache_dir: str | Path | None = None,
+                   calibration: dict | None = None) -> tuple[Scenario, dict]:
     """The scenario with a concrete modelling-error kernel, and which kernel it is.
 
     ``kernel = "explicit"``: returned unchanged.  ``kernel = "auto"``: the kernel of
@@ -180,6 +186,9 @@ def resolve_kernel(scenario: Scenario, *, progress: bool = False, cache_dir: str
         scenario: the scenario.
         progress: announce a calibration on stderr and show its progress bar.
         cache_dir: the cache folder (default :func:`kernel_cache_dir`).
+        calibration: options of :func:`calibrate_gp` over :data:`AUTO_CALIBRATION` (a study's
+            trial, e.g. ``{"mean_bins": "model"}``; they enter the hash, so such kernels are
+            cached apart).
 
     Returns:
         ``(scenario, record)``; ``record`` is ``{"kernel": "explicit", "source": ...}`` or
@@ -190,7 +199,7 @@ def resolve_kernel(scenario: Scenario, *, progress: bool = False, cache_dir: str
         from inference.information.design import kernel_note
 
         return scenario, {"kernel": "explicit", "source": kernel_note(scenario)["source"]}
-    key = kernel_hash(scenario)
+    key = kernel_hash(scenario, calibration)
     root = Path(cache_dir) if cache_dir is not None else kernel_cache_dir()
     root.mkdir(parents=True, exist_ok=True)
     path = root / f"{key}.toml"
@@ -199,7 +208,7 @@ def resolve_kernel(scenario: Scenario, *, progress: bool = False, cache_dir: str
     if not cached:
         import tomli_w
 
-        settings = _calibration_settings(scenario)
+        settings = _calibration_settings(scenario, calibration)
         if progress:
             print(f"kernel = 'auto': calibrating the modelling-error kernel on the orbit of '{scenario.name}' "
                   f"({settings['hours']:g} h of brahe model error at {settings['step_s']:g} s; cached as {path})",
@@ -209,7 +218,7 @@ def resolve_kernel(scenario: Scenario, *, progress: bool = False, cache_dir: str
         doc = {"inference": cal.inference_settings(),
                "calibration": {"hash": key, "scenario": scenario.name, "calibration_s": time.perf_counter() - t0,
                                "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                               "inputs": kernel_inputs(scenario)}}
+                               "inputs": kernel_inputs(scenario, calibration)}}
         _write_atomic(path, tomli_w.dumps(doc))
     record = {"kernel": "auto", "hash": key, "cached": cached, "path": str(path),
               "calibration_s": float(doc["calibration"]["calibration_s"]), "inference": doc["inference"]}
@@ -233,12 +242,14 @@ def kernel_task(task: dict) -> dict:
     or read from the worker's cache).
 
     Args:
-        task: ``{"id", "scenario_raw"}`` (a ``kernel = "auto"`` document).
+        task: ``{"id", "scenario_raw"}`` (a ``kernel = "auto"`` document) and optionally
+            ``"calibration"`` (:func:`resolve_kernel`'s options).
 
     Returns:
         ``{"id", "wall_time_s", "cpu_time_s"}`` and the record (``hash``, ``cached``, ``calibration_s``,
         ``inference``: the kernel's ``[inference]`` keys).
     """
     t0, c0 = time.perf_counter(), time.process_time()
-    _, record = resolve_kernel(scenario_from_dict(task["scenario_raw"], source=f"kernel task {task['id']}"))
+    _, record = resolve_kernel(scenario_from_dict(task["scenario_raw"], source=f"kernel task {task['id']}"),
+                               calibration=task.get("calibration"))
     return {"id": task["id"], **record, "wall_time_s": time.perf_counter() - t0, "cpu_time_s": time.process_time() - c0}

@@ -72,7 +72,11 @@ def test_campaign_end_to_end_on_two_samples(make_scenario, tmp_path, monkeypatch
     assert orbit.orbit.semi_major_axis_m == pytest.approx(6378136.3 + 1e3 * point["altitude_km"])
     # the sample's kernel is the auto kernel of its orbit
     _, rec = auto_kernel.resolve_kernel(orbit)
-    assert rec["cached"] is True
+    assert rec["cached"] is True and rep["calibration"] == {}
+    # a trial's calibration option (--mean-bins model) reaches the kernel task and its own cache key
+    trial = auto_kernel.kernel_task({"id": point["id"], "scenario_raw": doc, "calibration": {"mean_bins": "model"}})
+    assert trial["hash"] == auto_kernel.kernel_hash(orbit, {"mean_bins": "model"}) != rec["hash"]
+    assert not trial["cached"]
     with open(tmp_path / "c" / "samples.csv") as f:
         rows = list(csv.DictReader(f))
     assert sorted(r["kind"] for r in rows) == ["quiet", "storm"]

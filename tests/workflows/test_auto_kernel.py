@@ -77,6 +77,11 @@ def test_an_input_change_misses_the_cache(make_scenario, counted):
                {"inference.gravity_degree": 20}, {"maneuver.duration_h": 4.0}]
     keys = {auto_kernel.kernel_hash(make_scenario(**{**AUTO, **c})) for c in changed}
     assert h not in keys and len(keys) == len(changed)
+    # a study's calibration option over the defaults is an input too; the default value is not a change
+    assert auto_kernel.kernel_hash(base, {"mean_bins": "model"}) not in keys | {h}
+    assert auto_kernel.kernel_hash(base, {"mean_bins": "skip"}) == h
+    with pytest.raises(ValueError, match="calibration: expected options of calibrate_gp.*got mean_bin$"):
+        auto_kernel.kernel_hash(base, {"mean_bin": "model"})
     low = make_scenario(**AUTO, **{"orbit.semi_major_axis_km": 6728.0})   # 350 km instead of ~411
     _, r1 = auto_kernel.resolve_kernel(base)
     r2 = auto_kernel.resolve_kernel(low)[1]
