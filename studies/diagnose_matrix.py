@@ -44,7 +44,7 @@ def targets(per_cell: int, per_check: int, null: int) -> dict:
     out = {(e, m): per_cell for e in MATRIX_EFFECTS for m in MULTIPLES}
     out.update({(e, 1.0): per_check for e in CHECKED})
     out[(None, 1.0)] = null
-    return out
+    return {cell: n for cell, n in out.items() if n > 0}  # --per-cell 0: only the 1x checks and the null arcs
 
 
 def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:

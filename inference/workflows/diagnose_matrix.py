@@ -123,6 +123,10 @@ def draw_cell(effect: str | None, multiple: float, start: int, count: int) -> li
     """
     if effect is not None and effect not in KNOBS:
         raise ValueError(f"effect: expected one of {', '.join(MATRIX_EFFECTS)} or None, got {effect!r}")
+    if start < 0 or count < 0:
+        raise ValueError(f"start, count: expected non-negative sample indices, got {start}, {count}")
+    if count == 0:
+        return []
     cell = "null" if effect is None else f"{effect}@{multiple:g}"
     seed = int(hashlib.sha256(cell.encode()).hexdigest()[:8], 16)
     sob = qmc.Sobol(len(DOMAIN), scramble=True, seed=seed)

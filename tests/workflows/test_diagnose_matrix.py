@@ -36,6 +36,9 @@ def test_draws_fill_the_domain_and_extend():
         assert np.bincount(q[:, j], minlength=4).tolist() == [8, 8, 8, 8]
     assert [d["kernel"] for d in s[:4]] == [KERNELS[0], KERNELS[1]] * 2
     assert draw_cell("srp", 1.5, 20, 12) == s[20:]  # a top-up continues the cell's sequence
+    assert draw_cell("srp", 1.5, 4, 0) == []  # an empty cell (--per-cell 0) draws nothing
+    with pytest.raises(ValueError, match="count"):
+        draw_cell("srp", 1.5, 0, -1)
     assert draw_cell("srp", 1.5, 0, 3)[0]["seed"] != draw_cell("srp", 3.0, 0, 3)[0]["seed"]
     for e in MATRIX_EFFECTS:
         u = np.asarray(draw_cell(e, 3.0, 0, 1)[0]["direction"])
