@@ -76,10 +76,10 @@ def orbit_points(n: int, seed: int = 0) -> list[dict]:
     return [{"id": f"o{i:03d}", **{k: float(v) for k, v in zip(BOX, row)}} for i, row in enumerate(x)]
 
 
-def orbit_document(base, point: dict, drag_density: str | None = "nrlmsise") -> dict:
+def orbit_document(base, point: dict, drag_density: str | None = "nrlmsise", kernel: str = "auto") -> dict:
     """The base scenario's document with the point's circular orbit (base epoch and RAAN,
-    argument of latitude 0), the truth's F10.7 = F10.7a = the point's, ``kernel = "auto"`` and
-    ``drag_density`` (``None``: the base's)."""
+    argument of latitude 0), the truth's F10.7 = F10.7a = the point's, ``kernel`` (``"auto"`` or
+    ``"empirical"``) and ``drag_density`` (``None``: the base's)."""
     d = copy.deepcopy(base.raw)
     orbit = {"epoch": base.orbit.epoch.isoformat(), "altitude_km": point["altitude_km"],
              "inclination_deg": point["inclination_deg"], "raan_deg": base.orbit.raan_deg, "arg_latitude_deg": 0.0}
@@ -87,7 +87,7 @@ def orbit_document(base, point: dict, drag_density: str | None = "nrlmsise") -> 
     d["name"] = f"{base.name}-{point['id']}"
     d.setdefault("truth", {}).update({"f107": point["f107_sfu"], "f107a": point["f107_sfu"]})
     inf = {k: v for k, v in d.get("inference", {}).items() if k not in GP_KEYS}
-    inf["kernel"] = "auto"
+    inf["kernel"] = kernel
     if drag_density is not None:
         inf["drag_density"] = drag_density
     d["inference"] = inf
@@ -186,7 +186,7 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
                              ensemble_every: int = 4, ensemble_size: int = 1000, storm_h: float = STORM_H,
                              seed: int = 0, executor: str = "local", workers: int | None = None,
                              progress: bool = True, drag_density: str | None = "nrlmsise",
-                             calibration: dict | None = None) -> dict:
+                             calibration: dict | None = None, kernel: str = "auto") -> dict:
     """Design, run (or resume) and summarise the campaign; writes the files listed above.
 
     Args:
@@ -202,18 +202,23 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
         drag_density: the model's ``inference.drag_density`` on every orbit (``None``: the base's).
         calibration: options of the auto calibration over its defaults (a trial, e.g.
             ``{"mean_bins": "model"}``; :func:`inference.workflows.auto_kernel.resolve_kernel`).
+        kernel: every orbit's ``inference.kernel``, ``"auto"`` (the fitted kernel) or
+            ``"empirical"`` (the calibration arcs' own covariance, :mod:`inference.noise.empirical`;
+            its error series lie in the kernel cache of the machine that calibrated them).
 
     Returns:
         dict: design, strata (:func:`strata`), timings and the extrapolated 2-core wall time.
     """
     check_executor(executor)
+    if kernel not in ("auto", "empirical"):
+        raise ValueError(f"kernel: expected 'auto' or 'empirical', got {kernel!r}")
     sc = load_scenario(base)
     if sc.maneuver.true_acceleration_um_s2 is None or sc.maneuver.n_segments != 1:
         raise ValueError(f"base: expected one thrust segment with maneuver.true_acceleration_um_s2, "
                          f"got {sc.maneuver.n_segments} segment(s) in '{sc.name}'")
     d = output_dir(out)
     pts = orbit_points(orbits, seed)
-    docs = {p["id"]: orbit_document(sc, p, drag_density) for p in pts}
+    docs = {p["id"]: orbit_document(sc, p, drag_density, kernel) for p in pts}
     samples = draws(pts, n_draws, storm_every, storm_draws, ensemble_every, sc.maneuver.duration_h, storm_h, seed)
     t0 = time.perf_counter()
     code = calibration_code_version()
@@ -241,7 +246,7 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
     meta, where = {s["id"]: s for s in samples}, {p["id"]: p for p in pts}
     rows = [{**{k: meta[i][k] for k in ("orbit", "kind", "method")}, **r, "z": r["normalized_error"],
              **{f: where[meta[i]["orbit"]][f] for f in BOX}} for i, r in sres.results.items()]
-    report = {"base": sc.name, "box": BOX, "drag_density": drag_density or sc.inference.drag_density,
+    report = {"base": sc.name, "box": BOX, "drag_density": drag_density or sc.inference.drag_density, "kernel": kernel,
               "calibration": calibration or {},
               "design": {"orbits": orbits, "draws": n_draws, "storm_every": storm_every,
               "storm_draws": storm_draws, "storm_kp": STORM_KP, "storm_h": storm_h, "ensemble_every": ensemble_every,
@@ -368,6 +373,9 @@ def main(argv=None) -> int:
     ap.add_argument("--mean-bins", default="skip", choices=("skip", "model"),
                     help="the auto calibration's along-track lowest bins (calibrate --mean-bins; default skip, "
                          "the default of kernel = 'auto')")
+    ap.add_argument("--kernel", default="auto", choices=("auto", "empirical"),
+                    help="every orbit's inference.kernel: the fitted kernel (auto) or the calibration arcs' own "
+                         "covariance (empirical)")
     ap.add_argument("--out", default="studies/out/calibration_campaign")
     args = ap.parse_args(argv)
     rep = run_calibration_campaign(args.base, args.out, orbits=args.orbits, n_draws=args.draws,
@@ -376,7 +384,8 @@ def main(argv=None) -> int:
                                    storm_h=args.storm_h, seed=args.seed, executor=args.executor,
                                    workers=args.workers,
                                    drag_density=None if args.drag_density == "base" else args.drag_density,
-                                   calibration=None if args.mean_bins == "skip" else {"mean_bins": args.mean_bins})
+                                   calibration=None if args.mean_bins == "skip" else {"mean_bins": args.mean_bins},
+                                   kernel=args.kernel)
     print(markdown_table(rep))
     if rep["failed"]:
         print(f"failed samples (id: seed): {rep['failed']}")

@@ -38,12 +38,14 @@ def plot(path: Path, check) -> None:
     a0.set_xticks(x, AXES)
     cross = check.cross_um2_s4[p]
     a0.axhline(0.0, color="k", lw=0.5)
-    a0.bar([3.2], [cross[0]], 0.4, color="C2", label="realised radial x along-track term")
+    a0.bar([3.0], [check.to_dict()["parameters"][check.names[p]]["predicted_cross_um2_s4"]["radial_along"]], 0.4,
+           color="C0")
+    a0.bar([3.4], [cross[0]], 0.4, color="C2", label="realised radial x along-track term")
     a0.set_xticks(list(x) + [3.2], list(AXES) + ["2 E[e_r e_t]"])
     a0.set_ylabel(f"{check.names[p]} error variance, (um/s^2)^2")
     a0.set_title(f"ratio realised / predicted = {check.ratio[p]:.2f}")
     a0.legend(fontsize=8)
-    z = check.errors_um_s2[p].sum(axis=1) / math.sqrt(check.predicted_um2_s4[p].sum())
+    z = check.errors_um_s2[p].sum(axis=1) / math.sqrt(check.predicted_total_um2_s4[p])
     a1.plot(check.raan_deg, z, "o")
     for k in (-1, 1):
         a1.axhline(k, color="k", ls=":", lw=0.8)
@@ -75,6 +77,7 @@ def main(argv=None) -> int:
             print(f"  {ax:12s} predicted {d['predicted_um2_s4'][ax]:.3g}  realised {d['realised_um2_s4'][ax]:.3g}  "
                   f"ratio {d['axis_ratio'][ax]:.2f}")
         print("  cross terms (realised): " + ", ".join(f"{k} {v:+.3g}" for k, v in d["cross_um2_s4"].items()))
+        print("  cross terms (predicted): " + ", ".join(f"{k} {v:+.3g}" for k, v in d["predicted_cross_um2_s4"].items()))
         print("  realised by force: " + ", ".join(f"{k} {v:.3g}" for k, v in d["realised_by_force_um2_s4"].items()))
     print(f"wrote {out / 'kernel_check.json'} and {out / 'kernel_check.png'}")
     return 0

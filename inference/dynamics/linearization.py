@@ -24,7 +24,10 @@ averages of the exponentiated-quadratic kernel is exact in closed form
 ``dx_i/dn_k = Phi(t_i, t_{k+1}) G_k`` with ``Phi`` the product of the ``A``'s (a backward
 recursion, no inverses, no sampling), so the covariance of the measured positions is
 
-    R = sigma^2 I + J_n Sigma_n J_n^T.
+    R = sigma^2 I + J_n Sigma_n J_n^T,
+
+``Sigma_n`` is block-diagonal per axis (the kernels), or with ``error_series`` the empirical
+covariance of :mod:`inference.noise.empirical`.
 
 **Measurement-vector ordering** (seed 000 Eq. 3): ``[x(t_1..t_m), y(t_1..t_m),
 z(t_1..t_m)]``, i.e. row ``axis * m + i`` (:func:`oed.measurements.measurement_vector`).
@@ -49,6 +52,7 @@ from inference.dynamics.codegen import compile_functions
 from inference.dynamics.effects import check_effect_names, get_effect
 from inference.dynamics.orbit_model import OrbitModel, check_vector
 from inference.dynamics.step import effect_layout, rk_step_function
+from inference.noise.empirical import scenario_error_arcs, window_covariance
 from inference.noise.kernels import scenario_kernels
 
 __all__ = ["Linearization"]
@@ -289,6 +293,16 @@ class Linearization(OrbitModel):
             self._axis_cov = [k.step_average_covariance(t0, h) for k in scenario_kernels(self.scenario)]
         return self._axis_cov
 
+    def empirical_covariance(self) -> np.ndarray | None:
+        """``Sigma_n`` (3K x 3K, row ``3k + axis``) of the empirical modelling error when the
+        scenario sets ``error_series`` (:func:`inference.noise.empirical.window_covariance`), once
+        per instance; None: the kernels' (:meth:`axis_step_covariances`)."""
+        if getattr(self, "_empirical", None) is None:
+            arcs = scenario_error_arcs(self.scenario)
+            self._empirical = (False if arcs is None or not self.grid.n_steps
+                               else window_covariance(arcs, self.grid.nodes_s))
+        return None if self._empirical is False else self._empirical
+
     def noise_covariance(self, psi, theta=None, sigma_m: float | None = None, *, include_measurement: bool = True,
                          jacobian: np.ndarray | None = None):
         """Covariance of the measured positions, ``R = sigma^2 I + J_n Sigma_n J_n^T`` (3m, 3m), m^2.
@@ -306,9 +320,13 @@ class Linearization(OrbitModel):
         s = self.scenario.inference
         if s.process_noise and self.grid.n_steps:
             Jn = self.noise_jacobian(psi, theta) if jacobian is None else jacobian
-            for j, Sj in enumerate(self.axis_step_covariances()):
-                Jj = Jn[:, j::3]
-                R += Jj @ Sj @ Jj.T
+            S = self.empirical_covariance()
+            if S is not None:
+                R += Jn @ S @ Jn.T
+            else:
+                for j, Sj in enumerate(self.axis_step_covariances()):
+                    Jj = Jn[:, j::3]
+                    R += Jj @ Sj @ Jj.T
             R = 0.5 * (R + R.T)
         if include_measurement:
             R[np.diag_indices_from(R)] += sigma**2

@@ -113,9 +113,14 @@ class DenseModel:
         """``C(t_a, t_b)`` of the module docstring, ``(N+1, 6, N+1, 6)``."""
         Psi = self._Psi
         K = Psi.shape[0]
-        B = np.zeros((K, 6, K, 6))
-        for j, Sj in enumerate(self.lin.axis_step_covariances()):
-            B += np.einsum("kl,ka,lb->kalb", Sj, Psi[:, :, j], Psi[:, :, j], optimize=True)
+        S = self.lin.empirical_covariance()
+        if S is not None:  # the empirical covariance (inference.noise.empirical)
+            T = np.einsum("kai,kilj->kalj", Psi, S.reshape(K, 3, K, 3), optimize=True)
+            B = np.einsum("kalj,lbj->kalb", T, Psi, optimize=True)
+        else:
+            B = np.zeros((K, 6, K, 6))
+            for j, Sj in enumerate(self.lin.axis_step_covariances()):
+                B += np.einsum("kl,ka,lb->kalb", Sj, Psi[:, :, j], Psi[:, :, j], optimize=True)
         np.cumsum(B, axis=0, out=B)
         np.cumsum(B, axis=2, out=B)
         g = self._node

@@ -98,6 +98,7 @@ class CalibrationResult:
     band_table: list | None = None  # per band and axis: measured and short-kernel variance
     component_summary: dict | None = None
     mean_drag_um_s2: float | None = None
+    error_arcs: object = None  # inference.noise.empirical.ErrorArcs (calibrate_gp(error_arcs=True)), or None
 
     @property
     def scale_um_s2(self) -> tuple[float, float, float]:

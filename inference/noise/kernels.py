@@ -327,8 +327,8 @@ def scenario_kernels(scenario) -> tuple:
             by :func:`inference.workflows.auto_kernel.resolve_kernel`).
     """
     s = scenario.inference
-    if s.kernel == "auto":
-        raise ValueError(f"scenario '{scenario.name}': inference.kernel = 'auto' is not resolved; calibrate it with "
+    if s.kernel in ("auto", "empirical"):
+        raise ValueError(f"scenario '{scenario.name}': inference.kernel = '{s.kernel}' is not resolved; calibrate it with "
                          "inference.workflows.auto_kernel.resolve_kernel(scenario) first")
     return axis_kernels(s.gp_scale_um_s2, s.gp_length_s, s.gp_kernel, s.gp_floor_um_s2,
                         s.gp_bands_hz(scenario.orbit))

@@ -1,6 +1,9 @@
 """Process noise of seed 000 Section 5 (Eq. 10) averaged over the integration steps of a
 forward model, one reproducible path per ensemble member.
 
+With ``inference.error_series`` (the empirical covariance, :mod:`inference.noise.empirical`)
+member i's step averages are ``F xi_i`` directly, ``xi_i`` standard normal from its own stream.
+
 A forward model holds the noise constant over each step ``[t_k, t_k + h_k)``, so each value
 is the step average of the Gaussian process (Eq. 10; scales and lengths
 ``inference.gp_scale_um_s2`` / ``gp_length_s``, radial / along-track / cross-track):
@@ -24,6 +27,7 @@ import math
 
 import numpy as np
 
+from inference.noise.empirical import covariance_factor, scenario_error_arcs, window_covariance
 from inference.noise.kernels import scenario_kernels
 from inference.noise.sampling import ProcessNoise
 from oed.scenario import Scenario
@@ -63,12 +67,17 @@ class StepNoise:
         if t0.size == 0 or not np.all(h > 0):
             raise ValueError("lengths_s: expected at least one step and positive step lengths in s")
         t_end = float(t0[-1] + h[-1])
+        self.seed = int(seed)
+        self.n_steps = t0.size
+        self._h = h
+        arcs = scenario_error_arcs(scenario)
+        self._factor = None if arcs is None else covariance_factor(window_covariance(arcs, np.append(t0, t_end)))
+        if self._factor is not None:  # the empirical covariance: no process on a fine grid
+            return
         dt = min(s.gp_length_s) / 3.0
         n = max(2, int(math.ceil(t_end / dt - 1e-9)) + 1)
         self.grid_s = np.linspace(0.0, max(t_end, dt), n)
         self.dt_s = float(self.grid_s[1] - self.grid_s[0])
-        self.n_steps = t0.size
-        self.seed = int(seed)
         self._gp = ProcessNoise(self.grid_s, scenario_kernels(scenario), dtype=np.float64)
         self._h = h
 
@@ -92,6 +101,14 @@ class StepNoise:
             ``(len(indices), K, 3)`` RSW noise, um/s^2.
         """
         seed = int(np.random.SeedSequence([self.seed, int(stream)]).generate_state(1)[0])
+        if self._factor is not None:  # F xi, xi standard normal from the member's own stream
+            idx = [int(i) for i in np.atleast_1d(indices)]
+            if any(i < 0 for i in idx):
+                raise ValueError(f"indices: member indices must be >= 0, got {min(idx)}")
+            xi = np.stack([np.random.default_rng([seed, i]).standard_normal(self._factor.shape[1]) for i in idx]) \
+                if idx else np.zeros((0, self._factor.shape[1]))
+            avg = (xi @ self._factor.T).reshape(len(idx), self.n_steps, 3)
+            return avg * scale if scale != 1.0 else avg
         z = self._gp.members(seed, indices)                     # (N, n, 3) on the fine grid
         C = np.zeros_like(z)
         C[:, 1:] = np.cumsum(0.5 * (z[:, 1:] + z[:, :-1]), axis=1) * self.dt_s

@@ -50,8 +50,9 @@ AUTO_CALIBRATION = {"error": "full", "arcs": 4, "slow_drag_hours": 8.0}
 averaged over four RAAN of the orbit and the drag's slow drift in an 8 h along-track band
 (README, "Where the bias comes from")."""
 
-_CODE_MODULES = ("inference.workflows.calibrate", "inference.noise.calibration", "inference.noise.band_fit",
-                 "inference.noise.kernels", "inference.noise.band_shapes", "inference.truth.model_error", "inference.truth.forces",
+_CODE_MODULES = ("inference.workflows.calibrate", "inference.noise.empirical", "inference.noise.calibration", "inference.noise.band_fit",
+                 "inference.noise.kernels", "inference.noise.band_shapes",
+                 "inference.truth.model_error", "inference.truth.forces",
                  "inference.truth.thrust", "inference.dynamics.forces", "inference.dynamics.atmosphere",
                  "inference.dynamics.density_trend", "oed.frames",
                  "oed.constants")
@@ -195,42 +196,57 @@ def resolve_kernel(scenario: Scenario, *, progress: bool = False, cache_dir: str
         ``{"kernel": "auto", "hash", "cached" (bool), "path", "calibration_s" (the wall time of the
         calibration, s), "inference" (the keys set)}``, for ``posterior.json`` and the terminal.
     """
-    if scenario.inference.kernel != "auto":
+    mode = scenario.inference.kernel
+    if mode not in ("auto", "empirical"):
         from inference.information.design import kernel_note
 
         return scenario, {"kernel": "explicit", "source": kernel_note(scenario)["source"]}
+    if mode == "empirical":
+        calibration = {**(calibration or {}), "error_arcs": True}
     key = kernel_hash(scenario, calibration)
     root = Path(cache_dir) if cache_dir is not None else kernel_cache_dir()
     root.mkdir(parents=True, exist_ok=True)
     path = root / f"{key}.toml"
+    arcs_path = root / f"{key}.npz"
     doc = _read_cached(path, key)
+    if doc is not None and mode == "empirical" and not arcs_path.is_file():
+        doc = None  # the error series went missing: calibrate again
     cached = doc is not None
     if not cached:
         import tomli_w
 
         settings = _calibration_settings(scenario, calibration)
         if progress:
-            print(f"kernel = 'auto': calibrating the modelling-error kernel on the orbit of '{scenario.name}' "
+            print(f"kernel = '{mode}': calibrating the modelling-error kernel on the orbit of '{scenario.name}' "
                   f"({settings['hours']:g} h of brahe model error at {settings['step_s']:g} s; cached as {path})",
                   file=sys.stderr)
         t0 = time.perf_counter()
         cal = calibrate_gp(scenario, progress=progress, **settings)
-        doc = {"inference": cal.inference_settings(),
+        inference = cal.inference_settings()
+        if mode == "empirical":
+            tmp = arcs_path.with_name(f"{key}.{os.getpid()}.tmp.npz")
+            cal.error_arcs.save(tmp)
+            tmp.replace(arcs_path)
+            inference["error_series"] = str(arcs_path)
+        doc = {"inference": inference,
                "calibration": {"hash": key, "scenario": scenario.name, "calibration_s": time.perf_counter() - t0,
                                "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                                "inputs": kernel_inputs(scenario, calibration)}}
         _write_atomic(path, tomli_w.dumps(doc))
-    record = {"kernel": "auto", "hash": key, "cached": cached, "path": str(path),
+    record = {"kernel": mode, "hash": key, "cached": cached, "path": str(path),
               "calibration_s": float(doc["calibration"]["calibration_s"]), "inference": doc["inference"]}
     return apply_kernel(scenario, doc["inference"]), record
 
 
 def describe_kernel(record: dict) -> str:
     """One line for the terminal: which kernel a command uses (a :func:`resolve_kernel` record)."""
-    if record["kernel"] != "auto":
+    if record["kernel"] not in ("auto", "empirical"):
         return f"kernel: explicit, {record['source']}"
     how = "read from the cache" if record["cached"] else f"calibrated now in {record['calibration_s']:.1f} s"
     inf = record["inference"]
+    if record["kernel"] == "empirical":
+        return (f"kernel: empirical, the model error of this orbit's calibration arcs ({how}; hash {record['hash']}; "
+                f"{inf['error_series']})")
     return (f"kernel: auto, calibrated on this orbit ({how}; hash {record['hash']}): "
             f"{'/'.join(inf['gp_kernel'])} scale {'/'.join(f'{x:g}' for x in inf['gp_scale_um_s2'])} um/s^2, "
             f"{len(inf['gp_bands'])} bands")

@@ -18,6 +18,8 @@ import math
 import time
 from pathlib import Path
 
+import numpy as np
+
 from inference.noise.band_fit import (
     check_full_options,
     fit_full_kernels,
@@ -28,6 +30,7 @@ from inference.noise.calibration import (
     ErrorSeries,
     fit_gravity_kernels,
 )
+from inference.noise.empirical import ErrorArcs
 from inference.truth.model_error import gravity_error_series, model_error_series
 from inference.workflows.calibration_figure import plot_calibration
 from oed.results import output_dir, write_json
@@ -55,6 +58,7 @@ def calibrate_gp(
     band_centres: str = "integer",
     band_shapes: str = "fitted",
     mean_bins: str = "skip",
+    error_arcs: bool = False,
 ) -> CalibrationResult:
     """Fit the per-axis kernels of Eq. 10 of seed 000 to the modelling error along the orbit.
 
@@ -95,6 +99,10 @@ def calibrate_gp(
         mean_bins: ``"full"`` with fitted shapes: ``"skip"`` (default) or ``"model"``, the
             along-track periodogram's two lowest bins fitted with the demeaned process's
             expected periodogram (:func:`inference.noise.band_fit.fit_full_kernels`).
+        error_arcs: ``"full"``: also keep the whole model error of the ``arcs`` arcs over the arc
+            plus the longer of the arc and a day (:class:`inference.noise.empirical.ErrorArcs`,
+            the empirical covariance of ``kernel = "empirical"``: every window of the arc's
+            length, shifted over at least a day of orbit phase and ground track).
 
     Returns:
         :class:`~inference.noise.calibration.CalibrationResult`; ``scale_um_s2`` = per-axis
@@ -143,9 +151,33 @@ def calibrate_gp(
                                           mean_bins=mean_bins)
     if slow_drag_hours is not None and drag_along:
         bands = slow_drag_band(bands, drag_along, step_s, f_orb, slow_drag_hours * 3600.0)
+    if not isinstance(error_arcs, bool):
+        raise ValueError(f"error_arcs: expected True or False, got {error_arcs!r}")
+    windows = (_error_arcs(scenario, arcs, degree, reference_degree, hours + max(hours, ERROR_SHIFT_H), step_s, progress)
+               if error_arcs else None)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",
                              bands=bands, band_table=table, component_summary=me.summary(),
-                             mean_drag_um_s2=me.mean_drag_um_s2)
+                             mean_drag_um_s2=me.mean_drag_um_s2, error_arcs=windows)
+
+
+ERROR_SHIFT_H = 24.0
+"""Least span of the windows' shifts of the empirical covariance, h (a day of ground track)."""
+
+
+def _error_arcs(scenario: Scenario, arcs: int, degree: int, reference_degree: int, hours: float, step_s: float,
+                progress: bool) -> ErrorArcs:
+    """The whole model error of ``arcs`` arcs of ``hours`` (RAAN as the calibration's)."""
+    series, raans = [], []
+    for k in range(arcs):
+        raan = (scenario.orbit.raan_deg + 360.0 * k / arcs) % 360.0
+        doc = copy.deepcopy(scenario.raw)
+        doc["orbit"]["raan_deg"] = raan
+        other = scenario_from_dict(doc, source=f"{scenario.name} at RAAN {raan:g} deg")
+        o = model_error_series(other, degree=degree, reference_degree=reference_degree, hours=hours, step_s=step_s,
+                               progress=progress)
+        series.append(o.total_rsw_um_s2)
+        raans.append(raan)
+    return ErrorArcs(np.stack(series), step_s, tuple(raans))
 
 
 def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, figure: bool = True,

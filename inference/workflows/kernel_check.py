@@ -45,6 +45,9 @@ class ThrustFunctional:
         nodes_s: ``(K + 1,)`` the step grid, s.
         predicted_um2_s4: ``(len(names), 3)`` the kernel's variance of ``g_a . n_a`` per axis.
         sigma_um_s2: the fit's posterior sigma of each thrust parameter (GPS noise and kernel).
+        predicted_cross_um2_s4: ``(len(names), 3)`` the kernel's ``2 E[(g_a . n_a)(g_b . n_b)]``
+            for the axis pairs :data:`PAIRS` (zero for the kernels, whose axes are independent;
+            the empirical covariance's, :mod:`inference.noise.empirical`).
     """
 
     names: list[str]
@@ -52,6 +55,7 @@ class ThrustFunctional:
     nodes_s: np.ndarray
     predicted_um2_s4: np.ndarray
     sigma_um_s2: np.ndarray
+    predicted_cross_um2_s4: np.ndarray | None = None
 
     def apply(self, noise_rsw_um_s2: np.ndarray) -> np.ndarray:
         """``(len(names), 3)``: the thrust error of each axis of a ``(K, 3)`` step-averaged error."""
@@ -80,7 +84,6 @@ def thrust_functional(scenario: Scenario, times_s=None, *, compiled: bool = True
     spec = prior_spec(scenario, tau, pos, names=names)
     fi = np.array([i for i, k in enumerate(spec.kinds) if k != "fixed"])
     Jn = lin.noise_jacobian(psi)
-    sig = lin.axis_step_covariances()
     R = lin.noise_covariance(psi, jacobian=Jn)
     J = Jp[:, fi]
     RiJ = np.linalg.solve(R, J)
@@ -89,9 +92,19 @@ def thrust_functional(scenario: Scenario, times_s=None, *, compiled: bool = True
     cov = np.linalg.inv(F)
     rows = [j for j, i in enumerate(fi) if is_thrust(names[i])]
     g = (G[rows] @ Jn).reshape(len(rows), -1, 3)
-    pred = np.array([[g[p, :, a] @ sig[a] @ g[p, :, a] for a in range(3)] for p in range(len(rows))])
+    cross = np.zeros((len(rows), len(PAIRS)))
+    S = lin.empirical_covariance()
+    if S is not None:  # the empirical covariance, with its cross-axis terms
+        K = g.shape[1]
+        S4 = S.reshape(K, 3, K, 3)
+        pair = lambda a, b: np.einsum("pk,kl,pl->p", g[:, :, a], S4[:, a, :, b], g[:, :, b])  # noqa: E731
+        pred = np.stack([pair(a, a) for a in range(3)], axis=1)
+        cross = np.stack([2.0 * pair(a, b) for a, b in PAIRS], axis=1)
+    else:
+        sig = lin.axis_step_covariances()
+        pred = np.array([[g[p, :, a] @ sig[a] @ g[p, :, a] for a in range(3)] for p in range(len(rows))])
     return ThrustFunctional([names[fi[j]] for j in rows], g, np.asarray(lin.grid.nodes_s, dtype=float), pred,
-                            np.sqrt(np.diag(cov)[rows]))
+                            np.sqrt(np.diag(cov)[rows]), cross)
 
 
 def step_averages(nodes_s: np.ndarray, times_s: np.ndarray, series: np.ndarray) -> np.ndarray:
@@ -125,6 +138,14 @@ class KernelCheck:
     sigma_um_s2: np.ndarray  # (p,)
     extra: dict = field(default_factory=dict)
     force_errors_um_s2: dict = field(default_factory=dict)  # force -> (p, arcs): its total g . n
+    predicted_cross_um2_s4: np.ndarray | None = None  # (p, 3): the kernel's 2 E[e_a e_b] for PAIRS
+
+    @property
+    def predicted_total_um2_s4(self) -> np.ndarray:
+        """``(p,)`` the predicted variance of the total thrust error: the axes' and, with the
+        empirical covariance, their cross terms."""
+        cross = 0.0 if self.predicted_cross_um2_s4 is None else self.predicted_cross_um2_s4.sum(axis=1)
+        return self.predicted_um2_s4.sum(axis=1) + cross
 
     @property
     def realised_by_force_um2_s4(self) -> dict:
@@ -147,7 +168,7 @@ class KernelCheck:
     @property
     def ratio(self) -> np.ndarray:
         """``(p,)`` realised mean square of the total thrust error over the kernel's prediction."""
-        return np.mean(self.errors_um_s2.sum(axis=2) ** 2, axis=1) / self.predicted_um2_s4.sum(axis=1)
+        return np.mean(self.errors_um_s2.sum(axis=2) ** 2, axis=1) / self.predicted_total_um2_s4
 
     def to_dict(self) -> dict:
         out = {"scenario": self.scenario_name, "arcs": len(self.raan_deg), "raan_deg": self.raan_deg, "parameters": {}}
@@ -161,8 +182,12 @@ class KernelCheck:
                 "realised_um2_s4": dict(zip(AXES, real.tolist())),
                 "axis_ratio": dict(zip(AXES, (real / np.where(pred > 0, pred, np.nan)).tolist())),
                 "cross_um2_s4": dict(zip(("radial_along", "radial_cross", "along_cross"), self.cross_um2_s4[p].tolist())),
+                "predicted_cross_um2_s4": dict(zip(("radial_along", "radial_cross", "along_cross"),
+                                                   (np.zeros(3) if self.predicted_cross_um2_s4 is None
+                                                    else self.predicted_cross_um2_s4[p]).tolist())),
+                "predicted_total_um2_s4": float(self.predicted_total_um2_s4[p]),
                 "ratio": float(self.ratio[p]), "ratio_95": [lo, hi],
-                "normalised_errors": (total / math.sqrt(pred.sum())).tolist(),
+                "normalised_errors": (total / math.sqrt(self.predicted_total_um2_s4[p])).tolist(),
                 "realised_by_force_um2_s4": {k: float(v[p]) for k, v in self.realised_by_force_um2_s4.items()}}
         return {**out, **self.extra}
 
@@ -194,8 +219,9 @@ def kernel_check(scenario: Scenario, arcs: int = 12, *, step_s: float = 5.0, pro
 
     if not (isinstance(arcs, int) and arcs >= 2):
         raise ValueError(f"arcs: expected an integer >= 2, got {arcs!r}")
-    if scenario.inference.kernel == "auto":
-        raise ValueError("scenario: kernel = 'auto' is unresolved; pass the scenario through resolve_kernel first")
+    if scenario.inference.kernel in ("auto", "empirical"):
+        raise ValueError(f"scenario: kernel = '{scenario.inference.kernel}' is unresolved; pass the scenario through "
+                         "resolve_kernel first")
     fn = thrust_functional(scenario, compiled=compiled)
     hours = (math.floor(float(fn.nodes_s[-1]) / step_s) + 1) * step_s / 3600.0  # covers the grid
     raans, errors, by_force = [], [], {}
@@ -210,4 +236,5 @@ def kernel_check(scenario: Scenario, arcs: int = 12, *, step_s: float = 5.0, pro
             by_force.setdefault(force, []).append(fn.apply(step_averages(fn.nodes_s, me.times_s, part)).sum(axis=1))
         raans.append(float(raan))
     return KernelCheck(scenario.name, fn.names, raans, fn.predicted_um2_s4, np.stack(errors, axis=1), fn.sigma_um_s2,
-                       force_errors_um_s2={k: np.stack(v, axis=1) for k, v in by_force.items()})
+                       force_errors_um_s2={k: np.stack(v, axis=1) for k, v in by_force.items()},
+                       predicted_cross_um2_s4=fn.predicted_cross_um2_s4)

@@ -205,8 +205,8 @@ CRITERIA = ("A", "D", "variance")
 OPTIMIZE = ("measurements", "segments", "both")
 DESIGN_MODELS = ("cw", "full")
 OUTLIER_ACTIONS = ("flag", "reject")
-KERNEL_MODES = ("explicit", "auto")
-GP_KEYS = ("gp_scale_um_s2", "gp_length_s", "gp_kernel", "gp_floor_um_s2", "gp_bands")
+KERNEL_MODES = ("explicit", "auto", "empirical")
+GP_KEYS = ("gp_scale_um_s2", "gp_length_s", "gp_kernel", "gp_floor_um_s2", "gp_bands", "error_series")
 """The ``[inference]`` keys of the modelling-error kernel (written by ``thrust-oed calibrate``)."""
 
 
@@ -245,10 +245,13 @@ class InferenceSettings:
     Gaussian-process modelling error with seed 000 Table 3's kernels (scale in um/s^2,
     length in s, radial / along-track / cross-track).
 
-    ``kernel``: ``"explicit"`` (the ``gp_*`` keys as given, seed 000 Table 3 where absent)
-    or ``"auto"`` (no ``gp_*`` keys: the kernel is calibrated on the scenario's own orbit
-    and epoch, as by ``thrust-oed calibrate SCENARIO --error full``, and cached; resolved by
-    :func:`inference.workflows.auto_kernel.resolve_kernel` before any command uses it)."""
+    ``kernel``: ``"explicit"`` (the ``gp_*`` keys as given, seed 000 Table 3 where absent;
+    with ``error_series`` the empirical covariance of that file), ``"auto"`` (no ``gp_*``
+    keys: the kernel is calibrated on the scenario's own orbit and epoch, as by ``thrust-oed
+    calibrate SCENARIO --error full``, and cached) or ``"empirical"`` (as ``"auto"``, and the
+    modelling-error covariance is the calibration arcs' own, every window of the arc over
+    twice its length: :mod:`inference.noise.empirical`); both resolved by
+    :func:`inference.workflows.auto_kernel.resolve_kernel` before any command uses them."""
 
     ensemble_size: int = 2500
     seed: int = 0
@@ -273,6 +276,9 @@ class InferenceSettings:
     # frequency_cpr, length_s, scale_um_s2 = [radial, along-track, cross-track]), written
     # by ``thrust-oed calibrate --error full``; see inference.noise.kernels.Band
     gp_bands: tuple = ()
+    # the empirical modelling-error covariance (inference.noise.empirical): an ``.npz`` of the
+    # calibration arcs' model error (absolute, or relative to the scenario file); "" = the kernel
+    error_series: str = ""
     process_noise: bool = True
     # prior kinds per group, "gaussian" or "uniform" (seed 000 Section 6 defaults); a switch
     # keeps the group's mean and standard deviation (see inference.estimation.priors)

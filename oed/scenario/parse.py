@@ -45,6 +45,7 @@ from oed.scenario.values import (
     interval_list,
     number,
     number_list,
+    resolve_file,
 )
 
 __all__ = ["scenario_from_dict"]
@@ -402,9 +403,11 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if inference.kernel not in KERNEL_MODES:
         raise ScenarioError(f"inference.kernel: expected one of {', '.join(KERNEL_MODES)}, got {inference.kernel!r}")
     given = [k for k in GP_KEYS if k in inf_table or (k == "gp_bands" and bands)]
-    if inference.kernel == "auto" and given:
-        raise ScenarioError(f"inference.kernel = 'auto' calibrates the modelling-error kernel on the scenario's orbit; "
-                            f"remove {', '.join(given)} or set kernel = 'explicit'")
+    if inference.kernel in ("auto", "empirical") and given:
+        raise ScenarioError(f"inference.kernel = '{inference.kernel}' calibrates the modelling-error kernel on the "
+                            f"scenario's orbit; remove {', '.join(given)} or set kernel = 'explicit'")
+    if inference.error_series:
+        inference = dataclasses.replace(inference, error_series=resolve_file(inference.error_series, source))
     truth = _parse_simple(get_table(data, "truth", required=False), TruthSettings, "truth")
     for body in truth.third_body:
         if body not in ("sun", "moon"):

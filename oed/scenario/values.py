@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import difflib
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -83,3 +84,14 @@ def get_table(data: dict, name: str, *, required: bool) -> dict:
     if not isinstance(t, dict):
         raise ScenarioError(f"[{name}]: expected a table, got {t!r}")
     return t
+
+
+def resolve_file(path: str, source: str) -> str:
+    """``path`` as given if absolute, else relative to the folder of the scenario file ``source``
+    (the working directory when the scenario is not from a file)."""
+    p = Path(path).expanduser()
+    if p.is_absolute():
+        return str(p)
+    src = Path(source)
+    base = src.parent if src.suffix == ".toml" and src.exists() else Path.cwd()
+    return str((base / p).resolve())

@@ -61,6 +61,40 @@ def test_linearized_equals_ensemble_on_short_arc(arc):
     assert abs(lin.estimate("a1")[0] - 25.0) < 3 * lin.estimate("a1")[1]
 
 
+@pytest.fixture(scope="module")
+def empirical_arc(arc, make_scenario, tmp_path_factory):
+    """The same arc and data with an empirical modelling-error covariance: two 6 h synthetic
+    error arcs (0.3-2 cpr sinusoids of 0.3-1.5 um/s^2, radial and along-track correlated)."""
+    from inference.noise.empirical import ErrorArcs
+
+    sc, meas = arc
+    rng = np.random.default_rng(8)
+    t = np.arange(0.0, 6 * 3600.0 + 1e-9, 5.0)
+    series = []
+    for _ in range(2):
+        x = np.zeros((t.size, 3))
+        for f_cpr in (0.3, 1.0, 2.0):
+            amp, ph = rng.uniform(0.3, 1.5, 3), rng.uniform(0, 2 * np.pi, 3)
+            x += amp * np.cos(2 * np.pi * f_cpr * t[:, None] / 5553.0 + ph)
+        x[:, 1] += 0.5 * x[:, 0]
+        series.append(x)
+    path = ErrorArcs(np.stack(series), 5.0).save(tmp_path_factory.mktemp("emp") / "arcs.npz")
+    return make_scenario(sc, **{"inference.error_series": str(path)}), meas
+
+
+def test_linearized_equals_ensemble_with_the_empirical_covariance(empirical_arc, arc):
+    sc, meas = empirical_arc
+    lin = infer(sc, meas, method="linearized")
+    ens = infer(sc, meas, ensemble_size=4000, seed=2, progress=False, residuals=False)
+    kernel = infer(arc[0], meas, method="linearized")
+    assert abs(lin.estimate("a1")[1] / kernel.estimate("a1")[1] - 1) > 0.05  # the covariance matters here
+    for p in ("a1", "drag"):
+        ml, sl = lin.estimate(p)
+        me, se = ens.estimate(p)
+        assert abs(sl / se - 1) < 0.06, (p, sl, se)
+        assert abs(ml - me) < 0.3 * se, (p, ml, me, se)
+
+
 def test_batch_fit_is_over_confident(arc):
     sc, meas = arc
     lin = infer(sc, meas, method="linearized")

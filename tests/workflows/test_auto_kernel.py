@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 import tomli_w
 
@@ -89,10 +90,37 @@ def test_an_input_change_misses_the_cache(make_scenario, counted):
     assert auto_kernel.resolve_kernel(low)[1]["cached"] and len(counted) == 2
 
 
+def test_empirical_keeps_the_error_arcs_and_recalibrates_without_them(make_scenario, counted, tmp_path):
+    """``kernel = "empirical"``: the auto kernel's keys plus ``error_series``, an ``.npz`` of the four
+    calibration arcs over the arc plus a day (so 3 h + 24 h), beside the cached kernel; its own hash;
+    the arcs' windows are the modelling error the linearised fit uses; a lost file is recalibrated."""
+    from inference.dynamics.linearization import Linearization
+    from inference.noise.empirical import scenario_error_arcs
+
+    sc = make_scenario(**{**AUTO, "inference.kernel": "empirical"})
+    resolved, rec = auto_kernel.resolve_kernel(sc)
+    assert rec["kernel"] == "empirical" and not rec["cached"] and len(counted) == 1
+    assert rec["hash"] != auto_kernel.kernel_hash(make_scenario(**AUTO))
+    npz = tmp_path / "kernels" / f"{rec['hash']}.npz"
+    assert resolved.inference.error_series == str(npz) and npz.is_file()
+    arcs = scenario_error_arcs(resolved)
+    assert arcs.series_um_s2.shape == (4, 27 * 720 + 1, 3) and arcs.step_s == 5.0
+    assert arcs.raan_deg == tuple((sc.orbit.raan_deg + 90.0 * k) % 360.0 for k in range(4))
+    assert 0.01 < float(np.sqrt(np.mean(arcs.series_um_s2**2))) < 100.0  # um/s^2 of model error, not zeros
+    assert "kernel: empirical" in auto_kernel.describe_kernel(rec) and str(npz) in auto_kernel.describe_kernel(rec)
+    lin = Linearization(resolved, resolved.uniform_times_s(), degree=4, compiled=False)
+    S = lin.empirical_covariance()
+    assert S.shape == (3 * lin.grid.n_steps,) * 2 and np.all(np.linalg.eigvalsh(S) > -1e-9 * np.trace(S))
+    assert auto_kernel.resolve_kernel(sc)[1]["cached"] and len(counted) == 1
+    npz.unlink()
+    again, rec2 = auto_kernel.resolve_kernel(sc)
+    assert not rec2["cached"] and len(counted) == 2 and npz.is_file() and rec2["hash"] == rec["hash"]
+
+
 def test_auto_is_refused_with_gp_keys_and_unresolved(make_scenario):
     with pytest.raises(ScenarioError, match="kernel = 'auto'.*remove gp_scale_um_s2"):
         make_scenario(**AUTO, **{"inference.gp_scale_um_s2": [1.0, 1.0, 1.0]})
-    with pytest.raises(ScenarioError, match="inference.kernel: expected one of explicit, auto, got 'fitted'"):
+    with pytest.raises(ScenarioError, match="inference.kernel: expected one of explicit, auto, empirical, got 'fitted'"):
         make_scenario(**{"inference.kernel": "fitted"})
     from inference.noise.kernels import scenario_kernels
 

@@ -1,0 +1,173 @@
+"""The empirical modelling-error covariance: the model error of the orbit itself, in every
+window of calibration arcs, instead of a fitted kernel.
+
+Seed 000 models the modelling error n(t) as a Gaussian process with a fitted kernel (Eqs. 9-10)
+and leaves its limits on other orbits to future work.  Checked on the thrust error it predicts
+(:mod:`inference.workflows.kernel_check`, 36 arcs at other RAAN each), the fitted kernel of
+``kernel = "auto"`` over-predicts the thrust error's variance on every orbit tried, by
+1.3-2.3x (350 km sun-synchronous 16 h and 6 h, seed 000's orbit, 600 km at 30 deg): its
+radial and along-track axes are independent, while the gravity-truncation error that sets the
+realised thrust error is the gradient of the missing potential, so the two are coherent (at
+350 km SSO the radial x along-track term cancels half the axes' sum), and its lowest band
+spreads power over the frequencies below 1/4 cycle per revolution where the thrust estimate is
+sensitive.  The empirical covariance has neither approximation:
+
+    Sigma_n = 1/N sum_{j, u} v_{j,u} v_{j,u}^T,
+
+with ``v_{j,u}`` the step averages (on the model's step grid, as the forward model holds the
+noise, :class:`inference.noise.step_noise.StepNoise`) of calibration arc ``j``'s whole
+truth-minus-model error (:func:`inference.truth.model_error.model_error_series`) in the window
+that starts ``u`` into the arc, for every shift ``u`` a multiple of ``shift_s`` that fits (the
+calibration arcs are the arc plus a day or more, so ``u`` spans at least a day).  It
+is the second moment of the error a fit of this orbit meets, averaged over the orbit's phase
+(time shifts) and its plane (the arcs' RAAN): positive semi-definite by construction, with the
+radial x along-track terms and every frequency as measured (the cross-track axis is kept
+apart, :func:`window_covariance`).  Noise columns are step-major as
+:meth:`inference.dynamics.linearization.Linearization.noise_jacobian`; an ensemble member's
+noise is ``F xi`` with ``F F^T = Sigma_n`` (:func:`covariance_factor`) and ``xi`` standard
+normal: Gaussian, with exactly this covariance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ErrorArcs", "SHIFT_S", "window_covariance", "covariance_factor", "scenario_error_arcs"]
+
+SHIFT_S = 60.0
+"""Shift between windows, s (one model step: shifts closer than that give nearly the same window)."""
+
+
+@dataclass(frozen=True)
+class ErrorArcs:
+    """Whole truth-minus-model error series of calibration arcs.
+
+    Attributes:
+        series_um_s2: ``(arcs, m, 3)`` RSW error, um/s^2, sampled every ``step_s`` from 0.
+        step_s: sampling interval, s.
+        raan_deg: each arc's RAAN, deg (a record).
+    """
+
+    series_um_s2: np.ndarray
+    step_s: float
+    raan_deg: tuple = ()
+
+    def __post_init__(self):
+        x = np.asarray(self.series_um_s2, dtype=float)
+        if x.ndim != 3 or x.shape[2] != 3 or x.shape[0] < 1 or x.shape[1] < 2:
+            raise ValueError(f"series_um_s2: expected (arcs, samples, 3) RSW series, got shape {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError("series_um_s2: non-finite values")
+        if not (math.isfinite(self.step_s) and self.step_s > 0):
+            raise ValueError(f"step_s: expected a positive sampling interval in s, got {self.step_s!r}")
+        object.__setattr__(self, "series_um_s2", x)
+        object.__setattr__(self, "raan_deg", tuple(float(r) for r in self.raan_deg))
+
+    @property
+    def duration_s(self) -> float:
+        return (self.series_um_s2.shape[1] - 1) * self.step_s
+
+    def save(self, path) -> Path:
+        """Write ``path`` (``.npz``: the series as float32, the step and the RAAN)."""
+        path = Path(path)
+        np.savez_compressed(path, series_um_s2=self.series_um_s2.astype(np.float32), step_s=self.step_s,
+                            raan_deg=np.asarray(self.raan_deg, dtype=float))
+        return path
+
+    @classmethod
+    def load(cls, path) -> "ErrorArcs":
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"error series: no file {path} (written by thrust-oed calibrate --error full "
+                                    "or by kernel = 'auto')")
+        with np.load(path) as d:
+            missing = {"series_um_s2", "step_s"} - set(d.files)
+            if missing:
+                raise ValueError(f"{path}: not an error-series file (missing {', '.join(sorted(missing))})")
+            return cls(d["series_um_s2"].astype(float), float(d["step_s"]),
+                       tuple(d["raan_deg"]) if "raan_deg" in d.files else ())
+
+    def windows(self, nodes_s, shift_s: float = SHIFT_S) -> np.ndarray:
+        """``(N, K, 3)``: the step averages over ``[nodes_k, nodes_k+1]`` (s from the window's start)
+        of every window of every arc, windows ``shift_s`` apart.
+
+        Raises:
+            ValueError: the arcs are shorter than the grid.
+        """
+        nodes = np.asarray(nodes_s, dtype=float).reshape(-1)
+        if nodes.size < 2 or np.any(np.diff(nodes) <= 0):
+            raise ValueError("nodes_s: expected an increasing step grid of at least two nodes")
+        if not shift_s > 0:
+            raise ValueError(f"shift_s: expected a positive shift in s, got {shift_s!r}")
+        span = nodes[-1] - nodes[0]
+        room = self.duration_s - span
+        if room < -1e-9:
+            raise ValueError(f"error series: the calibration arcs span {self.duration_s / 3600:.3g} h, the step grid "
+                             f"{span / 3600:.3g} h; recalibrate with arcs at least as long as the maneuver")
+        shifts = np.arange(0.0, max(room, 0.0) + 1e-9, shift_s)
+        t = np.arange(self.series_um_s2.shape[1]) * self.step_s
+        q = (nodes[None, :] - nodes[0] + shifts[:, None]).ravel()
+        out = np.empty((self.series_um_s2.shape[0], shifts.size, nodes.size - 1, 3))
+        h = np.diff(nodes)
+        for j, x in enumerate(self.series_um_s2):
+            # cumulative trapezoid integral, linear between samples (as the realised error's step averages)
+            c = np.vstack([np.zeros(3), np.cumsum(0.5 * (x[1:] + x[:-1]) * self.step_s, axis=0)])
+            for a in range(3):
+                ci = np.interp(q, t, c[:, a]).reshape(shifts.size, nodes.size)
+                out[j, :, :, a] = np.diff(ci, axis=1) / h[None, :]
+        return out.reshape(-1, nodes.size - 1, 3)
+
+
+def window_covariance(arcs: ErrorArcs, nodes_s, shift_s: float = SHIFT_S) -> np.ndarray:
+    """``Sigma_n`` (``3K x 3K``, row ``3k + axis``) on the step grid ``nodes_s``: the mean of
+    ``v v^T`` over the windows (see the module docstring), in-plane (radial and along-track
+    jointly) and cross-track, their cross terms zero.
+
+    The zero is physics, not only thrift: to first order the cross-track error moves the
+    trajectory out of plane and the in-plane errors in plane, and the windows' sample cross
+    terms between the two are noise that the fit would exploit (a 6 h arc at 350 km SSO: a
+    predicted radial x cross-track thrust term of -0.0102 (um/s^2)^2 against a realised
+    +0.0014, the error bar 2x optimistic).
+    """
+    w = arcs.windows(nodes_s, shift_s)
+    n, K = w.shape[0], w.shape[1]
+    S = np.zeros((K, 3, K, 3))
+    v = w[:, :, :2].reshape(n, -1)
+    S[:, :2, :, :2] = (v.T @ v).reshape(K, 2, K, 2) / n
+    S[:, 2, :, 2] = w[:, :, 2].T @ w[:, :, 2] / n
+    S = S.reshape(3 * K, 3 * K)
+    return 0.5 * (S + S.T)
+
+
+def covariance_factor(S: np.ndarray) -> np.ndarray:
+    """``F`` with ``F F^T = S`` (``S`` symmetric positive semi-definite): a Cholesky factor with
+    a jitter of 1e-10 of the mean variance, or the eigen-decomposition's where that fails."""
+    S = np.asarray(S, dtype=float)
+    jitter = 1e-10 * max(float(np.trace(S)) / max(S.shape[0], 1), 1e-300)
+    try:
+        return np.linalg.cholesky(S + jitter * np.eye(S.shape[0]))
+    except np.linalg.LinAlgError:
+        lam, U = np.linalg.eigh(S)
+        return U * np.sqrt(np.clip(lam, 0.0, None))
+
+
+@lru_cache(maxsize=8)
+def _load(path: str, mtime_ns: int) -> ErrorArcs:
+    return ErrorArcs.load(path)
+
+
+def scenario_error_arcs(scenario) -> ErrorArcs | None:
+    """The scenario's ``inference.error_series`` (read once per file version), or None (the kernel)."""
+    path = scenario.inference.error_series
+    if not path:
+        return None
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"scenario '{scenario.name}': inference.error_series = {path!r}: no such file "
+                                "(written by kernel = 'empirical' into the kernel cache)")
+    return _load(str(p), p.stat().st_mtime_ns)
