@@ -52,7 +52,7 @@ from inference.dynamics.codegen import compile_functions
 from inference.dynamics.effects import check_effect_names, get_effect
 from inference.dynamics.orbit_model import OrbitModel, check_vector
 from inference.dynamics.step import effect_layout, rk_step_function
-from inference.noise.empirical import scenario_error_arcs, window_covariance
+from inference.noise.empirical import scenario_covariance
 from inference.noise.kernels import scenario_kernels
 
 __all__ = ["Linearization"]
@@ -295,13 +295,11 @@ class Linearization(OrbitModel):
 
     def empirical_covariance(self) -> np.ndarray | None:
         """``Sigma_n`` (3K x 3K, row ``3k + axis``) of the empirical modelling error when the
-        scenario sets ``error_series`` (:func:`inference.noise.empirical.window_covariance`), once
-        per instance; None: the kernels' (:meth:`axis_step_covariances`)."""
-        if getattr(self, "_empirical", None) is None:
-            arcs = scenario_error_arcs(self.scenario)
-            self._empirical = (False if arcs is None or not self.grid.n_steps
-                               else window_covariance(arcs, self.grid.nodes_s))
-        return None if self._empirical is False else self._empirical
+        scenario sets ``error_series`` (:func:`inference.noise.empirical.scenario_covariance`, once
+        per grid), read-only; None: the kernels' (:meth:`axis_step_covariances`)."""
+        if not self.grid.n_steps:
+            return None
+        return scenario_covariance(self.scenario, self.grid.nodes_s)
 
     def noise_covariance(self, psi, theta=None, sigma_m: float | None = None, *, include_measurement: bool = True,
                          jacobian: np.ndarray | None = None):

@@ -37,7 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ErrorArcs", "SHIFT_S", "window_covariance", "covariance_factor", "scenario_error_arcs"]
+__all__ = ["ErrorArcs", "SHIFT_S", "window_covariance", "covariance_factor", "scenario_error_arcs",
+           "scenario_covariance"]
 
 SHIFT_S = 60.0
 """Shift between windows, s (one model step: shifts closer than that give nearly the same window)."""
@@ -171,3 +172,20 @@ def scenario_error_arcs(scenario) -> ErrorArcs | None:
         raise FileNotFoundError(f"scenario '{scenario.name}': inference.error_series = {path!r}: no such file "
                                 "(written by kernel = 'empirical' into the kernel cache)")
     return _load(str(p), p.stat().st_mtime_ns)
+
+
+@lru_cache(maxsize=4)
+def _covariance(path: str, mtime_ns: int, nodes: tuple) -> np.ndarray:
+    S = window_covariance(_load(path, mtime_ns), np.array(nodes))
+    S.setflags(write=False)  # shared between callers
+    return S
+
+
+def scenario_covariance(scenario, nodes_s) -> np.ndarray | None:
+    """:func:`window_covariance` of the scenario's ``error_series`` on the step grid ``nodes_s``,
+    computed once per file version and grid (the samples of a study share it: 4 s for a 16 h
+    arc of 60 s steps), read-only; None without ``error_series``."""
+    if scenario_error_arcs(scenario) is None:
+        return None
+    p = Path(scenario.inference.error_series)
+    return _covariance(str(p), p.stat().st_mtime_ns, tuple(float(x) for x in np.asarray(nodes_s, dtype=float)))

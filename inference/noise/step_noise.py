@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from inference.noise.empirical import covariance_factor, scenario_error_arcs, window_covariance
+from inference.noise.empirical import covariance_factor, scenario_covariance
 from inference.noise.kernels import scenario_kernels
 from inference.noise.sampling import ProcessNoise
 from oed.scenario import Scenario
@@ -70,8 +70,8 @@ class StepNoise:
         self.seed = int(seed)
         self.n_steps = t0.size
         self._h = h
-        arcs = scenario_error_arcs(scenario)
-        self._factor = None if arcs is None else covariance_factor(window_covariance(arcs, np.append(t0, t_end)))
+        S = scenario_covariance(scenario, np.append(t0, t_end))
+        self._factor = None if S is None else covariance_factor(S)
         if self._factor is not None:  # the empirical covariance: no process on a fine grid
             return
         dt = min(s.gp_length_s) / 3.0
