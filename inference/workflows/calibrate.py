@@ -132,12 +132,8 @@ def calibrate_gp(
                             step_s=step_s, progress=progress)
     others, drag_along = [], [me.components_rsw_um_s2["drag"][:, 1]] if "drag" in me.components_rsw_um_s2 else []
     for k in range(1, arcs):
-        raan = (scenario.orbit.raan_deg + 360.0 * k / arcs) % 360.0
-        doc = copy.deepcopy(scenario.raw)
-        doc["orbit"]["raan_deg"] = raan
-        other = scenario_from_dict(doc, source=f"{scenario.name} at RAAN {raan:g} deg")
-        o = model_error_series(other, degree=degree, reference_degree=reference_degree, hours=hours, step_s=step_s,
-                               progress=progress)
+        o = model_error_series(_at_raan(scenario, k, arcs), degree=degree, reference_degree=reference_degree,
+                               hours=hours, step_s=step_s, progress=progress)
         others.append(ErrorSeries(o.times_s, o.total_rsw_um_s2, o.degree, o.reference_degree))
         if drag_along:
             drag_along.append(o.components_rsw_um_s2["drag"][:, 1])
@@ -169,15 +165,22 @@ def _error_arcs(scenario: Scenario, arcs: int, degree: int, reference_degree: in
     """The whole model error of ``arcs`` arcs of ``hours`` (RAAN as the calibration's)."""
     series, raans = [], []
     for k in range(arcs):
-        raan = (scenario.orbit.raan_deg + 360.0 * k / arcs) % 360.0
-        doc = copy.deepcopy(scenario.raw)
-        doc["orbit"]["raan_deg"] = raan
-        other = scenario_from_dict(doc, source=f"{scenario.name} at RAAN {raan:g} deg")
+        other = _at_raan(scenario, k, arcs)
         o = model_error_series(other, degree=degree, reference_degree=reference_degree, hours=hours, step_s=step_s,
                                progress=progress)
         series.append(o.total_rsw_um_s2)
-        raans.append(raan)
+        raans.append(other.orbit.raan_deg)
     return ErrorArcs(np.stack(series), step_s, tuple(raans))
+
+
+def _at_raan(scenario: Scenario, k: int, arcs: int) -> Scenario:
+    """The scenario at the ``k``-th of ``arcs`` RAAN spaced evenly around 360 deg from its own."""
+    if k == 0:
+        return scenario
+    raan = (scenario.orbit.raan_deg + 360.0 * k / arcs) % 360.0
+    doc = copy.deepcopy(scenario.raw)
+    doc["orbit"]["raan_deg"] = raan
+    return scenario_from_dict(doc, source=f"{scenario.name} at RAAN {raan:g} deg")
 
 
 def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, figure: bool = True,
