@@ -38,14 +38,18 @@ def kernel_note(scenario) -> dict:
     """Which modelling-error kernel the full model uses, with a message for defaults."""
     s, d = scenario.inference, InferenceSettings()
     default = all(getattr(s, k) == getattr(d, k) for k in GP_KEYS)
-    out = {"source": "seed 000 Table 3 (default)" if default else "scenario [inference]",
+    source = "seed 000 Table 3 (default)" if default else "scenario [inference]"
+    if s.error_series:
+        source = f"empirical covariance of {s.error_series}"
+    out = {"source": source,
            "gp_kernel": list(s.gp_kernel), "gp_scale_um_s2": list(s.gp_scale_um_s2),
            "gp_length_s": list(s.gp_length_s), "bands": len(s.gp_bands), "process_noise": bool(s.process_noise)}
     if not s.process_noise:
         out["message"] = "inference.process_noise is off: the full model has no modelling error (white GPS noise only)"
     elif default:
         out["message"] = ("no calibrated kernel in the scenario: using seed 000's Table 3 kernel; "
-                          "set [inference] kernel = \"auto\" to calibrate one on the scenario's orbit")
+                          "set [inference] kernel = \"empirical\" (or leave out kernel and every gp_* key) to "
+                          "use the modelling error of the scenario's own orbit")
     return out
 
 

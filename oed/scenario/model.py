@@ -206,6 +206,10 @@ OPTIMIZE = ("measurements", "segments", "both")
 DESIGN_MODELS = ("cw", "full")
 OUTLIER_ACTIONS = ("flag", "reject")
 KERNEL_MODES = ("explicit", "auto", "empirical")
+DEFAULT_KERNEL = "empirical"
+"""``inference.kernel`` of a scenario that gives neither ``kernel`` nor a ``gp_*`` key: the
+empirical covariance of its own orbit, the only one that met the calibration campaign's
+targets (README, "Calibration across orbits"); a scenario with ``gp_*`` keys uses them."""
 GP_KEYS = ("gp_scale_um_s2", "gp_length_s", "gp_kernel", "gp_floor_um_s2", "gp_bands", "error_series")
 """The ``[inference]`` keys of the modelling-error kernel (written by ``thrust-oed calibrate``)."""
 
@@ -245,7 +249,8 @@ class InferenceSettings:
     Gaussian-process modelling error with seed 000 Table 3's kernels (scale in um/s^2,
     length in s, radial / along-track / cross-track).
 
-    ``kernel``: ``"explicit"`` (the ``gp_*`` keys as given, seed 000 Table 3 where absent;
+    ``kernel`` (default: ``"empirical"`` when no ``gp_*`` key is given, else ``"explicit"``):
+    ``"explicit"`` (the ``gp_*`` keys as given, seed 000 Table 3 where absent;
     with ``error_series`` the empirical covariance of that file), ``"auto"`` (no ``gp_*``
     keys: the kernel is calibrated on the scenario's own orbit and epoch, as by ``thrust-oed
     calibrate SCENARIO --error full``, and cached) or ``"empirical"`` (as ``"auto"``, and the

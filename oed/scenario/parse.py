@@ -22,6 +22,7 @@ from oed.measurements import check_times
 from oed.parameters import design_parameters
 from oed.scenario.model import (
     CRITERIA,
+    DEFAULT_KERNEL,
     DESIGN_MODELS,
     GP_KEYS,
     KERNEL_MODES,
@@ -390,6 +391,8 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     inf_table = dict(get_table(data, "inference", required=False))
     bands = _parse_gp_bands(inf_table.pop("gp_bands", []))
     inference = dataclasses.replace(_parse_simple(inf_table, InferenceSettings, "inference"), gp_bands=bands)
+    if "kernel" not in inf_table and not any(k in inf_table for k in GP_KEYS) and not bands:  # no kernel given
+        inference = dataclasses.replace(inference, kernel=DEFAULT_KERNEL)
     if inference.drag_density not in ("constant", "exponential", "nrlmsise"):
         raise ScenarioError(f"inference.drag_density: expected 'constant' (seed 000 Eq. 9), 'exponential' or "
                             f"'nrlmsise', got "

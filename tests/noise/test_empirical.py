@@ -114,6 +114,26 @@ def test_scenario_key_resolves_relative_paths_and_refuses_conflicts(make_scenari
         scenario_error_arcs(missing)
 
 
+def test_a_scenario_without_a_kernel_gets_the_empirical_covariance_of_its_orbit():
+    """The default: no ``kernel`` and no ``gp_*`` key -> "empirical"; ``gp_*`` keys -> "explicit";
+    the built-ins pin "explicit" (seed 000 Table 3, the seeds' reproductions)."""
+    import copy
+
+    from oed.scenario import load_scenario, scenario_from_dict
+
+    base = load_scenario("seed000-example")
+    assert base.inference.kernel == "explicit"
+    doc = copy.deepcopy(base.raw)
+    del doc["inference"]["kernel"]
+    assert scenario_from_dict(doc).inference.kernel == "empirical"
+    doc["inference"]["gp_scale_um_s2"] = [1.0, 1.0, 1.0]
+    assert scenario_from_dict(doc).inference.kernel == "explicit"
+    del doc["inference"]
+    assert scenario_from_dict(doc).inference.kernel == "empirical"
+    for name in ("single-segment", "three-segment", "three-segment-a2", "seed000-calibrated"):
+        assert load_scenario(name).inference.kernel == "explicit", name
+
+
 def test_linearised_covariance_and_thrust_prediction_use_the_windows(empirical_arc):
     """R = sigma^2 I + J_n (mean v v^T) J_n^T, and the kernel check's predicted thrust variance is
     the mean of (g . v)^2 over the windows: both against NumPy on the windows themselves."""
