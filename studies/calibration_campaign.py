@@ -6,9 +6,10 @@ F10.7 70-250 sfu (the truth's space weather, F10.7a = F10.7; Kp 3) with a Latin 
 (``scipy.stats.qmc.LatinHypercube``, centred-discrepancy optimised): every third of every
 factor holds a third of the points.  Each point's orbit replaces the base scenario's
 (default ``seed000-example``: 16 h, thrust 0-8 h at 25 um/s^2, fixes every 10 min, sigma
-3.33 m) as a circular orbit at the base's epoch and RAAN, with ``[inference] kernel = "auto"``;
-its kernel is calibrated once (:func:`inference.workflows.auto_kernel.kernel_task`, the
-``kernel = "auto"`` calibration) and used by all its samples.  Each sample draws the RAAN
+3.33 m) as a circular orbit at the base's epoch and RAAN, with ``[inference] kernel`` set by
+``--kernel`` (default ``"empirical"``, the default of new scenarios: the covariance of the
+orbit's own calibration arcs; ``"auto"``: the fitted kernel); it is calibrated once
+(:func:`inference.workflows.auto_kernel.kernel_task`) and used by all the orbit's samples.  Each sample draws the RAAN
 uniformly in [0, 360) deg and the noise seed, simulates the brahe truth and infers the thrust
 with the linearised method (:func:`inference.workflows.montecarlo.run_sample`); the normalised
 error z = (a_hat - a_true) / sigma is standard normal if the error bar is calibrated.  The
@@ -76,7 +77,7 @@ def orbit_points(n: int, seed: int = 0) -> list[dict]:
     return [{"id": f"o{i:03d}", **{k: float(v) for k, v in zip(BOX, row)}} for i, row in enumerate(x)]
 
 
-def orbit_document(base, point: dict, drag_density: str | None = "nrlmsise", kernel: str = "auto") -> dict:
+def orbit_document(base, point: dict, drag_density: str | None = "nrlmsise", kernel: str = "empirical") -> dict:
     """The base scenario's document with the point's circular orbit (base epoch and RAAN,
     argument of latitude 0), the truth's F10.7 = F10.7a = the point's, ``kernel`` (``"auto"`` or
     ``"empirical"``) and ``drag_density`` (``None``: the base's)."""
@@ -186,7 +187,7 @@ def run_calibration_campaign(base="seed000-example", out="studies/out/calibratio
                              ensemble_every: int = 4, ensemble_size: int = 1000, storm_h: float = STORM_H,
                              seed: int = 0, executor: str = "local", workers: int | None = None,
                              progress: bool = True, drag_density: str | None = "nrlmsise",
-                             calibration: dict | None = None, kernel: str = "auto") -> dict:
+                             calibration: dict | None = None, kernel: str = "empirical") -> dict:
     """Design, run (or resume) and summarise the campaign; writes the files listed above.
 
     Args:
@@ -373,9 +374,9 @@ def main(argv=None) -> int:
     ap.add_argument("--mean-bins", default="skip", choices=("skip", "model"),
                     help="the auto calibration's along-track lowest bins (calibrate --mean-bins; default skip, "
                          "the default of kernel = 'auto')")
-    ap.add_argument("--kernel", default="auto", choices=("auto", "empirical"),
-                    help="every orbit's inference.kernel: the fitted kernel (auto) or the calibration arcs' own "
-                         "covariance (empirical)")
+    ap.add_argument("--kernel", default="empirical", choices=("auto", "empirical"),
+                    help="every orbit's inference.kernel: the calibration arcs' own covariance (empirical, the "
+                         "default of new scenarios) or the fitted kernel (auto)")
     ap.add_argument("--out", default="studies/out/calibration_campaign")
     args = ap.parse_args(argv)
     rep = run_calibration_campaign(args.base, args.out, orbits=args.orbits, n_draws=args.draws,

@@ -61,11 +61,12 @@ def test_campaign_end_to_end_on_two_samples(make_scenario, tmp_path, monkeypatch
     monkeypatch.setenv(auto_kernel.CACHE_ENV, str(tmp_path / "cache"))
     base = make_scenario(name="short", **{"maneuver.duration_h": 3.0, "maneuver.segments_h": [[0.0, 1.5]]})
     kw = dict(orbits=1, n_draws=1, storm_every=1, storm_draws=1, ensemble_every=0, storm_h=1.0, executor="serial",
-              progress=False)
+              progress=False, kernel="auto")
     rep = cc.run_calibration_campaign(base, tmp_path / "c", **kw)
     assert rep["design"]["samples"] == 2 and rep["computed_now"] == 3 and not rep["failed"]
     point = cc.orbit_points(1)[0]
-    doc = cc.orbit_document(base, point)
+    assert cc.orbit_document(base, point)["inference"]["kernel"] == "empirical"  # the campaign's default
+    doc = cc.orbit_document(base, point, kernel="auto")
     assert scenario_from_dict(doc).inference.drag_density == "nrlmsise"  # the default of the campaign
     orbit = scenario_from_dict(doc)
     assert orbit.truth.f107 == orbit.truth.f107a == point["f107_sfu"] and orbit.inference.kernel == "auto"
