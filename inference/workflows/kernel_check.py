@@ -5,17 +5,18 @@ positions' Jacobian with respect to the step-averaged error ``n`` (seed 000 Eq. 
 :meth:`inference.dynamics.linearization.Linearization.noise_jacobian`) and ``G`` the fit's gain
 ``(J^T R^-1 J + P0^-1)^-1 J^T R^-1`` (``R = sigma^2 I + J_n Sigma_n J_n^T``, seed 000 Eq. 10 in
 the metric), a modelling error ``n`` moves the thrust by ``g . n`` with ``g = G_thrust J_n``.  The
-kernel predicts ``E[(g . n)^2] = sum_axis g_a Sigma_a g_a^T`` (the axes independent); the realised
+kernel predicts ``E[(g . n)^2] = sum_axis g_a Sigma_a g_a^T`` (the axes independent; the empirical
+covariance of :mod:`inference.noise.empirical` adds its cross terms ``2 g_a Sigma_ab g_b^T``); the realised
 value is ``(g . n_j)^2`` for the whole truth-minus-model error ``n_j`` of arcs of the orbit at other
 RAAN (brahe along the orbit, :func:`inference.truth.model_error.model_error_series`, the series the
 calibration fits).  Their ratio is the squared normalised thrust error the kernel would give on
 noise-free data, per axis and in total, and the cross-axis terms ``2 E[(g_a . n_a)(g_b . n_b)]``
 show what the independent-axis kernel leaves out.
 
-Measured at 350 km SSO (16 h, 8 h firing, 24 arcs): the radial part is 2.6x its prediction, the
-along-track 1.09x, and the radial/along-track cross term cancels 0.0028 (um/s^2)^2 of their
-0.0047, so the total is 0.67x the prediction; on seed 000's orbit (16 arcs) 0.64, the axes
-conservative by themselves (README, "The kernel check").
+Measured with 36 arcs per orbit (README, "The kernel check"): the auto kernel's total ratio is
+0.51 at 350 km SSO (16 h, 8 h firing; the radial / along-track cross term, -0.0019 (um/s^2)^2, is
+missing), 0.63 on seed 000's orbit, 0.43 at 600 km / 30 deg, 0.82 on a 6 h SSO arc; the empirical
+covariance's 0.94, 1.29, 1.16 and 1.26.
 """
 
 from __future__ import annotations
