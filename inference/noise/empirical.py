@@ -52,11 +52,16 @@ class ErrorArcs:
         series_um_s2: ``(arcs, m, 3)`` RSW error, um/s^2, sampled every ``step_s`` from 0.
         step_s: sampling interval, s.
         raan_deg: each arc's RAAN, deg (a record).
+        window_s: the length of the windows, s (the arc calibrated for): every grid, whatever
+            its span up to it, takes its step averages from the same windows, shifted over
+            ``duration - window_s`` (so a fit on fixes that end early has the covariance of the
+            whole arc's); None: windows as long as the grid's span.
     """
 
     series_um_s2: np.ndarray
     step_s: float
     raan_deg: tuple = ()
+    window_s: float | None = None
 
     def __post_init__(self):
         x = np.asarray(self.series_um_s2, dtype=float)
@@ -67,6 +72,11 @@ class ErrorArcs:
         if not (math.isfinite(self.step_s) and self.step_s > 0):
             raise ValueError(f"step_s: expected a positive sampling interval in s, got {self.step_s!r}")
         object.__setattr__(self, "series_um_s2", x)
+        if self.window_s is not None:
+            w = float(self.window_s)
+            if not (math.isfinite(w) and 0 < w <= self.duration_s + 1e-9):
+                raise ValueError(f"window_s: expected a window length in (0, {self.duration_s:g}] s, got {w!r}")
+            object.__setattr__(self, "window_s", w)
         object.__setattr__(self, "raan_deg", tuple(float(r) for r in self.raan_deg))
 
     @property
@@ -77,7 +87,8 @@ class ErrorArcs:
         """Write ``path`` (``.npz``: the series as float32, the step and the RAAN)."""
         path = Path(path)
         np.savez_compressed(path, series_um_s2=self.series_um_s2.astype(np.float32), step_s=self.step_s,
-                            raan_deg=np.asarray(self.raan_deg, dtype=float))
+                            raan_deg=np.asarray(self.raan_deg, dtype=float),
+                            window_s=np.nan if self.window_s is None else self.window_s)
         return path
 
     @classmethod
@@ -90,8 +101,9 @@ class ErrorArcs:
             missing = {"series_um_s2", "step_s"} - set(d.files)
             if missing:
                 raise ValueError(f"{path}: not an error-series file (missing {', '.join(sorted(missing))})")
+            w = float(d["window_s"]) if "window_s" in d.files else math.nan
             return cls(d["series_um_s2"].astype(float), float(d["step_s"]),
-                       tuple(d["raan_deg"]) if "raan_deg" in d.files else ())
+                       tuple(d["raan_deg"]) if "raan_deg" in d.files else (), None if math.isnan(w) else w)
 
     def windows(self, nodes_s, shift_s: float = SHIFT_S) -> np.ndarray:
         """``(N, K, 3)``: the step averages over ``[nodes_k, nodes_k+1]`` (s from the window's start)
@@ -106,10 +118,12 @@ class ErrorArcs:
         if not shift_s > 0:
             raise ValueError(f"shift_s: expected a positive shift in s, got {shift_s!r}")
         span = nodes[-1] - nodes[0]
-        room = self.duration_s - span
-        if room < -1e-9:
-            raise ValueError(f"error series: the calibration arcs span {self.duration_s / 3600:.3g} h, the step grid "
-                             f"{span / 3600:.3g} h; recalibrate with arcs at least as long as the maneuver")
+        window = span if self.window_s is None else self.window_s
+        room = self.duration_s - window
+        if room < -1e-9 or span > window + 1e-6:
+            raise ValueError(f"error series: the calibration arcs span {self.duration_s / 3600:.3g} h in windows of "
+                             f"{window / 3600:.3g} h, the step grid {span / 3600:.3g} h; recalibrate with arcs at least "
+                             "as long as the maneuver")
         shifts = np.arange(0.0, max(room, 0.0) + 1e-9, shift_s)
         t = np.arange(self.series_um_s2.shape[1]) * self.step_s
         q = (nodes[None, :] - nodes[0] + shifts[:, None]).ravel()

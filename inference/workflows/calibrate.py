@@ -149,8 +149,7 @@ def calibrate_gp(
         bands = slow_drag_band(bands, drag_along, step_s, f_orb, slow_drag_hours * 3600.0)
     if not isinstance(error_arcs, bool):
         raise ValueError(f"error_arcs: expected True or False, got {error_arcs!r}")
-    windows = (_error_arcs(scenario, arcs, degree, reference_degree, hours + max(hours, ERROR_SHIFT_H), step_s, progress)
-               if error_arcs else None)
+    windows = (_error_arcs(scenario, arcs, degree, reference_degree, hours, step_s, progress) if error_arcs else None)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",
                              bands=bands, band_table=table, component_summary=me.summary(),
                              mean_drag_um_s2=me.mean_drag_um_s2, error_arcs=windows)
@@ -160,9 +159,11 @@ ERROR_SHIFT_H = 24.0
 """Least span of the windows' shifts of the empirical covariance, h (a day of ground track)."""
 
 
-def _error_arcs(scenario: Scenario, arcs: int, degree: int, reference_degree: int, hours: float, step_s: float,
+def _error_arcs(scenario: Scenario, arcs: int, degree: int, reference_degree: int, window_h: float, step_s: float,
                 progress: bool) -> ErrorArcs:
-    """The whole model error of ``arcs`` arcs of ``hours`` (RAAN as the calibration's)."""
+    """The whole model error of ``arcs`` arcs (RAAN as the calibration's) of the window ``window_h``
+    plus the shifts, ``max(window_h, ERROR_SHIFT_H)``."""
+    hours = window_h + max(window_h, ERROR_SHIFT_H)
     series, raans = [], []
     for k in range(arcs):
         other = _at_raan(scenario, k, arcs)
@@ -170,7 +171,7 @@ def _error_arcs(scenario: Scenario, arcs: int, degree: int, reference_degree: in
                                progress=progress)
         series.append(o.total_rsw_um_s2)
         raans.append(other.orbit.raan_deg)
-    return ErrorArcs(np.stack(series), step_s, tuple(raans))
+    return ErrorArcs(np.stack(series), step_s, tuple(raans), window_s=window_h * 3600.0)
 
 
 def _at_raan(scenario: Scenario, k: int, arcs: int) -> Scenario:

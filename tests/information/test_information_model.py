@@ -59,13 +59,35 @@ GEOMETRIES = {
 }
 
 
-@pytest.mark.parametrize("geometry", list(GEOMETRIES))
-def test_posterior_matches_the_node_based_linearisation(make_scenario, geometry):
+@pytest.fixture(scope="module")
+def error_file(tmp_path_factory):
+    """Synthetic calibration arcs (two of 6 h): 0.3-2 cpr sinusoids, radial and along-track correlated."""
+    from inference.noise.empirical import ErrorArcs
+
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 6 * 3600.0 + 1e-9, 5.0)
+    arcs = []
+    for _ in range(2):
+        x = np.zeros((t.size, 3))
+        for f_cpr in (0.3, 1.0, 2.0):
+            x += rng.uniform(0.5, 3.0, 3) * np.cos(2 * np.pi * f_cpr * t[:, None] / 5553.0 + rng.uniform(0, 6.3, 3))
+        x[:, 1] -= 0.6 * x[:, 0]
+        arcs.append(x)
+    return str(ErrorArcs(np.stack(arcs), 5.0, window_s=3 * 3600.0).save(tmp_path_factory.mktemp("emp") / "arcs.npz"))
+
+
+@pytest.mark.parametrize("geometry", list(GEOMETRIES) + ["empirical-3h"])
+def test_posterior_matches_the_node_based_linearisation(make_scenario, geometry, request):
     """Independent path: the Linearization at the measurement times themselves (no
-    interpolation; R by the backward recursion of its own steps) and a NumPy posterior."""
+    interpolation; R by the backward recursion of its own steps) and a NumPy posterior.
+    ``empirical-3h``: the empirical covariance of synthetic error arcs (each path takes the
+    step averages of the same windows on its own grid)."""
     from inference.dynamics.linearization import Linearization
 
-    base, overrides = GEOMETRIES[geometry]
+    if geometry == "empirical-3h":
+        base, overrides = "seed000-example", dict(ARC, **{"inference.error_series": request.getfixturevalue("error_file")})
+    else:
+        base, overrides = GEOMETRIES[geometry]
     sc = make_scenario(base, name=geometry, **overrides)
     fm = FullInformationModel(sc)
     tau = np.sort(np.random.default_rng(2).uniform(0.0, sc.maneuver.duration_s, 12))

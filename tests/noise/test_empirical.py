@@ -64,6 +64,22 @@ def test_covariance_is_the_mean_outer_product_of_the_windows():
     np.testing.assert_allclose(F @ F.T, S, atol=1e-8 * np.abs(S).max())
 
 
+def test_a_window_length_makes_every_grid_take_the_same_windows():
+    """With ``window_s`` a grid that ends early (fixes stop before the arc's end) averages the
+    same windows as the whole arc's grid: its step averages are the first steps of those."""
+    x = _arcs(hours=3.0).series_um_s2
+    arcs = ErrorArcs(x, 5.0, window_s=3600.0)
+    full = arcs.windows(np.arange(0.0, 3600.0 + 1e-9, 300.0), shift_s=600.0)
+    part = arcs.windows(np.arange(0.0, 1800.0 + 1e-9, 300.0), shift_s=600.0)
+    assert full.shape == (2 * 13, 12, 3) and part.shape == (2 * 13, 6, 3)
+    np.testing.assert_allclose(part, full[:, :6], rtol=1e-12)
+    assert ErrorArcs(x, 5.0).windows(np.arange(0.0, 1800.0 + 1e-9, 300.0), shift_s=600.0).shape[0] == 2 * 16
+    with pytest.raises(ValueError, match="windows of 1 h, the step grid 1.5 h"):
+        arcs.windows(np.array([0.0, 5400.0]))
+    with pytest.raises(ValueError, match="window_s: expected a window length"):
+        ErrorArcs(x, 5.0, window_s=4 * 3600.0)
+
+
 def test_bad_inputs_and_the_file_round_trip(tmp_path):
     with pytest.raises(ValueError, match=r"series_um_s2: expected \(arcs, samples, 3\)"):
         ErrorArcs(np.zeros((10, 3)), 5.0)
@@ -79,7 +95,8 @@ def test_bad_inputs_and_the_file_round_trip(tmp_path):
     path = arcs.save(tmp_path / "e.npz")
     back = ErrorArcs.load(path)
     np.testing.assert_allclose(back.series_um_s2, arcs.series_um_s2, rtol=1e-6, atol=1e-6)  # float32 on disk
-    assert back.step_s == 5.0 and back.raan_deg == arcs.raan_deg
+    assert back.step_s == 5.0 and back.raan_deg == arcs.raan_deg and back.window_s is None
+    assert ErrorArcs.load(ErrorArcs(arcs.series_um_s2, 5.0, window_s=1800.0).save(tmp_path / "w.npz")).window_s == 1800.0
     with pytest.raises(FileNotFoundError, match="no file"):
         ErrorArcs.load(tmp_path / "missing.npz")
     np.savez(tmp_path / "other.npz", x=np.zeros(3))

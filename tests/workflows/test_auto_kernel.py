@@ -104,7 +104,7 @@ def test_empirical_keeps_the_error_arcs_and_recalibrates_without_them(make_scena
     npz = tmp_path / "kernels" / f"{rec['hash']}.npz"
     assert resolved.inference.error_series == str(npz) and npz.is_file()
     arcs = scenario_error_arcs(resolved)
-    assert arcs.series_um_s2.shape == (4, 27 * 720 + 1, 3) and arcs.step_s == 5.0
+    assert arcs.series_um_s2.shape == (4, 27 * 720 + 1, 3) and arcs.step_s == 5.0 and arcs.window_s == 3 * 3600.0
     assert arcs.raan_deg == tuple((sc.orbit.raan_deg + 90.0 * k) % 360.0 for k in range(4))
     assert 0.01 < float(np.sqrt(np.mean(arcs.series_um_s2**2))) < 100.0  # um/s^2 of model error, not zeros
     assert "kernel: empirical" in auto_kernel.describe_kernel(rec) and str(npz) in auto_kernel.describe_kernel(rec)
