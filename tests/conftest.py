@@ -67,6 +67,27 @@ def scenario_document(base: "str | Scenario" = "seed000-example", **overrides) -
     return doc
 
 
+def synthetic_error_arcs(seed: int, arcs: int = 2, hours: float = 6.0, amplitude=(0.3, 1.5), along_from_radial=0.0,
+                         period_s: float = 5553.0, window_s: float | None = None, noise: float = 0.0):
+    """Smooth synthetic calibration arcs for the empirical covariance (``ErrorArcs``, 5 s): sinusoids
+    at 0.3, 1 and 2 cycles per ``period_s`` of random amplitude and phase per axis, the along-track
+    axis plus ``along_from_radial`` times the radial one (correlated axes), white ``noise``."""
+    import numpy as np
+
+    from inference.noise.empirical import ErrorArcs
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, hours * 3600.0 + 1e-9, 5.0)
+    out = []
+    for _ in range(arcs):
+        x = np.zeros((t.size, 3))
+        for f_cpr in (0.3, 1.0, 2.0):
+            x += rng.uniform(*amplitude, 3) * np.cos(2 * np.pi * f_cpr * t[:, None] / period_s + rng.uniform(0, 2 * np.pi, 3))
+        x[:, 1] += along_from_radial * x[:, 0]
+        out.append(x + (rng.normal(0.0, noise, x.shape) if noise else 0.0))
+    return ErrorArcs(np.stack(out), 5.0, tuple(90.0 * k for k in range(arcs)), window_s=window_s)
+
+
 def build_scenario(base: "str | Scenario" = "seed000-example", **overrides) -> Scenario:
     """:func:`scenario_document` validated into a :class:`~oed.scenario.Scenario`
     (source ``"<dict>"``); every override key and value is checked by the parser."""

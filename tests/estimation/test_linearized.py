@@ -65,20 +65,10 @@ def test_linearized_equals_ensemble_on_short_arc(arc):
 def empirical_arc(arc, make_scenario, tmp_path_factory):
     """The same arc and data with an empirical modelling-error covariance: two 6 h synthetic
     error arcs (0.3-2 cpr sinusoids of 0.3-1.5 um/s^2, radial and along-track correlated)."""
-    from inference.noise.empirical import ErrorArcs
+    from conftest import synthetic_error_arcs
 
     sc, meas = arc
-    rng = np.random.default_rng(8)
-    t = np.arange(0.0, 6 * 3600.0 + 1e-9, 5.0)
-    series = []
-    for _ in range(2):
-        x = np.zeros((t.size, 3))
-        for f_cpr in (0.3, 1.0, 2.0):
-            amp, ph = rng.uniform(0.3, 1.5, 3), rng.uniform(0, 2 * np.pi, 3)
-            x += amp * np.cos(2 * np.pi * f_cpr * t[:, None] / 5553.0 + ph)
-        x[:, 1] += 0.5 * x[:, 0]
-        series.append(x)
-    path = ErrorArcs(np.stack(series), 5.0).save(tmp_path_factory.mktemp("emp") / "arcs.npz")
+    path = synthetic_error_arcs(8, along_from_radial=0.5).save(tmp_path_factory.mktemp("emp") / "arcs.npz")
     return make_scenario(sc, **{"inference.error_series": str(path)}), meas
 
 

@@ -62,18 +62,10 @@ GEOMETRIES = {
 @pytest.fixture(scope="module")
 def error_file(tmp_path_factory):
     """Synthetic calibration arcs (two of 6 h): 0.3-2 cpr sinusoids, radial and along-track correlated."""
-    from inference.noise.empirical import ErrorArcs
+    from conftest import synthetic_error_arcs
 
-    rng = np.random.default_rng(3)
-    t = np.arange(0.0, 6 * 3600.0 + 1e-9, 5.0)
-    arcs = []
-    for _ in range(2):
-        x = np.zeros((t.size, 3))
-        for f_cpr in (0.3, 1.0, 2.0):
-            x += rng.uniform(0.5, 3.0, 3) * np.cos(2 * np.pi * f_cpr * t[:, None] / 5553.0 + rng.uniform(0, 6.3, 3))
-        x[:, 1] -= 0.6 * x[:, 0]
-        arcs.append(x)
-    return str(ErrorArcs(np.stack(arcs), 5.0, window_s=3 * 3600.0).save(tmp_path_factory.mktemp("emp") / "arcs.npz"))
+    arcs = synthetic_error_arcs(3, amplitude=(0.5, 3.0), along_from_radial=-0.6, window_s=3 * 3600.0)
+    return str(arcs.save(tmp_path_factory.mktemp("emp") / "arcs.npz"))
 
 
 @pytest.mark.parametrize("geometry", list(GEOMETRIES) + ["empirical-3h"])

@@ -5,7 +5,6 @@ same windows, the file round trip and the errors a user meets."""
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
@@ -14,18 +13,11 @@ from inference.noise.empirical import ErrorArcs, covariance_factor, scenario_err
 from oed.scenario import ScenarioError
 
 
-def _arcs(seed=0, arcs=2, hours=2.0, step_s=5.0):
-    """Smooth synthetic RSW errors: sinusoids at 0.3-2 cpr of a 5400 s orbit, random phases."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(0.0, hours * 3600.0 + 1e-9, step_s)
-    out = []
-    for _ in range(arcs):
-        x = np.zeros((t.size, 3))
-        for f_cpr in (0.3, 1.0, 2.0):
-            amp, ph = rng.uniform(0.2, 1.0, 3), rng.uniform(0, 2 * math.pi, 3)
-            x += amp * np.cos(2 * math.pi * f_cpr * t[:, None] / 5400.0 + ph)
-        out.append(x + rng.normal(0.0, 0.05, x.shape))
-    return ErrorArcs(np.stack(out), step_s, tuple(90.0 * k for k in range(arcs)))
+def _arcs(seed=0, arcs=2, hours=2.0):
+    """Smooth synthetic RSW errors: sinusoids at 0.3-2 cpr of a 5400 s orbit, random phases, white noise."""
+    from conftest import synthetic_error_arcs
+
+    return synthetic_error_arcs(seed, arcs, hours, amplitude=(0.2, 1.0), period_s=5400.0, noise=0.05)
 
 
 def test_windows_are_the_step_averages_of_each_shifted_window():
