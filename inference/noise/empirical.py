@@ -37,11 +37,32 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ErrorArcs", "SHIFT_S", "window_covariance", "covariance_factor", "scenario_error_arcs",
+__all__ = ["ErrorArcs", "SHIFT_S", "step_averages", "window_covariance", "covariance_factor", "scenario_error_arcs",
            "scenario_covariance"]
 
 SHIFT_S = 60.0
 """Shift between windows, s (one model step: shifts closer than that give nearly the same window)."""
+
+
+def step_averages(nodes_s, times_s, series) -> np.ndarray:
+    """``(..., K, 3)`` averages over each step ``[nodes_s[..., k], nodes_s[..., k+1]]`` of a sampled
+    ``(m, 3)`` series (trapezoid rule on its cumulative integral, linear between samples); ``nodes_s``
+    is one grid ``(K + 1,)`` or a stack of them ``(..., K + 1)`` (the windows of :class:`ErrorArcs`),
+    the series' integral computed once for all.
+
+    Raises:
+        ValueError: the series does not cover the grid.
+    """
+    t = np.asarray(times_s, dtype=float)
+    x = np.asarray(series, dtype=float)
+    nodes = np.asarray(nodes_s, dtype=float)
+    if x.shape != (t.size, 3):
+        raise ValueError(f"series: expected shape ({t.size}, 3) (samples, RSW), got {x.shape}")
+    if nodes.min() < t[0] - 1e-9 or nodes.max() > t[-1] + 1e-9:
+        raise ValueError(f"series: covers [{t[0]:g}, {t[-1]:g}] s, the step grid [{nodes.min():g}, {nodes.max():g}] s")
+    c = np.vstack([np.zeros(3), np.cumsum(0.5 * (x[1:] + x[:-1]) * np.diff(t)[:, None], axis=0)])
+    ci = np.stack([np.interp(nodes, t, c[:, a]) for a in range(3)], axis=-1)
+    return np.diff(ci, axis=-2) / np.diff(nodes, axis=-1)[..., None]
 
 
 @dataclass(frozen=True)
@@ -95,8 +116,8 @@ class ErrorArcs:
     def load(cls, path) -> "ErrorArcs":
         path = Path(path)
         if not path.is_file():
-            raise FileNotFoundError(f"error series: no file {path} (written by thrust-oed calibrate --error full "
-                                    "or by kernel = 'auto')")
+            raise FileNotFoundError(f"error series: no file {path} (written by kernel = 'empirical' into the "
+                                    "kernel cache, or by ErrorArcs.save)")
         with np.load(path) as d:
             missing = {"series_um_s2", "step_s"} - set(d.files)
             if missing:
@@ -126,16 +147,8 @@ class ErrorArcs:
                              "as long as the maneuver")
         shifts = np.arange(0.0, max(room, 0.0) + 1e-9, shift_s)
         t = np.arange(self.series_um_s2.shape[1]) * self.step_s
-        q = (nodes[None, :] - nodes[0] + shifts[:, None]).ravel()
-        out = np.empty((self.series_um_s2.shape[0], shifts.size, nodes.size - 1, 3))
-        h = np.diff(nodes)
-        for j, x in enumerate(self.series_um_s2):
-            # cumulative trapezoid integral, linear between samples (as the realised error's step averages)
-            c = np.vstack([np.zeros(3), np.cumsum(0.5 * (x[1:] + x[:-1]) * self.step_s, axis=0)])
-            for a in range(3):
-                ci = np.interp(q, t, c[:, a]).reshape(shifts.size, nodes.size)
-                out[j, :, :, a] = np.diff(ci, axis=1) / h[None, :]
-        return out.reshape(-1, nodes.size - 1, 3)
+        grids = nodes[None, :] - nodes[0] + shifts[:, None]  # one grid per shift, as the realised error's
+        return np.concatenate([step_averages(grids, t, x) for x in self.series_um_s2])
 
 
 def window_covariance(arcs: ErrorArcs, nodes_s, shift_s: float = SHIFT_S) -> np.ndarray:

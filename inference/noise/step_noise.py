@@ -79,7 +79,6 @@ class StepNoise:
         self.grid_s = np.linspace(0.0, max(t_end, dt), n)
         self.dt_s = float(self.grid_s[1] - self.grid_s[0])
         self._gp = ProcessNoise(self.grid_s, scenario_kernels(scenario), dtype=np.float64)
-        self._h = h
 
         def locate(t):
             x = np.clip(t / self.dt_s, 0.0, n - 1.0)

@@ -50,8 +50,8 @@ AUTO_CALIBRATION = {"error": "full", "arcs": 4, "slow_drag_hours": 8.0}
 averaged over four RAAN of the orbit and the drag's slow drift in an 8 h along-track band
 (README, "Where the bias comes from")."""
 
-_CODE_MODULES = ("inference.workflows.calibrate", "inference.noise.empirical", "inference.noise.calibration", "inference.noise.band_fit",
-                 "inference.noise.kernels", "inference.noise.band_shapes",
+_CODE_MODULES = ("inference.workflows.calibrate", "inference.noise.empirical", "inference.noise.calibration",
+                 "inference.noise.band_fit", "inference.noise.kernels", "inference.noise.band_shapes",
                  "inference.truth.model_error", "inference.truth.forces",
                  "inference.truth.thrust", "inference.dynamics.forces", "inference.dynamics.atmosphere",
                  "inference.dynamics.density_trend", "oed.frames",

@@ -128,6 +128,8 @@ def calibrate_gp(
         raise ValueError(f"arcs: expected a positive integer, got {arcs!r}")
     if slow_drag_hours is not None and not slow_drag_hours > 0:
         raise ValueError(f"slow_drag_hours: expected a positive length in hours, got {slow_drag_hours:g}")
+    if not isinstance(error_arcs, bool):
+        raise ValueError(f"error_arcs: expected True or False, got {error_arcs!r}")
     me = model_error_series(scenario, degree=degree, reference_degree=reference_degree, hours=hours,
                             step_s=step_s, progress=progress)
     others, drag_along = [], [me.components_rsw_um_s2["drag"][:, 1]] if "drag" in me.components_rsw_um_s2 else []
@@ -147,8 +149,6 @@ def calibrate_gp(
                                           mean_bins=mean_bins)
     if slow_drag_hours is not None and drag_along:
         bands = slow_drag_band(bands, drag_along, step_s, f_orb, slow_drag_hours * 3600.0)
-    if not isinstance(error_arcs, bool):
-        raise ValueError(f"error_arcs: expected True or False, got {error_arcs!r}")
     windows = (_error_arcs(scenario, arcs, degree, reference_degree, hours, step_s, progress) if error_arcs else None)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",
                              bands=bands, band_table=table, component_summary=me.summary(),

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from inference.noise.empirical import step_averages
 from oed.parameters import is_thrust
 from oed.scenario import Scenario, scenario_from_dict
 
@@ -106,24 +107,6 @@ def thrust_functional(scenario: Scenario, times_s=None, *, compiled: bool = True
         pred = np.array([[g[p, :, a] @ sig[a] @ g[p, :, a] for a in range(3)] for p in range(len(rows))])
     return ThrustFunctional([names[fi[j]] for j in rows], g, np.asarray(lin.grid.nodes_s, dtype=float), pred,
                             np.sqrt(np.diag(cov)[rows]), cross)
-
-
-def step_averages(nodes_s: np.ndarray, times_s: np.ndarray, series: np.ndarray) -> np.ndarray:
-    """``(K, 3)`` averages over each step ``[nodes_s[k], nodes_s[k+1]]`` of a uniformly sampled
-    ``(m, 3)`` series (trapezoid rule on its cumulative integral, linear between samples).
-
-    Raises:
-        ValueError: the series does not cover the grid.
-    """
-    t = np.asarray(times_s, dtype=float)
-    x = np.asarray(series, dtype=float)
-    if x.shape != (t.size, 3):
-        raise ValueError(f"series: expected shape ({t.size}, 3) (samples, RSW), got {x.shape}")
-    if nodes_s[0] < t[0] - 1e-9 or nodes_s[-1] > t[-1] + 1e-9:
-        raise ValueError(f"series: covers [{t[0]:g}, {t[-1]:g}] s, the step grid [{nodes_s[0]:g}, {nodes_s[-1]:g}] s")
-    c = np.vstack([np.zeros(3), np.cumsum(0.5 * (x[1:] + x[:-1]) * np.diff(t)[:, None], axis=0)])
-    ci = np.column_stack([np.interp(nodes_s, t, c[:, a]) for a in range(3)])
-    return np.diff(ci, axis=0) / np.diff(nodes_s)[:, None]
 
 
 @dataclass
