@@ -2,7 +2,7 @@
 
 Arcs of seed 000's orbit drawn space-filling over arc length 6-16 h, measurement spacing
 5-20 min and firing fraction 1/4-1/2 (thrust 25 um/s^2 from t = 0), with the two kernels
-(seed 000's Table 3, and ``kernel = "auto"`` on seed 000's 16 h arc against the model); see :mod:`inference.workflows.diagnose_matrix` for
+(seed 000's Table 3, and ``kernel = "empirical"`` on seed 000's 16 h arc against the model); see :mod:`inference.workflows.diagnose_matrix` for
 one arc.  Cells:
 
 * every effect with a truth knob at 1.5x and 3x its minimum detectable strength

@@ -1,7 +1,7 @@
 """The test matrix of ``thrust-oed diagnose`` (issue 12): brahe arcs of seed 000's orbit drawn
 space-filling over arc length, measurement spacing and firing fraction, with the two
-kernels (seed 000's Table 3 and the ``kernel = "auto"`` calibration of seed 000's 16 h arc
-against this model, :data:`AUTO_KERNEL`), each with one effect hidden at a multiple of its
+kernels (seed 000's Table 3 and the ``kernel = "empirical"`` calibration of seed 000's 16 h
+arc against this model, :data:`CALIBRATED_KERNEL`), each with one effect hidden at a multiple of its
 minimum detectable strength, or nothing hidden (natural Sun and Moon).
 
 One arc (:func:`run_arc`, the campaign task of ``studies/diagnose_matrix.py``):
@@ -39,15 +39,15 @@ from inference.dynamics.effects import get_effect
 from oed.scenario import GP_KEYS, builtin_toml, scenario_from_dict
 
 __all__ = [
-    "AUTO_KERNEL",
     "BASE",
+    "CALIBRATED_KERNEL",
     "DOMAIN",
     "DRAG_DENSITY",
     "KERNELS",
     "KNOBS",
     "MATRIX_EFFECTS",
     "arc_scenario",
-    "auto_kernel_settings",
+    "calibrated_kernel_settings",
     "draw_cell",
     "run_arc",
     "screened_first",
@@ -57,13 +57,14 @@ __all__ = [
 
 BASE = "seed000-example"
 """The built-in every arc starts from (orbit, epoch, spacecraft, truth)."""
-AUTO_KERNEL = "seed000-auto"
-"""The matrix's calibrated kernel: ``kernel = "auto"`` on :data:`BASE`'s 16 h arc with the
-model's drag density :data:`DRAG_DENSITY` (:func:`auto_kernel_settings`; one calibration,
-cached, serves every arc).  The built-in ``seed000-calibrated`` was fitted against constant
-drag: it carries the day-night density line that the ``"nrlmsise"`` model now follows, which
-overstated the error in SRP's Sun-locked direction and so the minimum detectable strength."""
-KERNELS = (BASE, AUTO_KERNEL)
+CALIBRATED_KERNEL = "seed000-empirical"
+"""The matrix's calibrated arm: ``kernel = "empirical"`` (the default of new scenarios) on
+:data:`BASE`'s 16 h arc with the model's drag density :data:`DRAG_DENSITY`
+(:func:`calibrated_kernel_settings`; one calibration, cached, serves every arc).  The built-in
+``seed000-calibrated`` was fitted against constant drag: it carries the day-night density line
+that the ``"nrlmsise"`` model now follows, which overstated the error in SRP's Sun-locked
+direction and so the minimum detectable strength."""
+KERNELS = (BASE, CALIBRATED_KERNEL)
 DOMAIN = {"duration_h": (6.0, 16.0), "interval_min": (5.0, 20.0), "firing_fraction": (0.25, 0.5)}
 """The drawn dimensions.  The orbit and epoch stay seed 000's: the calibrated kernel is the
 error budget of that orbit (``calibrate`` fits it there), not of another RAAN."""
@@ -149,26 +150,26 @@ def draw_cell(effect: str | None, multiple: float, start: int, count: int) -> li
 def _base_document(kernel: str) -> dict:
     doc = tomllib.loads(builtin_toml(BASE))
     doc.setdefault("inference", {})["drag_density"] = DRAG_DENSITY
-    if kernel == AUTO_KERNEL:
+    if kernel == CALIBRATED_KERNEL:
         inf = {k: v for k, v in doc["inference"].items() if k not in GP_KEYS}
-        doc["inference"] = {**inf, **auto_kernel_settings()}
+        doc["inference"] = {**inf, **calibrated_kernel_settings()}
     elif kernel != BASE:
         raise ValueError(f"kernel: expected one of {', '.join(KERNELS)}, got {kernel!r}")
     return doc
 
 
 @lru_cache(maxsize=1)
-def auto_kernel_settings() -> dict:
-    """The ``[inference]`` kernel keys of :data:`AUTO_KERNEL`: ``kernel = "auto"`` resolved
-    (:func:`inference.workflows.auto_kernel.resolve_kernel`, from the kernel cache when it
-    holds it) on :data:`BASE` with drag density :data:`DRAG_DENSITY` and no ``gp_*`` key."""
+def calibrated_kernel_settings() -> dict:
+    """The ``[inference]`` kernel keys of :data:`CALIBRATED_KERNEL`: ``kernel = "empirical"``
+    resolved (:func:`inference.workflows.auto_kernel.resolve_kernel`, from the kernel cache when
+    it holds it) on :data:`BASE` with drag density :data:`DRAG_DENSITY` and no ``gp_*`` key."""
     from inference.workflows.auto_kernel import resolve_kernel
 
     doc = tomllib.loads(builtin_toml(BASE))
     inf = {k: v for k, v in doc.get("inference", {}).items() if k not in GP_KEYS}
-    doc["inference"] = {**inf, "drag_density": DRAG_DENSITY, "kernel": "auto"}
-    doc["name"] = AUTO_KERNEL
-    _, record = resolve_kernel(scenario_from_dict(doc, source=f"diagnose matrix kernel {AUTO_KERNEL}"))
+    doc["inference"] = {**inf, "drag_density": DRAG_DENSITY, "kernel": "empirical"}
+    doc["name"] = CALIBRATED_KERNEL
+    _, record = resolve_kernel(scenario_from_dict(doc, source=f"diagnose matrix kernel {CALIBRATED_KERNEL}"))
     return dict(record["inference"])
 
 

@@ -8,14 +8,15 @@ import pytest
 
 from inference.dynamics.effects import get_effect
 from inference.truth.forces import ForceToggles
+from inference.dynamics.linearization import Linearization
 from inference.workflows.diagnose_matrix import (
-    AUTO_KERNEL,
     BASE,
+    CALIBRATED_KERNEL,
     DOMAIN,
     KERNELS,
     MATRIX_EFFECTS,
     arc_scenario,
-    auto_kernel_settings,
+    calibrated_kernel_settings,
     draw_cell,
     run_arc,
     screened_first,
@@ -105,27 +106,30 @@ def test_arcs_model_the_density_as_a_new_scenario_does():
     assert sc.maneuver.duration_h == pytest.approx(sample["duration_h"])
 
 
-def test_calibrated_arm_uses_the_auto_kernel_of_this_model():
-    """The calibrated arm's kernel is ``kernel = "auto"`` on seed 000's 16 h arc against the
-    ``"nrlmsise"`` model (one calibration for every arc), not Table 3's nor the built-in
-    ``seed000-calibrated`` (fitted against constant drag)."""
-    seed_arm, auto_arm = (arc_scenario({**draw_cell("srp", 1.0, 0, 1)[0], "kernel": k}) for k in KERNELS)
-    assert KERNELS == (BASE, AUTO_KERNEL)
-    keys = auto_kernel_settings()
-    assert auto_arm.inference.kernel == "explicit" and auto_arm.inference.drag_density == "nrlmsise"
-    assert list(auto_arm.inference.gp_scale_um_s2) == pytest.approx(keys["gp_scale_um_s2"])
-    assert len(auto_arm.inference.gp_bands) == len(keys["gp_bands"]) > 0
+def test_calibrated_arm_uses_the_empirical_covariance_of_this_model():
+    """The calibrated arm's modelling error is ``kernel = "empirical"`` (the default of new
+    scenarios) on seed 000's 16 h arc against the ``"nrlmsise"`` model (one calibration for every
+    arc), not Table 3's kernel nor the built-in ``seed000-calibrated`` (fitted against constant
+    drag); the seed arm keeps Table 3."""
+    sample = draw_cell("srp", 1.0, 0, 1)[0]
+    seed_arm, cal_arm = (arc_scenario({**sample, "kernel": k}) for k in KERNELS)
+    assert KERNELS == (BASE, CALIBRATED_KERNEL)
+    keys = calibrated_kernel_settings()
+    assert cal_arm.inference.drag_density == "nrlmsise"
+    assert str(cal_arm.inference.error_series) == keys["error_series"] and not seed_arm.inference.error_series
     assert list(seed_arm.inference.gp_scale_um_s2) == pytest.approx(load_scenario(BASE).inference.gp_scale_um_s2)
-    assert seed_arm.inference.gp_bands == ()  # Table 3: no band terms
-    # the 1 cpr line (the Sun-locked direction SRP shows in): the built-in calibrated kernel,
-    # fitted against constant drag, carries the day-night density variation there; the
-    # nrlmsise model follows it, so this kernel's line is much weaker (measured along-track
-    # 0.052 against 0.696 um/s^2, radial 0.166 against 0.517)
-    line = {b[0]: b[2] for b in auto_arm.inference.gp_bands if b[1] > 20000}
-    old = {b[0]: b[2] for b in load_scenario("seed000-calibrated").inference.gp_bands}
-    assert line[1.0][0] < 0.5 * old[1.0][0] and line[1.0][1] < 0.2 * old[1.0][1]
+    # the arc's fit takes the empirical covariance: radial and along-track jointly (a non-zero
+    # cross term: the gravity error is a gradient field), cross-track apart
+    times = cal_arm.uniform_times_s()
+    S = Linearization(cal_arm, times, degree=4).empirical_covariance()
+    assert Linearization(seed_arm, times, degree=4).empirical_covariance() is None
+    K = S.shape[0] // 3
+    R, T, N = (np.diag(S)[a::3] for a in range(3))
+    assert S.shape == (3 * K, 3 * K) and np.all(R > 0) and np.all(T > 0) and np.all(N > 0)
+    assert np.max(np.abs(S[0::3, 1::3])) > 0.1 * np.sqrt(R.mean() * T.mean())
+    assert not np.any(S[0::3, 2::3]) and not np.any(S[1::3, 2::3])
     with pytest.raises(ValueError, match="kernel"):
-        arc_scenario({**draw_cell("srp", 1.0, 0, 1)[0], "kernel": "seed000-calibrated"})
+        arc_scenario({**sample, "kernel": "seed000-calibrated"})
 
 
 def test_screened_first_reads_the_first_screening():
