@@ -245,6 +245,8 @@ def run_arc(sample: dict) -> dict:
         row = next(d for d in res["detectability"] if d["name"] == effect)
         out["data_mds"] = {p["name"]: p["mds"] for p in row["parameters"]}
         out["estimate"] = {q: v for q, v in res["final_parameters"].items() if q.startswith(effect + ".")}
+        out["trace"] = [{"step": s["step"], "verdict": c.get("verdict"), "statistic": c.get("statistic")}
+                        for s in res.get("candidates") or [] for c in s["candidates"] if c["name"] == effect]
     return out
 
 

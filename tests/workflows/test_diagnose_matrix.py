@@ -81,6 +81,8 @@ def test_fast_subset(short_arcs):
     assert null["named_effects"] == [] or set(null["named_effects"]) <= {"third_body_sun", "third_body_moon"}
     assert yaw["named"] and "thrust_misalignment_crosstrack" in yaw["final_model"]
     assert yaw["screened"] and not null["screened"]  # named implies found by the first screening
+    assert yaw["trace"][0]["verdict"] == "added" and yaw["trace"][0]["step"] == 0  # the effect's path
+    assert "trace" not in null
     assert abs(yaw["strength"][0]) == pytest.approx(3 * yaw["mds_along"])
     # the plan's predicted bias of the missed yaw is what the base fit shows, within the base
     # fit's own error (measured: -6.51 sigma against the predicted -5.43; the fit without the
