@@ -6,7 +6,8 @@ optionally one stratum of them (``--stratum inclination_deg=middle``), each with
 (reused from the campaign's ``OUT/kernels`` when its error series is still on this machine,
 else calibrated again), and new RAAN and noise draws from ``--draw-seed``.  With
 ``--ensemble`` the first draw of every selected orbit of the campaign's own draws is rerun with
-the ensemble instead (the campaign reran only every ``ensemble_every``-th orbit).
+the ensemble instead (the campaign reran only every ``ensemble_every``-th orbit;
+``--ensemble-method es-mda``: the iterated update).
 
 Reported beside the campaign's linearised samples of the same orbits (the original; with
 ``--ensemble`` the same draws), the replication and the two pooled: mean, std and coverage with 95 % intervals from a bootstrap over orbits
@@ -107,6 +108,18 @@ def compare(original: dict, replication: dict) -> dict:
     return out
 
 
+def by_stratum(new: dict, points: list[dict]) -> list[dict]:
+    """The replication's summary per third of every factor (orbits ``new``: ``orbit -> [z]``)."""
+    out = []
+    for f in BOX:
+        for t in THIRDS:
+            ids = {p["id"] for p in select(points, f"{f}={t}")}
+            rows = [{"orbit": o, "z": z} for o, zs in new.items() if o in ids for z in zs]
+            if len(rows) >= 2:
+                out.append({"factor": f, "stratum": t, **stratum_summary(rows)})
+    return out
+
+
 def markdown(rep: dict) -> str:
     L = ["| set | samples (orbits) | mean [95 %] | std [95 %] | coverage 1/2/3 sigma [1-sigma 95 %] | KS p |",
          "| --- | --- | --- | --- | --- | --- |"]
@@ -118,6 +131,13 @@ def markdown(rep: dict) -> str:
         L.append(f"| {name} | {s['count']} ({s['orbits']}) | {s['mean']:+.3f} [{b['mean'][0]:+.3f}, {b['mean'][1]:+.3f}] "
                  f"| {s['std']:.3f} [{b['std'][0]:.3f}, {b['std'][1]:.3f}] | {c['1sigma']:.3f} / {c['2sigma']:.3f} / "
                  f"{c['3sigma']:.3f} [{b['1sigma'][0]:.3f}, {b['1sigma'][1]:.3f}] | {s['ks_p_value']:.3g} |")
+    if rep.get("strata"):
+        L += ["", "| replication: factor | third | samples | mean [95 %] | std | coverage 1/2/3 sigma |",
+              "| --- | --- | --- | --- | --- | --- |"]
+        for r in rep["strata"]:
+            b, c = r["bootstrap_95"]["mean"], r["coverage"]
+            L.append(f"| {r['factor']} | {r['stratum']} | {r['count']} | {r['mean']:+.3f} [{b[0]:+.3f}, {b[1]:+.3f}] | "
+                     f"{r['std']:.3f} | {c['1sigma']:.3f} / {c['2sigma']:.3f} / {c['3sigma']:.3f} |")
     po = rep["compare"].get("per_orbit")
     if po:
         L.append("")
@@ -157,6 +177,8 @@ def main(argv=None) -> int:
     ap.add_argument("--draw-seed", type=int, default=1, help="seed of the fresh draws (the campaign's: --seed)")
     ap.add_argument("--ensemble", action="store_true", help="rerun the campaign's first draw with the ensemble")
     ap.add_argument("--ensemble-size", type=int, default=1000)
+    ap.add_argument("--ensemble-method", default="ensemble", choices=("ensemble", "es-mda"),
+                    help="with --ensemble: the single update of seed 000 (default) or ES-MDA")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="studies/out/campaign_replicate")
     args = ap.parse_args(argv)
@@ -178,7 +200,8 @@ def main(argv=None) -> int:
         raise RuntimeError(f"kernel calibration failed for {', '.join(kres.failed)}")
     # drawn over every design point (a draw's seed follows its orbit's index), then selected
     if args.ensemble:
-        samples = [s for s in draws(every, 1, 0, 0, 1, sc.maneuver.duration_h, 6.0, args.seed) if s["kind"] == "ensemble"]
+        samples = [{**s, "method": args.ensemble_method}
+                   for s in draws(every, 1, 0, 0, 1, sc.maneuver.duration_h, 6.0, args.seed) if s["kind"] == "ensemble"]
     else:
         samples = draws(every, args.draws, 0, 0, 0, sc.maneuver.duration_h, 6.0, args.draw_seed)
     samples = [s for s in samples if s["orbit"] in chosen]
@@ -192,9 +215,10 @@ def main(argv=None) -> int:
         if s["id"] in sres.results:
             new.setdefault(s["orbit"], []).append(float(sres.results[s["id"]]["normalized_error"]))
     same = {s["id"].removesuffix("-ens") for s in samples} if args.ensemble else None  # linearised, same draws
-    rep = {"stratum": args.stratum, "draw_seed": None if args.ensemble else args.draw_seed, "ensemble": args.ensemble,
+    rep = {"stratum": args.stratum, "draw_seed": None if args.ensemble else args.draw_seed,
+           "ensemble": args.ensemble and args.ensemble_method,
            "kernels_reused": reused, "failed": sorted(sres.failed),
-           "compare": compare(original_rows(campaign, chosen, same), new)}
+           "compare": compare(original_rows(campaign, chosen, same), new), "strata": by_stratum(new, pts)}
     write_json(d / "replicate.json", rep)
     (d / "replicate.md").write_text(markdown(rep))
     plot(d / "replicate.png", rep)

@@ -72,5 +72,7 @@ def test_replication_end_to_end_reuses_the_campaign_kernel(make_scenario, tmp_pa
     series = json.loads((tmp_path / "c" / "kernels" / "samples" / "o000.json").read_text())["inference"]["error_series"]
     assert all(s["scenario_raw"]["inference"]["error_series"] == series for s in fresh)
     assert (tmp_path / "r" / "replicate.md").is_file()
+    # one orbit: it sits in one third of each factor, and only there
+    assert [r["count"] for r in rep["strata"]] == [2, 2, 2] and len({r["factor"] for r in rep["strata"]}) == 3
     with pytest.raises(SystemExit):
         cr.main(["--draw-seed", "0"])  # the campaign's own draws again
