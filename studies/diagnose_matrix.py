@@ -89,7 +89,7 @@ def _pct(r: dict) -> str:
 def markdown(summary: dict) -> str:
     """The summary as the README's table."""
     head = ("| cell | arcs (seed / calibrated) | skipped | found by the first screening | named | named or ambiguous | "
-            "base bias > 2 sigma: after < 1 sigma / < 2 sigma | gap NOT closed |\n"
+            "base bias > 2 sigma: after < 1 sigma / < 2 sigma (rms after) | gap NOT closed |\n"
             "| --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
     for name, c in summary["cells"].items():
@@ -101,7 +101,8 @@ def markdown(summary: dict) -> str:
                         f"real: {real} | - | {_pct(c['gap_not_closed'])} |")
             continue
         b = c["bias_removed"]
-        bias = "-" if not b["n"] else f"{b['k']}/{b['n']} / {c['bias_after_within_2_sigma']['k']}/{b['n']}"
+        bias = ("-" if not b["n"] else
+                f"{b['k']}/{b['n']} / {c['bias_after_within_2_sigma']['k']}/{b['n']} ({c['bias_after_rms_sigma']:.2f})")
         screened = _pct(c["screened"]) if "screened" in c else "-"
         rows.append(f"| {name} | {arcs} | {c['skipped']} | {screened} | {_pct(c['named'])} | {_pct(c['named_or_ambiguous'])} | "
                     f"{bias} | {_pct(c['gap_not_closed'])} |")

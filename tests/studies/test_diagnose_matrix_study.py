@@ -29,3 +29,16 @@ def test_a_cell_with_skipped_arcs_is_topped_up_in_proportion():
     results = {i: ({"id": i, "skipped": "bounds"} if k < 2 else {"id": i}) for k, i in enumerate(ids)}
     new = dm.top_up(want, chunks, results, dm.MAX_FACTOR)
     assert new[-1] == (1, "srp", 1.5, 4, 4)  # 2 of 4 valid: 2 missing at a skip rate of 1/2
+
+
+def test_markdown_reports_the_bias_left_after_the_addition():
+    from inference.workflows.diagnose_matrix import KERNELS, summarize
+
+    runs = [{"id": f"thrust_drift@3#{i:03d}", "cell": "thrust_drift@3", "effect": "thrust_drift", "multiple": 3.0,
+             "kernel": KERNELS[i % 2], "named": True, "screened": True, "named_or_ambiguous": True,
+             "gap_closed": True, "status": "gap closed", "runtime_s": 1.0,
+             "thrust_before": {"bias_over_sigma": b}, "thrust_after": {"bias_over_sigma": a}}
+            for i, (b, a) in enumerate([(3.0, 0.5), (-4.0, 1.5), (1.0, 0.2)])]
+    row = next(line for line in dm.markdown(summarize(runs)).splitlines() if line.startswith("| thrust_drift@3"))
+    # two arcs biased > 2 sigma before: after, 0.5 and 1.5 sigma (rms sqrt((0.25 + 2.25) / 2) = 1.12)
+    assert "| 1/2 / 2/2 (1.12) |" in row and "| 3/3 (100%) |" in row
