@@ -30,7 +30,7 @@ from inference.estimation.posterior import Posterior
 from inference.estimation.settings import EstimationSettings
 from oed.scenario import Scenario, load_scenario
 
-__all__ = ["MAX_REFITS", "METHODS", "METHOD_ALIASES", "method_name", "estimate", "infer"]
+__all__ = ["MAX_REFITS", "METHODS", "METHOD_ALIASES", "default_method", "method_name", "estimate", "infer"]
 
 MAX_REFITS = 5
 """Most refits after removing outliers (each removes every fix its predecessor flagged)."""
@@ -61,7 +61,26 @@ def method_name(name: str) -> str:
     return key
 
 
-def estimate(scenario: Scenario | str, measurements, method: str = "ensemble",
+def default_method(scenario: Scenario) -> tuple[str, str]:
+    """The method a scenario is inferred with when none is named, and why (a sentence).
+
+    ``"linearized"`` when the modelling error is the empirical covariance of the orbit's
+    calibration arcs (``inference.kernel = "empirical"`` or an ``error_series``; the default
+    of new scenarios): there the thrust posterior is ~500x narrower than its prior, and seed
+    000's single ensemble update, one linear step across that range, came out biased (mean z
+    +0.50) and over-confident (z std 1.33) on the first draw of the 64 campaign orbits, with
+    1000 or 2500 members alike, where the linearised fit of the same data held (+0.04, 0.998)
+    and ES-MDA nearly did (+0.14, 1.15; README, "Calibration across orbits").  Otherwise
+    ``"ensemble"``, seed 000's method, with which the seeds' kernels are reproduced.
+    """
+    inf = scenario.inference
+    if inf.kernel == "empirical" or inf.error_series:
+        return "linearized", ("the default with the empirical modelling-error covariance: seed 000's single "
+                              "ensemble update is biased at its precision (--method ensemble to use it)")
+    return "ensemble", "seed 000's single ensemble Kalman update, the default with a kernel"
+
+
+def estimate(scenario: Scenario | str, measurements, method: str | None = None,
              settings: EstimationSettings | None = None, *, model=None) -> Posterior:
     """Estimate the parameters of seed 000 Eq. 4 from position measurements.
 
@@ -70,7 +89,7 @@ def estimate(scenario: Scenario | str, measurements, method: str = "ensemble",
         measurements: object with ``times_s`` (m,) s since the epoch and ``positions_m``
             (m, 3) GCRF m (:func:`oed.measurements.read_measurements`, or a
             ``TruthResult.measurements()``).
-        method: one of :data:`METHODS`.
+        method: one of :data:`METHODS` (``None``: :func:`default_method` of the scenario).
         settings: :class:`EstimationSettings` (default: all defaults, i.e. the scenario's).
         model: a ready model for these times to reuse across runs: a
             :class:`inference.dynamics.propagator.ForwardModel` for the ensemble methods, a
@@ -85,8 +104,8 @@ def estimate(scenario: Scenario | str, measurements, method: str = "ensemble",
             (:func:`inference.estimation.settings.check_ensemble_size`), or measurements that
             do not belong to the scenario (:func:`inference.estimation.observations.check_measurements`).
     """
-    method = method_name(method)
     sc = load_scenario(scenario)
+    method = default_method(sc)[0] if method is None else method_name(method)
     resolved = (settings or EstimationSettings()).resolved(sc)
     obs = observations(sc, measurements)
     post = _METHODS[method](sc, obs, resolved, model)
@@ -106,7 +125,7 @@ def estimate(scenario: Scenario | str, measurements, method: str = "ensemble",
 
 
 def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | None = None,
-          method: str = "ensemble", progress: bool = True, *, degree: int | None = None,
+          method: str | None = None, progress: bool = True, *, degree: int | None = None,
           step_s: float | None = None, chunk_size: int | None = None, compiled: bool = True,
           gain: str = "svd", forward=None, residuals: bool = True, iterations: int = 4,
           threads: int | None = None, outliers: str | None = None, outlier_sigma: float | None = None,
@@ -119,7 +138,9 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
         measurements: ``times_s`` (m,) s since the epoch and ``positions_m`` (m, 3) GCRF m.
         ensemble_size: members N (default ``scenario.inference.ensemble_size``, 2500).
         seed: non-negative seed (default ``scenario.inference.seed``).
-        method: one of :data:`METHODS` (``"ensemble"``, ``"es-mda"``, ``"linearized"``, ``"batch"``).
+        method: one of :data:`METHODS` (``"ensemble"``, ``"es-mda"``, ``"linearized"``, ``"batch"``;
+            ``None``: ``"ensemble"`` when ``ensemble_size`` or ``chunk_size`` is given, else
+            :func:`default_method` of the scenario).
         progress: show a progress bar during the ensemble propagation.
         degree, step_s: gravity degree and largest integration step (s) of the model.
         chunk_size: members per propagation batch (default ``inference.chunk_size``).
@@ -147,6 +168,8 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
         >>> print(f"thrust {mean:.1f} +/- {sigma:.1f} um/s^2")                              # doctest: +SKIP
         thrust 25.0 +/- 0.3 um/s^2
     """
+    if method is None and (ensemble_size is not None or chunk_size is not None):
+        method = "ensemble"  # an ensemble option names the method (as the CLI does)
     settings = EstimationSettings(ensemble_size=ensemble_size, seed=seed, iterations=iterations, degree=degree,
                                   step_s=step_s, chunk_size=chunk_size, threads=threads, compiled=compiled,
                                   progress=progress, gain=gain, residuals=residuals, outliers=outliers,

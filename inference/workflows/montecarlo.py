@@ -172,7 +172,7 @@ def summarize_normalized_errors(z) -> dict:
 
 def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int = 500, out="out/montecarlo",
                ensemble_size: int | None = None, seed: int = 0, executor: str = "local", workers: int | None = None,
-               method: str = "ensemble", progress: bool = True, duration_h=(2.0, 16.0),
+               method: str | None = None, progress: bool = True, duration_h=(2.0, 16.0),
                schedule: dict | None = None, force: bool = False) -> dict:
     """Run (or resume) the study and write ``montecarlo.json``, ``samples.csv`` and
     ``normalized_errors.png``.
@@ -185,7 +185,8 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
         ensemble_size: members per inference (default ``inference.ensemble_size``), >= 2.
         seed: seed of the draws.
         executor, workers: see :func:`inference.workflows.campaign.run_campaign`.
-        method: inference method (``inference.estimation.ensemble.METHODS``).
+        method: inference method (``inference.estimation.methods.METHODS``; ``None``: the
+            scenario's :func:`inference.estimation.methods.default_method`).
         duration_h: range of the drawn maneuver length, h (ignored with ``schedule``).
         schedule: a ``thrust-oed schedule`` result (dict): keep the scenario's maneuver and
             the schedule's times, segments and angles in every sample (:func:`scheduled_raw`).
@@ -197,16 +198,17 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
         dict with the normalised-error summary (:func:`summarize_normalized_errors`),
         seed 000's figures, the samples per verdict, failed samples and counts.
     """
-    from inference.estimation.methods import method_name
+    from inference.estimation.methods import default_method, method_name
     from inference.estimation.settings import check_ensemble_size
 
-    method = method_name(method)
+    method = None if method is None else method_name(method)
     if ensemble_size is not None and not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
         raise ValueError(f"ensemble_size: expected an integer >= 2, got {plain(ensemble_size)}")
     if workers is not None and not (isinstance(workers, (int, np.integer)) and workers >= 1):
         raise ValueError(f"workers: expected a positive integer, got {plain(workers)}")
     check_executor(executor)
     sc = load_scenario(scenario)
+    method = default_method(sc)[0] if method is None else method
     N = ensemble_size or sc.inference.ensemble_size
     base = draw_samples(samples, variant, seed, duration_h=duration_h)
     raw = sc.raw

@@ -177,6 +177,21 @@ def run_diagnose(args) -> int:
     return verdict_exit_status(verdict) or result["exit_status"]
 
 
+def _method(given, scenario, ensemble_options=()) -> str:
+    """``--method`` as given, else the ensemble when an ensemble option was given, else the
+    scenario's default (:func:`inference.estimation.methods.default_method`), announced."""
+    from inference.estimation.methods import default_method
+
+    if given is not None:
+        return given
+    if ensemble_options:
+        print(f"method: ensemble ({' and '.join(ensemble_options)} given; --method to choose another)")
+        return "ensemble"
+    name, why = default_method(scenario)
+    print(f"method: {name} ({why})")
+    return name
+
+
 def run_infer(args) -> int:
     """Handler of ``thrust-oed infer``: writes posterior.json, posterior_ensemble.csv,
     fitted_trajectory.oem and the figures into ``--out``; exit status 1 when the verdict is
@@ -186,11 +201,10 @@ def run_infer(args) -> int:
     from inference.workflows.headline import accelerations, thrust_headline
     from inference.workflows.plots import write_figures
 
-    if args.method not in ENSEMBLE_METHODS:
-        for option, value in (("--ensemble", args.ensemble), ("--chunk", args.chunk)):
-            if value is not None:
-                raise ValueError(f"{option}: only for the ensemble methods ({', '.join(ENSEMBLE_METHODS)}); "
-                                 f"--method {args.method} is a Gauss-Newton fit without an ensemble")
+    ensemble_options = [o for o, v in (("--ensemble", args.ensemble), ("--chunk", args.chunk)) if v is not None]
+    if args.method is not None and args.method not in ENSEMBLE_METHODS and ensemble_options:
+        raise ValueError(f"{ensemble_options[0]}: only for the ensemble methods ({', '.join(ENSEMBLE_METHODS)}); "
+                         f"--method {args.method} is a Gauss-Newton fit without an ensemble")
     if args.ensemble is not None and args.ensemble < 2:
         raise ValueError(f"--ensemble: an ensemble needs at least 2 members, got {args.ensemble}")
     if args.iterations < 1:
@@ -201,6 +215,7 @@ def run_infer(args) -> int:
         positive(args.outlier_sigma, "--outlier-sigma")
     truth = _truth_values(args.truth) if args.truth else None
     scenario, kernel = resolved_scenario(args.scenario)
+    args.method = _method(args.method, scenario, ensemble_options)
     meas = _read(args, scenario)
     if args.method in ENSEMBLE_METHODS:  # the floor under the option's name (the estimation layer checks it too)
         check_ensemble_size(args.ensemble or scenario.inference.ensemble_size, 3 * meas.times_s.size,
@@ -281,7 +296,7 @@ def run_montecarlo(args) -> int:
     at_least(args.ensemble, "--ensemble", 2)
     at_least(args.seed, "--seed", 0)
     at_least(args.workers, "--workers", 1)
-    if args.ensemble is not None and args.method not in ENSEMBLE_METHODS:
+    if args.ensemble is not None and args.method is not None and args.method not in ENSEMBLE_METHODS:
         raise ValueError(f"--ensemble: only for the ensemble methods ({', '.join(ENSEMBLE_METHODS)}); "
                          f"--method {args.method} is a Gauss-Newton fit without an ensemble")
     check_executor(args.executor)
@@ -289,6 +304,7 @@ def run_montecarlo(args) -> int:
     if sched is not None and not isinstance(sched, dict):
         raise ValueError(f"--schedule: {args.schedule} is not a result.json of `thrust-oed schedule`")
     scenario, _ = resolved_scenario(args.scenario)
+    args.method = _method(args.method, scenario, ["--ensemble"] if args.ensemble is not None else [])
     res = montecarlo(scenario, variant=args.variant, samples=args.samples, out=args.out,
                      ensemble_size=args.ensemble, seed=args.seed, executor=args.executor, workers=args.workers,
                      method=args.method, schedule=sched, force=args.force)

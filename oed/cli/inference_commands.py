@@ -125,8 +125,10 @@ def add_infer(sub) -> None:
                    "inference.ensemble_size, 2500); an error with linearized or batch")
     p.add_argument("--force", action="store_true", help=_FORCE)
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's inference.seed)")
-    p.add_argument("--method", type=method, choices=INFERENCE_METHODS, default="ensemble",
-                   help="ensemble: the single ensemble Kalman update of seed 000 (default); es-mda: "
+    p.add_argument("--method", type=method, choices=INFERENCE_METHODS, default=None,
+                   help="default: linearized when the scenario's modelling error is the empirical covariance "
+                   "(kernel = 'empirical', the default of new scenarios), else ensemble; "
+                   "ensemble: the single ensemble Kalman update of seed 000; es-mda: "
                    "iterated updates with inflated noise (ES-MDA), more robust to nonlinearity; linearized: "
                    "Gauss-Newton with the modelling error in the noise; batch: classical least squares without it "
                    f"(over-confident); aliases {_ALIASES}")
@@ -238,8 +240,9 @@ def add_montecarlo(sub) -> None:
     p.add_argument("--ensemble", type=int, default=None, help="ensemble size of the ensemble methods (default "
                    "inference.ensemble_size); an error with linearized or batch")
     p.add_argument("--force", action="store_true", help=_FORCE)
-    p.add_argument("--method", type=method, default="ensemble", choices=INFERENCE_METHODS,
-                   help=f"inference method (default ensemble); aliases {_ALIASES}")
+    p.add_argument("--method", type=method, default=None, choices=INFERENCE_METHODS,
+                   help="inference method (default: linearized with the empirical modelling-error covariance, "
+                   f"else ensemble; as infer); aliases {_ALIASES}")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample draws")
     p.add_argument("--executor", default="local", help="local, serial, dask or dask=SCHEDULER_ADDRESS (a scheduler "
                    "is checked to answer before any work)")

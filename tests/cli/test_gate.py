@@ -223,3 +223,31 @@ def test_version_and_exit_status_table(capsys):
     readme = (__import__("pathlib").Path(__file__).resolve().parents[2] / "README.md").read_text()
     for code, what in EXIT_CODES:
         assert f"| {code} | {what} |" in readme
+
+
+def test_infer_defaults_to_the_linearised_fit_with_the_empirical_covariance(arc_files, tmp_path, capsys):
+    """With the empirical modelling-error covariance (the default of new scenarios) an infer
+    without --method fits by Gauss-Newton and says why; with a kernel it stays seed 000's
+    ensemble; an ensemble option names the ensemble."""
+    from conftest import synthetic_error_arcs
+    from inference.estimation.methods import default_method
+    from oed.scenario import load_scenario, scenario_from_dict
+
+    sc, _, toml, csv, d = arc_files
+    raw = {**sc.raw, "inference": {**sc.raw.get("inference", {}), "error_series": "arcs.npz"}}
+    synthetic_error_arcs(5).save(tmp_path / "arcs.npz")
+    emp = tmp_path / "emp.toml"
+    emp.write_text(tomli_w.dumps(raw))
+    assert default_method(load_scenario(emp))[0] == "linearized" and default_method(sc)[0] == "ensemble"
+    assert default_method(load_scenario("seed000-example"))[0] == "ensemble"  # the seeds' reproductions
+    unresolved = scenario_from_dict({**sc.raw, "inference": {"kernel": "empirical"}})
+    assert default_method(unresolved)[0] == "linearized"
+    rc, out, _ = _run(capsys, ["infer", emp, csv, "--out", tmp_path / "o"])
+    doc = json.loads((tmp_path / "o" / "posterior.json").read_text())
+    assert rc == 0 and doc["method"] == "linearized"
+    assert "method: linearized (the default with the empirical modelling-error covariance" in out
+    rc, out, _ = _run(capsys, ["infer", emp, csv, "--ensemble", "300", "--force", "--out", tmp_path / "e"])
+    assert json.loads((tmp_path / "e" / "posterior.json").read_text())["method"] == "ensemble"
+    assert "method: ensemble (--ensemble given" in out
+    rc, _, err = _run(capsys, ["infer", emp, csv, "--method", "linearized", "--ensemble", "300", "--out", tmp_path / "x"])
+    assert rc == 2 and "--ensemble: only for the ensemble methods" in err
