@@ -6,7 +6,7 @@ minimum detectable strength, or nothing hidden (natural Sun and Moon).
 
 One arc (:func:`run_arc`, the campaign task of ``studies/diagnose_matrix.py``):
 
-1. the scenario: seed 000's orbit and epoch, thrust 25 um/s^2 from t = 0 over the
+1. the scenario: seed 000's orbit at the drawn RAAN, seed 000's epoch, thrust 25 um/s^2 from t = 0 over the
    drawn fraction of the arc, measurements every ``interval_min`` (no minimum spacing), the
    model's drag density :data:`DRAG_DENSITY` (the default of new scenarios; the built-ins
    keep seed 000's constant drag);
@@ -65,9 +65,14 @@ CALIBRATED_KERNEL = "seed000-empirical"
 that the ``"nrlmsise"`` model now follows, which overstated the error in SRP's Sun-locked
 direction and so the minimum detectable strength."""
 KERNELS = (BASE, CALIBRATED_KERNEL)
-DOMAIN = {"duration_h": (6.0, 16.0), "interval_min": (5.0, 20.0), "firing_fraction": (0.25, 0.5)}
-"""The drawn dimensions.  The orbit and epoch stay seed 000's: the calibrated kernel is the
-error budget of that orbit (``calibrate`` fits it there), not of another RAAN."""
+DOMAIN = {"duration_h": (6.0, 16.0), "interval_min": (5.0, 20.0), "firing_fraction": (0.25, 0.5),
+          "raan_deg": (0.0, 360.0)}
+"""The drawn dimensions.  The orbit's shape, inclination and epoch stay seed 000's; its RAAN is
+drawn, so that each arc meets another realisation of the truncated gravity field and another
+Sun angle, as the minimum detectable strength assumes (it treats the modelling error as
+zero-mean noise of covariance R; at one fixed RAAN every arc would see the same error
+realisation, whose projection on an effect's signature is a fixed offset, not noise).  The
+calibrated arm's covariance comes from calibration arcs at four RAAN, as in the campaign."""
 THRUST_UM_S2 = 25.0
 DRAG_DENSITY = "nrlmsise"
 """The model's ``inference.drag_density`` on every arc: what a user's new scenario has.  With
@@ -178,6 +183,8 @@ def arc_scenario(sample: dict):
     doc = _base_document(sample["kernel"])
     T = sample["duration_h"]
     doc["name"] = f"matrix-{sample['id']}"
+    if "raan_deg" in sample:  # arcs recorded before the RAAN was drawn have seed 000's
+        doc["orbit"]["raan_deg"] = sample["raan_deg"]
     doc["maneuver"].update(duration_h=T, segments_h=[[0.0, sample["firing_fraction"] * T]],
                            true_acceleration_um_s2=[THRUST_UM_S2])
     doc["measurements"]["interval_min"] = sample["interval_min"]
@@ -213,8 +220,7 @@ def run_arc(sample: dict) -> dict:
     st = DiagnosisSettings()
     cands = default_candidates(sc)
     effect = sample["effect"]
-    out = {k: sample[k] for k in ("id", "cell", "effect", "multiple", "kernel", "duration_h", "interval_min",
-                                  "firing_fraction", "seed")}
+    out = {k: sample[k] for k in ("id", "cell", "effect", "multiple", "kernel", *DOMAIN, "seed") if k in sample}
     out["measurements"] = int(sc.measurement_count)
     strength = None
     if effect is not None:

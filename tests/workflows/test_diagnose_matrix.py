@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -55,7 +57,12 @@ def test_knobs_hide_the_effect_at_its_strength():
     assert sc.maneuver.duration_s == pytest.approx(s["duration_h"] * 3600)
     assert sc.maneuver.segments_s[0, 1] == pytest.approx(s["firing_fraction"] * s["duration_h"] * 3600)
     assert sc.uniform_times_s()[1] == pytest.approx(s["interval_min"] * 60)
-    assert sc.orbit == load_scenario(BASE).orbit
+    # seed 000's orbit at the drawn RAAN (each arc another gravity-error realisation and Sun angle)
+    base = load_scenario(BASE).orbit
+    assert sc.orbit.raan_deg == pytest.approx(s["raan_deg"]) != pytest.approx(base.raan_deg)
+    assert dataclasses.replace(sc.orbit, raan_deg=base.raan_deg) == base
+    raans = [d["raan_deg"] for d in draw_cell("srp", 1.5, 0, 16)]
+    assert np.histogram(raans, bins=4, range=(0, 360))[0].tolist() == [4, 4, 4, 4]
     inc = truth_include("srp", [0.3], sc)  # total Cr A/m 0.3 = nominal 0.025 + 0.275
     assert inc["extra_srp_area_to_mass_m2_kg"] == pytest.approx(0.275)
     assert not inc["sun"] and not inc["moon"]
