@@ -230,7 +230,8 @@ def run_infer(args) -> int:
     files.update(_write_trajectory(post, scenario, out))
     files.update(write_figures(post, out, truth=truth, sigma_m=scenario.measurements.sigma_m,
                                segments_s=scenario.maneuver.segments_s))
-    how = (f"Gauss-Newton, {post.extra['iterations']} iterations" if post.ensemble_size is None
+    n_it = post.extra.get("iterations")
+    how = (f"Gauss-Newton, {n_it} iteration{'s' * (n_it != 1)}" if post.ensemble_size is None
            else f"{post.ensemble_size} members")
     print(f"infer {scenario.name} ({post.method}): {how}, {post.measurement_count} measurements, "
           f"seed {post.seed}, {post.wall_time_s:.1f} s")
