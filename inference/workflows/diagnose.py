@@ -23,8 +23,10 @@ The pieces, one module each:
 nothing is significant, when nothing passes confirmation, or after ``max_steps`` additions.
 A confirmed effect is named; it stays in the final model (the thrust reported after) only
 when the gap was open before it was added or it moves a thrust by more than that thrust's
-sigma and is not ambiguous (or with ``keep_significant``): an effect that does neither only
-costs thrust sigma.  An ambiguous effect reports the thrust each member of its group gives
+sigma, and, when ambiguous, every member of its group moves that thrust the same way beyond
+its sigma (:func:`group_moves_thrust_alike`: the base thrust is then wrong whichever member is
+true; members that disagree leave it out), or with ``keep_significant``: an effect that does
+neither only costs thrust sigma.  An ambiguous effect reports the thrust each member of its group gives
 (``ambiguity_details``): members can mean different things by the thrust (with
 ``mass_depletion`` a_k is the initial thrust, with ``thrust_drift`` the mean), so they are
 not averaged.
@@ -62,6 +64,7 @@ __all__ = [
     "addition_cost",
     "default_candidates",
     "diagnose",
+    "group_moves_thrust_alike",
     "thrust_summary",
 ]
 
@@ -150,6 +153,18 @@ def addition_cost(scenario, before: Fit, after: Fit, gap_before: dict) -> dict:
                "sigma_ratio": ta[q]["sigma_um_s2"] / b["sigma_um_s2"]} for q, b in tb.items()}
     return {"thrust": seg, "closes_gap": not gap_before["closed"],
             "moves_thrust": any(abs(v["change_over_sigma"]) > 1.0 for v in seg.values())}
+
+
+def group_moves_thrust_alike(costs: list[dict]) -> bool:
+    """Whether every explanation of an ambiguity group (their :func:`addition_cost`) moves some
+    thrust segment beyond its sigma the same way: then the base model's thrust is wrong
+    whichever member is true, and the best member is kept (a lone effect: its own move)."""
+    segs = costs[0]["thrust"]
+    for q in segs:
+        moves = [c["thrust"][q]["change_over_sigma"] for c in costs]
+        if all(m > 1.0 for m in moves) or all(m < -1.0 for m in moves):
+            return True
+    return False
 
 
 class Diagnosis:
@@ -261,7 +276,9 @@ class Diagnosis:
                                   "thrust": {g[2]["name"]: thrust_summary(self.scenario, g[1]) for g in group}})
             cost = addition_cost(self.scenario, current, chosen[1], gaps[-1])
             cost["ambiguous"] = len(group) > 1  # its thrust change is then one of several
-            cost["kept"] = bool(st.keep_significant or cost["closes_gap"] or (cost["moves_thrust"] and len(group) == 1))
+            cost["group_agrees"] = group_moves_thrust_alike(
+                [addition_cost(self.scenario, current, g[1], gaps[-1]) for g in group])
+            cost["kept"] = bool(st.keep_significant or cost["closes_gap"] or (cost["moves_thrust"] and cost["group_agrees"]))
             costs[name] = cost
             (unexplained if get_effect(name).reported_as == "unexplained" else named).append(name)
             current = chosen[1]

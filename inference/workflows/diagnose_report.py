@@ -150,7 +150,8 @@ def plot_gap(result, path):
 
 def _not_kept(cost) -> str:
     if cost["moves_thrust"]:
-        return "no: closes no gap, and ambiguous: its thrust change is one of several"
+        return ("no: closes no gap, and ambiguous: the members of its group move the thrust different ways "
+                "(see the thrust under each)")
     return "no: closes no gap, moves no thrust beyond its sigma"
 
 

@@ -24,7 +24,7 @@ import pytest
 import tomli_w
 
 from inference.truth.simulate import simulate_truth
-from inference.workflows.diagnose import DiagnosisSettings, diagnose
+from inference.workflows.diagnose import DiagnosisSettings, diagnose, group_moves_thrust_alike
 from inference.workflows.diagnose_statistics import holm, ljung_box
 
 QUIET = {"sun": False, "moon": False}
@@ -265,3 +265,16 @@ def test_seed_geometry_yaw_is_named_and_thrust_recovered(kernel):
     assert "thrust_misalignment_crosstrack" in res["final_model"]
     assert abs(res["thrust_after"]["a1"]["bias_over_sigma"]) < 1.0
     assert res["runtime_s"] < 120
+
+
+def test_an_ambiguous_group_that_moves_the_thrust_alike_is_kept():
+    """Two aliases that both move a1 up by more than its sigma: the base thrust is wrong
+    whichever is true (kept); aliases that disagree, or a move within the sigma, are not."""
+    def cost(*moves):
+        return {"thrust": {f"a{k + 1}": {"change_over_sigma": m} for k, m in enumerate(moves)}}
+
+    assert group_moves_thrust_alike([cost(12.0), cost(3.5)])
+    assert group_moves_thrust_alike([cost(-2.0, 0.1), cost(-1.5, 4.0)])  # a1 down under both
+    assert not group_moves_thrust_alike([cost(12.0), cost(-3.0)])  # they disagree
+    assert not group_moves_thrust_alike([cost(12.0), cost(0.8)])  # one explanation leaves it
+    assert group_moves_thrust_alike([cost(1.2)]) and not group_moves_thrust_alike([cost(0.9)])
