@@ -146,7 +146,7 @@ def _reported_parameters(scenarios, parameters, infer: bool) -> list[str]:
 
 
 def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None, progress: bool = True,
-          infer: bool = False, ensemble_size: int = 1000, seed: int = 0, method: str = "ensemble",
+          infer: bool = False, ensemble_size: int = 1000, seed: int = 0, method: str | None = None,
           model: str = "cw") -> dict:
     """Sweep ``vary`` (``"KEY=V1,V2,..."``) with the analytic model (and, with ``infer``,
     the full inference of seed 000 on brahe data at every point: the trends of seed 000
@@ -159,7 +159,8 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
         optimize: also optimise the schedule at every point (seed 001 Eq. 7).
         parameters: names reported and fitted (default: drag and the thrusts).
         infer: also run the full inference on brahe data at every point.
-        ensemble_size, seed, method: of that inference.
+        ensemble_size, seed, method: of that inference (``method`` None: the scenario's
+            :func:`inference.estimation.methods.default_method`).
         model: ``"cw"`` (the analytic model only) or ``"full"`` (also the full-dynamics
             model's sigma at the uniform schedule, ``sigma_full``).
 
@@ -178,10 +179,14 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
     if infer:
         from inference.estimation.methods import method_name
 
-        method = method_name(method)
+        method = None if method is None else method_name(method)
         if not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
             raise ValueError(f"ensemble_size: expected an integer >= 2, got {plain(ensemble_size)}")
     sc = load_scenario(scenario)
+    if infer and method is None:
+        from inference.estimation.methods import default_method
+
+        method = default_method(sc)[0]
     key, values = parse_vary(vary)
     scenarios = [vary_scenario(sc, key, v) for v in values]  # every point validated before any solve
     names = _reported_parameters(scenarios, parameters, infer)
@@ -235,7 +240,7 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
             if all(p in r[kind] for r in points) and all(r["value"] > 0 for r in points):
                 fits[kind][p] = fit_power_law([r["value"] for r in points], [r[kind][p] for r in points])
     result = {"scenario": sc.name, "key": key, "values": values, "model": model, "points": points, "power_law": fits,
-              "timings_s": timings, "wall_time_s": time.perf_counter() - t0}
+              "inference_method": method if infer else None, "timings_s": timings, "wall_time_s": time.perf_counter() - t0}
     if kernel is not None:
         result["kernel"] = kernel
     if kernels is not None:

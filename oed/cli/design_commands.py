@@ -119,8 +119,9 @@ def register(sub) -> None:
     t.add_argument("--infer", action="store_true", help="also run the full inference on brahe data at every point")
     t.add_argument("--ensemble", type=int, default=1000, help="ensemble size with --infer (default 1000)")
     t.add_argument("--seed", type=int, default=0, help="truth and ensemble seed with --infer")
-    t.add_argument("--method", type=method, default="ensemble", choices=INFERENCE_METHODS,
-                   help="inference method with --infer (default ensemble, seed 000's)")
+    t.add_argument("--method", type=method, default=None, choices=INFERENCE_METHODS,
+                   help="inference method with --infer (default: linearized with the empirical modelling-error "
+                   "covariance, else ensemble, seed 000's; as infer)")
     t.add_argument("--out", required=True, help="output folder")
     t.set_defaults(handler=_trade)
 

@@ -56,6 +56,7 @@ def test_trade_with_linearized_inference_on_brahe_data(tmp_path, make_scenario):
     res = trade(sc, "maneuver.true_acceleration_um_s2=10,30", out=tmp_path, progress=False, infer=True,
                 method="linearized", parameters=["a1"])
     s = [p["sigma_inferred"]["a1"] for p in res["points"]]
+    assert res["inference_method"] == "linearized"
     assert s[1] == pytest.approx(s[0], rel=0.03)
     assert all(si > 3 * p["sigma_uniform"]["a1"] for si, p in zip(s, res["points"]))
     assert abs(res["power_law"]["sigma_inferred"]["a1"]["exponent"]) < 0.05
