@@ -251,14 +251,22 @@ def test_plan_from_a_schedule_output(tmp_path, scen, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kernel", ["seed000-example", "seed000-calibrated"])
+@pytest.mark.parametrize("kernel", ["seed000-example", "seed000-calibrated", "empirical"])
 def test_seed_geometry_yaw_is_named_and_thrust_recovered(kernel):
     """Issue 12's case: seed 000's own geometry (16 h, every 10 min, 8 h firing at 25
     um/s^2) with the thrust yawed 20 deg: the cross-track misalignment is named with both
-    kernels and the thrust magnitude comes back within 1 sigma."""
-    from oed.scenario import load_scenario
+    kernels, and with the empirical covariance a new scenario gets (``"nrlmsise"`` drag), and
+    the thrust magnitude comes back within 1 sigma."""
+    from inference.workflows.auto_kernel import resolve_kernel
+    from oed.scenario import GP_KEYS, load_scenario, scenario_from_dict
 
-    s = load_scenario(kernel)
+    if kernel == "empirical":
+        raw = load_scenario("seed000-example").raw
+        inf = {k: v for k, v in raw["inference"].items() if k not in GP_KEYS}
+        s, _ = resolve_kernel(scenario_from_dict({**raw, "inference": {**inf, "kernel": "empirical",
+                                                                      "drag_density": "nrlmsise"}}))
+    else:
+        s = load_scenario(kernel)
     tr = simulate_truth(s, seed=0, include={"thrust_yaw_deg": 20.0})
     res, _ = diagnose(s, tr.times_s, tr.measured_positions_m, true_thrust_um_s2=[25.0])
     assert "thrust_misalignment_crosstrack" in res["named_effects"]
