@@ -155,6 +155,15 @@ def stratum_summary(rows: list[dict], seed: int = 0) -> dict:
     return out
 
 
+def third_of(factor: str, value: float) -> str | None:
+    """The third of ``BOX[factor]`` that ``value`` lies in (its top edge belongs to the high
+    third; None: outside the box)."""
+    edges = np.linspace(*BOX[factor], 4)
+    if not edges[0] <= value <= edges[-1]:
+        return None
+    return THIRDS[min(int(np.searchsorted(edges, value, side="right")) - 1, 2)]
+
+
 def strata(rows: list[dict], points: list[dict], storm_h: float = STORM_H) -> list[dict]:
     """Per factor and third of its range (quiet linearised samples), then all quiet samples,
     the storm set and the ensemble subset (with the linearised z of the same draws)."""
@@ -164,8 +173,7 @@ def strata(rows: list[dict], points: list[dict], storm_h: float = STORM_H) -> li
     for f, (lo, hi) in BOX.items():
         edges = np.linspace(lo, hi, 4)
         for k, name in enumerate(THIRDS):
-            sel = [r for r in quiet if edges[k] <= where[r["orbit"]][f] < edges[k + 1]
-                   or (k == 2 and where[r["orbit"]][f] == hi)]
+            sel = [r for r in quiet if third_of(f, where[r["orbit"]][f]) == name]
             out.append({"factor": f, "stratum": name, "range": [float(edges[k]), float(edges[k + 1])],
                         **stratum_summary(sel)})
     out.append({"factor": "all", "stratum": "quiet", **stratum_summary(quiet)})

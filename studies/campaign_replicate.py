@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from calibration_campaign import BOX, THIRDS, draws, orbit_document, orbit_points, stratum_summary
+from calibration_campaign import BOX, THIRDS, draws, orbit_document, orbit_points, stratum_summary, third_of
 from inference.workflows.auto_kernel import calibration_code_version, kernel_task
 from inference.workflows.campaign import run_campaign
 from inference.workflows.figures import pyplot, save_figure
@@ -50,10 +50,7 @@ def select(points: list[dict], stratum: str | None) -> list[dict]:
     if factor not in BOX or third not in THIRDS:
         raise ValueError(f"stratum: expected FACTOR=THIRD with FACTOR one of {', '.join(BOX)} and THIRD one of "
                          f"{', '.join(THIRDS)}, got {stratum!r}")
-    lo, hi = BOX[factor]
-    edges = np.linspace(lo, hi, 4)
-    k = THIRDS.index(third)
-    return [p for p in points if edges[k] <= p[factor] < edges[k + 1] or (k == 2 and p[factor] == hi)]
+    return [p for p in points if third_of(factor, p[factor]) == third]
 
 
 def reuse_kernels(campaign: Path | None, out: Path, ids: list[str]) -> int:

@@ -30,7 +30,8 @@ from inference.estimation.posterior import Posterior
 from inference.estimation.settings import EstimationSettings
 from oed.scenario import Scenario, load_scenario
 
-__all__ = ["MAX_REFITS", "METHODS", "METHOD_ALIASES", "default_method", "method_name", "estimate", "infer"]
+__all__ = ["MAX_REFITS", "METHODS", "METHOD_ALIASES", "default_method", "method_name", "resolve_method", "estimate",
+           "infer"]
 
 MAX_REFITS = 5
 """Most refits after removing outliers (each removes every fix its predecessor flagged)."""
@@ -61,8 +62,11 @@ def method_name(name: str) -> str:
     return key
 
 
-def default_method(scenario: Scenario) -> tuple[str, str]:
+def default_method(scenario: Scenario, ensemble_options=()) -> tuple[str, str]:
     """The method a scenario is inferred with when none is named, and why (a sentence).
+
+    ``"ensemble"`` when ``ensemble_options`` (the names of given ensemble settings, e.g.
+    ``("--ensemble",)``) is not empty: an ensemble setting names the method.
 
     ``"linearized"`` when the modelling error is the empirical covariance of the orbit's
     calibration arcs (``inference.kernel = "empirical"`` or an ``error_series``; the default
@@ -73,11 +77,18 @@ def default_method(scenario: Scenario) -> tuple[str, str]:
     and ES-MDA nearly did (+0.14, 1.15; README, "Calibration across orbits").  Otherwise
     ``"ensemble"``, seed 000's method, with which the seeds' kernels are reproduced.
     """
+    if ensemble_options:
+        return "ensemble", f"{' and '.join(ensemble_options)} given; --method to choose another"
     inf = scenario.inference
     if inf.kernel == "empirical" or inf.error_series:
         return "linearized", ("the default with the empirical modelling-error covariance: seed 000's single "
                               "ensemble update is biased at its precision (--method ensemble to use it)")
     return "ensemble", "seed 000's single ensemble Kalman update, the default with a kernel"
+
+
+def resolve_method(scenario: Scenario, method: str | None = None, ensemble_options=()) -> str:
+    """``method`` checked (:func:`method_name`), or :func:`default_method` when it is ``None``."""
+    return default_method(scenario, ensemble_options)[0] if method is None else method_name(method)
 
 
 def estimate(scenario: Scenario | str, measurements, method: str | None = None,
@@ -105,7 +116,7 @@ def estimate(scenario: Scenario | str, measurements, method: str | None = None,
             do not belong to the scenario (:func:`inference.estimation.observations.check_measurements`).
     """
     sc = load_scenario(scenario)
-    method = default_method(sc)[0] if method is None else method_name(method)
+    method = resolve_method(sc, method)
     resolved = (settings or EstimationSettings()).resolved(sc)
     obs = observations(sc, measurements)
     post = _METHODS[method](sc, obs, resolved, model)
@@ -168,8 +179,9 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
         >>> print(f"thrust {mean:.1f} +/- {sigma:.1f} um/s^2")                              # doctest: +SKIP
         thrust 25.0 +/- 0.3 um/s^2
     """
-    if method is None and (ensemble_size is not None or chunk_size is not None):
-        method = "ensemble"  # an ensemble option names the method (as the CLI does)
+    scenario = load_scenario(scenario)
+    given = [n for n, v in (("ensemble_size", ensemble_size), ("chunk_size", chunk_size)) if v is not None]
+    method = resolve_method(scenario, method, given)  # an ensemble setting names the method, as in the CLI
     settings = EstimationSettings(ensemble_size=ensemble_size, seed=seed, iterations=iterations, degree=degree,
                                   step_s=step_s, chunk_size=chunk_size, threads=threads, compiled=compiled,
                                   progress=progress, gain=gain, residuals=residuals, outliers=outliers,

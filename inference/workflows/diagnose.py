@@ -274,10 +274,10 @@ class Diagnosis:
                 ambiguous.append({"step": step, "names": names,
                                   "separated_by": "; ".join(sorted({get_effect(n).separated_by for n in names})),
                                   "thrust": {g[2]["name"]: thrust_summary(self.scenario, g[1]) for g in group}})
-            cost = addition_cost(self.scenario, current, chosen[1], gaps[-1])
+            group_costs = [addition_cost(self.scenario, current, g[1], gaps[-1]) for g in group]
+            cost = next(c for g, c in zip(group, group_costs) if g is chosen)  # chosen is in its group
             cost["ambiguous"] = len(group) > 1  # its thrust change is then one of several
-            cost["group_agrees"] = group_moves_thrust_alike(
-                [addition_cost(self.scenario, current, g[1], gaps[-1]) for g in group])
+            cost["group_agrees"] = group_moves_thrust_alike(group_costs)
             cost["kept"] = bool(st.keep_significant or cost["closes_gap"] or (cost["moves_thrust"] and cost["group_agrees"]))
             costs[name] = cost
             (unexplained if get_effect(name).reported_as == "unexplained" else named).append(name)

@@ -198,17 +198,16 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
         dict with the normalised-error summary (:func:`summarize_normalized_errors`),
         seed 000's figures, the samples per verdict, failed samples and counts.
     """
-    from inference.estimation.methods import default_method, method_name
+    from inference.estimation.methods import resolve_method
     from inference.estimation.settings import check_ensemble_size
 
-    method = None if method is None else method_name(method)
     if ensemble_size is not None and not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
         raise ValueError(f"ensemble_size: expected an integer >= 2, got {plain(ensemble_size)}")
     if workers is not None and not (isinstance(workers, (int, np.integer)) and workers >= 1):
         raise ValueError(f"workers: expected a positive integer, got {plain(workers)}")
     check_executor(executor)
     sc = load_scenario(scenario)
-    method = default_method(sc)[0] if method is None else method
+    method = resolve_method(sc, method)
     N = ensemble_size or sc.inference.ensemble_size
     base = draw_samples(samples, variant, seed, duration_h=duration_h)
     raw = sc.raw

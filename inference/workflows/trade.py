@@ -177,16 +177,13 @@ def trade(scenario, vary: str, out=None, optimize: bool = False, parameters=None
     if model not in DESIGN_MODELS:
         raise ValueError(f"model: expected one of {', '.join(DESIGN_MODELS)}, got {model!r}")
     if infer:
-        from inference.estimation.methods import method_name
-
-        method = None if method is None else method_name(method)
         if not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
             raise ValueError(f"ensemble_size: expected an integer >= 2, got {plain(ensemble_size)}")
     sc = load_scenario(scenario)
-    if infer and method is None:
-        from inference.estimation.methods import default_method
+    if infer:
+        from inference.estimation.methods import resolve_method
 
-        method = default_method(sc)[0]
+        method = resolve_method(sc, method)
     key, values = parse_vary(vary)
     scenarios = [vary_scenario(sc, key, v) for v in values]  # every point validated before any solve
     names = _reported_parameters(scenarios, parameters, infer)

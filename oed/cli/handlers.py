@@ -178,16 +178,13 @@ def run_diagnose(args) -> int:
 
 
 def _method(given, scenario, ensemble_options=()) -> str:
-    """``--method`` as given, else the ensemble when an ensemble option was given, else the
-    scenario's default (:func:`inference.estimation.methods.default_method`), announced."""
+    """``--method`` as given, else the scenario's default given the ensemble options
+    (:func:`inference.estimation.methods.default_method`), announced."""
     from inference.estimation.methods import default_method
 
     if given is not None:
         return given
-    if ensemble_options:
-        print(f"method: ensemble ({' and '.join(ensemble_options)} given; --method to choose another)")
-        return "ensemble"
-    name, why = default_method(scenario)
+    name, why = default_method(scenario, ensemble_options)
     print(f"method: {name} ({why})")
     return name
 
