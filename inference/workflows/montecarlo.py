@@ -186,7 +186,8 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
         seed: seed of the draws.
         executor, workers: see :func:`inference.workflows.campaign.run_campaign`.
         method: inference method (``inference.estimation.methods.METHODS``; ``None``: the
-            scenario's :func:`inference.estimation.methods.default_method`).
+            scenario's :func:`inference.estimation.methods.default_method`, the ensemble when
+            ``ensemble_size`` is given, as in ``infer``).
         duration_h: range of the drawn maneuver length, h (ignored with ``schedule``).
         schedule: a ``thrust-oed schedule`` result (dict): keep the scenario's maneuver and
             the schedule's times, segments and angles in every sample (:func:`scheduled_raw`).
@@ -207,7 +208,7 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
         raise ValueError(f"workers: expected a positive integer, got {plain(workers)}")
     check_executor(executor)
     sc = load_scenario(scenario)
-    method = resolve_method(sc, method)
+    method = resolve_method(sc, method, ("ensemble_size",) if ensemble_size is not None else ())
     N = ensemble_size or sc.inference.ensemble_size
     base = draw_samples(samples, variant, seed, duration_h=duration_h)
     raw = sc.raw

@@ -132,3 +132,20 @@ def test_cli_refuses_a_schedule_of_another_scenario(tmp_path, capsys):
     code = main(["montecarlo", "seed000-calibrated", "--schedule", str(tmp_path / "result.json"), "--samples", "1",
                  "--out", str(tmp_path / "o")])
     assert code == 2 and "expected 97 times" in capsys.readouterr().err
+
+
+def test_default_method_follows_the_scenario_and_an_ensemble_size(tmp_path):
+    """Without a method: the empirical covariance's default (linearised), unless an ensemble
+    size is given, which names the ensemble (as in infer), so the size is not dropped."""
+    import copy
+
+    from conftest import synthetic_error_arcs
+    from oed.scenario import scenario_from_dict
+
+    d = copy.deepcopy(_short_arc().raw)
+    d["inference"]["error_series"] = str(synthetic_error_arcs(3, hours=3.0).save(tmp_path / "arcs.npz"))
+    sc = scenario_from_dict(d, source="short empirical arc")
+    kw = dict(samples=1, executor="serial", progress=False, duration_h=(1.5, 2.0))  # inside the 3 h arcs
+    lin = montecarlo(sc, "raan", out=tmp_path / "lin", **kw)
+    ens = montecarlo(sc, "raan", out=tmp_path / "ens", ensemble_size=200, force=True, **kw)
+    assert (lin["method"], ens["method"]) == ("linearized", "ensemble") and not lin["failed"] and not ens["failed"]
