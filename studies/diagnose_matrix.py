@@ -88,23 +88,26 @@ def _pct(r: dict) -> str:
 
 def markdown(summary: dict) -> str:
     """The summary as the README's table."""
-    head = ("| cell | arcs (seed / calibrated) | skipped | found by the first screening | named | named or ambiguous | "
-            "base bias > 2 sigma: after < 1 sigma / < 2 sigma (rms after) | gap NOT closed |\n"
-            "| --- | --- | --- | --- | --- | --- | --- | --- |")
+    head = ("| cell | arcs (seed / calibrated) | skipped | found by the first screening | named | "
+            "named, or with the alias the plan cannot separate | named or ambiguous | "
+            "thrust bias > 2 sigma if missed: after < 1 sigma / < 2 sigma (rms after) | gap NOT closed |\n"
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
     for name, c in summary["cells"].items():
         k = c["by_kernel"]
         arcs = f"{sum(k.values())} ({' / '.join(str(v) for v in k.values())})"
         if c["effect"] is None:
             real = ", ".join(f"{n} {v}" for n, v in c["real_detections"].items())
-            rows.append(f"| null (natural Sun, Moon) | {arcs} | - | - | false alarms {_pct(c['false_alarm'])} | "
+            rows.append(f"| null (natural Sun, Moon) | {arcs} | - | - | false alarms {_pct(c['false_alarm'])} | - | "
                         f"real: {real} | - | {_pct(c['gap_not_closed'])} |")
             continue
         b = c["bias_removed"]
         bias = ("-" if not b["n"] else
                 f"{b['k']}/{b['n']} / {c['bias_after_within_2_sigma']['k']}/{b['n']} ({c['bias_after_rms_sigma']:.2f})")
         screened = _pct(c["screened"]) if "screened" in c else "-"
-        rows.append(f"| {name} | {arcs} | {c['skipped']} | {screened} | {_pct(c['named'])} | {_pct(c['named_or_ambiguous'])} | "
+        alias = _pct(c["named_or_inseparable"]) if "named_or_inseparable" in c else "-"
+        rows.append(f"| {name} | {arcs} | {c['skipped']} | {screened} | {_pct(c['named'])} | {alias} | "
+                    f"{_pct(c['named_or_ambiguous'])} | "
                     f"{bias} | {_pct(c['gap_not_closed'])} |")
     return head + "\n" + "\n".join(rows) + "\n"
 
@@ -155,7 +158,7 @@ def main(argv=None) -> int:
         else:
             nm = c["named"]
             print(f"{name:40s} n={nm['n']:3d} named {nm['k']:3d} ({(nm['rate'] or 0):.0%}); skipped {c['skipped']}; "
-                  f"base bias >2 sigma: after <1 sigma {c['bias_removed']['k']}/{c['bias_removed']['n']}, "
+                  f"thrust bias >2 sigma: after <1 sigma {c['bias_removed']['k']}/{c['bias_removed']['n']}, "
                   f"rms {c['bias_after_rms_sigma']}; "
                   f"gap open {c['gap_not_closed']['k']}")
     print(f"{summary['arcs_diagnosed']} arcs diagnosed, {summary['arcs_skipped']} skipped; "

@@ -27,9 +27,11 @@ sigma, and, when ambiguous, every member of its group moves that thrust the same
 its sigma (:func:`group_moves_thrust_alike`: the base thrust is then wrong whichever member is
 true; members that disagree leave it out), or with ``keep_significant``: an effect that does
 neither only costs thrust sigma.  An ambiguous effect reports the thrust each member of its group gives
-(``ambiguity_details``): members can mean different things by the thrust (with
-``mass_depletion`` a_k is the initial thrust, with ``thrust_drift`` the mean), so they are
-not averaged.
+(``ambiguity_details``); when they differ by more than their sigma the reported thrust
+(``thrust_after``) is the envelope of the members' intervals
+(:mod:`inference.workflows.diagnose_ambiguity`): members can mean different things by the
+thrust (with ``mass_depletion`` a_k is the initial thrust, with ``thrust_drift`` the mean), so
+they are not averaged, and whichever is true its interval is inside the reported one.
 When the final gap is open the result says "gap NOT closed" with what is left, and its
 ``exit_status`` is :data:`GAP_NOT_CLOSED_EXIT`.
 """
@@ -45,6 +47,7 @@ import numpy as np
 
 from inference.dynamics.effects import EFFECT_NAMES, check_effect_names, get_effect
 from inference.estimation.consistency import check_orbit_consistency
+from inference.workflows.diagnose_ambiguity import ambiguity_envelope
 from inference.workflows.diagnose_confirmation import competes, confirm, select_addition
 from inference.workflows.diagnose_fit import Fit, WhitenedProblem
 from inference.workflows.diagnose_power import DEFAULT_POWER, detectability
@@ -257,7 +260,7 @@ class Diagnosis:
         fits, current = [base], base
         gaps = [gap_statistics(base, st.alpha)]
         detect = detectability(pb, base, st.candidates, st.alpha, st.power)
-        steps, named, unexplained, ambiguous, costs = [], [], [], [], {}
+        steps, named, unexplained, ambiguous, costs, groups = [], [], [], [], {}, []
         for step in range(st.max_steps + 1):
             pool = [c for c in st.candidates if c not in current.active]
             if not pool:
@@ -274,6 +277,7 @@ class Diagnosis:
                 ambiguous.append({"step": step, "names": names,
                                   "separated_by": "; ".join(sorted({get_effect(n).separated_by for n in names})),
                                   "thrust": {g[2]["name"]: thrust_summary(self.scenario, g[1]) for g in group}})
+                groups.append((current, name, {g[2]["name"]: g[1] for g in group}))
             group_costs = [addition_cost(self.scenario, current, g[1], gaps[-1]) for g in group]
             cost = next(c for g, c in zip(group, group_costs) if g is chosen)  # chosen is in its group
             cost["ambiguous"] = len(group) > 1  # its thrust change is then one of several
@@ -322,7 +326,8 @@ class Diagnosis:
             "alpha": st.alpha,
             "power": st.power,
             "thrust_before": self.thrust_summary(base),
-            "thrust_after": self.thrust_summary(final),
+            "thrust_after": {**self.thrust_summary(final),
+                             **ambiguity_envelope(self.scenario, final, groups, self.true_thrust)},
             "final_parameters": {n: {"value": v, "sigma": final.sigma(n)} for n, v in zip(final.names, final.params)},
             "evaluations": pb.n_evaluations,
             "runtime_s": time.perf_counter() - t_start,

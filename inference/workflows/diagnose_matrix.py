@@ -50,6 +50,7 @@ __all__ = [
     "calibrated_kernel_settings",
     "draw_cell",
     "run_arc",
+    "named_or_inseparable",
     "screened_first",
     "summarize",
     "truth_include",
@@ -212,7 +213,9 @@ def run_arc(sample: dict) -> dict:
     from inference.workflows.diagnose_plan import plan_problem
     from inference.workflows.diagnose_power import (
         EffectGeometry,
+        detectability,
         minimum_detectable_along,
+        separable_along,
     )
 
     t0 = time.perf_counter()
@@ -228,7 +231,10 @@ def run_arc(sample: dict) -> dict:
         u = np.asarray(sample["direction"], float)
         mds = minimum_detectable_along(pb, fit, effect, u, len(cands), st.alpha, st.power)
         strength = sample["multiple"] * mds * u
-        out.update(mds_along=mds, strength=strength.tolist(), direction=u.tolist())
+        alias = next(d["alias"] for d in detectability(pb, fit, cands, st.alpha, st.power) if d["name"] == effect)
+        sep = separable_along(pb, fit, effect, alias, u, len(cands), st.alpha, st.power) if alias else float("inf")
+        out.update(mds_along=mds, strength=strength.tolist(), direction=u.tolist(), alias=alias,
+                   separable_along=sep if np.isfinite(sep) else None)
         if not (np.isfinite(mds) and _plausible(effect, strength)):
             out.update(skipped="strength outside the plausible bounds", runtime_s=time.perf_counter() - t0)
             return out
@@ -244,6 +250,7 @@ def run_arc(sample: dict) -> dict:
         named=effect is not None and effect in res["named_effects"],
         screened=effect is not None and screened_first(res, effect),
         named_or_ambiguous=effect is not None and (effect in res["named_effects"] or effect in ambiguous),
+        named_or_inseparable=effect is not None and named_or_inseparable(out, res["named_effects"], ambiguous),
         thrust_before=res["thrust_before"]["a1"], thrust_after=res["thrust_after"]["a1"],
         ambiguity_thrust=[a["thrust"] for a in res["ambiguity_details"]],
         diagnosis_runtime_s=res["runtime_s"], runtime_s=time.perf_counter() - t0)
@@ -254,6 +261,25 @@ def run_arc(sample: dict) -> dict:
         out["trace"] = [{"step": s["step"], "verdict": c.get("verdict"), "statistic": c.get("statistic")}
                         for s in res.get("candidates") or [] for c in s["candidates"] if c["name"] == effect]
     return out
+
+
+def named_or_inseparable(arc: dict, named: list, ambiguous: list) -> bool:
+    """Whether an arc's hidden effect was named, or reported ambiguous with the alias that
+    the plan of its measurement times said it cannot be told apart from at the hidden
+    strength (``multiple x mds_along`` below ``separable_along``,
+    :func:`inference.workflows.diagnose_power.separable_along`): then naming the pair is all
+    the data allow, and the plan's table says so before the data exist."""
+    effect = arc["effect"]
+    if effect in named:
+        return True
+    alias, sep = arc.get("alias"), arc.get("separable_along")
+    inseparable = sep is None or arc["multiple"] * arc["mds_along"] < sep
+    return bool(alias) and inseparable and effect in ambiguous and alias in ambiguous
+
+
+def _predicted_bias(r: dict) -> float:
+    """The largest |thrust bias| / sigma the arc's hidden effect causes if missed (plan)."""
+    return max((abs(b["bias_over_sigma"]) for b in r.get("predicted_thrust_bias") or []), default=0.0)
 
 
 def screened_first(result: dict, effect: str) -> bool:
@@ -281,8 +307,13 @@ REAL_IN_NULL = ("third_body_sun", "third_body_moon")
 def summarize(results: list[dict]) -> dict:
     """Rates per cell against the issue's goals: named at 3x >= 90 %, at 1.5x >= 70 %, at 1x
     80 +/- 15 % (``screened``: found significant by the first screening, the event the minimum
-    detectable strength predicts, and ``named``: also confirmed); null arcs naming anything but the Sun or Moon <= 5 %; a named effect that
-    biased the base thrust by > 2 sigma leaves < 1 sigma."""
+    detectable strength predicts, and ``named``: also confirmed; ``named_or_inseparable``: or
+    reported ambiguous with the alias the plan says it cannot be told apart from, :func:`named_or_inseparable`);
+    null arcs naming anything but the Sun or Moon <= 5 %; a named (or ambiguous) effect that
+    biases the thrust by > 2 sigma (its predicted bias if missed at the hidden strength,
+    ``predicted_thrust_bias``; the base fit's own error adds noise of 1 sigma) leaves < 1 sigma
+    (``bias_after_rms_sigma``, and the fractions within 1 and 2 sigma of the reported thrust,
+    which is the envelope of the ambiguous explanations when they disagree)."""
     done = [r for r in results if "skipped" not in r and "status" in r]
     cells = {}
     for r in results:
@@ -306,8 +337,10 @@ def summarize(results: list[dict]) -> dict:
             if all("screened" in r for r in runs):  # arcs recorded before the field have none
                 s["screened"] = _rate(sum(r["screened"] for r in runs), len(runs))
             s["named_or_ambiguous"] = _rate(sum(r["named_or_ambiguous"] for r in runs), len(runs))
+            if all("named_or_inseparable" in r for r in runs):  # arcs recorded before the field have none
+                s["named_or_inseparable"] = _rate(sum(r["named_or_inseparable"] for r in runs), len(runs))
             s["missed_ids"] = [r["id"] for r in runs if not r["named"]]
-            big = [r for r in runs if r["named"] and abs(r["thrust_before"]["bias_over_sigma"]) > 2]
+            big = [r for r in runs if r["named_or_ambiguous"] and _predicted_bias(r) > 2]
             z = np.array([r["thrust_after"]["bias_over_sigma"] for r in big])
             s["bias_removed"] = _rate(int(np.sum(np.abs(z) < 1)), len(big))  # ~68 % for a calibrated sigma
             s["bias_after_within_2_sigma"] = _rate(int(np.sum(np.abs(z) < 2)), len(big))  # ~95 %

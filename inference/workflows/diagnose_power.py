@@ -27,6 +27,15 @@ difference at the strength (one model evaluation), not its first-order term ``X 
 pointing error of angle y takes ``a (1 - cos y)`` from the thrust along its planned
 direction, which the linear term (zero along track) misses.
 
+**Told apart from its alias.**  Detected is not named: an effect whose signature another
+candidate f nearly shares is reported ambiguous with f (the confirmation's near-tie).  Its
+*alias* is the named candidate whose orthogonalised columns have the largest canonical correlation
+with its own, and the strength at which it is told apart from that alias is the minimum
+detectable strength with the alias' columns added to the base model's span (``P_f X``
+instead of ``P X``): the score test of the effect in a model that already has f.  Where that
+strength is many times the minimum detectable one (``thrust_drift`` and ``mass_depletion`` on
+one firing differ only in curvature), the data will name the pair, not one of them.
+
 The same functions serve the data (at the base fit of :class:`~inference.workflows.diagnose.Diagnosis`)
 and the plan (at the nominal trajectory of a scenario and a schedule, no data:
 :func:`inference.workflows.diagnose.plan`).
@@ -39,6 +48,7 @@ import scipy.linalg
 from scipy import optimize, stats
 
 from inference.dynamics.effects import get_effect
+from inference.workflows.diagnose_statistics import canonical_correlation
 from oed.measurements import measurement_vector
 from oed.parameters import is_thrust
 
@@ -49,6 +59,7 @@ __all__ = [
     "detection_threshold",
     "minimum_detectable_along",
     "noncentrality_for_power",
+    "separable_along",
     "orthogonal_basis",
 ]
 
@@ -124,12 +135,12 @@ class EffectGeometry:
         PX: (n, d) orthogonalised whitened columns (scaled parameters); ``df`` their rank.
     """
 
-    def __init__(self, problem, fit, name: str):
+    def __init__(self, problem, fit, name: str, X=None):
         self.problem, self.fit, self.name = problem, fit, name
         self.effect = get_effect(name)
-        self.X = problem.candidate_columns(fit, name)
-        self.PX, U = orthogonal_basis(fit.Jw, self.X)
-        self.df = int(U.shape[1])
+        self.X = problem.candidate_columns(fit, name) if X is None else X
+        self.PX, self.U = orthogonal_basis(fit.Jw, self.X)
+        self.df = int(self.U.shape[1])
         self.scales = np.asarray(self.effect.scales, dtype=float)
         self.thrust_rows = [i for i, n in enumerate(fit.names) if is_thrust(n)]
 
@@ -138,6 +149,15 @@ class EffectGeometry:
         th = np.asarray(strength, float).reshape(-1) / self.scales
         v = self.PX @ th
         return float(v @ v)
+
+    def beyond(self, alias: "EffectGeometry") -> "EffectGeometry":
+        """This effect's geometry in a model that already has ``alias`` (its columns added to
+        the fit's span): the test that tells the two apart."""
+        g = object.__new__(EffectGeometry)
+        g.__dict__.update(self.__dict__)
+        g.PX, g.U = orthogonal_basis(np.hstack([self.fit.Jw, alias.X]), self.X)
+        g.df = int(g.U.shape[1])
+        return g
 
     def minimum_detectable(self, direction, lam_star: float) -> float:
         """Smallest multiple ``s`` of ``direction`` (natural units, any length) with
@@ -172,14 +192,38 @@ class EffectGeometry:
         return out
 
 
+def _lam_star(g: EffectGeometry, k: int, alpha: float, power: float) -> float:
+    return noncentrality_for_power(detection_threshold(alpha, k, g.df), g.df, power)
+
+
 def minimum_detectable_along(problem, fit, name: str, direction, k: int, alpha: float,
                              power: float = DEFAULT_POWER) -> float:
     """The minimum detectable multiple of ``direction`` (natural units) for effect ``name``
     screened among ``k`` candidates at family-wise level ``alpha`` (``inf``: not observable)."""
     g = EffectGeometry(problem, fit, name)
-    if not g.df:
-        return float("inf")
-    return g.minimum_detectable(direction, noncentrality_for_power(detection_threshold(alpha, k, g.df), g.df, power))
+    return g.minimum_detectable(direction, _lam_star(g, k, alpha, power)) if g.df else float("inf")
+
+
+def _alias(g: EffectGeometry, others: dict) -> tuple[str | None, float]:
+    """The named candidate (of ``others``: name -> geometry) most correlated with ``g``
+    (``empirical_1cpr``, reported as unexplained, correlates with every arc-wide effect and
+    loses every tie to a named one, so it is nobody's alias)."""
+    best, rho = None, 0.0
+    for n, o in others.items():
+        if n != g.name and o.df and o.effect.reported_as == "named":
+            r = canonical_correlation(g.U, o.U)
+            if r > rho:
+                best, rho = n, r
+    return best, rho
+
+
+def separable_along(problem, fit, name: str, alias: str, direction, k: int, alpha: float,
+                    power: float = DEFAULT_POWER) -> float:
+    """The multiple of ``direction`` (natural units) at which effect ``name`` is detected,
+    with probability ``power``, in a model that already has ``alias`` (module docstring; ``inf``:
+    the alias absorbs that direction)."""
+    g = EffectGeometry(problem, fit, name).beyond(EffectGeometry(problem, fit, alias))
+    return g.minimum_detectable(direction, _lam_star(g, k, alpha, power)) if g.df else float("inf")
 
 
 def detectability(problem, fit, candidates, alpha: float, power: float = DEFAULT_POWER) -> list[dict]:
@@ -193,16 +237,24 @@ def detectability(problem, fit, candidates, alpha: float, power: float = DEFAULT
         power: detection probability (default 0.8).
 
     Returns:
-        One dict per candidate: ``name, df, threshold, noncentrality`` (``lambda*``) and
-        ``parameters``: per parameter ``name, unit, mds`` (natural units, ``None`` when not
-        observable), ``thrust_bias`` (per segment ``bias_um_s2, bias_over_sigma`` at the
-        minimum detectable strength) and ``max_thrust_bias_over_sigma``.
+        One dict per candidate: ``name, df, threshold, noncentrality`` (``lambda*``),
+        ``alias`` and ``alias_correlation`` (the most correlated other candidate, module
+        docstring; ``None`` when none is observable) and ``parameters``: per parameter ``name,
+        unit, mds`` (natural units, ``None`` when not observable), ``separable_mds`` (the
+        strength told apart from the alias, ``None`` when it never is), ``thrust_bias`` (per
+        segment ``bias_um_s2, bias_over_sigma`` at the minimum detectable strength) and
+        ``max_thrust_bias_over_sigma``.
     """
     k = len(candidates)
+    geoms = {name: EffectGeometry(problem, fit, name) for name in candidates}
     out = []
     for name in candidates:
-        g = EffectGeometry(problem, fit, name)
-        entry = {"name": name, "df": g.df, "threshold": None, "noncentrality": None, "parameters": []}
+        g = geoms[name]
+        alias, rho = _alias(g, geoms)
+        entry = {"name": name, "df": g.df, "threshold": None, "noncentrality": None, "alias": alias,
+                 "alias_correlation": rho if alias else None, "parameters": []}
+        sep = g.beyond(geoms[alias]) if g.df and alias else None
+        lam_sep = _lam_star(sep, k, alpha, power) if sep is not None and sep.df else None
         if g.df:
             c = detection_threshold(alpha, k, g.df)
             lam = noncentrality_for_power(c, g.df, power)
@@ -211,10 +263,12 @@ def detectability(problem, fit, candidates, alpha: float, power: float = DEFAULT
             e = np.zeros(g.scales.size)
             e[j] = 1.0
             mds = g.minimum_detectable(e, entry["noncentrality"]) if g.df else float("inf")
-            row = {"name": p.name, "unit": p.unit, "mds": None, "thrust_bias": [], "max_thrust_bias_over_sigma": None}
+            row = {"name": p.name, "unit": p.unit, "mds": None, "separable_mds": None, "thrust_bias": [],
+                   "max_thrust_bias_over_sigma": None}
             if np.isfinite(mds):
                 tb = g.thrust_bias(mds * e)
-                row.update(mds=mds, thrust_bias=tb,
+                ms = sep.minimum_detectable(e, lam_sep) if lam_sep is not None else float("inf")
+                row.update(mds=mds, separable_mds=ms if np.isfinite(ms) else None, thrust_bias=tb,
                            max_thrust_bias_over_sigma=max((abs(t["bias_over_sigma"]) for t in tb), default=0.0))
             entry["parameters"].append(row)
         out.append(entry)

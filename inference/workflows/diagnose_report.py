@@ -14,6 +14,7 @@ from oed.frames import RSW_AXES
 from oed.results import write_json
 
 __all__ = [
+    "ambiguity_thrust_lines",
     "detectability_rows",
     "format_detectability",
     "periodogram",
@@ -28,22 +29,27 @@ __all__ = [
 
 def detectability_rows(entries) -> list[list[str]]:
     """One row per candidate parameter: effect, parameter, minimum detectable strength
-    with its unit, df, and the largest thrust bias it causes if missed (um/s^2 and sigma)."""
+    with its unit, df, the largest thrust bias it causes if missed (um/s^2 and sigma), and the
+    strength at which it is told apart from its alias (the most correlated other candidate)."""
     rows = []
     for e in entries:
         for p in e["parameters"]:
             short = p["name"].split(".", 1)[1]
             if p["mds"] is None:
-                rows.append([e["name"], short, "not observable", str(e["df"]), "-"])
+                rows.append([e["name"], short, "not observable", str(e["df"]), "-", "-"])
                 continue
             tb = max(p["thrust_bias"], key=lambda t: abs(t["bias_over_sigma"]))
             unit = "" if p["unit"] == "1" else " " + p["unit"]
+            sep = p.get("separable_mds")
+            apart = "-" if not e.get("alias") else (
+                f"{e['alias']}: never" if sep is None else f"{e['alias']}: {sep:.3g}{unit} ({sep / p['mds']:.3g}x)")
             rows.append([e["name"], short, f"{p['mds']:.3g}{unit}", str(e["df"]),
-                         f"{tb['bias_um_s2']:+.3g} um/s^2 ({tb['bias_over_sigma']:+.2f} sigma, {tb['segment']})"])
+                         f"{tb['bias_um_s2']:+.3g} um/s^2 ({tb['bias_over_sigma']:+.2f} sigma, {tb['segment']})", apart])
     return rows
 
 
-_DETECT_HEAD = ["effect", "parameter", "min. detectable", "df", "thrust bias if missed"]
+_DETECT_HEAD = ["effect", "parameter", "min. detectable", "df", "thrust bias if missed",
+                "told apart from its alias at"]
 
 
 def format_detectability(entries, alpha: float, power: float) -> str:
@@ -58,7 +64,9 @@ def format_detectability(entries, alpha: float, power: float) -> str:
 def _detectability_md(entries, alpha: float, power: float) -> list[str]:
     L = [f"## What the data could have seen ({power:.0%} power, {alpha:.0%} family-wise false alarm)", "",
          ("Minimum detectable strength of each candidate, one parameter at a time, for these measurement times "
-          "and this kernel, and the thrust bias that strength causes if the effect is missed."), "",
+          "and this kernel, the thrust bias that strength causes if the effect is missed, and the strength at "
+          "which it is told apart from its alias (the most correlated other candidate; below it the two are "
+          "reported ambiguous)."), "",
          "| " + " | ".join(_DETECT_HEAD) + " |", "|" + "---|" * len(_DETECT_HEAD)]
     L += ["| " + " | ".join(r) + " |" for r in detectability_rows(entries)]
     return L
@@ -69,6 +77,20 @@ def status_line(result) -> str:
     if result["gap_closed"]:
         return "gap closed"
     return "gap NOT closed: " + "; ".join(result["left"])
+
+
+def ambiguity_thrust_lines(result) -> list[str]:
+    """One line per thrust segment whose reported thrust is the envelope of an ambiguity
+    group's explanations (:mod:`inference.workflows.diagnose_ambiguity`)."""
+    out = []
+    for q, a in result["thrust_after"].items():
+        if "members" in a:
+            each = "; ".join(f"{n} {m['value_um_s2']:.4f} +/- {m['sigma_um_s2']:.4f}" for n, m in a["members"].items())
+            f = a["final_model"]
+            out.append(f"thrust {q}: {a['value_um_s2']:.4f} +/- {a['sigma_um_s2']:.4f} um/s^2, the envelope of the "
+                       f"explanations the data cannot tell apart ({each}); the final model alone gives "
+                       f"{f['value_um_s2']:.4f} +/- {f['sigma_um_s2']:.4f}")
+    return out
 
 
 def periodogram(times_s, series, period_s: float, max_cpr: float = 6.0, n: int = 600):
@@ -212,6 +234,8 @@ def _report_md(result) -> str:
         L.append(f"| {k} | {b['value_um_s2']:.3f} +- {b['sigma_um_s2']:.3f} | {a['value_um_s2']:.3f} +- "
                  f"{a['sigma_um_s2']:.3f} | {bb} | {ab} |")
     L.append("")
+    if ambiguity_thrust_lines(result):
+        L += [f"- {x}" for x in ambiguity_thrust_lines(result)] + [""]
     L.append("## Screening and confirmation, per step")
     for st in result["candidates"]:
         L.append("")

@@ -127,6 +127,7 @@ def run_diagnose(args) -> int:
     from inference.estimation.priors import prior_provenance, prior_spec
     from inference.estimation.verdicts import posterior_verdict
     from inference.workflows.diagnose_report import (
+        ambiguity_thrust_lines,
         format_detectability,
         status_line,
         write_plan,
@@ -174,6 +175,8 @@ def run_diagnose(args) -> int:
     prior = prior_provenance(scenario, prior_spec(scenario, meas.times_s, meas.positions_m))["summary"]
     print(f"the final model (base{''.join(' + ' + n for n in result['final_model'])}):")
     print("\n".join(thrust_headline(scenario, est, verdict, prior + " (uniform ones as Gaussian pseudo-observations)")))
+    for line in ambiguity_thrust_lines(result):
+        print(line)
     return verdict_exit_status(verdict) or result["exit_status"]
 
 

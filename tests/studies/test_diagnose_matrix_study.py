@@ -37,6 +37,7 @@ def test_markdown_reports_the_bias_left_after_the_addition():
     runs = [{"id": f"thrust_drift@3#{i:03d}", "cell": "thrust_drift@3", "effect": "thrust_drift", "multiple": 3.0,
              "kernel": KERNELS[i % 2], "named": True, "screened": True, "named_or_ambiguous": True,
              "gap_closed": True, "status": "gap closed", "runtime_s": 1.0,
+             "predicted_thrust_bias": [{"segment": "a1", "bias_over_sigma": b}],
              "thrust_before": {"bias_over_sigma": b}, "thrust_after": {"bias_over_sigma": a}}
             for i, (b, a) in enumerate([(3.0, 0.5), (-4.0, 1.5), (1.0, 0.2)])]
     row = next(line for line in dm.markdown(summarize(runs)).splitlines() if line.startswith("| thrust_drift@3"))

@@ -20,6 +20,7 @@ from inference.workflows.diagnose_matrix import (
     arc_scenario,
     calibrated_kernel_settings,
     draw_cell,
+    named_or_inseparable,
     run_arc,
     screened_first,
     summarize,
@@ -152,10 +153,13 @@ def test_screened_first_reads_the_first_screening():
 def test_summary_counts():
     runs = [{"id": "srp@3#000", "cell": "srp@3", "effect": "srp", "multiple": 3.0, "kernel": KERNELS[0],
              "named": True, "named_or_ambiguous": True, "gap_closed": True, "runtime_s": 1.0,
+             "predicted_thrust_bias": [{"segment": "a1", "bias_over_sigma": -2.5}],
              "thrust_before": {"bias_over_sigma": 3.0}, "thrust_after": {"bias_over_sigma": 0.5}},
             {"id": "srp@3#001", "cell": "srp@3", "effect": "srp", "multiple": 3.0, "kernel": KERNELS[1],
              "named": False, "named_or_ambiguous": True, "gap_closed": False, "runtime_s": 3.0,
-             "thrust_before": {"bias_over_sigma": 0.1}, "thrust_after": {"bias_over_sigma": 0.1}},
+             # the base fit 2.2 sigma off by noise, the effect's own bias 0.1 sigma: not a biasing arc
+             "predicted_thrust_bias": [{"segment": "a1", "bias_over_sigma": 0.1}],
+             "thrust_before": {"bias_over_sigma": 2.2}, "thrust_after": {"bias_over_sigma": 2.2}},
             {"id": "srp@3#002", "cell": "srp@3", "effect": "srp", "multiple": 3.0, "kernel": KERNELS[0],
              "skipped": "strength outside the plausible bounds", "runtime_s": 0.5},
             {"id": "null#000", "cell": "null", "effect": None, "multiple": None, "kernel": KERNELS[0],
@@ -168,8 +172,21 @@ def test_summary_counts():
     c = s["cells"]["srp@3"]
     assert (c["named"]["k"], c["named"]["n"], c["skipped"]) == (1, 2, 1)
     assert "screened" not in c  # these runs were recorded without the field
-    assert c["named_or_ambiguous"]["rate"] == 1.0 and c["bias_removed"]["k"] == 1
+    assert c["named_or_ambiguous"]["rate"] == 1.0 and (c["bias_removed"]["k"], c["bias_removed"]["n"]) == (1, 1)
+    assert "named_or_inseparable" not in c  # recorded without the field
     lo, hi = c["named"]["interval_95"]
     assert lo < 0.5 < hi  # Wilson interval of 1/2
     n = s["cells"]["null"]
     assert n["false_alarm"]["k"] == 1 and n["real_detections"]["third_body_moon"] == 1
+
+
+def test_named_or_inseparable_counts_an_ambiguous_pair_only_below_the_separation_strength():
+    arc = {"effect": "mass_depletion", "multiple": 3.0, "mds_along": 0.01, "alias": "thrust_drift",
+           "separable_along": 0.3}
+    pair = ["mass_depletion", "thrust_drift"]
+    assert named_or_inseparable(arc, ["thrust_drift"], pair)  # 0.03 < 0.3: the data cannot separate them
+    assert named_or_inseparable(arc, ["mass_depletion"], pair)  # named
+    assert not named_or_inseparable({**arc, "separable_along": 0.02}, ["thrust_drift"], pair)  # separable: a miss
+    assert not named_or_inseparable(arc, ["thrust_drift"], [])  # the alias alone, not reported ambiguous
+    assert not named_or_inseparable(arc, ["srp"], ["mass_depletion", "srp"])  # ambiguous with another effect
+    assert named_or_inseparable({**arc, "separable_along": None}, [], pair)  # never separable
