@@ -5,7 +5,7 @@
 Runs ``bench_oed.py`` (designer solve times and the SLSQP ratio), ``bench_propagation.py``
 (per-member propagation cost and the brahe ratio), ``bench_inference.py`` (ensemble and
 linearised wall times, Monte Carlo throughput on 1 and 2 workers) and ``bench_diagnose.py``
-(a full diagnosis of a 16 h arc) and ``bench_full_design.py`` (full-model prediction,
+(a full diagnosis of a 16 h arc, with seed 000's kernel and with the empirical covariance) and ``bench_full_design.py`` (full-model prediction,
 schedule and trade), each measured against its peer in the same run, and
 collects their headline numbers.  ``--quick`` skips the Monte Carlo throughput.
 """
@@ -44,6 +44,7 @@ def main(argv=None) -> int:
     prop = run("bench_propagation.py", out / "propagation.json")
     inf = run("bench_inference.py", out / "inference.json", *(["--mc-samples", "0"] if args.quick else []))
     diag = run("bench_diagnose.py", out / "diagnose.json")
+    diag_emp = run("bench_diagnose.py", out / "diagnose_empirical.json", "--kernel", "empirical")
     full = run("bench_full_design.py", out / "full_design.json")
     table = {
         "load_average_1min": os.getloadavg()[0],
@@ -58,6 +59,10 @@ def main(argv=None) -> int:
         "montecarlo_samples_per_min": {w: inf.get(f"montecarlo_samples_per_min_{w}_workers") for w in (1, 2)},
         "montecarlo_parallel_efficiency": inf.get("montecarlo_parallel_efficiency"),
         "diagnose_16h_s": diag.get("diagnosis_wall_s"),
+        "diagnose_16h_over_base_fit": diag.get("ratio_diagnosis_to_base_fit"),
+        "diagnose_16h_empirical_s": diag_emp.get("diagnosis_wall_s"),
+        "diagnose_16h_empirical_over_base_fit": diag_emp.get("ratio_diagnosis_to_base_fit"),
+        "diagnose_plan_command_s": diag.get("plan_wall_s"),
         "full_model_prediction_s": full.get("prediction_s"),
         "full_model_schedule_s": full.get("schedule_s"),
         "full_model_trade_speedup": full.get("trade_speedup"),

@@ -32,8 +32,10 @@ from pathlib import Path
 from oed.results import write_json
 
 MULTIPLES = (1.5, 3.0)
-MAX_FACTOR = 3.0
-"""A cell short of valid arcs is topped up to at most this multiple of its target."""
+MAX_FACTOR = 5.0
+"""A cell short of valid arcs is topped up to at most this multiple of its target (3 until
+session 14 left the 3x mass depletion at 16 of 20 arcs: 44 of its 60 draws exceed the
+plausible depletion rate on short arcs)."""
 CHECKED = ("thrust_misalignment_crosstrack", "thrust_timing_offset", "srp", "measurement_bias")
 
 
@@ -98,7 +100,10 @@ def markdown(summary: dict) -> str:
         arcs = f"{sum(k.values())} ({' / '.join(str(v) for v in k.values())})"
         if c["effect"] is None:
             real = ", ".join(f"{n} {v}" for n, v in c["real_detections"].items())
-            rows.append(f"| null (natural Sun, Moon) | {arcs} | - | - | false alarms {_pct(c['false_alarm'])} | - | "
+            nat = c.get("natural_check")
+            found = "-" if not nat else "; ".join(
+                f"{n.split('_')[-1]} {_pct(v['screened'])} (predicted {v['predicted_power']:.0%})" for n, v in nat.items())
+            rows.append(f"| null (natural Sun, Moon) | {arcs} | - | {found} | false alarms {_pct(c['false_alarm'])} | - | "
                         f"real: {real} | - | {_pct(c['gap_not_closed'])} |")
             continue
         b = c["bias_removed"]

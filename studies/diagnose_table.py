@@ -3,7 +3,10 @@ tests/workflows/test_diagnose.py (every 5 min, 3 h firing) and on seed 000's own
 (16 h, every 10 min, 8 h firing), with the minimum detectable strength of the effect beside
 what was found.  Thrust 25 um/s^2; Sun and Moon off unless the Moon is the effect.
 
-    python studies/diagnose_table.py [--out studies/out/diagnose_table.json] [--kernel seed000-example]
+    python studies/diagnose_table.py [--out studies/out/diagnose_table.json] [--kernel seed000-example|empirical]
+
+"min. detectable" is the hidden effect's minimum detectable strength on these data, with (in
+brackets) its alias and the strength that tells the two apart.
 """
 
 from __future__ import annotations
@@ -31,7 +34,15 @@ GEOMETRIES = {"6 h, every 5 min": (6.0, 5.0), "seed 000: 16 h, every 10 min": (1
 
 
 def scenario(kernel: str, hours: float, interval_min: float):
-    doc = tomllib.loads(builtin_toml(kernel))
+    """The table's scenario: a built-in's kernel, or ``"empirical"``: the empirical
+    modelling-error covariance a new scenario gets, with ``"nrlmsise"`` drag (the diagnose
+    matrix's calibrated arm, calibrated once on seed 000's 16 h arc and cached)."""
+    if kernel == "empirical":
+        from inference.workflows.diagnose_matrix import CALIBRATED_KERNEL, base_document
+
+        doc = base_document(CALIBRATED_KERNEL)
+    else:
+        doc = tomllib.loads(builtin_toml(kernel))
     doc["name"] = f"table-{hours:g}h"
     doc["maneuver"].update(duration_h=hours, segments_h=[[0.0, hours / 2]], true_acceleration_um_s2=[25.0])
     doc["measurements"]["interval_min"] = interval_min
@@ -43,7 +54,10 @@ def _mds(res, effect) -> str:
     if effect is None:
         return "-"
     row = next(d for d in res["detectability"] if d["name"] == effect)
-    return ", ".join(f"{p['mds']:.3g}" for p in row["parameters"] if p["mds"] is not None)
+    mds = ", ".join(f"{p['mds']:.3g}" for p in row["parameters"] if p["mds"] is not None)
+    sep = ", ".join("never" if p["separable_mds"] is None else f"{p['separable_mds']:.3g}"
+                    for p in row["parameters"] if p["mds"] is not None)
+    return f"{mds} ({row['alias']}: {sep})" if row.get("alias") else mds
 
 
 def _estimate(res, effect) -> str:
@@ -58,7 +72,7 @@ def _estimate(res, effect) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "diagnose_table.json"))
-    ap.add_argument("--kernel", default="seed000-example", choices=["seed000-example", "seed000-calibrated"])
+    ap.add_argument("--kernel", default="seed000-example", choices=["seed000-example", "seed000-calibrated", "empirical"])
     ap.add_argument("--seed", type=int, default=3)
     args = ap.parse_args(argv)
     from inference.truth.simulate import simulate_truth

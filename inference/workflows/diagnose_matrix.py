@@ -47,6 +47,7 @@ __all__ = [
     "KNOBS",
     "MATRIX_EFFECTS",
     "arc_scenario",
+    "base_document",
     "calibrated_kernel_settings",
     "draw_cell",
     "run_arc",
@@ -153,7 +154,10 @@ def draw_cell(effect: str | None, multiple: float, start: int, count: int) -> li
     return out
 
 
-def _base_document(kernel: str) -> dict:
+def base_document(kernel: str) -> dict:
+    """The scenario document every arc of ``kernel`` (one of :data:`KERNELS`) starts from:
+    :data:`BASE` with drag density :data:`DRAG_DENSITY`, and for :data:`CALIBRATED_KERNEL`
+    its kernel keys (:func:`calibrated_kernel_settings`)."""
     doc = tomllib.loads(builtin_toml(BASE))
     doc.setdefault("inference", {})["drag_density"] = DRAG_DENSITY
     if kernel == CALIBRATED_KERNEL:
@@ -181,7 +185,7 @@ def calibrated_kernel_settings() -> dict:
 
 def arc_scenario(sample: dict):
     """The arc's scenario (module docstring, step 1)."""
-    doc = _base_document(sample["kernel"])
+    doc = base_document(sample["kernel"])
     T = sample["duration_h"]
     doc["name"] = f"matrix-{sample['id']}"
     if "raan_deg" in sample:  # arcs recorded before the RAAN was drawn have seed 000's
@@ -226,8 +230,10 @@ def run_arc(sample: dict) -> dict:
     out = {k: sample[k] for k in ("id", "cell", "effect", "multiple", "kernel", *DOMAIN, "seed") if k in sample}
     out["measurements"] = int(sc.measurement_count)
     strength = None
-    if effect is not None:
-        pb, fit = plan_problem(sc, sc.uniform_times_s(), cands)
+    pb, fit = plan_problem(sc, sc.uniform_times_s(), cands)
+    if effect is None:
+        out["natural_power"] = natural_power(pb, fit, len(cands), st.alpha)
+    else:
         u = np.asarray(sample["direction"], float)
         mds = minimum_detectable_along(pb, fit, effect, u, len(cands), st.alpha, st.power)
         strength = sample["multiple"] * mds * u
@@ -248,6 +254,7 @@ def run_arc(sample: dict) -> dict:
         named_effects=res["named_effects"], unexplained=res["unexplained"], final_model=res["final_model"],
         ambiguous=ambiguous, gap=res["gap"], gap_closed=res["gap_closed"], status=res["status"], left=res["left"],
         named=effect is not None and effect in res["named_effects"],
+        natural_screened=None if effect is not None else {n: screened_first(res, n) for n in REAL_IN_NULL},
         screened=effect is not None and screened_first(res, effect),
         named_or_ambiguous=effect is not None and (effect in res["named_effects"] or effect in ambiguous),
         named_or_inseparable=effect is not None and named_or_inseparable(out, res["named_effects"], ambiguous),
@@ -260,6 +267,23 @@ def run_arc(sample: dict) -> dict:
         out["estimate"] = {q: v for q, v in res["final_parameters"].items() if q.startswith(effect + ".")}
         out["trace"] = [{"step": s["step"], "verdict": c.get("verdict"), "statistic": c.get("statistic")}
                         for s in res.get("candidates") or [] for c in s["candidates"] if c["name"] == effect]
+    return out
+
+
+def natural_power(problem, fit, k: int, alpha: float) -> dict:
+    """The probability that the first screening finds the Sun and the Moon at their natural
+    strength (gm_scale 1) on an arc, from their noncentrality (:mod:`inference.workflows.diagnose_power`):
+    what the null arcs' Sun and Moon detections are checked against (at 1.5x their minimum
+    detectable strength they would leave the plausible bounds on every arc of the matrix)."""
+    from scipy import stats
+
+    from inference.workflows.diagnose_power import EffectGeometry, detection_threshold
+
+    out = {}
+    for name in REAL_IN_NULL:
+        g = EffectGeometry(problem, fit, name)
+        out[name] = (float(stats.ncx2.sf(detection_threshold(alpha, k, g.df), g.df, g.noncentrality([1.0])))
+                     if g.df else 0.0)
     return out
 
 
@@ -332,6 +356,10 @@ def summarize(results: list[dict]) -> dict:
             s["false_alarm"] = _rate(len(alarms), len(runs))
             s["false_alarm_ids"] = [(r["id"], r["named_effects"] + r["unexplained"]) for r in alarms]
             s["real_detections"] = {n: sum(n in r["named_effects"] for r in runs) for n in REAL_IN_NULL}
+            if runs and all(r.get("natural_power") for r in runs):  # arcs recorded before the field have none
+                s["natural_check"] = {n: {"predicted_power": float(np.mean([r["natural_power"][n] for r in runs])),
+                                          "screened": _rate(sum(r["natural_screened"][n] for r in runs), len(runs))}
+                                      for n in REAL_IN_NULL}
         else:
             s["named"] = _rate(sum(r["named"] for r in runs), len(runs))
             if all("screened" in r for r in runs):  # arcs recorded before the field have none

@@ -102,6 +102,27 @@ def test_fast_subset(short_arcs):
     assert yaw["data_mds"]["thrust_misalignment_crosstrack.yaw_deg"] == pytest.approx(yaw["mds_along"], rel=0.15)
     s = summarize(short_arcs)
     assert s["arcs_diagnosed"] == 2
+    # the Sun and Moon's natural detection power on the null arc: the power at gm_scale 1 of a
+    # 1-dof test whose 80 % strength is the plan's MDS, ncx2.sf(c, 1, lambda* / MDS^2)
+    from scipy import stats
+
+    from inference.workflows.diagnose import DiagnosisSettings, default_candidates
+    from inference.workflows.diagnose_plan import plan_problem
+    from inference.workflows.diagnose_power import detection_threshold, detectability
+
+    sc = arc_scenario({**draw_cell(None, 1.0, 0, 1)[0], "duration_h": 6.0, "interval_min": 10.0,
+                       "firing_fraction": 0.5, "kernel": KERNELS[0]})
+    cands = default_candidates(sc)
+    pb, fit = plan_problem(sc, sc.uniform_times_s(), cands)
+    rows = {d["name"]: d for d in detectability(pb, fit, cands, DiagnosisSettings().alpha)}
+    for n in ("third_body_sun", "third_body_moon"):
+        lam = rows[n]["noncentrality"] / rows[n]["parameters"][0]["mds"] ** 2
+        c = detection_threshold(DiagnosisSettings().alpha, len(cands), 1)
+        assert null["natural_power"][n] == pytest.approx(stats.ncx2.sf(c, 1, lam), rel=1e-6)
+        assert isinstance(null["natural_screened"][n], bool)
+    assert 0.0 < null["natural_power"]["third_body_sun"] < null["natural_power"]["third_body_moon"] < 0.8
+    nat = s["cells"]["null"]["natural_check"]["third_body_moon"]
+    assert nat["predicted_power"] == pytest.approx(null["natural_power"]["third_body_moon"]) and nat["screened"]["n"] == 1
     assert s["cells"]["null"]["false_alarm"]["k"] == 0
     assert s["cells"]["thrust_misalignment_crosstrack@3"]["named"]["rate"] == 1.0
     assert s["cells"]["thrust_misalignment_crosstrack@3"]["screened"]["rate"] == 1.0
@@ -190,3 +211,24 @@ def test_named_or_inseparable_counts_an_ambiguous_pair_only_below_the_separation
     assert not named_or_inseparable(arc, ["thrust_drift"], [])  # the alias alone, not reported ambiguous
     assert not named_or_inseparable(arc, ["srp"], ["mass_depletion", "srp"])  # ambiguous with another effect
     assert named_or_inseparable({**arc, "separable_along": None}, [], pair)  # never separable
+
+
+def test_an_alias_pair_is_reported_with_the_thrust_every_explanation_allows():
+    """A matrix arc off the seed geometry (10 h, every 10 min, 5 h firing, seed kernel) with
+    the mass depletion at 1.5x its MDS: the plan names thrust_drift its alias, told apart only
+    at > 10x the hidden strength; the diagnosis reports the pair ambiguous, and its thrust is the
+    envelope of the two explanations (mass depletion: a1 the initial thrust; drift: the mean),
+    which holds the truth, where the base fit is > 2 sigma off (measured: +9.9 sigma; after
+    +0.83 sigma of the envelope, 26.8 +/- 2.2 um/s^2; the members 25.2 +/- 0.6 and 28.6 +/- 0.4)."""
+    fix = {"duration_h": 10.0, "interval_min": 10.0, "firing_fraction": 0.5, "kernel": KERNELS[0]}
+    r = run_arc({**draw_cell("mass_depletion", 1.5, 0, 1)[0], **fix})
+    assert "skipped" not in r
+    assert r["alias"] == "thrust_drift" and r["separable_along"] > 10 * r["strength"][0]
+    assert set(r["ambiguous"]) == {"mass_depletion", "thrust_drift"} and r["named_or_inseparable"]
+    assert r["predicted_thrust_bias"][0]["bias_over_sigma"] > 2 and r["thrust_before"]["bias_over_sigma"] > 2
+    after = r["thrust_after"]
+    assert set(after["members"]) == {"mass_depletion", "thrust_drift"}
+    for m in after["members"].values():
+        assert after["value_um_s2"] - after["sigma_um_s2"] <= m["value_um_s2"] - m["sigma_um_s2"] + 1e-12
+        assert m["value_um_s2"] + m["sigma_um_s2"] <= after["value_um_s2"] + after["sigma_um_s2"] + 1e-12
+    assert abs(after["bias_over_sigma"]) < 1.0

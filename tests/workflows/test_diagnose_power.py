@@ -167,3 +167,39 @@ def test_settings_checks():
         cv_folds(20, "middle")
     with pytest.raises(ValueError, match="folds"):
         cv_folds(3, "arc", 5)
+
+
+def test_the_strength_that_tells_an_effect_from_its_alias():
+    """An effect whose columns another candidate nearly shares: the alias is that candidate,
+    the separation strength is the closed form sqrt(lambda* / |P_[J, X_f] x u|^2) (NumPy
+    re-derivation), many times the MDS, and a Monte Carlo of the score test in the model that
+    already has the alias detects the effect at that strength in 80 % of the draws."""
+    from inference.workflows.diagnose_power import detectability, separable_along
+
+    rng = np.random.default_rng(11)
+    pb = _Linear(rng)
+    pb.X["thrust_drift"] = 0.97 * pb.X["srp"] + 0.12 * rng.standard_normal(pb.X["srp"].shape)
+    fit = types.SimpleNamespace(Jw=pb.J, names=["a1", "x", "y", "z"], scales=np.ones(4))
+    fit.sigma = lambda q: 1.0
+    alpha, k = 0.05, len(pb.X)
+    rows = {d["name"]: d for d in detectability(pb, fit, list(pb.X), alpha)}
+    assert rows["srp"]["alias"] == "thrust_drift" and rows["thrust_drift"]["alias"] == "srp"
+    assert rows["srp"]["alias_correlation"] > 0.95
+    sc = get_effect("srp").scales[0]
+    x = pb.X["srp"][:, 0] / sc
+    Q, _ = np.linalg.qr(np.hstack([pb.J, pb.X["thrust_drift"]]))
+    px = x - Q @ (Q.T @ x)
+    lam = noncentrality_for_power(detection_threshold(alpha, k, 1), 1, 0.8)
+    s = separable_along(pb, fit, "srp", "thrust_drift", [1.0], k, alpha)
+    assert s == pytest.approx(np.sqrt(lam / (px @ px)), rel=1e-9)
+    assert rows["srp"]["parameters"][0]["separable_mds"] == pytest.approx(s, rel=1e-9)
+    assert s > 5 * rows["srp"]["parameters"][0]["mds"]
+    c = detection_threshold(alpha, k, 1)
+    A = np.hstack([pb.J, pb.X["thrust_drift"]])
+    u = px / np.linalg.norm(px)
+    hits, n = 0, 1000
+    for _ in range(n):
+        y = rng.standard_normal(pb.J.shape[0]) + x * s
+        z = y - A @ np.linalg.lstsq(A, y, rcond=None)[0]  # residual of the model with the alias
+        hits += (u @ z) ** 2 > c
+    assert abs(hits / n - 0.8) < 4 * np.sqrt(0.16 / n)
