@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from inference.truth.density_variation import check_density_variation
 from inference.truth.storm import check_storm
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -79,6 +80,10 @@ class ForceToggles:
             applied through the control input).
         storm_kp, storm_window_s: a geomagnetic storm: NRLMSISE-00 drag at Kp ``storm_kp``
             over ``storm_window_s`` = (start, end) s (:mod:`inference.truth.storm`; ``None``: none).
+        drag_density_variation, drag_variation_duration_s: the NRLMSISE-00 density times
+            ``1 + f`` with f the model's ``drag_variation`` shape, (trend, diurnal_cos,
+            diurnal_sin) over an arc of ``drag_variation_duration_s``
+            (:mod:`inference.truth.density_variation`; a test device like the GM scales).
     """
 
     gravity_degree: int = 70
@@ -106,6 +111,8 @@ class ForceToggles:
     moon_gm_scale: float = 1.0
     storm_kp: float | None = None
     storm_window_s: tuple[float, float] = (0.0, 0.0)
+    drag_density_variation: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    drag_variation_duration_s: float = 0.0
 
     def __post_init__(self):
         if self.gravity_degree < 0 or self.gravity_degree > 70:
@@ -128,6 +135,7 @@ class ForceToggles:
         if self.thrust_mass_depletion_per_h < 0:
             raise ValueError(f"thrust_mass_depletion_per_h: expected >= 0, got {self.thrust_mass_depletion_per_h:g}")
         check_storm(self.storm_kp, self.storm_window_s)
+        check_density_variation(self.drag_density_variation, self.drag_variation_duration_s)
 
     @property
     def order(self) -> int:

@@ -23,6 +23,7 @@ import numpy as np
 
 from inference.dynamics.atmosphere import current_space_weather
 from inference.truth.forces import ForceToggles, default_propagation_config
+from inference.truth.density_variation import density_variation_drag
 from inference.truth.storm import storm_drag
 from oed.constants import UM_S2
 from oed.frames import rsw_to_inertial, thrust_direction_rsw
@@ -47,7 +48,8 @@ class ThrustControl:
     extra_rsw_m_s2: np.ndarray
     bodies: tuple  # (brahe accel_third_body_* function, extra GM fraction)
     epoch: Any
-    storm: Any = None  # the storm's extra drag, f(t since the epoch, x, p) (inference.truth.storm.storm_drag)
+    storm: Any = None  # extra drag, f(t since the epoch, x, p): a storm (inference.truth.storm.storm_drag)
+    # and/or a density variation (inference.truth.density_variation.density_variation_drag)
 
     def control_input(self, start_s: float, end_s: float):
         """brahe's ``control_input`` for a propagator that starts at ``start_s`` and stops at
@@ -142,7 +144,17 @@ def thrust_control(segments_s: np.ndarray, accel_m_s2: np.ndarray, forces: Force
                          drift_frac=float(forces.thrust_drift_frac),
                          mass_depletion_per_s=float(forces.thrust_mass_depletion_per_h) / 3600.0,
                          extra_rsw_m_s2=np.asarray(forces.extra_acceleration_rsw_um_s2, dtype=float) * UM_S2,
-                         bodies=tuple(bodies), epoch=epoch, storm=storm_drag(forces, epoch, current_space_weather()))
+                         bodies=tuple(bodies), epoch=epoch,
+                         storm=_sum_drag(storm_drag(forces, epoch, current_space_weather()),
+                                         density_variation_drag(forces, epoch)))
+
+
+def _sum_drag(*terms):
+    """One extra-drag term from several (``None``: absent)."""
+    terms = [f for f in terms if f is not None]
+    if len(terms) <= 1:
+        return terms[0] if terms else None
+    return lambda t, x, p: sum(f(t, x, p) for f in terms)
 
 
 class PiecewiseTrajectory:

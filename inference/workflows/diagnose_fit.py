@@ -113,14 +113,16 @@ class WhitenedProblem:
         self.R = None
 
     @classmethod
-    def nominal(cls, scenario, times_s, **model):
+    def nominal(cls, scenario, times_s, drag_um_s2=None, **model):
         """The problem of noiseless measurements of the nominal trajectory (a plan, no data).
 
-        The nominal psi is the scenario's initial state, the prior centre of the drag and
-        the scenario's true thrust (the prior centre where it gives none).
+        The nominal psi is the scenario's initial state, the prior centre of the drag (or
+        ``drag_um_s2``) and the scenario's true thrust (the prior centre where it gives none).
 
         Args:
             scenario, times_s: as for the constructor.
+            drag_um_s2: the nominal drag, um/s^2 (default the prior centre): the
+                ``drag_variation`` signature, a relative density change, scales with it.
             **model: options of :class:`inference.dynamics.linearization.Linearization`
                 (``degree``, ``step_s``, ``method``, ``harmonics_degree``, ``verbose``).
 
@@ -130,7 +132,7 @@ class WhitenedProblem:
         lin = Linearization(scenario, times_s, effects=EFFECT_NAMES, **model)
         psi = lin.nominal_psi()
         centre = prior_spec(scenario, times_s, lin.evaluate(psi)[0], names=lin.parameter_names).center
-        psi[6] = centre[6]
+        psi[6] = centre[6] if drag_um_s2 is None else float(drag_um_s2)
         if not scenario.maneuver.true_acceleration_um_s2:
             psi[7:] = centre[7:]
         return cls(scenario, times_s, lin.evaluate(psi)[0], lin=lin), psi

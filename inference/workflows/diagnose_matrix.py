@@ -11,7 +11,10 @@ One arc (:func:`run_arc`, the campaign task of ``studies/diagnose_matrix.py``):
    model's drag density :data:`DRAG_DENSITY` (the default of new scenarios; the built-ins
    keep seed 000's constant drag);
 2. the effect's minimum detectable strength along the drawn direction, from the plan of
-   these measurement times (:func:`inference.workflows.diagnose.plan_problem`), and the
+   these measurement times (:func:`inference.workflows.diagnose_plan.plan_problem`; for
+   ``drag_variation``, whose signature is a relative density change, at the drag of the
+   effect-free truth instead of the prior centre: seed 000's U[0, 7] centre, 3.5 um/s^2,
+   against the truth's 2.25 made its MDS 0.64x the data's), and the
    strength hidden = multiple x that; an arc whose strength leaves the registry's plausible
    bounds is skipped (reported, not diagnosed): there the effect is not physical;
 3. brahe truth (JGM-3 70x70, NRLMSISE-00, SRP 0.025 m^2/kg with eclipses) with the effect
@@ -20,8 +23,11 @@ One arc (:func:`run_arc`, the campaign task of ``studies/diagnose_matrix.py``):
    and at natural strength in null arcs;
 4. the diagnosis, and what it named, added and left.
 
-Effects without a truth knob are not in the matrix: ``drag_variation`` (the truth's drag
-varies only as NRLMSISE-00 makes it, in every arc alike), ``gravity_harmonics`` (not
+``drag_variation`` is hidden as the NRLMSISE-00 density times the model's own shape
+(:mod:`inference.truth.density_variation`; a direction uniform on the sphere of its trend and
+day/night wave: the trend's minimum detectable strength, a density change of ~140 % over a
+16 h arc, is beyond the plausible bounds, so the plausible draws are mostly the wave).
+Effects without a truth knob are not in the matrix: ``gravity_harmonics`` (not
 screened while the GP modelling error is on) and ``empirical_1cpr`` (the catch-all).
 """
 
@@ -99,6 +105,8 @@ KNOBS = {
     "thrust_drift": lambda s, sc: {**QUIET, "thrust_drift_frac": float(s[0])},
     "mass_depletion": lambda s, sc: {**QUIET, "thrust_mass_depletion_per_h": float(s[0])},
     "measurement_bias": lambda s, sc: {**QUIET, "measurement_bias_m": tuple(float(x) for x in s)},
+    "drag_variation": lambda s, sc: {**QUIET, "drag_density_variation": tuple(float(x) for x in s),
+                                     "drag_variation_duration_s": float(sc.maneuver.duration_s)},
 }
 """Effect -> ``(strength in the effect's units, scenario) -> ForceToggles fields``."""
 MATRIX_EFFECTS = tuple(KNOBS)
@@ -107,8 +115,9 @@ MATRIX_EFFECTS = tuple(KNOBS)
 def _direction(effect: str, rng) -> list[float]:
     """A unit direction of the effect's parameters: random sign for a signed scalar,
     positive for a strength that cannot be negative, the end shift for the timing (a firing
-    from the epoch has no observable start), uniform on the sphere for the bias."""
-    if effect == "measurement_bias":
+    from the epoch has no observable start), uniform on the sphere for the bias and the
+    density variation."""
+    if effect in ("measurement_bias", "drag_variation"):
         v = rng.standard_normal(3)
         return (v / np.linalg.norm(v)).tolist()
     if effect == "thrust_timing_offset":
@@ -230,7 +239,11 @@ def run_arc(sample: dict) -> dict:
     out = {k: sample[k] for k in ("id", "cell", "effect", "multiple", "kernel", *DOMAIN, "seed") if k in sample}
     out["measurements"] = int(sc.measurement_count)
     strength = None
-    pb, fit = plan_problem(sc, sc.uniform_times_s(), cands)
+    drag = None
+    if effect == "drag_variation":  # its signature scales with the drag: plan at the truth's (effect-free) level
+        drag = simulate_truth(sc, seed=sample["seed"], include=QUIET).mean_along_track_drag_um_s2
+        out["plan_drag_um_s2"] = drag
+    pb, fit = plan_problem(sc, sc.uniform_times_s(), cands, drag_um_s2=drag)
     if effect is None:
         out["natural_power"] = natural_power(pb, fit, len(cands), st.alpha)
     else:

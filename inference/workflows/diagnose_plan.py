@@ -59,13 +59,14 @@ def plan(scenario, times_s=None, *, settings: DiagnosisSettings | None = None, d
             "runtime_s": time.perf_counter() - t0}
 
 
-def plan_problem(scenario, times_s, candidates, *, degree=None, step_s=None):
+def plan_problem(scenario, times_s, candidates, *, degree=None, step_s=None, drag_um_s2=None):
     """The plan's problem and its linearisation at the nominal trajectory, ``(problem, fit)``:
     the model of :data:`PLAN_MODEL`, or the diagnosis' own model when ``degree`` is given
-    or gravity_harmonics is a candidate."""
+    or gravity_harmonics is a candidate; the nominal drag is the prior centre unless
+    ``drag_um_s2`` is given."""
     t = check_times(times_s, "times_s", min_count=MIN_MEASUREMENTS, duration_s=scenario.maneuver.duration_s)
     model = {"degree": degree, "step_s": step_s}
     if degree is None and "gravity_harmonics" not in candidates:  # gravity_harmonics is not screened
         model.update(PLAN_MODEL, harmonics_degree=PLAN_MODEL["degree"] + 1)
-    pb, psi = WhitenedProblem.nominal(scenario, t, **model)
+    pb, psi = WhitenedProblem.nominal(scenario, t, drag_um_s2=drag_um_s2, **model)
     return pb, pb.linearization_at(psi)

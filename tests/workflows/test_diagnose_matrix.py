@@ -48,7 +48,7 @@ def test_draws_fill_the_domain_and_extend():
         u = np.asarray(draw_cell(e, 3.0, 0, 1)[0]["direction"])
         assert np.linalg.norm(u) == pytest.approx(1.0) and u.size == get_effect(e).n_parameters
     with pytest.raises(ValueError, match="effect"):
-        draw_cell("drag_variation", 1.5, 0, 1)
+        draw_cell("gravity_harmonics", 1.5, 0, 1)  # no truth knob
 
 
 def test_knobs_hide_the_effect_at_its_strength():
