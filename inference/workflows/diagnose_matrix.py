@@ -284,19 +284,23 @@ def run_arc(sample: dict) -> dict:
 
 
 def natural_power(problem, fit, k: int, alpha: float) -> dict:
-    """The probability that the first screening finds the Sun and the Moon at their natural
-    strength (gm_scale 1) on an arc, from their noncentrality (:mod:`inference.workflows.diagnose_power`):
-    what the null arcs' Sun and Moon detections are checked against (at 1.5x their minimum
-    detectable strength they would leave the plausible bounds on every arc of the matrix)."""
+    """The probability that the first screening finds the Sun and the Moon on an arc where
+    both act at their natural strength (gm_scale 1): each body's score statistic is non-central
+    chi^2 with noncentrality ``|U_e^T (P X_sun + P X_moon)|^2`` (``U_e`` the orthonormal basis of
+    its own orthogonalised columns, :mod:`inference.workflows.diagnose_power`), so the other
+    body's signal counts where their signatures overlap.  What the null arcs' Sun and Moon
+    detections are checked against (at 1.5x their minimum detectable strength they would leave
+    the plausible bounds on nearly every arc of the matrix)."""
     from scipy import stats
 
     from inference.workflows.diagnose_power import EffectGeometry, detection_threshold
 
+    geoms = {n: EffectGeometry(problem, fit, n) for n in REAL_IN_NULL}
+    signal = sum(g.PX @ (np.ones(1) / g.scales) for g in geoms.values())
     out = {}
-    for name in REAL_IN_NULL:
-        g = EffectGeometry(problem, fit, name)
-        out[name] = (float(stats.ncx2.sf(detection_threshold(alpha, k, g.df), g.df, g.noncentrality([1.0])))
-                     if g.df else 0.0)
+    for name, g in geoms.items():
+        lam = float(np.sum((g.U.T @ signal) ** 2))
+        out[name] = float(stats.ncx2.sf(detection_threshold(alpha, k, g.df), g.df, lam)) if g.df else 0.0
     return out
 
 

@@ -102,25 +102,29 @@ def test_fast_subset(short_arcs):
     assert yaw["data_mds"]["thrust_misalignment_crosstrack.yaw_deg"] == pytest.approx(yaw["mds_along"], rel=0.15)
     s = summarize(short_arcs)
     assert s["arcs_diagnosed"] == 2
-    # the Sun and Moon's natural detection power on the null arc: the power at gm_scale 1 of a
-    # 1-dof test whose 80 % strength is the plan's MDS, ncx2.sf(c, 1, lambda* / MDS^2)
+    # the Sun and Moon's detection power on the null arc, both at gm_scale 1: a 1-dof score
+    # whose noncentrality is the squared projection of both bodies' signal on the body's own
+    # orthogonalised column (NumPy re-derivation from the plan's columns)
     from scipy import stats
 
     from inference.workflows.diagnose import DiagnosisSettings, default_candidates
     from inference.workflows.diagnose_plan import plan_problem
-    from inference.workflows.diagnose_power import detection_threshold, detectability
+    from inference.workflows.diagnose_power import detection_threshold
 
     sc = arc_scenario({**draw_cell(None, 1.0, 0, 1)[0], "duration_h": 6.0, "interval_min": 10.0,
                        "firing_fraction": 0.5, "kernel": KERNELS[0]})
     cands = default_candidates(sc)
     pb, fit = plan_problem(sc, sc.uniform_times_s(), cands)
-    rows = {d["name"]: d for d in detectability(pb, fit, cands, DiagnosisSettings().alpha)}
-    for n in ("third_body_sun", "third_body_moon"):
-        lam = rows[n]["noncentrality"] / rows[n]["parameters"][0]["mds"] ** 2
-        c = detection_threshold(DiagnosisSettings().alpha, len(cands), 1)
+    Q, _ = np.linalg.qr(fit.Jw)
+    px = {n: pb.candidate_columns(fit, n)[:, 0] for n in ("third_body_sun", "third_body_moon")}
+    px = {n: x - Q @ (Q.T @ x) for n, x in px.items()}  # gm_scale's registry scale is 1
+    both = px["third_body_sun"] + px["third_body_moon"]
+    c = detection_threshold(DiagnosisSettings().alpha, len(cands), 1)
+    for n, x in px.items():
+        lam = (x @ both) ** 2 / (x @ x)
         assert null["natural_power"][n] == pytest.approx(stats.ncx2.sf(c, 1, lam), rel=1e-6)
         assert isinstance(null["natural_screened"][n], bool)
-    assert 0.0 < null["natural_power"]["third_body_sun"] < null["natural_power"]["third_body_moon"] < 0.8
+    assert 0.0 < null["natural_power"]["third_body_sun"] < 0.8 and 0.0 < null["natural_power"]["third_body_moon"] < 0.8
     nat = s["cells"]["null"]["natural_check"]["third_body_moon"]
     assert nat["predicted_power"] == pytest.approx(null["natural_power"]["third_body_moon"]) and nat["screened"]["n"] == 1
     assert s["cells"]["null"]["false_alarm"]["k"] == 0
