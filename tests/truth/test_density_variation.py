@@ -55,7 +55,8 @@ def test_a_constant_factor_is_brahe_drag_with_cd_scaled(short_arc):
                             include={"drag_density_variation": (ct, 0.0, 0.0), "drag_variation_duration_s": 1e12})
     scaled = simulate_truth(short_arc, seed=1, noise_sigma_m=0.0, include={"drag_scale": 1.0 - ct / 2})
     quiet = simulate_truth(short_arc, seed=1, noise_sigma_m=0.0)
-    assert np.linalg.norm(quiet.positions_m - scaled.positions_m, axis=1).max() > 1.0  # 30 % more drag: metres
+    # measured: 30 % more drag moves it 137 m over 3 h; the two agree to 1.1 mm
+    assert np.linalg.norm(quiet.positions_m - scaled.positions_m, axis=1).max() > 50.0
     assert np.linalg.norm(varied.positions_m - scaled.positions_m, axis=1).max() < 1e-2
 
 
