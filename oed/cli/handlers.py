@@ -135,9 +135,9 @@ def run_diagnose(args) -> int:
     from inference.workflows.headline import thrust_headline
 
     positive(args.step, "--step")
-    settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps,
-                                 keep_significant=args.keep_significant)  # checks alpha, max_steps
     scenario, _ = resolved_scenario(args.scenario)
+    settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps, keep_significant=args.keep_significant,
+                                 candidates=_candidates(scenario, args.exclude))  # checks alpha, max_steps, names
     if args.plan:
         if args.measurements is not None:
             raise ValueError("MEASUREMENTS: not with --plan (the plan needs no data)")
@@ -178,6 +178,24 @@ def run_diagnose(args) -> int:
     for line in ambiguity_thrust_lines(result):
         print(line)
     return verdict_exit_status(verdict) or result["exit_status"]
+
+
+def _candidates(scenario, exclude) -> tuple[str, ...] | None:
+    """``diagnose``'s candidates without the ``--exclude`` ones (``None``: every default one)."""
+    from inference.dynamics.effects import check_effect_names
+    from inference.workflows.diagnose import default_candidates
+
+    names = [n.strip() for item in exclude for n in item.split(",") if n.strip()]
+    if not names:
+        return None
+    try:
+        out = check_effect_names(names)
+    except ValueError as e:
+        raise ValueError(f"--exclude: {e}") from None
+    keep = tuple(n for n in default_candidates(scenario) if n not in out)
+    if not keep:
+        raise ValueError("--exclude: expected at least one candidate effect left to screen")
+    return keep
 
 
 def _method(given, scenario, ensemble_options=()) -> str:

@@ -218,6 +218,10 @@ def add_diagnose(sub) -> None:
     p.add_argument("--max-steps", type=int, default=4, help="most effects added (default 4)")
     p.add_argument("--keep-significant", action="store_true", help="keep every confirmed effect in the final "
                    "model, also one that neither closes a gap nor moves the thrust beyond its sigma")
+    p.add_argument("--exclude", metavar="EFFECT[,EFFECT]", action="append", default=[],
+                   help="candidate effects your mission rules out (repeatable or comma-separated), e.g. "
+                   "mass_depletion when the propellant flow is known: an alias it would be ambiguous with is then "
+                   "named alone, and its thrust is not widened to cover it")
     p.add_argument("--degree", type=int, default=None, help="model gravity degree (default: the scenario's)")
     p.add_argument("--step", type=float, default=None, help="maximum integration step, s (default 60)")
     p.add_argument("--truth-thrust", action="store_true",

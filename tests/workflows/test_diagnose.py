@@ -286,3 +286,26 @@ def test_an_ambiguous_group_that_moves_the_thrust_alike_is_kept():
     assert not group_moves_thrust_alike([cost(12.0), cost(-3.0)])  # they disagree
     assert not group_moves_thrust_alike([cost(12.0), cost(0.8)])  # one explanation leaves it
     assert group_moves_thrust_alike([cost(1.2)]) and not group_moves_thrust_alike([cost(0.9)])
+
+
+def test_exclude_rules_an_alias_out(tmp_path, capsys):
+    """``diagnose --plan --exclude mass_depletion`` on seed 000's example: the drift's alias on
+    one 8 h firing (told apart only at 29x its MDS) is gone, so the drift gets another alias
+    that separates at a few times its MDS, and one candidate fewer lowers the Holm threshold (a
+    smaller MDS); a misspelt name is an error naming the option."""
+    from oed.cli import main
+
+    rows = {}
+    for tag, extra in (("all", []), ("excl", ["--exclude", "mass_depletion"])):
+        assert main(["diagnose", "seed000-example", "--plan", "--out", str(tmp_path / tag), *extra]) == 0
+        p = json.loads((tmp_path / tag / "plan.json").read_text())
+        rows[tag] = {e["name"]: e for e in p["detectability"]}
+    assert "mass_depletion" not in rows["excl"] and len(rows["excl"]) == len(rows["all"]) - 1
+    drift = {k: r["thrust_drift"] for k, r in rows.items()}
+    assert drift["all"]["alias"] == "mass_depletion" and drift["excl"]["alias"] != "mass_depletion"
+    ratio = {k: d["parameters"][0]["separable_mds"] / d["parameters"][0]["mds"] for k, d in drift.items()}
+    assert ratio["all"] > 20 and ratio["excl"] < 5
+    assert drift["excl"]["parameters"][0]["mds"] < drift["all"]["parameters"][0]["mds"]
+    capsys.readouterr()
+    assert main(["diagnose", "seed000-example", "--plan", "--exclude", "srp,mass_depletoin"]) == 2
+    assert "--exclude" in capsys.readouterr().err
