@@ -65,8 +65,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     plan(s)
     t_plan_in = time.perf_counter() - t0
-    plan_cmd = [sys.executable, "-c", "import sys; from oed.cli import main; sys.exit(main())", "diagnose", s.name,
-                "--plan"]
+    plan_cmd = [sys.executable, "-c", "import sys; from oed.cli import main; sys.exit(main())", "diagnose",
+                "seed000-example", "--plan"]  # the built-in as a user types it (the empirical arm is no built-in)
     subprocess.run(plan_cmd, check=True, capture_output=True)  # the plan's model: compiled once, then cached
     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
