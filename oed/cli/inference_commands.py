@@ -14,13 +14,13 @@ _FORCE = ("run an ensemble below its size floor max(d + 3, 10 p) (d: 3 per fix, 
           "otherwise: below it the NIS check does not exist and the sigma comes out too small")
 
 
-def _handler(name: str):
-    """The handler ``oed.cli.handlers.<name>``, imported when the command runs."""
+def _handler(name: str, module: str = "handlers"):
+    """The handler ``oed.cli.<module>.<name>``, imported when the command runs."""
 
     def run(args) -> int:
-        from oed.cli import handlers
+        import importlib
 
-        return getattr(handlers, name)(args)
+        return getattr(importlib.import_module(f"oed.cli.{module}"), name)(args)
 
     run.__name__ = name
     return run
@@ -226,7 +226,7 @@ def add_diagnose(sub) -> None:
     p.add_argument("--step", type=float, default=None, help="maximum integration step, s (default 60)")
     p.add_argument("--truth-thrust", action="store_true",
                    help="report bias/sigma against the scenario's maneuver.true_acceleration_um_s2")
-    p.set_defaults(handler=_handler("run_diagnose"))
+    p.set_defaults(handler=_handler("run_diagnose", "diagnose_handler"))
 
 
 def add_montecarlo(sub) -> None:
