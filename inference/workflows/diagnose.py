@@ -305,7 +305,7 @@ class Diagnosis:
             "scenario": self.scenario.name,
             "measurements": int(self.m),
             "model": {"gravity_degree": pb.lin.degree, "step_s": pb.lin.step_max_s,
-                      "process_noise": bool(self.scenario.inference.process_noise)},
+                      "process_noise": bool(self.scenario.inference.process_noise), "drag_density": self.scenario.inference.drag_density},
             "named_effects": named,
             "unexplained": unexplained,
             "final_model": list(final.active),

@@ -180,7 +180,7 @@ def _not_kept(cost) -> str:
 def _report_md(result) -> str:
     L = [f"# Diagnosis: {result['scenario']}", ""]
     L.append(f"Measurements: {result['measurements']}; model: degree-{result['model']['gravity_degree']} gravity, "
-             f"constant drag, GP process noise = {result['model']['process_noise']}.")
+             f"drag density {result['model'].get('drag_density', 'constant')}, GP process noise = {result['model']['process_noise']}.")
     L.append("")
     L.append(f"**Named effects (in order added):** {', '.join(result['named_effects']) or 'none'}  ")
     L.append(f"**Unexplained (empirical once-per-rev):** {', '.join(result['unexplained']) or 'none'}  ")
