@@ -224,12 +224,7 @@ def run_arc(sample: dict) -> dict:
         diagnose,
     )
     from inference.workflows.diagnose_plan import plan_problem
-    from inference.workflows.diagnose_power import (
-        EffectGeometry,
-        detectability,
-        minimum_detectable_along,
-        separable_along,
-    )
+    from inference.workflows.diagnose_power import EffectGeometry, nearest_alias
 
     t0 = time.perf_counter()
     sc = arc_scenario(sample)
@@ -248,16 +243,18 @@ def run_arc(sample: dict) -> dict:
         out["natural_power"] = natural_power(pb, fit, len(cands), st.alpha)
     else:
         u = np.asarray(sample["direction"], float)
-        mds = minimum_detectable_along(pb, fit, effect, u, len(cands), st.alpha, st.power)
+        geoms = {n: EffectGeometry(pb, fit, n) for n in cands}  # every candidate: the alias is the nearest
+        g = geoms[effect]
+        mds = g.mds_along(u, len(cands), st.alpha, st.power)
         strength = sample["multiple"] * mds * u
-        alias = next(d["alias"] for d in detectability(pb, fit, cands, st.alpha, st.power) if d["name"] == effect)
-        sep = separable_along(pb, fit, effect, alias, u, len(cands), st.alpha, st.power) if alias else float("inf")
+        alias, _ = nearest_alias(g, geoms)
+        sep = g.beyond(geoms[alias]).mds_along(u, len(cands), st.alpha, st.power) if alias else float("inf")
         out.update(mds_along=mds, strength=strength.tolist(), direction=u.tolist(), alias=alias,
                    separable_along=sep if np.isfinite(sep) else None)
         if not (np.isfinite(mds) and _plausible(effect, strength)):
             out.update(skipped="strength outside the plausible bounds", runtime_s=time.perf_counter() - t0)
             return out
-        out["predicted_thrust_bias"] = EffectGeometry(pb, fit, effect).thrust_bias(strength)
+        out["predicted_thrust_bias"] = g.thrust_bias(strength)
     include = truth_include(effect, strength, sc)
     tr = simulate_truth(sc, seed=sample["seed"], include=include)
     res, _ = diagnose(sc, tr.times_s, tr.measured_positions_m, settings=st, true_thrust_um_s2=[THRUST_UM_S2])

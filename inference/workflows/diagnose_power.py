@@ -58,6 +58,7 @@ __all__ = [
     "detectability",
     "detection_threshold",
     "minimum_detectable_along",
+    "nearest_alias",
     "noncentrality_for_power",
     "separable_along",
     "orthogonal_basis",
@@ -135,10 +136,10 @@ class EffectGeometry:
         PX: (n, d) orthogonalised whitened columns (scaled parameters); ``df`` their rank.
     """
 
-    def __init__(self, problem, fit, name: str, X=None):
+    def __init__(self, problem, fit, name: str):
         self.problem, self.fit, self.name = problem, fit, name
         self.effect = get_effect(name)
-        self.X = problem.candidate_columns(fit, name) if X is None else X
+        self.X = problem.candidate_columns(fit, name)
         self.PX, self.U = orthogonal_basis(fit.Jw, self.X)
         self.df = int(self.U.shape[1])
         self.scales = np.asarray(self.effect.scales, dtype=float)
@@ -164,6 +165,11 @@ class EffectGeometry:
         noncentrality ``lam_star``; ``inf`` when the direction is not observable."""
         lam1 = self.noncentrality(direction)
         return float(np.sqrt(lam_star / lam1)) if lam1 > 1e-20 * max(lam_star, 1.0) else float("inf")
+
+    def mds_along(self, direction, k: int, alpha: float, power: float = DEFAULT_POWER) -> float:
+        """The minimum detectable multiple of ``direction`` (natural units) screened among ``k``
+        candidates at family-wise level ``alpha`` (``inf``: not observable)."""
+        return self.minimum_detectable(direction, _lam_star(self, k, alpha, power)) if self.df else float("inf")
 
     def signature(self, strength) -> np.ndarray:
         """Whitened augmented signature of the effect at ``strength`` (natural units): ``X
@@ -200,11 +206,10 @@ def minimum_detectable_along(problem, fit, name: str, direction, k: int, alpha: 
                              power: float = DEFAULT_POWER) -> float:
     """The minimum detectable multiple of ``direction`` (natural units) for effect ``name``
     screened among ``k`` candidates at family-wise level ``alpha`` (``inf``: not observable)."""
-    g = EffectGeometry(problem, fit, name)
-    return g.minimum_detectable(direction, _lam_star(g, k, alpha, power)) if g.df else float("inf")
+    return EffectGeometry(problem, fit, name).mds_along(direction, k, alpha, power)
 
 
-def _alias(g: EffectGeometry, others: dict) -> tuple[str | None, float]:
+def nearest_alias(g: EffectGeometry, others: dict) -> tuple[str | None, float]:
     """The named candidate (of ``others``: name -> geometry) most correlated with ``g``
     (``empirical_1cpr``, reported as unexplained, correlates with every arc-wide effect and
     loses every tie to a named one, so it is nobody's alias)."""
@@ -222,8 +227,8 @@ def separable_along(problem, fit, name: str, alias: str, direction, k: int, alph
     """The multiple of ``direction`` (natural units) at which effect ``name`` is detected,
     with probability ``power``, in a model that already has ``alias`` (module docstring; ``inf``:
     the alias absorbs that direction)."""
-    g = EffectGeometry(problem, fit, name).beyond(EffectGeometry(problem, fit, alias))
-    return g.minimum_detectable(direction, _lam_star(g, k, alpha, power)) if g.df else float("inf")
+    return EffectGeometry(problem, fit, name).beyond(EffectGeometry(problem, fit, alias)).mds_along(
+        direction, k, alpha, power)
 
 
 def detectability(problem, fit, candidates, alpha: float, power: float = DEFAULT_POWER) -> list[dict]:
@@ -250,7 +255,7 @@ def detectability(problem, fit, candidates, alpha: float, power: float = DEFAULT
     out = []
     for name in candidates:
         g = geoms[name]
-        alias, rho = _alias(g, geoms)
+        alias, rho = nearest_alias(g, geoms)
         entry = {"name": name, "df": g.df, "threshold": None, "noncentrality": None, "alias": alias,
                  "alias_correlation": rho if alias else None, "parameters": []}
         sep = g.beyond(geoms[alias]) if g.df and alias else None

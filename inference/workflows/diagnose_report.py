@@ -234,8 +234,9 @@ def _report_md(result) -> str:
         L.append(f"| {k} | {b['value_um_s2']:.3f} +- {b['sigma_um_s2']:.3f} | {a['value_um_s2']:.3f} +- "
                  f"{a['sigma_um_s2']:.3f} | {bb} | {ab} |")
     L.append("")
-    if ambiguity_thrust_lines(result):
-        L += [f"- {x}" for x in ambiguity_thrust_lines(result)] + [""]
+    envelopes = ambiguity_thrust_lines(result)
+    if envelopes:
+        L += [f"- {x}" for x in envelopes] + [""]
     L.append("## Screening and confirmation, per step")
     for st in result["candidates"]:
         L.append("")
