@@ -31,7 +31,11 @@ class GaussNewtonResult:
         cost: ``assemble``'s cost at ``x``.
         extra: ``assemble``'s fourth output at ``x``.
         iterations: iterations made.
-        converged: whether a stopping test (not ``max_iter``) ended the iteration.
+        converged: whether a stopping test (not ``max_iter``, not a stall) ended the iteration.
+        status: ``"converged"``, ``"stalled"`` (no damping lowers the cost although the
+            Gauss-Newton decrement says the optimum is further away: a wrong Jacobian, or a
+            start outside the region the linearisation describes) or ``"iteration limit"``.
+        decrement: the last predicted Gauss-Newton decrement ``g^T H^-1 g`` (chi-square units).
         history: one dict per accepted step: ``iteration``, ``cost``, ``damping``, ``max_step``.
     """
 
@@ -43,6 +47,8 @@ class GaussNewtonResult:
     iterations: int
     converged: bool
     history: list = field(default_factory=list)
+    status: str = "converged"
+    decrement: float = float("nan")
 
 
 def damped_gauss_newton(assemble, apply, x0, *, max_iter: int = 30, step_tol: float = 1e-5,
@@ -61,7 +67,10 @@ def damped_gauss_newton(assemble, apply, x0, *, max_iter: int = 30, step_tol: fl
             relative cost decrease below ``cost_rtol``.
         decrement_tol: stop before evaluating when the undamped Gauss-Newton step would
             lower the cost by less than this (chi-square units: 1e-4 moves the estimate by
-            about 0.01 sigma), which saves the futile damped retries at the optimum.
+            about 0.01 sigma), which saves the futile damped retries at the optimum.  When no
+            damping lowers the cost, the fit counts as converged only if the decrement is
+            below ``max(100 decrement_tol, 1e-10 cost)`` (rounding of the cost): a larger one
+            is a stall, not an optimum.
 
     Returns:
         :class:`GaussNewtonResult` with the per-iteration history ``(cost, damping)``.
@@ -70,7 +79,7 @@ def damped_gauss_newton(assemble, apply, x0, *, max_iter: int = 30, step_tol: fl
     z, Ja, cost, extra = assemble(x)
     lam = 1e-3
     history = [{"iteration": 0, "cost": cost, "damping": None}]
-    converged = False
+    converged, status, dec = False, "iteration limit", float("nan")
     it = 0
     for it in range(1, max_iter + 1):
         g = Ja.T @ z
@@ -79,7 +88,8 @@ def damped_gauss_newton(assemble, apply, x0, *, max_iter: int = 30, step_tol: fl
         dH[dH <= 0] = 1.0
         try:
             full = np.linalg.solve(H, g)
-            if float(g @ full) < decrement_tol:
+            dec = float(g @ full)
+            if dec < decrement_tol:
                 # at the optimum to within the tolerance: one undamped step lands on it (exactly
                 # for a linear model), then stop without the futile damped retries
                 x_n = apply(x, full)
@@ -88,10 +98,10 @@ def damped_gauss_newton(assemble, apply, x0, *, max_iter: int = 30, step_tol: fl
                     x, z, Ja, cost, extra = x_n, z_n, Ja_n, cost_n, extra_n
                     history.append({"iteration": it, "cost": cost, "damping": 0.0,
                                     "max_step": float(np.max(np.abs(full)))})
-                converged = True
+                converged, status = True, "converged"
                 break
         except np.linalg.LinAlgError:
-            pass
+            dec = float("inf")
         improved = False
         for _ in range(12):
             try:
@@ -105,14 +115,15 @@ def damped_gauss_newton(assemble, apply, x0, *, max_iter: int = 30, step_tol: fl
                 improved = True
                 break
             lam *= 10.0
-        if not improved:
-            converged = True  # no decrease possible: at the minimum to rounding
+        if not improved:  # no decrease possible: at the minimum to rounding, or a stall
+            converged = bool(dec <= max(100.0 * decrement_tol, 1e-10 * cost))
+            status = "converged" if converged else "stalled"
             break
         dcost = cost - cost_n
         x, z, Ja, cost, extra = x_n, z_n, Ja_n, cost_n, extra_n
         history.append({"iteration": it, "cost": cost, "damping": lam, "max_step": float(np.max(np.abs(delta)))})
         lam = max(lam / 10.0, 1e-9)
         if np.max(np.abs(delta)) < step_tol or dcost < cost_rtol * max(cost, 1.0):
-            converged = True
+            converged, status = True, "converged"
             break
-    return GaussNewtonResult(x, z, Ja, cost, extra, it, converged, history)
+    return GaussNewtonResult(x, z, Ja, cost, extra, it, converged, history, status, dec)

@@ -40,6 +40,7 @@ import numpy as np
 import scipy.linalg
 from scipy import stats
 
+from inference.estimation.continuation import continuation_stages, prefix_rows
 from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
 from inference.estimation.fit import fit_statistics, residual_band_rsw, time_blocks
 from inference.estimation.gauss_newton import damped_gauss_newton
@@ -76,6 +77,14 @@ def _linearization(scenario: Scenario, obs: Observations, settings: EstimationSe
     if model.measurement_times_s.shape != obs.times_s.shape or not np.allclose(model.measurement_times_s, obs.times_s):
         raise ValueError("model: the linearization was built for other measurement times")
     return model
+
+
+def _prefix_linearization(lin, scenario: Scenario, times_s):
+    """A linearization like ``lin`` (same effects, degree, step, tableau) for the fixes ``times_s``."""
+    from inference.dynamics.linearization import Linearization
+
+    return Linearization(scenario, times_s, effects=lin.effects, degree=lin.degree, step_s=lin.step_max_s,
+                         compiled=lin.compiled, method=lin.method, gravity_mode=lin.gravity_mode)
 
 
 def _whiten_both(obs: Observations, C) -> np.ndarray:
@@ -116,10 +125,12 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     y = obs.vector_m
     method = "linearized" if modelling_error else "batch"
 
-    def fit(psi0, L):
+    def fit(psi0, L, model=lin, rows=None):
+        y_fit = y if rows is None else y[rows]
+
         def assemble(psi):
-            p, Jp, _ = lin.evaluate(psi)
-            r = y - measurement_vector(p)
+            p, Jp, _ = model.evaluate(psi)
+            r = y_fit - measurement_vector(p)
             zw = scipy.linalg.solve_triangular(L, r, lower=True)
             Jw = scipy.linalg.solve_triangular(L, Jp[:, fi] * scales[None, :], lower=True)
             zp = (mu[fi] - psi[fi]) / sd[fi]
@@ -136,10 +147,21 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
 
     t0 = time.perf_counter()
     psi = spec.center.copy()
-    histories = []
+    histories, stages = [], []
     passes = 2 if modelling_error else 1
+    R = R_meas + lin.noise_covariance(psi, include_measurement=False) if modelling_error else R_meas
+    counts = continuation_stages(obs.times_s)
+    for k in counts[:-1]:  # arc continuation (a long arc): fit a prefix, extend, refit
+        rows = prefix_rows(obs.count, k)
+        res = fit(psi, scipy.linalg.cholesky(R[np.ix_(rows, rows)], lower=True),
+                  _prefix_linearization(lin, scenario, obs.times_s[:k]), rows)
+        psi = res.x
+        histories.append(res.history)
+        stages.append({"fixes": int(k), "arc_h": float(obs.times_s[k - 1] / 3600.0), "iterations": res.iterations,
+                       "converged": bool(res.converged), "chi2": res.extra["chi2"]})
     for k in range(passes):
-        R = R_meas + lin.noise_covariance(psi, include_measurement=False) if modelling_error else R_meas
+        if k:
+            R = R_meas + lin.noise_covariance(psi, include_measurement=False)
         L = scipy.linalg.cholesky(R, lower=True)
         res = fit(psi, L)
         psi = res.x
@@ -170,16 +192,16 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     prior = {**spec.to_dict(), "treatment": "uniform priors moment-matched to Gaussians", "ensemble_mean": None,
              "ensemble_sigma": None, **prior_provenance(scenario, spec)}
     verdict = posterior_verdict(method, fit_chi2=(fit_stats["chi2"], fit_stats["dof"]), prior=prior, mean=psi,
-                                converged=bool(res.converged))
+                                converged=bool(res.converged), fit_status=res.status)
     return Posterior(
         scenario_name=scenario.name, parameters=names, ensemble=ens, summary=summary, method=method,
         seed=settings.seed, ensemble_size=None, measurement_count=m, wall_time_s=time.perf_counter() - t_start,
         nis=None, prior=prior, timings_s=timings, fit=fit_stats, outliers=outliers, history=histories,
         residuals=resid, trajectory=fitted_trajectory(obs.times_s, states, S[:, :, :len(names)], cov),
         verdict=verdict, spacecraft=scenario.spacecraft,
-        extra={"converged": bool(res.converged), "iterations": res.iterations,
+        extra={"converged": bool(res.converged), "fit_status": res.status, "iterations": res.iterations,
                "gravity_degree": getattr(lin, "degree", settings.degree), "process_noise_in_R": bool(modelling_error),
-               "noise_sigma_m": obs.sigma_m, "gaussian_samples": settings.samples, "measurement_source": obs.source,
+               "continuation": stages, "noise_sigma_m": obs.sigma_m, "gaussian_samples": settings.samples, "measurement_source": obs.source,
                "nis_unavailable": "no ensemble: NIS is a diagnostic of the ensemble prior predictive"},
     )
 

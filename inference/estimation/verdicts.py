@@ -160,7 +160,8 @@ _CAUSES = {
 
 
 def posterior_verdict(method: str, *, nis=None, fit_chi2: tuple[float, int] | None = None, prior: dict | None = None,
-                      mean=None, converged: bool | None = None, note: str | None = None) -> dict:
+                      mean=None, converged: bool | None = None, note: str | None = None,
+                      fit_status: str | None = None) -> dict:
     """The one verdict of an estimate (``posterior.json["verdict"]``): the worst of its
     chi-square verdicts and of the checks that need no statistic.
 
@@ -175,6 +176,8 @@ def posterior_verdict(method: str, *, nis=None, fit_chi2: tuple[float, int] | No
         mean: ``(p,)`` the estimate in the prior's parameter order.
         converged: whether an iterative fit converged (``None``: not iterative).
         note: why no statistic applies (e.g. the NIS needs more members), for the message.
+        fit_status: how an iterative fit that did not converge ended (``"stalled"``,
+            ``"iteration limit"``), for the message.
 
     Returns:
         dict: ``level`` (``unchecked`` when no statistic applies, else one of :data:`VERDICTS`),
@@ -188,7 +191,7 @@ def posterior_verdict(method: str, *, nis=None, fit_chi2: tuple[float, int] | No
         tests.append(chi2_verdict(fit_chi2[0], fit_chi2[1], statistic="fit chi^2"))
     failures = []
     if converged is False:
-        failures.append("the Gauss-Newton fit did not converge")
+        failures.append("the Gauss-Newton fit did not converge" + (f" ({fit_status})" if fit_status else ""))
     if prior is not None and mean is not None:
         for i, n in enumerate(prior["parameters"]):
             if parameter_group(n) not in ("drag", "thrust") or not prior["sigma"][i] > 0:

@@ -94,3 +94,48 @@ def test_batch_fit_is_over_confident(arc):
     # on 3 h the truncation error hides in the noise (both fits look consistent), yet the
     # batch sigma ignores it: the over-confidence only shows against the truth (Monte Carlo)
     assert lin.fit["chi2_per_dof"] < lin.fit["chi2_per_dof_bounds_95"][1]
+
+
+def test_a_stall_with_a_large_decrement_is_not_converged():
+    """Levenberg-Marquardt whose Jacobian points the wrong way can lower the cost by no damping:
+    that stall is reported as such, not as an optimum (the decrement says 50 chi^2 is left)."""
+    y = np.array([10.0, -4.0])
+
+    def assemble(x):  # cost |y - x|^2, Jacobian of the wrong sign
+        z = y - x
+        return z, -np.eye(2), float(z @ z), None
+
+    res = damped_gauss_newton(assemble, lambda x, d: x + d, np.zeros(2))
+    assert res.status == "stalled" and not res.converged
+    assert res.decrement == pytest.approx(float(y @ y))  # g^T H^-1 g of the first step
+    good = damped_gauss_newton(lambda x: (y - x, np.eye(2), float((y - x) @ (y - x)), None),
+                               lambda x, d: x + d, np.zeros(2))
+    assert good.status == "converged" and good.converged
+    np.testing.assert_allclose(good.x, y)
+
+
+def test_continuation_prefix_covariance_is_the_prefix_arcs_own(make_scenario):
+    """The continuation fits a prefix of the fixes with the prefix rows and columns of the whole
+    arc's R: the modelling error of a later step moves no earlier position, so that block equals
+    the R of a linearization built for the prefix alone (checked here on a 6 h arc, degree 4)."""
+    from inference.dynamics.linearization import Linearization
+    from inference.estimation.continuation import continuation_stages, prefix_rows
+
+    sc = make_scenario("seed000-example", **{"maneuver.duration_h": 6.0, "maneuver.segments_h": [[0.5, 2.0]]})
+    t = np.arange(0.0, 6 * 3600.0 + 1.0, 900.0)
+    full = Linearization(sc, t, degree=4, compiled=False)
+    psi = full.nominal_psi()
+    k = 13  # the fixes up to 3 h
+    part = Linearization(sc, t[:k], degree=4, compiled=False)
+    rows = prefix_rows(t.size, k)
+    R_full = full.noise_covariance(psi)
+    np.testing.assert_allclose(R_full[np.ix_(rows, rows)], part.noise_covariance(psi), rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(full.evaluate(psi)[1][rows], part.evaluate(psi)[1], rtol=1e-10, atol=1e-9)
+    # the stages: 16 h, doubled, the last one every fix; arcs up to 20 h have one stage
+    assert continuation_stages(t) == [t.size]
+    week = np.arange(0.0, 7 * 86400.0 + 1.0, 60.0)
+    counts = continuation_stages(week)
+    assert [round(week[c - 1] / 3600.0) for c in counts] == [16, 32, 64, 128, 168]
+    assert counts[-1] == week.size
+    with pytest.raises(ValueError, match="growth"):
+        continuation_stages(week, growth=1.0)
