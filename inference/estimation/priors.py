@@ -37,9 +37,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
-from oed.constants import GM_EARTH_M3_S2, R_EARTH_M
+from oed.constants import GM_EARTH_M3_S2
+from oed.j2_orbit import J2_EARTH, propagate_two_body_j2, two_body_j2_acceleration  # noqa: F401 (re-exported)
 from oed.parameters import is_thrust, parameter_group
 from oed.results import plain
 from oed.scenario import Scenario
@@ -57,9 +57,6 @@ __all__ = [
     "prior_provenance",
 ]
 
-J2_EARTH = 0.000484169548456 * math.sqrt(5.0)
-"""JGM-3 J2 (un-normalised, from brahe's bundled C20 = -4.84169548456e-4)."""
-
 PRIOR_KINDS = ("gaussian", "uniform")
 _SPEC_KINDS = PRIOR_KINDS + ("fixed",)
 
@@ -67,52 +64,6 @@ _SPEC_KINDS = PRIOR_KINDS + ("fixed",)
 def parameter_names(scenario: Scenario) -> list[str]:
     """Names of the *estimated* parameters of seed 000 Eq. 4 for this scenario, in order."""
     return scenario.model_parameters.estimated().names
-
-
-# --------------------------------------------------------------------------------------
-# two-body + J2 dynamics for the two-point fit
-# --------------------------------------------------------------------------------------
-
-
-def two_body_j2_acceleration(r_m: np.ndarray) -> np.ndarray:
-    """Point-mass plus J2 gravitational acceleration (m/s^2) in an Earth-centred inertial
-    frame whose z axis is the Earth's pole.
-
-    Args:
-        r_m: ``(..., 3)`` positions, m.
-    """
-    r = np.asarray(r_m, dtype=float)
-    x, y, z = r[..., 0], r[..., 1], r[..., 2]
-    r2 = x * x + y * y + z * z
-    rn = np.sqrt(r2)
-    mu_r3 = GM_EARTH_M3_S2 / (r2 * rn)
-    k = 1.5 * J2_EARTH * (R_EARTH_M**2) / r2
-    z2 = 5.0 * z * z / r2
-    ax = -mu_r3 * x * (1.0 + k * (1.0 - z2))
-    ay = -mu_r3 * y * (1.0 + k * (1.0 - z2))
-    az = -mu_r3 * z * (1.0 + k * (3.0 - z2))
-    return np.stack([ax, ay, az], axis=-1)
-
-
-def propagate_two_body_j2(states: np.ndarray, dt_s: float, *, rtol: float = 1e-11) -> np.ndarray:
-    """Propagate ``(n, 6)`` inertial states (m, m/s) by ``dt_s`` seconds (may be negative)
-    under two-body + J2 gravity; returns ``(n, 6)``."""
-    s0 = np.atleast_2d(np.asarray(states, dtype=float))
-    n = s0.shape[0]
-    if dt_s == 0.0:
-        return s0.copy()
-
-    def rhs(_t, y):
-        s = y.reshape(n, 6)
-        out = np.empty_like(s)
-        out[:, :3] = s[:, 3:]
-        out[:, 3:] = two_body_j2_acceleration(s[:, :3])
-        return out.reshape(-1)
-
-    sol = solve_ivp(rhs, (0.0, float(dt_s)), s0.reshape(-1), method="DOP853", rtol=rtol, atol=1e-6)
-    if not sol.success:  # pragma: no cover - smooth dynamics
-        raise RuntimeError(f"two-body + J2 propagation failed: {sol.message}")
-    return sol.y[:, -1].reshape(n, 6)
 
 
 def two_point_velocity(r1_m, r2_m, dt_s: float, *, tol_m: float = 1e-6, max_iter: int = 20) -> np.ndarray:

@@ -55,8 +55,14 @@ def _scenarios(args) -> int:
         return 0
     for name in BUILTIN_SCENARIOS:
         sc = load_scenario(name)
-        print(f"{name:18s} T = {sc.maneuver.duration_h:g} h, segments {list(map(list, sc.maneuver.segments_h))} h, "
-              f"{sc.measurement_count} measurements")
+        segs = sc.maneuver.segments_h
+        if len(segs) <= 3:
+            firing = f"segments {list(map(list, segs))} h"
+        else:  # a campaign: its pattern, not every firing
+            lengths = sorted({round(b - a, 3) for a, b in segs})
+            firing = (f"{len(segs)} firings of {'/'.join(f'{x:g}' for x in lengths)} h, "
+                      f"from {segs[0][0]:.2f} h to {segs[-1][1]:.2f} h")
+        print(f"{name:18s} T = {sc.maneuver.duration_h:g} h, {firing}, {sc.measurement_count} measurements")
     return 0
 
 

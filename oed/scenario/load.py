@@ -23,7 +23,7 @@ __all__ = ["BUILTIN_SCENARIOS", "builtin_toml", "document_with_kernel", "load_sc
 
 # the names of the built-in scenarios, in the order `thrust-oed scenarios` lists them
 BUILTIN_SCENARIOS: tuple[str, ...] = ("single-segment", "three-segment", "three-segment-a2", "seed000-example",
-                                      "seed000-calibrated")
+                                      "seed000-calibrated", "campaign-4day", "campaign-7day")
 
 
 def builtin_toml(name: str) -> str:

@@ -20,6 +20,7 @@ import numpy as np
 from oed.constants import R_EARTH_M
 from oed.measurements import check_times
 from oed.parameters import design_parameters
+from oed.scenario.maneuver import check_firings, parse_maneuver
 from oed.scenario.model import (
     CRITERIA,
     DEFAULT_KERNEL,
@@ -30,7 +31,6 @@ from oed.scenario.model import (
     OUTLIER_ACTIONS,
     Design,
     InferenceSettings,
-    Maneuver,
     MeasurementPlan,
     Orbit,
     Prior,
@@ -45,7 +45,6 @@ from oed.scenario.values import (
     integer,
     interval_list,
     number,
-    number_list,
     resolve_file,
 )
 
@@ -169,50 +168,6 @@ def _parse_spacecraft(t: dict) -> Spacecraft:
         raise ScenarioError(f"spacecraft.mass_sigma_kg: expected a 1-sigma below the mass ({sc.mass_kg:g} kg), "
                             f"got {sc.mass_sigma_kg:g} kg")
     return sc
-
-
-def _parse_maneuver(t: dict) -> Maneuver:
-    check_keys(t, {"duration_h", "segments_h", "true_acceleration_um_s2", "estimate_drag", "thrust_pitch_deg",
-                   "thrust_yaw_deg"}, "maneuver.")
-    if "duration_h" not in t:
-        raise ScenarioError("maneuver.duration_h: required")
-    T = number(t["duration_h"], "maneuver.duration_h", positive=True)
-    if "segments_h" not in t:
-        raise ScenarioError("maneuver.segments_h: required (a list of [start, end] thrust-on intervals in hours)")
-    segs = interval_list(t["segments_h"], "maneuver.segments_h")
-    if not segs:
-        raise ScenarioError("maneuver.segments_h: at least one thrust segment is required")
-    for i, (a, b) in enumerate(segs):
-        if a < 0 or b > T:
-            raise ScenarioError(
-                f"maneuver.segments_h[{i}]: [{a}, {b}] h lies outside the measurement period [0, {T}] h"
-            )
-        if i and a < segs[i - 1][1]:
-            raise ScenarioError(
-                f"maneuver.segments_h[{i}]: [{a}, {b}] h overlaps or precedes segment {i - 1} "
-                f"{list(segs[i - 1])} h (segments must be ordered and non-overlapping)"
-            )
-    estimate_drag = t.get("estimate_drag", True)
-    if not isinstance(estimate_drag, bool):
-        raise ScenarioError(f"maneuver.estimate_drag: expected true or false, got {estimate_drag!r}")
-    if estimate_drag:
-        thrust_time = sum(b - a for a, b in segs)
-        if thrust_time >= T - 1e-12:
-            raise ScenarioError(
-                "maneuver.segments_h: the thruster is on for the whole period, so drag and thrust cannot be "
-                "separated (seed 001, Section III); leave a thrust-free (coast) phase or set "
-                "maneuver.estimate_drag = false"
-            )
-    true_acc = None
-    if "true_acceleration_um_s2" in t:
-        true_acc = number_list(t["true_acceleration_um_s2"], "maneuver.true_acceleration_um_s2", len(segs), "value")
-    angles = {}
-    for k in ("thrust_pitch_deg", "thrust_yaw_deg"):  # planned direction, oed.frames.thrust_direction_rsw
-        angles[k] = number_list(t.get(k, [0.0] * len(segs)), f"maneuver.{k}", len(segs), "angle in degrees")
-        for i, x in enumerate(angles[k]):
-            if abs(x) > 90.0:
-                raise ScenarioError(f"maneuver.{k}[{i}]: expected an angle in [-90, 90] deg, got {x:g}")
-    return Maneuver(T, segs, true_acc, estimate_drag, **angles)
 
 
 def _parse_measurements(t: dict, T_h: float) -> MeasurementPlan:
@@ -383,7 +338,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         raise ScenarioError(f"name: expected a non-empty string, got {name!r}")
     orbit = _parse_orbit(get_table(data, "orbit", required=True))
     spacecraft = _parse_spacecraft(get_table(data, "spacecraft", required=False))
-    maneuver = _parse_maneuver(get_table(data, "maneuver", required=True))
+    maneuver = parse_maneuver(get_table(data, "maneuver", required=True), orbit)
     measurements = _parse_measurements(get_table(data, "measurements", required=True), maneuver.duration_h)
     prior = _parse_prior(get_table(data, "prior", required=False))
     params = design_parameters(maneuver.n_segments, maneuver.estimate_drag).names
@@ -411,6 +366,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
                             f"scenario's orbit; remove {', '.join(given)} or set kernel = 'explicit'")
     if inference.error_series:
         inference = dataclasses.replace(inference, error_series=resolve_file(inference.error_series, source))
+    check_firings(maneuver, inference, "campaign" in data["maneuver"], measurements, T_s=maneuver.duration_s)
     truth = _parse_simple(get_table(data, "truth", required=False), TruthSettings, "truth")
     for body in truth.third_body:
         if body not in ("sun", "moon"):

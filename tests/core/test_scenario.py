@@ -178,6 +178,8 @@ def test_scenarios_command_prints_the_toml(capsys):
         "three-segment-a2   T = 16 h, segments [[0.0, 4.0], [4.0, 8.0], [8.0, 12.0]] h, 50 measurements",
         "seed000-example    T = 16 h, segments [[0.0, 8.0]] h, 97 measurements",
         "seed000-calibrated T = 16 h, segments [[0.0, 8.0]] h, 97 measurements",
+        "campaign-4day      T = 96 h, 8 firings of 3 h, from 1.00 h to 88.00 h, 2881 measurements",
+        "campaign-7day      T = 168 h, 16 firings of 3 h, from 0.90 h to 166.04 h, 10081 measurements",
     ]
     assert main(["scenarios", "seed000-example"]) == 0
     out = capsys.readouterr().out
