@@ -23,6 +23,9 @@ EXIT_CODES = (
         "that did not converge, a verify ratio out of its band, failed Monte Carlo samples"),
     (2, "bad input, refused before the work or by the data gate: an option, the scenario, a measurement file, "
         "data that do not belong to the scenario's orbit or epoch, an ensemble below its size floor"),
+    (3, "diagnose only: the gap between model and data stays open after every addition"),
+    (4, "internal failure: a computation broke down (non-finite numbers, a singular matrix) on inputs that passed "
+        "their checks; the message names the step that failed"),
 )
 """The exit statuses of ``thrust-oed`` (the ``--help`` epilog and the README print this table)."""
 

@@ -219,7 +219,7 @@ def test_version_and_exit_status_table(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
     text = capsys.readouterr().out
-    assert "exit status:" in text and [c for c, _ in EXIT_CODES] == [0, 1, 2]
+    assert "exit status:" in text and [c for c, _ in EXIT_CODES] == [0, 1, 2, 3, 4]
     readme = (__import__("pathlib").Path(__file__).resolve().parents[2] / "README.md").read_text()
     for code, what in EXIT_CODES:
         assert f"| {code} | {what} |" in readme
@@ -251,3 +251,26 @@ def test_infer_defaults_to_the_linearised_fit_with_the_empirical_covariance(arc_
     assert "method: ensemble (--ensemble given" in out
     rc, _, err = _run(capsys, ["infer", emp, csv, "--method", "linearized", "--ensemble", "300", "--out", tmp_path / "x"])
     assert rc == 2 and "--ensemble: only for the ensemble methods" in err
+
+
+def test_an_internal_failure_is_not_called_bad_input(arc_files, tmp_path, capsys, monkeypatch):
+    """A library that breaks down inside the work (SciPy's 'array must not contain infs or NaNs')
+    is exit status 4 naming the step, not 'bad input' (2); our own checks stay 2."""
+    import numpy as np
+    import scipy.linalg
+
+    import inference.estimation.methods as methods
+
+    _, _, toml, csv, _ = arc_files
+
+    def broken_fit(scenario, obs, settings, model=None):
+        return scipy.linalg.cholesky(np.full((2, 2), np.nan))
+
+    monkeypatch.setitem(methods._METHODS, "linearized", broken_fit)
+    rc, _, err = _run(capsys, ["infer", toml, csv, "--method", "linearized", "--out", tmp_path / "x"])
+    assert rc == 4, err
+    assert "internal failure in estimate (inference/estimation/methods.py:" in err
+    assert "array must not contain infs or NaNs" in err and "not a bad input" in err
+    monkeypatch.undo()
+    rc, _, err = _run(capsys, ["infer", toml, csv, "--method", "linearized", "--step", "-5", "--out", tmp_path / "y"])
+    assert rc == 2 and "internal failure" not in err, err
