@@ -285,6 +285,55 @@ class Linearization(OrbitModel):
             Mrow = Mrow @ A[k]
         return np.transpose(Jn, (1, 0, 2, 3)).reshape(3 * self.m, 3 * K)
 
+    def chunk_terms(self, psi, bounds, theta=None):
+        """The noise terms of consecutive chunks of the grid, one at a time (a generator), for a
+        modelling error that is independent between chunks
+        (:class:`inference.estimation.chained.ChainedWhitener`).
+
+        Chunk ``c`` holds the steps ``bounds[c] <= k < bounds[c+1]`` and the fixes whose node lies
+        in ``(bounds[c], bounds[c+1]]`` (chunk 0 also the node 0).  With ``d_c`` the state
+        deviation at its first node, a fix's position deviation is ``H_c d_c + J_c n_c`` and the
+        deviation at the chunk's last node ``Phi_c d_c + M_c n_c`` (``n_c`` the chunk's step noise).
+
+        Args:
+            psi, theta: where the Jacobians are taken.
+            bounds: increasing node indices from 0 to ``grid.n_steps``.
+
+        Yields:
+            dict: ``fixes`` (indices of the measurements), ``steps`` (slice of the steps), ``H``
+            ``(3 m_c, 6)``, ``J`` ``(3 m_c, 3 K_c)`` (rows fix-major ``3 j + axis``, columns
+            ``3 k + axis``), ``M`` ``(6, 3 K_c)``, ``Phi`` ``(6, 6)``.
+        """
+        psi, theta = self._check(psi, theta)
+        _, _, A, G = self._run(psi, theta)
+        idx = self.grid.measurement_index
+        C = np.eye(6)[:3]
+        for c in range(len(bounds) - 1):
+            b0, b1 = int(bounds[c]), int(bounds[c + 1])
+            fixes = np.nonzero((idx > b0) & (idx <= b1) | ((idx == 0) & (c == 0)))[0]
+            node_of = idx[fixes]
+            Phi = np.eye(6)
+            H = np.zeros((fixes.size, 3, 6))
+            H[node_of == b0] = C
+            for k in range(b0, b1):  # forward: Phi(node k+1, b0)
+                Phi = A[k] @ Phi
+                H[node_of == k + 1] = Phi[:3]
+            K_c = b1 - b0
+            J = np.zeros((fixes.size, 3, K_c, 3))
+            M = np.zeros((6, K_c, 3))
+            rows = np.zeros((fixes.size, 3, 6))
+            E = np.eye(6)
+            row_at = {int(n): j for j, n in enumerate(node_of)}
+            for k in range(b1 - 1, b0 - 1, -1):  # backward: Phi(t_i, t_{k+1}) G_k
+                if k + 1 in row_at:
+                    rows[row_at[k + 1]] = C
+                J[:, :, k - b0, :] = rows @ G[k]
+                M[:, k - b0, :] = E @ G[k]
+                rows = rows @ A[k]
+                E = E @ A[k]
+            yield {"fixes": fixes, "steps": slice(b0, b1), "H": H.reshape(-1, 6), "J": J.reshape(3 * fixes.size, -1),
+                   "M": M.reshape(6, -1), "Phi": Phi}
+
     def axis_step_covariances(self) -> list[np.ndarray]:
         """Per-axis (K, K) covariances of the step-averaged GP noise, computed once per
         instance (they depend on the grid and the kernels only, not on psi)."""
@@ -292,6 +341,20 @@ class Linearization(OrbitModel):
             t0, h = self.grid.nodes_s[:-1], self.grid.step_s
             self._axis_cov = [k.step_average_covariance(t0, h) for k in scenario_kernels(self.scenario)]
         return self._axis_cov
+
+    def step_covariance(self, nodes_s) -> np.ndarray:
+        """``Sigma_n`` (3K x 3K, row ``3k + axis``) of the step-averaged modelling error on the step
+        grid ``nodes_s`` (any grid: a chunk's of a chained arc): the empirical covariance when the
+        scenario sets ``error_series``, else the kernels' (axes independent)."""
+        nodes = np.asarray(nodes_s, dtype=float)
+        S = scenario_covariance(self.scenario, nodes)
+        if S is not None:
+            return S
+        t0, h, K = nodes[:-1], np.diff(nodes), nodes.size - 1
+        out = np.zeros((K, 3, K, 3))
+        for j, kern in enumerate(scenario_kernels(self.scenario)):
+            out[:, j, :, j] = kern.step_average_covariance(t0, h)
+        return out.reshape(3 * K, 3 * K)
 
     def empirical_covariance(self) -> np.ndarray | None:
         """``Sigma_n`` (3K x 3K, row ``3k + axis``) of the empirical modelling error when the

@@ -1,0 +1,176 @@
+"""The measurement covariance of a long arc at linear cost: arcs chained with the covariance
+carried across their joins.
+
+The modelling error enters the measured positions as ``R = R_meas + J_n Sigma_n J_n^T``
+(seed 000 Sections 5-6; :mod:`inference.estimation.linearized`).  Held densely over the whole
+arc, ``J_n`` (3m x 3K) and ``Sigma_n`` (3K x 3K) cost memory and time as the square of the arc:
+10 GB at four days.  Here the arc is cut into chunks of :data:`CHAIN_ARC_H` and the modelling
+error of one chunk is taken independent of the others' (the empirical covariance of the
+orbit's calibration arcs, or the kernels, within each chunk; correlations across a join are
+left out).  The orbit carries every chunk's error into the later ones: with ``d_c`` the state
+deviation at the start of chunk ``c`` (Tapley, Schutz and Born, "Statistical Orbit
+Determination", Sect. 4.9, a Kalman filter whose process and measurement noise are correlated),
+
+    e_c = H_c d_c + J_c n_c + eps_c,        d_{c+1} = Phi_c d_c + M_c n_c,
+
+and the innovations of the Kalman filter over the chunks whiten the residual exactly for this
+model (the chain rule of the Gaussian density: ``sum_c |L_c^-1 nu_c|^2 = e^T R^-1 e``):
+
+    S_c = H_c P_c H_c^T + J_c Sigma_c J_c^T + R_meas,c = L_c L_c^T,
+    K_c = (Phi_c P_c H_c^T + M_c Sigma_c J_c^T) S_c^-1,
+    P_{c+1} = Phi_c P_c Phi_c^T + M_c Sigma_c M_c^T - K_c S_c K_c^T.
+
+The filter's gains do not depend on the data, so the same lower block-triangular map whitens
+the residual and every column of the Jacobian at once.  Memory and time are linear in the
+number of chunks.  A prefix of the fixes (the arc continuation) is whitened by the same pass
+stopped at its last fix (rows are fix-major, in time order, so the prefix of a chunk's factor
+is the factor of its prefix).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+__all__ = ["CHAIN_ARC_H", "chunk_bounds", "ChainedWhitener", "DenseWhitener", "fix_major"]
+
+CHAIN_ARC_H = 24.0
+"""Length of one chunk, h: a day of ground track, the span over which the calibration's windows
+are shifted; arcs up to 1.25 chunks keep the dense covariance (seed 000's 16 h arc among them)."""
+
+
+def chunk_bounds(nodes_s, chunk_h: float = CHAIN_ARC_H) -> list[int]:
+    """Node indices ``[0, ..., K]`` cutting the grid every ``chunk_h`` (the last chunk takes up to
+    a quarter chunk more rather than leaving a short one); ``[0, K]`` for a short arc."""
+    nodes = np.asarray(nodes_s, dtype=float)
+    K, L = nodes.size - 1, chunk_h * 3600.0
+    cuts = np.arange(L, nodes[-1] - 0.25 * L, L)
+    inner = sorted({int(np.searchsorted(nodes, c)) for c in cuts} - {0, K})
+    return [0] + inner + [K]
+
+
+def fix_major(m: int, fixes) -> np.ndarray:
+    """Rows, in a measurement vector of seed 000 Eq. 3 order, of the fixes ``fixes`` taken
+    fix-major (``x_j, y_j, z_j`` for each fix in turn).
+
+    Example:
+        >>> fix_major(3, [0, 2]).tolist()
+        [0, 3, 6, 2, 5, 8]
+    """
+    return (np.asarray(fixes, dtype=int)[:, None] + int(m) * np.arange(3)[None, :]).reshape(-1)
+
+
+class DenseWhitener:
+    """``L^-1 X`` with ``L L^T = R`` the dense Cholesky factor (rows in Eq. 3 order); a prefix of
+    ``k`` fixes takes the factor of R's prefix rows and columns."""
+
+    kind = "dense"
+
+    def __init__(self, R: np.ndarray, m: int):
+        self.R, self.m = R, int(m)
+        self._factors: dict = {}
+
+    def factor(self, k: int | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(L, rows)`` of the first ``k`` fixes (``rows`` None: all, the factor of R)."""
+        k = self.m if k is None else int(k)
+        if k not in self._factors:
+            rows = None if k == self.m else (np.arange(3)[:, None] * self.m + np.arange(k)[None, :]).reshape(-1)
+            Rk = self.R if rows is None else self.R[np.ix_(rows, rows)]
+            self._factors[k] = (scipy.linalg.cholesky(Rk, lower=True), rows)
+        return self._factors[k]
+
+    def whiten(self, X, k: int | None = None) -> np.ndarray:
+        """Whitened rows of ``X`` (``(3m, q)`` or, for a prefix, ``(3k, q)`` in Eq. 3 order)."""
+        L, _ = self.factor(k)
+        return scipy.linalg.solve_triangular(L, X, lower=True)
+
+
+class ChainedWhitener:
+    """The Kalman-filter whitening of the chained covariance (module docstring).
+
+    Args:
+        lin: the :class:`inference.dynamics.linearization.Linearization` of the arc.
+        psi: where its Jacobians are taken.
+        step_covariance: ``nodes_s -> Sigma_c`` (3K_c x 3K_c, row ``3k + axis``) of a chunk's step
+            grid (given from its first node).
+        fix_covariance_m2: ``(m, 3, 3)`` per-fix measurement-noise covariances, m^2.
+        chunk_h: the chunk length, h.
+
+    Attributes:
+        bounds: the chunks' node indices; ``chunks``: each chunk's fixes.
+    """
+
+    kind = "chained"
+
+    def __init__(self, lin, psi, step_covariance, fix_covariance_m2, chunk_h: float = CHAIN_ARC_H):
+        self.m = lin.m
+        self.bounds = chunk_bounds(lin.grid.nodes_s, chunk_h)
+        self.chunk_h = float(chunk_h)
+        self._args = (lin, np.asarray(psi, dtype=float).copy(), step_covariance,
+                      np.asarray(fix_covariance_m2, dtype=float))
+        self.chunks, self._filter = [], []
+        P = np.zeros((6, 6))  # covariance of d_c given the earlier chunks' fixes
+        for fixes, H, R_loc, C_loc, Q, Phi in self._terms():
+            S = R_loc + H @ P @ H.T
+            L = scipy.linalg.cholesky(0.5 * (S + S.T), lower=True)
+            cross = Phi @ P @ H.T + C_loc  # Cov(d_{c+1}, e_c | earlier chunks)
+            gain = scipy.linalg.cho_solve((L, True), cross.T).T
+            P = Phi @ P @ Phi.T + Q - gain @ cross.T
+            P = 0.5 * (P + P.T)
+            self.chunks.append(fixes)
+            self._filter.append((fixes, H, L, gain, Phi))
+
+    def _terms(self):
+        """Per chunk ``(fixes, H, R_loc, C_loc, Q, Phi)``: the local covariance of its fixes (its own
+        modelling error plus the measurement noise, fix-major), ``Cov(M n, J n)``, ``M Sigma M^T``."""
+        lin, psi, step_covariance, cov = self._args
+        nodes = lin.grid.nodes_s
+        for t in lin.chunk_terms(psi, self.bounds):
+            sl, fixes, J, M = t["steps"], t["fixes"], t["J"], t["M"]
+            S_n = step_covariance(nodes[sl.start:sl.stop + 1] - nodes[sl.start])
+            JS = J @ S_n
+            n = fixes.size
+            R_meas = np.zeros((n, 3, n, 3))
+            R_meas[np.arange(n), :, np.arange(n), :] = cov[fixes]
+            R_loc = JS @ J.T
+            R_loc = 0.5 * (R_loc + R_loc.T) + R_meas.reshape(3 * n, 3 * n)
+            yield fixes, t["H"], R_loc, M @ JS.T, M @ S_n @ M.T, t["Phi"]
+
+    def chunk_marginals(self):
+        """Per chunk ``(fixes, R_cc)``: the marginal covariance of its fixes (fix-major), their own
+        chunk's error, the measurement noise and the earlier chunks' carried by the orbit."""
+        P_free = np.zeros((6, 6))
+        for fixes, H, R_loc, _, Q, Phi in self._terms():
+            yield fixes, R_loc + H @ P_free @ H.T
+            P_free = Phi @ P_free @ Phi.T + Q
+
+    def whiten(self, X, k: int | None = None) -> np.ndarray:
+        """Whitened rows of ``X`` (``(3m, q)`` in Eq. 3 order; for a prefix of ``k`` fixes
+        ``(3k, q)``, the Eq. 3 vector of those fixes); out rows fix-major, in time order."""
+        X = np.asarray(X, dtype=float)
+        vec = X.ndim == 1
+        X2 = X[:, None] if vec else X
+        k = self.m if k is None else int(k)
+        rows_of = X2.shape[0] // 3
+        d = np.zeros((6, X2.shape[1]))
+        out = []
+        for fixes, H, L, gain, Phi in self._filter:
+            fx = fixes[fixes < k]
+            if not fx.size:
+                break
+            r = fix_major(rows_of, fx)
+            nu = X2[r] - H[: 3 * fx.size] @ d
+            out.append(scipy.linalg.solve_triangular(L[: 3 * fx.size, : 3 * fx.size], nu, lower=True))
+            if fx.size < fixes.size:
+                break
+            d = Phi @ d + gain @ nu
+        z = np.vstack(out)
+        return z[:, 0] if vec else z
+
+    def marginal_blocks(self) -> np.ndarray:
+        """``(m, 3, 3)``: each fix's 3x3 block of the marginal R (noise plus modelling error), m^2."""
+        out = np.zeros((self.m, 3, 3))
+        for fixes, R_cc in self.chunk_marginals():
+            n = fixes.size
+            out[fixes] = R_cc.reshape(n, 3, n, 3)[np.arange(n), :, np.arange(n), :]
+        return out
