@@ -32,22 +32,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from inference.noise.empirical import CHAIN_ARC_H, chunk_bounds
+
 __all__ = ["CHAIN_ARC_H", "chunk_bounds", "ChainedWhitener", "DenseWhitener", "fix_major"]
-
-CHAIN_ARC_H = 24.0
-"""Length of one chunk, h: a day of ground track, the span over which the calibration's windows
-are shifted; arcs up to 1.25 chunks keep the dense covariance (seed 000's 16 h arc among them)."""
-
-
-def chunk_bounds(nodes_s, chunk_h: float = CHAIN_ARC_H) -> list[int]:
-    """Node indices ``[0, ..., K]`` cutting the grid every ``chunk_h`` (the last chunk takes up to
-    a quarter chunk more rather than leaving a short one); ``[0, K]`` for a short arc."""
-    nodes = np.asarray(nodes_s, dtype=float)
-    K, L = nodes.size - 1, chunk_h * 3600.0
-    cuts = np.arange(L, nodes[-1] - 0.25 * L, L)
-    inner = sorted({int(np.searchsorted(nodes, c)) for c in cuts} - {0, K})
-    return [0] + inner + [K]
-
 
 def fix_major(m: int, fixes) -> np.ndarray:
     """Rows, in a measurement vector of seed 000 Eq. 3 order, of the fixes ``fixes`` taken

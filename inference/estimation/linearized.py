@@ -17,6 +17,14 @@ as pseudo-observations, so the posterior is ``(J^T R^-1 J + P^-1)^-1`` at the op
 the seed 000 defaults (uniform velocity, drag in [0, 7], thrust in [0, 40] um/s^2) the data
 dominate and the difference to a flat-within-bounds prior is negligible.
 
+**Long arcs.**  Beyond 1.25 chunks of :data:`inference.noise.empirical.CHAIN_ARC_H` the
+covariance is never held whole: the arc is chained from chunks whose modelling error is
+independent (:mod:`inference.estimation.chained`), and a Kalman filter over the chunks whitens
+the residual and the Jacobian at a cost linear in the arc (``posterior.json`` records the
+representation in ``extra.modelling_error_covariance``); the outlier screen runs chunk by
+chunk.  The fit is started by arc continuation (:mod:`inference.estimation.continuation`):
+the first 16 h from the prior centre, then arcs twice as long from the previous estimate.
+
 ``method="batch"``: the same fit with ``R = R_meas`` - the batch least squares a GMAT or
 Orekit user runs when modelling error is ignored (seed 000 argues it is over-confident).
 
@@ -37,15 +45,15 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import scipy.linalg
 from scipy import stats
 
+from inference.estimation.chained import CHAIN_ARC_H, ChainedWhitener, DenseWhitener, chunk_bounds
 from inference.estimation.continuation import continuation_stages, prefix_rows
 from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
 from inference.estimation.fit import fit_statistics, residual_band_rsw, time_blocks
 from inference.estimation.gauss_newton import damped_gauss_newton
 from inference.estimation.observations import Observations
-from inference.estimation.outliers import screen_fit
+from inference.estimation.outliers import screen_chunks, screen_fit
 from inference.estimation.posterior import Posterior
 from inference.estimation.priors import prior_provenance, prior_spec
 from inference.estimation.settings import EstimationSettings
@@ -111,7 +119,6 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
         history per pass in ``history``.
     """
     t_start = time.perf_counter()
-    R_meas = obs.noise_covariance()
     timings = {}
     t0 = time.perf_counter()
     lin = _linearization(scenario, obs, settings, model)
@@ -124,15 +131,25 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     mu, sd = spec.center.copy(), spec.sigma.copy()
     y = obs.vector_m
     method = "linearized" if modelling_error else "batch"
+    chained = len(chunk_bounds(lin.grid.nodes_s)) > 2  # a long arc: linear cost (inference.estimation.chained)
+    R_meas = None if chained else obs.noise_covariance()
 
-    def fit(psi0, L, model=lin, rows=None):
-        y_fit = y if rows is None else y[rows]
+    def whitener(psi, with_error: bool = modelling_error):
+        if chained:
+            zero = lambda nodes: np.zeros((3 * (len(nodes) - 1),) * 2)  # noqa: E731
+            carry = with_error and scenario.inference.process_noise
+            return ChainedWhitener(lin, psi, lin.step_covariance if carry else zero, obs.covariance_m2)
+        R = R_meas + lin.noise_covariance(psi, include_measurement=False) if with_error else R_meas
+        return DenseWhitener(R, obs.count)
+
+    def fit(psi0, W, model=lin, k=None):
+        y_fit = y if k is None else y[prefix_rows(obs.count, k)]
 
         def assemble(psi):
             p, Jp, _ = model.evaluate(psi)
             r = y_fit - measurement_vector(p)
-            zw = scipy.linalg.solve_triangular(L, r, lower=True)
-            Jw = scipy.linalg.solve_triangular(L, Jp[:, fi] * scales[None, :], lower=True)
+            Z = W.whiten(np.column_stack([r, Jp[:, fi] * scales[None, :]]), k)
+            zw, Jw = Z[:, 0], Z[:, 1:]
             zp = (mu[fi] - psi[fi]) / sd[fi]
             Ja = np.vstack([Jw, np.diag(scales / sd[fi])])
             z = np.concatenate([zw, zp])
@@ -149,21 +166,18 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     psi = spec.center.copy()
     histories, stages = [], []
     passes = 2 if modelling_error else 1
-    R = R_meas + lin.noise_covariance(psi, include_measurement=False) if modelling_error else R_meas
+    W = whitener(psi)
     counts = continuation_stages(obs.times_s)
     for k in counts[:-1]:  # arc continuation (a long arc): fit a prefix, extend, refit
-        rows = prefix_rows(obs.count, k)
-        res = fit(psi, scipy.linalg.cholesky(R[np.ix_(rows, rows)], lower=True),
-                  _prefix_linearization(lin, scenario, obs.times_s[:k]), rows)
+        res = fit(psi, W, _prefix_linearization(lin, scenario, obs.times_s[:k]), k)
         psi = res.x
         histories.append(res.history)
         stages.append({"fixes": int(k), "arc_h": float(obs.times_s[k - 1] / 3600.0), "iterations": res.iterations,
                        "converged": bool(res.converged), "chi2": res.extra["chi2"]})
     for k in range(passes):
         if k:
-            R = R_meas + lin.noise_covariance(psi, include_measurement=False)
-        L = scipy.linalg.cholesky(R, lower=True)
-        res = fit(psi, L)
+            W = whitener(psi)
+        res = fit(psi, W)
         psi = res.x
         histories.append(res.history)
     timings["fit_s"] = time.perf_counter() - t0
@@ -179,15 +193,25 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     r_xyz = res.extra["residual_m"].reshape(3, m).T           # Eq. 3 order -> (m, 3)
     fit_stats, resid = fit_statistics(obs.times_s, r_xyz, states, chi2=res.extra["chi2"], free_parameters=fi.size,
                                       metric=f"{obs.metric} + GP modelling error" if modelling_error else obs.metric)
-    # predicted residual covariance R - J P J^T = L (I - Jw H^-1 Jw^T) L^T (fit.residual_band_rsw)
-    Jw = res.Ja[: y.size]
-    C = L @ (np.eye(y.size) - Jw @ cov_s @ Jw.T) @ L.T
-    resid["band_rsw_m"] = residual_band_rsw(time_blocks(C, m), states)
-    t0 = time.perf_counter()
-    total = R if modelling_error else R_meas + lin.noise_covariance(psi, include_measurement=False)
     Jp = lin.evaluate(psi)[1][:, fi]
-    outliers = screen_fit(obs, r_xyz, _whiten_both(obs, total), obs.whiten(Jp.T).T, psi, spec, free,
-                          settings.outlier_sigma, f"{obs.metric} + GP modelling error")
+    t0 = time.perf_counter()
+    metric = f"{obs.metric} + GP modelling error"
+    if chained:  # the residual band from each fix's marginal block; the screen chunk by chunk
+        W_total = W if modelling_error else whitener(psi, with_error=True)
+        Js = (Jp * scales[None, :]).reshape(3, m, -1).transpose(1, 0, 2)  # (m, 3, p) per fix
+        resid["band_rsw_m"] = residual_band_rsw(W.marginal_blocks() - np.einsum("mip,pq,mjq->mij", Js, cov_s, Js),
+                                                states)
+        outliers = screen_chunks(obs, r_xyz, W_total.chunk_marginals(), Jp, psi, spec, free, settings.outlier_sigma,
+                                 metric)
+    else:
+        # predicted residual covariance R - J P J^T = L (I - Jw H^-1 Jw^T) L^T (fit.residual_band_rsw)
+        L = W.factor()[0]
+        Jw = res.Ja[: y.size]
+        C = L @ (np.eye(y.size) - Jw @ cov_s @ Jw.T) @ L.T
+        resid["band_rsw_m"] = residual_band_rsw(time_blocks(C, m), states)
+        total = W.R if modelling_error else R_meas + lin.noise_covariance(psi, include_measurement=False)
+        outliers = screen_fit(obs, r_xyz, _whiten_both(obs, total), obs.whiten(Jp.T).T, psi, spec, free,
+                              settings.outlier_sigma, metric)
     timings["outliers_s"] = time.perf_counter() - t0
     prior = {**spec.to_dict(), "treatment": "uniform priors moment-matched to Gaussians", "ensemble_mean": None,
              "ensemble_sigma": None, **prior_provenance(scenario, spec)}
@@ -201,7 +225,10 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
         verdict=verdict, spacecraft=scenario.spacecraft,
         extra={"converged": bool(res.converged), "fit_status": res.status, "iterations": res.iterations,
                "gravity_degree": getattr(lin, "degree", settings.degree), "process_noise_in_R": bool(modelling_error),
-               "continuation": stages, "noise_sigma_m": obs.sigma_m, "gaussian_samples": settings.samples, "measurement_source": obs.source,
+               "continuation": stages, "modelling_error_covariance": (
+                   {"representation": "chained", "chunk_h": CHAIN_ARC_H, "chunks": len(W.bounds) - 1} if chained
+                   else {"representation": "dense"}),
+               "noise_sigma_m": obs.sigma_m, "gaussian_samples": settings.samples, "measurement_source": obs.source,
                "nis_unavailable": "no ensemble: NIS is a diagnostic of the ensemble prior predictive"},
     )
 

@@ -39,6 +39,7 @@ __all__ = [
     "scoring_prior",
     "screen",
     "screen_fit",
+    "screen_chunks",
     "worst_fixes",
 ]
 
@@ -151,6 +152,38 @@ def screen_fit(obs, residual_m, covariance_w, jacobian_w, psi_hat, spec, free, t
     r = obs.whiten(measurement_vector(residual_m)) + jacobian_w @ (np.asarray(psi_hat)[free] - centre)
     sigmas, flagged = screen(r, covariance_w, jacobian_w, prec, threshold_sigma)
     return outlier_summary(obs, sigmas, flagged, threshold_sigma, metric, residual_m)
+
+
+def screen_chunks(obs, residual_m, chunk_covariances, jacobian, psi_hat, spec, free, threshold_sigma: float,
+                  metric: str) -> dict:
+    """:func:`screen_fit` chunk by chunk, for a long arc whose covariance is never held whole
+    (:class:`inference.estimation.chained.ChainedWhitener`): each chunk's fixes are scored in
+    their marginal covariance, given the others in the chunk and the prior (the information of
+    the other chunks is left out, so a score is, if anything, smaller).
+
+    Args:
+        obs, residual_m, psi_hat, spec, free, threshold_sigma, metric: as :func:`screen_fit`.
+        chunk_covariances: iterable of ``(fixes, R_cc)``, the chunk's fixes and their marginal
+            covariance with rows fix-major (``3 j + axis``), m^2.
+        jacobian: ``(3m, p_free)`` sensitivities to the free parameters, Eq. 3 order (not whitened).
+    """
+    from oed.measurements import measurement_vector
+
+    centre, prec = scoring_prior(spec, free)
+    m = obs.count
+    sig, flagged = np.zeros(m), []
+    for fixes, R_cc in chunk_covariances:
+        n = fixes.size
+        to_eq3 = (np.arange(n)[:, None] + n * np.arange(3)[None, :]).reshape(-1)  # fix-major -> Eq. 3
+        C = np.empty_like(R_cc)
+        C[np.ix_(to_eq3, to_eq3)] = R_cc
+        sub = obs.subset(fixes)
+        Jw = sub.whiten(np.asarray(jacobian)[(np.arange(3)[:, None] * m + fixes[None, :]).reshape(-1)].T).T
+        r = sub.whiten(measurement_vector(residual_m[fixes])) + Jw @ (np.asarray(psi_hat)[free] - centre)
+        s, f = screen(r, sub.whiten(sub.whiten(C).T), Jw, prec, threshold_sigma)
+        sig[fixes] = s
+        flagged += [int(fixes[i]) for i in f]
+    return outlier_summary(obs, sig, flagged, threshold_sigma, metric, residual_m)
 
 
 def outlier_summary(obs, sigmas, flagged, threshold_sigma: float, metric: str, residual_m, *,

@@ -37,11 +37,36 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ErrorArcs", "SHIFT_S", "step_averages", "window_covariance", "covariance_factor", "scenario_error_arcs",
-           "scenario_covariance"]
+__all__ = ["ErrorArcs", "SHIFT_S", "CHAIN_ARC_H", "chunk_bounds", "step_averages", "window_covariance",
+           "covariance_factor", "scenario_error_arcs", "scenario_covariance"]
 
 SHIFT_S = 60.0
 """Shift between windows, s (one model step: shifts closer than that give nearly the same window)."""
+
+CHAIN_ARC_H = 24.0
+"""The longest chunk of a long arc whose modelling error is taken independent of the other chunks'
+(:mod:`inference.estimation.chained`), h: a day of ground track, the span over which the
+calibration's windows are shifted.  Arcs up to 1.25 chunks keep one covariance over the whole
+arc (seed 000's 16 h arc among them); longer ones are calibrated on windows of a chunk."""
+
+
+def chunk_bounds(nodes_s, chunk_h: float = CHAIN_ARC_H) -> list[int]:
+    """Node indices ``[0, ..., K]`` cutting the grid into ``ceil(T / chunk_h)`` near-equal chunks
+    (each at most ``chunk_h``, the calibration's window); ``[0, K]`` for an arc up to
+    ``1.25 chunk_h``.
+
+    Example:
+        >>> nodes = np.arange(0.0, 100 * 3600.0 + 1.0, 60.0)
+        >>> [float(nodes[i]) / 3600.0 for i in chunk_bounds(nodes)]
+        [0.0, 20.0, 40.0, 60.0, 80.0, 100.0]
+    """
+    nodes = np.asarray(nodes_s, dtype=float)
+    K, T, L = nodes.size - 1, float(nodes[-1] - nodes[0]), chunk_h * 3600.0
+    if T <= 1.25 * L:
+        return [0, K]
+    n = math.ceil(T / L - 1e-9)
+    inner = sorted({int(np.searchsorted(nodes, nodes[0] + T * i / n - 1e-6)) for i in range(1, n)} - {0, K})
+    return [0] + inner + [K]
 
 
 def step_averages(nodes_s, times_s, series) -> np.ndarray:
@@ -211,8 +236,19 @@ def _covariance(path: str, mtime_ns: int, nodes: tuple) -> np.ndarray:
 def scenario_covariance(scenario, nodes_s) -> np.ndarray | None:
     """:func:`window_covariance` of the scenario's ``error_series`` on the step grid ``nodes_s``,
     computed once per file version and grid (the samples of a study share it: 4 s for a 16 h
-    arc of 60 s steps), read-only; None without ``error_series``."""
-    if scenario_error_arcs(scenario) is None:
+    arc of 60 s steps), read-only; None without ``error_series``.  A grid longer than the
+    calibration's windows (a long arc calibrated on chunks) gets the block-diagonal covariance
+    of its :func:`chunk_bounds` chunks, the chained model of :mod:`inference.estimation.chained`."""
+    arcs = scenario_error_arcs(scenario)
+    if arcs is None:
         return None
     p = Path(scenario.inference.error_series)
-    return _covariance(str(p), p.stat().st_mtime_ns, tuple(float(x) for x in np.asarray(nodes_s, dtype=float)))
+    nodes = np.asarray(nodes_s, dtype=float)
+    if arcs.window_s is not None and nodes[-1] - nodes[0] > arcs.window_s + 1e-6:
+        bounds = chunk_bounds(nodes, arcs.window_s / 3600.0)
+        S = np.zeros((3 * (nodes.size - 1),) * 2)
+        for b0, b1 in zip(bounds[:-1], bounds[1:]):
+            S[3 * b0:3 * b1, 3 * b0:3 * b1] = scenario_covariance(scenario, nodes[b0:b1 + 1] - nodes[b0])
+        S.setflags(write=False)
+        return S
+    return _covariance(str(p), p.stat().st_mtime_ns, tuple(float(x) for x in nodes))

@@ -35,6 +35,7 @@ import tomllib
 from functools import lru_cache
 from pathlib import Path
 
+from inference.noise.empirical import CHAIN_ARC_H
 from inference.workflows import calibrate as _calibrate
 from inference.workflows.calibrate import calibrate_gp
 from oed.results import to_jsonable
@@ -89,7 +90,9 @@ def calibration_code_version() -> str:
 
 def _calibration_settings(scenario: Scenario, options: dict | None = None) -> dict:
     """:func:`calibrate_gp`'s keyword arguments under ``kernel = "auto"`` (its defaults with
-    :data:`AUTO_CALIBRATION`, then ``options``; degree and arc from the scenario)."""
+    :data:`AUTO_CALIBRATION`, then ``options``; degree and arc from the scenario: the maneuver's
+    duration, or for an arc over 1.25 chunks one chunk, :data:`inference.noise.empirical.CHAIN_ARC_H`,
+    so that the calibration's cost does not grow with the arc)."""
     skip = {"scenario", "progress"}
     out = {k: p.default for k, p in inspect.signature(_calibrate.calibrate_gp).parameters.items() if k not in skip}
     out.update(AUTO_CALIBRATION)
@@ -99,7 +102,9 @@ def _calibration_settings(scenario: Scenario, options: dict | None = None) -> di
                          f"got {', '.join(unknown)}")
     out.update(options or {})
     out["degree"] = scenario.inference.gravity_degree if out["degree"] is None else out["degree"]
-    out["hours"] = scenario.maneuver.duration_h if out["hours"] is None else out["hours"]
+    if out["hours"] is None:  # a long arc is calibrated on one chunk of its chained covariance
+        T = scenario.maneuver.duration_h
+        out["hours"] = T if T <= 1.25 * CHAIN_ARC_H else CHAIN_ARC_H
     return out
 
 

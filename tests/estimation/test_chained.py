@@ -61,6 +61,7 @@ def test_chained_whitening_is_the_dense_one_for_independent_chunks(six_hours):
 def test_chunk_bounds_and_rows():
     nodes = np.arange(0.0, 100 * 3600.0 + 1.0, 60.0)
     b = chunk_bounds(nodes, 24.0)
-    assert [nodes[i] / 3600.0 for i in b] == [0.0, 24.0, 48.0, 72.0, 100.0]  # 28 h last, not a 4 h one
+    assert [nodes[i] / 3600.0 for i in b] == [0.0, 20.0, 40.0, 60.0, 80.0, 100.0]  # equal, none above 24 h
+    assert len(chunk_bounds(np.arange(0.0, 30 * 3600.0 + 1.0, 60.0), 24.0)) == 2  # up to 1.25 chunks: one
     assert chunk_bounds(np.arange(0.0, 16 * 3600.0 + 1.0, 60.0), 24.0) == [0, 960]
     assert fix_major(2, [1]).tolist() == [1, 3, 5]
