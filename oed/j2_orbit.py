@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from oed.constants import GM_EARTH_M3_S2, R_EARTH_M
 
@@ -48,6 +47,8 @@ def two_body_j2_acceleration(r_m: np.ndarray) -> np.ndarray:
 def propagate_two_body_j2(states: np.ndarray, dt_s: float, *, rtol: float = 1e-11) -> np.ndarray:
     """Propagate ``(n, 6)`` inertial states (m, m/s) by ``dt_s`` seconds (may be negative)
     under two-body + J2 gravity; returns ``(n, 6)``."""
+    from scipy.integrate import solve_ivp  # not at import: the scenario (and the CLI's parser) loads this module
+
     s0 = np.atleast_2d(np.asarray(states, dtype=float))
     n = s0.shape[0]
     if dt_s == 0.0:
@@ -91,6 +92,8 @@ def arg_latitude_times_s(state, u_deg: float, t_end_s: float, *, rtol: float = 1
     Returns:
         Increasing times, s.
     """
+    from scipy.integrate import solve_ivp
+
     u0 = math.radians(float(u_deg))
 
     def rhs(_t, y):
