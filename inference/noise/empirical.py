@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ErrorArcs", "SHIFT_S", "CHAIN_ARC_H", "chunk_bounds", "step_averages", "window_covariance",
+__all__ = ["ErrorArcs", "SHIFT_S", "CHAIN_ARC_H", "CHAIN_SHIFT_H", "chunk_bounds", "step_averages", "window_covariance",
            "covariance_factor", "scenario_error_arcs", "scenario_covariance"]
 
 SHIFT_S = 60.0
@@ -48,6 +48,13 @@ CHAIN_ARC_H = 24.0
 (:mod:`inference.estimation.chained`), h: a day of ground track, the span over which the
 calibration's windows are shifted.  Arcs up to 1.25 chunks keep one covariance over the whole
 arc (seed 000's 16 h arc among them); longer ones are calibrated on windows of a chunk."""
+
+
+CHAIN_SHIFT_H = 96.0
+"""The span over which a long arc's calibration shifts its windows of one chunk, h (at most the
+arc): four days, 5761 windows per calibration arc.  On the four-day campaign's brahe truth a span
+of one day (1441 windows an arc, as a 16 h arc's calibration) gave thrust sigmas 25-40 % smaller
+and one thrust 3.3 sigma off; four days gave every thrust within 2.3 sigma."""
 
 
 def chunk_bounds(nodes_s, chunk_h: float = CHAIN_ARC_H) -> list[int]:

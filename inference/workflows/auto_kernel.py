@@ -35,7 +35,7 @@ import tomllib
 from functools import lru_cache
 from pathlib import Path
 
-from inference.noise.empirical import CHAIN_ARC_H
+from inference.noise.empirical import CHAIN_ARC_H, CHAIN_SHIFT_H
 from inference.workflows import calibrate as _calibrate
 from inference.workflows.calibrate import calibrate_gp
 from oed.results import to_jsonable
@@ -102,9 +102,13 @@ def _calibration_settings(scenario: Scenario, options: dict | None = None) -> di
                          f"got {', '.join(unknown)}")
     out.update(options or {})
     out["degree"] = scenario.inference.gravity_degree if out["degree"] is None else out["degree"]
-    if out["hours"] is None:  # a long arc is calibrated on one chunk of its chained covariance
-        T = scenario.maneuver.duration_h
-        out["hours"] = T if T <= 1.25 * CHAIN_ARC_H else CHAIN_ARC_H
+    T = scenario.maneuver.duration_h
+    if out["hours"] is None and T > 1.25 * CHAIN_ARC_H:  # a long arc: one chunk of its chained covariance,
+        out["hours"] = CHAIN_ARC_H                          # its windows shifted over up to four days
+        if out["shift_hours"] is None:
+            out["shift_hours"] = min(T, CHAIN_SHIFT_H)
+    elif out["hours"] is None:
+        out["hours"] = T
     return out
 
 

@@ -59,6 +59,7 @@ def calibrate_gp(
     band_shapes: str = "fitted",
     mean_bins: str = "skip",
     error_arcs: bool = False,
+    shift_hours: float | None = None,
 ) -> CalibrationResult:
     """Fit the per-axis kernels of Eq. 10 of seed 000 to the modelling error along the orbit.
 
@@ -103,6 +104,9 @@ def calibrate_gp(
             plus the longer of the arc and a day (:class:`inference.noise.empirical.ErrorArcs`,
             the empirical covariance of ``kernel = "empirical"``: every window of the arc's
             length, shifted over at least a day of orbit phase and ground track).
+        shift_hours: with ``error_arcs``, the span of the windows' shifts, h (default the longer
+            of the arc and a day); a long arc calibrated on one chunk shifts its windows over
+            more days (:data:`inference.noise.empirical.CHAIN_SHIFT_H`).
 
     Returns:
         :class:`~inference.noise.calibration.CalibrationResult`; ``scale_um_s2`` = per-axis
@@ -149,7 +153,11 @@ def calibrate_gp(
                                           mean_bins=mean_bins)
     if slow_drag_hours is not None and drag_along:
         bands = slow_drag_band(bands, drag_along, step_s, f_orb, slow_drag_hours * 3600.0)
-    windows = (_error_arcs(scenario, arcs, degree, reference_degree, hours, step_s, progress) if error_arcs else None)
+    if shift_hours is not None and not shift_hours > 0:
+        raise ValueError(f"shift_hours: expected a positive span in hours, got {shift_hours!r}")
+    windows = (_error_arcs(scenario, arcs, degree, reference_degree, hours, step_s, progress,
+                           max(hours, ERROR_SHIFT_H) if shift_hours is None else shift_hours)
+               if error_arcs else None)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",
                              bands=bands, band_table=table, component_summary=me.summary(),
                              mean_drag_um_s2=me.mean_drag_um_s2, error_arcs=windows)
@@ -160,10 +168,10 @@ ERROR_SHIFT_H = 24.0
 
 
 def _error_arcs(scenario: Scenario, arcs: int, degree: int, reference_degree: int, window_h: float, step_s: float,
-                progress: bool) -> ErrorArcs:
+                progress: bool, shift_h: float) -> ErrorArcs:
     """The whole model error of ``arcs`` arcs (RAAN as the calibration's) of the window ``window_h``
-    plus the shifts, ``max(window_h, ERROR_SHIFT_H)``."""
-    hours = window_h + max(window_h, ERROR_SHIFT_H)
+    plus the span of its shifts, ``shift_h``."""
+    hours = window_h + shift_h
     series, raans = [], []
     for k in range(arcs):
         other = _at_raan(scenario, k, arcs)

@@ -70,11 +70,12 @@ def test_direction_needs_the_full_model(arc, tmp_path, capsys):
 
 @pytest.mark.parametrize("overrides,match", [
     ({"maneuver.segments_h": [[0.0, 2.95]]}, r"the scenario.s schedule cannot separate drag \(posterior sigma 9\d %"),
-    ({"maneuver.segments_h": [[0.5, 0.51]]}, r"lasts 36 s, shorter than the integration step 60 s"),
+    # refused when the scenario loads (the full model refuses a designed segment as short: test below)
+    ({"maneuver.segments_h": [[0.5, 0.51]]}, r"maneuver\.segments_h\[0\]: a 36 s firing is shorter than the integration"),
 ])
 def test_bad_designs_are_named(make_scenario, overrides, match):
-    sc = make_scenario("seed000-calibrated", name="bad", **dict(ARC, **overrides))
     with pytest.raises((ScenarioError, ValueError), match=match):
+        sc = make_scenario("seed000-calibrated", name="bad", **dict(ARC, **overrides))
         schedule(sc, model=full_model(sc), multistart=0)
 
 

@@ -164,3 +164,17 @@ def test_trade_resolves_every_point(make_scenario, counted):
     assert len({k["hash"] for k in res["kernels"]}) == 1 and res["kernel"]["source"] == "scenario [inference]"
     s1, s3 = (p["sigma_full"]["a1"] for p in res["points"])
     assert 0 < s1 < s3
+
+
+def test_a_long_arc_is_calibrated_on_one_chunk():
+    """An arc over 30 h is calibrated on one 24 h chunk whose windows shift over up to four days,
+    so the calibration's cost does not grow with the arc; seed 000's 16 h arc keeps its own."""
+    from inference.noise.empirical import CHAIN_ARC_H, CHAIN_SHIFT_H
+
+    seed = auto_kernel._calibration_settings(load_scenario("seed000-example"))
+    assert (seed["hours"], seed["shift_hours"]) == (16.0, None)
+    four = auto_kernel._calibration_settings(load_scenario("campaign-4day"))
+    week = auto_kernel._calibration_settings(load_scenario("campaign-7day"))
+    assert (four["hours"], four["shift_hours"]) == (CHAIN_ARC_H, 96.0) == (24.0, CHAIN_SHIFT_H)
+    assert (week["hours"], week["shift_hours"]) == (24.0, 96.0)
+    assert auto_kernel.kernel_inputs(load_scenario("campaign-4day"))["calibration"]["shift_hours"] == 96.0
