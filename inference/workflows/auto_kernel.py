@@ -88,6 +88,23 @@ def calibration_code_version() -> str:
     return h.hexdigest()[:16]
 
 
+SECONDS_PER_HOUR = 0.46
+"""Wall time of the calibration per hour of brahe model error (JGM-3 70x70 against the model, 5 s
+samples), s: 230 s for the four-day campaign's 504 h (24 h plus four arcs of 120 h) on 2 cores."""
+
+
+def calibration_hours(settings: dict) -> float:
+    """Hours of model error a calibration with these :func:`calibrate_gp` settings computes: the arc,
+    plus with the error arcs ``arcs`` arcs of the arc and its windows' shifts."""
+    h = float(settings["hours"])
+    if not settings.get("error_arcs"):
+        return h
+    from inference.workflows.calibrate import ERROR_SHIFT_H
+
+    shift = max(h, ERROR_SHIFT_H) if settings.get("shift_hours") is None else float(settings["shift_hours"])
+    return h + int(settings["arcs"]) * (h + shift)
+
+
 def _calibration_settings(scenario: Scenario, options: dict | None = None) -> dict:
     """:func:`calibrate_gp`'s keyword arguments under ``kernel = "auto"`` (its defaults with
     :data:`AUTO_CALIBRATION`, then ``options``; degree and arc from the scenario: the maneuver's
@@ -226,9 +243,10 @@ def resolve_kernel(scenario: Scenario, *, progress: bool = False, cache_dir: str
 
         settings = _calibration_settings(scenario, calibration)
         if progress:
+            h = calibration_hours(settings)
             print(f"kernel = '{mode}': calibrating the modelling-error kernel on the orbit of '{scenario.name}' "
-                  f"({settings['hours']:g} h of brahe model error at {settings['step_s']:g} s; cached as {path})",
-                  file=sys.stderr)
+                  f"({h:g} h of brahe model error at {settings['step_s']:g} s, about {h * SECONDS_PER_HOUR:.0f} s on "
+                  f"2 cores; cached as {path})", file=sys.stderr)
         t0 = time.perf_counter()
         cal = calibrate_gp(scenario, progress=progress, **settings)
         inference = cal.inference_settings()

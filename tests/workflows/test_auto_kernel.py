@@ -178,3 +178,8 @@ def test_a_long_arc_is_calibrated_on_one_chunk():
     assert (four["hours"], four["shift_hours"]) == (CHAIN_ARC_H, 96.0) == (24.0, CHAIN_SHIFT_H)
     assert (week["hours"], week["shift_hours"]) == (24.0, 96.0)
     assert auto_kernel.kernel_inputs(load_scenario("campaign-4day"))["calibration"]["shift_hours"] == 96.0
+    # the hours of brahe model error (the announced time's basis): the same for four days and a week
+    emp = {"error_arcs": True}
+    hours = [auto_kernel.calibration_hours(auto_kernel._calibration_settings(load_scenario(n), emp))
+             for n in ("seed000-example", "campaign-4day", "campaign-7day")]
+    assert hours == [16.0 + 4 * (16.0 + 24.0), 24.0 + 4 * (24.0 + 96.0), 24.0 + 4 * (24.0 + 96.0)]
