@@ -34,7 +34,7 @@ import scipy.linalg
 
 from inference.noise.empirical import CHAIN_ARC_H, chunk_bounds
 
-__all__ = ["CHAIN_ARC_H", "chunk_bounds", "ChainedWhitener", "DenseWhitener", "fix_major"]
+__all__ = ["CHAIN_ARC_H", "chunk_bounds", "ChainedWhitener", "DenseWhitener", "fix_blocks", "fix_major"]
 
 def fix_major(m: int, fixes) -> np.ndarray:
     """Rows, in a measurement vector of seed 000 Eq. 3 order, of the fixes ``fixes`` taken
@@ -47,29 +47,32 @@ def fix_major(m: int, fixes) -> np.ndarray:
     return (np.asarray(fixes, dtype=int)[:, None] + int(m) * np.arange(3)[None, :]).reshape(-1)
 
 
+def fix_blocks(R_fix_major) -> np.ndarray:
+    """``(n, 3, 3)``: each fix's 3x3 diagonal block of a ``(3n, 3n)`` fix-major covariance."""
+    n = R_fix_major.shape[0] // 3
+    return R_fix_major.reshape(n, 3, n, 3)[np.arange(n), :, np.arange(n), :]
+
+
 class DenseWhitener:
     """``L^-1 X`` with ``L L^T = R`` the dense Cholesky factor (rows in Eq. 3 order); a prefix of
     ``k`` fixes takes the factor of R's prefix rows and columns."""
-
-    kind = "dense"
 
     def __init__(self, R: np.ndarray, m: int):
         self.R, self.m = R, int(m)
         self._factors: dict = {}
 
-    def factor(self, k: int | None = None) -> tuple[np.ndarray, np.ndarray | None]:
-        """``(L, rows)`` of the first ``k`` fixes (``rows`` None: all, the factor of R)."""
+    def factor(self, k: int | None = None) -> np.ndarray:
+        """``L`` of the first ``k`` fixes (default all: the factor of R)."""
         k = self.m if k is None else int(k)
         if k not in self._factors:
-            rows = None if k == self.m else (np.arange(3)[:, None] * self.m + np.arange(k)[None, :]).reshape(-1)
-            Rk = self.R if rows is None else self.R[np.ix_(rows, rows)]
-            self._factors[k] = (scipy.linalg.cholesky(Rk, lower=True), rows)
+            rows = np.arange(3)[:, None] * self.m + np.arange(k)[None, :]
+            Rk = self.R if k == self.m else self.R[np.ix_(rows.reshape(-1), rows.reshape(-1))]
+            self._factors[k] = scipy.linalg.cholesky(Rk, lower=True)
         return self._factors[k]
 
     def whiten(self, X, k: int | None = None) -> np.ndarray:
         """Whitened rows of ``X`` (``(3m, q)`` or, for a prefix, ``(3k, q)`` in Eq. 3 order)."""
-        L, _ = self.factor(k)
-        return scipy.linalg.solve_triangular(L, X, lower=True)
+        return scipy.linalg.solve_triangular(self.factor(k), X, lower=True)
 
 
 class ChainedWhitener:
@@ -81,21 +84,18 @@ class ChainedWhitener:
         step_covariance: ``nodes_s -> Sigma_c`` (3K_c x 3K_c, row ``3k + axis``) of a chunk's step
             grid (given from its first node).
         fix_covariance_m2: ``(m, 3, 3)`` per-fix measurement-noise covariances, m^2.
-        chunk_h: the chunk length, h.
+        chunk_h: the longest chunk, h.
 
     Attributes:
-        bounds: the chunks' node indices; ``chunks``: each chunk's fixes.
+        bounds: the chunks' node indices (:func:`chunk_bounds`).
     """
-
-    kind = "chained"
 
     def __init__(self, lin, psi, step_covariance, fix_covariance_m2, chunk_h: float = CHAIN_ARC_H):
         self.m = lin.m
         self.bounds = chunk_bounds(lin.grid.nodes_s, chunk_h)
-        self.chunk_h = float(chunk_h)
         self._args = (lin, np.asarray(psi, dtype=float).copy(), step_covariance,
                       np.asarray(fix_covariance_m2, dtype=float))
-        self.chunks, self._filter = [], []
+        self._filter = []
         P = np.zeros((6, 6))  # covariance of d_c given the earlier chunks' fixes
         for fixes, H, R_loc, C_loc, Q, Phi in self._terms():
             S = R_loc + H @ P @ H.T
@@ -104,7 +104,6 @@ class ChainedWhitener:
             gain = scipy.linalg.cho_solve((L, True), cross.T).T
             P = Phi @ P @ Phi.T + Q - gain @ cross.T
             P = 0.5 * (P + P.T)
-            self.chunks.append(fixes)
             self._filter.append((fixes, H, L, gain, Phi))
 
     def _terms(self):
@@ -158,6 +157,5 @@ class ChainedWhitener:
         """``(m, 3, 3)``: each fix's 3x3 block of the marginal R (noise plus modelling error), m^2."""
         out = np.zeros((self.m, 3, 3))
         for fixes, R_cc in self.chunk_marginals():
-            n = fixes.size
-            out[fixes] = R_cc.reshape(n, 3, n, 3)[np.arange(n), :, np.arange(n), :]
+            out[fixes] = fix_blocks(R_cc)
         return out

@@ -47,7 +47,7 @@ import time
 import numpy as np
 from scipy import stats
 
-from inference.estimation.chained import CHAIN_ARC_H, ChainedWhitener, DenseWhitener, chunk_bounds
+from inference.estimation.chained import CHAIN_ARC_H, ChainedWhitener, DenseWhitener, chunk_bounds, fix_blocks
 from inference.estimation.continuation import continuation_stages, prefix_rows
 from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
 from inference.estimation.fit import fit_statistics, residual_band_rsw, time_blocks
@@ -196,16 +196,23 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     Jp = lin.evaluate(psi)[1][:, fi]
     t0 = time.perf_counter()
     metric = f"{obs.metric} + GP modelling error"
-    if chained:  # the residual band from each fix's marginal block; the screen chunk by chunk
+    if chained:  # the screen chunk by chunk; the residual band from each fix's marginal block of the fit's R
+        blocks = np.zeros((m, 3, 3)) if modelling_error else obs.covariance_m2.copy()
+
+        def recorded(chunks):  # the screen's one pass over the chunks also gives the fit's marginal blocks
+            for fixes, R_cc in chunks:
+                if modelling_error:
+                    blocks[fixes] = fix_blocks(R_cc)
+                yield fixes, R_cc
+
         W_total = W if modelling_error else whitener(psi, with_error=True)
+        outliers = screen_chunks(obs, r_xyz, recorded(W_total.chunk_marginals()), Jp, psi, spec, free,
+                                 settings.outlier_sigma, metric)
         Js = (Jp * scales[None, :]).reshape(3, m, -1).transpose(1, 0, 2)  # (m, 3, p) per fix
-        resid["band_rsw_m"] = residual_band_rsw(W.marginal_blocks() - np.einsum("mip,pq,mjq->mij", Js, cov_s, Js),
-                                                states)
-        outliers = screen_chunks(obs, r_xyz, W_total.chunk_marginals(), Jp, psi, spec, free, settings.outlier_sigma,
-                                 metric)
+        resid["band_rsw_m"] = residual_band_rsw(blocks - np.einsum("mip,pq,mjq->mij", Js, cov_s, Js), states)
     else:
         # predicted residual covariance R - J P J^T = L (I - Jw H^-1 Jw^T) L^T (fit.residual_band_rsw)
-        L = W.factor()[0]
+        L = W.factor()
         Jw = res.Ja[: y.size]
         C = L @ (np.eye(y.size) - Jw @ cov_s @ Jw.T) @ L.T
         resid["band_rsw_m"] = residual_band_rsw(time_blocks(C, m), states)
