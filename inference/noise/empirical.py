@@ -158,9 +158,10 @@ class ErrorArcs:
             return cls(d["series_um_s2"].astype(float), float(d["step_s"]),
                        tuple(d["raan_deg"]) if "raan_deg" in d.files else (), None if math.isnan(w) else w)
 
-    def windows(self, nodes_s, shift_s: float = SHIFT_S) -> np.ndarray:
+    def windows(self, nodes_s, shift_s: float = SHIFT_S, batch: int | None = None):
         """``(N, K, 3)``: the step averages over ``[nodes_k, nodes_k+1]`` (s from the window's start)
-        of every window of every arc, windows ``shift_s`` apart.
+        of every window of every arc, windows ``shift_s`` apart; with ``batch``, an iterator over
+        blocks of at most ``batch`` windows (the same windows in the same order).
 
         Raises:
             ValueError: the arcs are shorter than the grid.
@@ -180,7 +181,10 @@ class ErrorArcs:
         shifts = np.arange(0.0, max(room, 0.0) + 1e-9, shift_s)
         t = np.arange(self.series_um_s2.shape[1]) * self.step_s
         grids = nodes[None, :] - nodes[0] + shifts[:, None]  # one grid per shift, as the realised error's
-        return np.concatenate([step_averages(grids, t, x) for x in self.series_um_s2])
+        if batch is None:
+            return np.concatenate([step_averages(grids, t, x) for x in self.series_um_s2])
+        return (step_averages(grids[i:i + batch], t, x) for x in self.series_um_s2
+                for i in range(0, grids.shape[0], batch))
 
 
 def window_covariance(arcs: ErrorArcs, nodes_s, shift_s: float = SHIFT_S) -> np.ndarray:
@@ -194,14 +198,22 @@ def window_covariance(arcs: ErrorArcs, nodes_s, shift_s: float = SHIFT_S) -> np.
     predicted radial x cross-track thrust term of -0.0102 (um/s^2)^2 against a realised
     +0.0014, the error bar 2x optimistic).
     """
-    w = arcs.windows(nodes_s, shift_s)
-    n, K = w.shape[0], w.shape[1]
+    K = np.asarray(nodes_s).size - 1
+    ip, ct, n = np.zeros((2 * K, 2 * K)), np.zeros((K, K)), 0
+    for w in arcs.windows(nodes_s, shift_s, batch=_WINDOW_BATCH):  # memory: one batch of windows at a time
+        v = w[:, :, :2].reshape(w.shape[0], -1)
+        ip += v.T @ v
+        ct += w[:, :, 2].T @ w[:, :, 2]
+        n += w.shape[0]
     S = np.zeros((K, 3, K, 3))
-    v = w[:, :, :2].reshape(n, -1)
-    S[:, :2, :, :2] = (v.T @ v).reshape(K, 2, K, 2) / n
-    S[:, 2, :, 2] = w[:, :, 2].T @ w[:, :, 2] / n
+    S[:, :2, :, :2] = (ip / n).reshape(K, 2, K, 2)
+    S[:, 2, :, 2] = ct / n
     S = S.reshape(3 * K, 3 * K)
     return 0.5 * (S + S.T)
+
+
+_WINDOW_BATCH = 1024
+"""Windows held at once while the covariance is summed (a 24 h grid of 60 s steps: 35 MB a batch)."""
 
 
 def covariance_factor(S: np.ndarray) -> np.ndarray:

@@ -179,3 +179,20 @@ def test_ensemble_members_have_the_empirical_covariance(empirical_arc):
     np.testing.assert_array_equal(noise.members([7, 2])[0], a[7])  # member 7 whatever the batch
     np.testing.assert_allclose(noise.members([5], scale=2.0)[0], 2 * a[5])
     assert not np.allclose(noise.members([5], stream=1)[0], a[5])
+
+
+def test_windows_in_batches_are_the_same_windows():
+    """The covariance is summed over batches of windows (memory of one batch): the same windows in
+    the same order, and the covariance equal to the mean outer product of all of them at once."""
+    from conftest import synthetic_error_arcs
+    from inference.noise.empirical import window_covariance
+
+    arcs = synthetic_error_arcs(3, hours=8.0, window_s=3 * 3600.0)
+    nodes = np.arange(0.0, 3 * 3600.0 + 1.0, 60.0)
+    whole = arcs.windows(nodes)
+    assert np.array_equal(np.concatenate(list(arcs.windows(nodes, batch=100))), whole)
+    n, K = whole.shape[:2]
+    v = whole[:, :, :2].reshape(n, -1)
+    S = window_covariance(arcs, nodes).reshape(K, 3, K, 3)
+    np.testing.assert_allclose(S[:, :2, :, :2].reshape(2 * K, 2 * K), v.T @ v / n, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(S[:, 2, :, 2], whole[:, :, 2].T @ whole[:, :, 2] / n, rtol=1e-12, atol=1e-15)
