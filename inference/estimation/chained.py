@@ -116,10 +116,10 @@ class ChainedWhitener:
             S_n = step_covariance(nodes[sl.start:sl.stop + 1] - nodes[sl.start])
             JS = J @ S_n
             n = fixes.size
-            R_meas = np.zeros((n, 3, n, 3))
-            R_meas[np.arange(n), :, np.arange(n), :] = cov[fixes]
             R_loc = JS @ J.T
-            R_loc = 0.5 * (R_loc + R_loc.T) + R_meas.reshape(3 * n, 3 * n)
+            R_loc += R_loc.T
+            R_loc *= 0.5
+            R_loc.reshape(n, 3, n, 3)[np.arange(n), :, np.arange(n), :] += cov[fixes]  # the measurement noise
             yield fixes, t["H"], R_loc, M @ JS.T, M @ S_n @ M.T, t["Phi"]
 
     def chunk_marginals(self):
