@@ -134,11 +134,19 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     chained = len(chunk_bounds(lin.grid.nodes_s)) > 2  # a long arc: linear cost (inference.estimation.chained)
     R_meas = None if chained else obs.noise_covariance()
 
+    chunk_covariances: dict = {}  # a chunk's step covariance, computed once per fit (20 s a 24 h chunk)
+
+    def chunk_covariance(nodes):
+        key = nodes.tobytes()
+        if key not in chunk_covariances:
+            chunk_covariances[key] = lin.step_covariance(nodes)
+        return chunk_covariances[key]
+
     def whitener(psi, with_error: bool = modelling_error):
         if chained:
             zero = lambda nodes: np.zeros((3 * (len(nodes) - 1),) * 2)  # noqa: E731
             carry = with_error and scenario.inference.process_noise
-            return ChainedWhitener(lin, psi, lin.step_covariance if carry else zero, obs.covariance_m2)
+            return ChainedWhitener(lin, psi, chunk_covariance if carry else zero, obs.covariance_m2)
         R = R_meas + lin.noise_covariance(psi, include_measurement=False) if with_error else R_meas
         return DenseWhitener(R, obs.count)
 
