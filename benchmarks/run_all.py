@@ -5,8 +5,8 @@
 Runs ``bench_oed.py`` (designer solve times and the SLSQP ratio), ``bench_propagation.py``
 (per-member propagation cost and the brahe ratio), ``bench_inference.py`` (ensemble and
 linearised wall times, Monte Carlo throughput on 1 and 2 workers) and ``bench_diagnose.py``
-(a full diagnosis of a 16 h arc, with seed 000's kernel and with the empirical covariance) and ``bench_full_design.py`` (full-model prediction,
-schedule and trade), each measured against its peer in the same run, and
+(a full diagnosis of a 16 h arc, with seed 000's kernel and with the empirical covariance), ``bench_full_design.py`` (full-model prediction,
+schedule and trade) and ``bench_long_arcs.py`` (the fit against the arc length, chained beside dense), each measured against its peer in the same run, and
 collects their headline numbers.  ``--quick`` skips the Monte Carlo throughput.
 """
 
@@ -46,8 +46,11 @@ def main(argv=None) -> int:
     diag = run("bench_diagnose.py", out / "diagnose.json")
     diag_emp = run("bench_diagnose.py", out / "diagnose_empirical.json", "--kernel", "empirical")
     full = run("bench_full_design.py", out / "full_design.json")
+    long_arcs = run("bench_long_arcs.py", out / "long_arcs.json",
+                    *(["--arcs-h", "16", "48", "96", "--intervals-min", "10"] if args.quick else []))
     table = {
         "load_average_1min": os.getloadavg()[0],
+        "long_arc_growth_exponents": long_arcs.get("exponents"),
         "oed_local_ipopt_s": {k: v["ipopt_local_s"] for k, v in oed["oed"].items()},
         "oed_slsqp_over_ipopt": {k: v["slsqp_over_ipopt_time"] for k, v in oed["oed"].items()},
         "oed_global_pipeline_s": {k: v["global_pipeline_s"] for k, v in oed["oed"].items()},
