@@ -107,7 +107,8 @@ def expand_campaign(table: dict, duration_h: float, orbit: Orbit | None = None) 
     if "count" in table:
         count = integer(table["count"], _W + "count", minimum=1)
     else:
-        count = max(0, math.floor((duration_h - length - start_h) / period_h + 1e-9) + 1)
+        count = (max(0, math.floor((duration_h - length - start_h) / period_h + 1e-9) + 1) if "period_h" in table
+                 else int(np.sum(crossings + length <= duration_h + 1e-9)))
         if count == 0:
             raise ScenarioError(f"{_W[:-1]}: no {length:g} h firing starting at {start_h:.4g} h fits in "
                                 f"maneuver.duration_h = {duration_h:g} h")
