@@ -33,19 +33,9 @@ import numpy as np
 import scipy.linalg
 
 from inference.noise.empirical import CHAIN_ARC_H, chunk_bounds
+from oed.measurements import vector_rows
 
-__all__ = ["CHAIN_ARC_H", "chunk_bounds", "ChainedWhitener", "DenseWhitener", "fix_blocks", "fix_major"]
-
-def fix_major(m: int, fixes) -> np.ndarray:
-    """Rows, in a measurement vector of seed 000 Eq. 3 order, of the fixes ``fixes`` taken
-    fix-major (``x_j, y_j, z_j`` for each fix in turn).
-
-    Example:
-        >>> fix_major(3, [0, 2]).tolist()
-        [0, 3, 6, 2, 5, 8]
-    """
-    return (np.asarray(fixes, dtype=int)[:, None] + int(m) * np.arange(3)[None, :]).reshape(-1)
-
+__all__ = ["CHAIN_ARC_H", "chunk_bounds", "ChainedWhitener", "DenseWhitener", "fix_blocks"]
 
 def fix_blocks(R_fix_major) -> np.ndarray:
     """``(n, 3, 3)``: each fix's 3x3 diagonal block of a ``(3n, 3n)`` fix-major covariance."""
@@ -65,8 +55,8 @@ class DenseWhitener:
         """``L`` of the first ``k`` fixes (default all: the factor of R)."""
         k = self.m if k is None else int(k)
         if k not in self._factors:
-            rows = np.arange(3)[:, None] * self.m + np.arange(k)[None, :]
-            Rk = self.R if k == self.m else self.R[np.ix_(rows.reshape(-1), rows.reshape(-1))]
+            rows = vector_rows(self.m, np.arange(k))
+            Rk = self.R if k == self.m else self.R[np.ix_(rows, rows)]
             self._factors[k] = scipy.linalg.cholesky(Rk, lower=True)
         return self._factors[k]
 
@@ -144,7 +134,7 @@ class ChainedWhitener:
             fx = fixes[fixes < k]
             if not fx.size:
                 break
-            r = fix_major(rows_of, fx)
+            r = vector_rows(rows_of, fx, fix_major=True)
             nu = X2[r] - H[: 3 * fx.size] @ d
             out.append(scipy.linalg.solve_triangular(L[: 3 * fx.size, : 3 * fx.size], nu, lower=True))
             if fx.size < fixes.size:

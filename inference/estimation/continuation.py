@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FIRST_ARC_H", "GROWTH", "continuation_stages", "prefix_rows"]
+__all__ = ["FIRST_ARC_H", "GROWTH", "continuation_stages"]
 
 FIRST_ARC_H = 16.0
 """Length of the first arc (h from the epoch): seed 000's arc, on which the fit from the prior
@@ -68,14 +68,3 @@ def continuation_stages(times_s, first_arc_h: float = FIRST_ARC_H, growth: float
             counts.append(k)
         end_s *= growth
     return counts + [m]
-
-
-def prefix_rows(m: int, k: int) -> np.ndarray:
-    """Rows of the first ``k`` of ``m`` fixes in a measurement vector of seed 000 Eq. 3 order
-    (``[x(t_1..t_m), y(t_1..t_m), z(t_1..t_m)]``).
-
-    Example:
-        >>> prefix_rows(3, 2).tolist()
-        [0, 1, 3, 4, 6, 7]
-    """
-    return (np.arange(3)[:, None] * int(m) + np.arange(int(k))[None, :]).reshape(-1)

@@ -48,7 +48,7 @@ import numpy as np
 from scipy import stats
 
 from inference.estimation.chained import CHAIN_ARC_H, ChainedWhitener, DenseWhitener, chunk_bounds, fix_blocks
-from inference.estimation.continuation import continuation_stages, prefix_rows
+from inference.estimation.continuation import continuation_stages
 from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
 from inference.estimation.fit import fit_statistics, residual_band_rsw, time_blocks
 from inference.estimation.gauss_newton import damped_gauss_newton
@@ -59,7 +59,7 @@ from inference.estimation.priors import prior_provenance, prior_spec
 from inference.estimation.settings import EstimationSettings
 from inference.estimation.trajectory import fitted_trajectory
 from inference.estimation.verdicts import posterior_verdict
-from oed.measurements import measurement_vector
+from oed.measurements import measurement_vector, vector_rows
 from oed.scenario import Scenario
 
 __all__ = ["linearized", "batch"]
@@ -151,7 +151,7 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
         return DenseWhitener(R, obs.count)
 
     def fit(psi0, W, model=lin, k=None):
-        y_fit = y if k is None else y[prefix_rows(obs.count, k)]
+        y_fit = y if k is None else y[vector_rows(obs.count, np.arange(k))]
 
         def assemble(psi):
             p, Jp, _ = model.evaluate(psi)

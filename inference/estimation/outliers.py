@@ -167,18 +167,18 @@ def screen_chunks(obs, residual_m, chunk_covariances, jacobian, psi_hat, spec, f
             covariance with rows fix-major (``3 j + axis``), m^2.
         jacobian: ``(3m, p_free)`` sensitivities to the free parameters, Eq. 3 order (not whitened).
     """
-    from oed.measurements import measurement_vector
+    from oed.measurements import measurement_vector, vector_rows
 
     centre, prec = scoring_prior(spec, free)
     m = obs.count
     sig, flagged = np.zeros(m), []
     for fixes, R_cc in chunk_covariances:
         n = fixes.size
-        to_eq3 = (np.arange(n)[:, None] + n * np.arange(3)[None, :]).reshape(-1)  # fix-major -> Eq. 3
+        to_eq3 = vector_rows(n, np.arange(n), fix_major=True)  # fix-major -> Eq. 3
         C = np.empty_like(R_cc)
         C[np.ix_(to_eq3, to_eq3)] = R_cc
         sub = obs.subset(fixes)
-        Jw = sub.whiten(np.asarray(jacobian)[(np.arange(3)[:, None] * m + fixes[None, :]).reshape(-1)].T).T
+        Jw = sub.whiten(np.asarray(jacobian)[vector_rows(m, fixes)].T).T
         r = sub.whiten(measurement_vector(residual_m[fixes])) + Jw @ (np.asarray(psi_hat)[free] - centre)
         s, f = screen(r, sub.whiten(sub.whiten(C).T), Jw, prec, threshold_sigma)
         sig[fixes] = s

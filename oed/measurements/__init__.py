@@ -39,6 +39,7 @@ from oed.measurements.core import (
     check_times,
     measurement_covariance,
     measurement_vector,
+    vector_rows,
 )
 from oed.measurements.csv_files import write_measurements_csv
 from oed.measurements.oem import write_measurements_oem, write_trajectory_oem
@@ -54,6 +55,7 @@ __all__ = [
     "check_times",
     "measurement_covariance",
     "measurement_vector",
+    "vector_rows",
     "read_measurements",
     "write_measurements_csv",
     "write_measurements_oem",

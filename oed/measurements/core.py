@@ -28,6 +28,7 @@ __all__ = [
     "check_times",
     "measurement_covariance",
     "measurement_vector",
+    "vector_rows",
 ]
 
 CSV_HEADER = ("time_s", "x_m", "y_m", "z_m")
@@ -94,6 +95,19 @@ def measurement_vector(positions_m) -> np.ndarray:
     """
     P = np.asarray(positions_m, dtype=float)
     return np.swapaxes(P, -1, -2).reshape(*P.shape[:-2], 3 * P.shape[-2])
+
+
+def vector_rows(m: int, fixes, *, fix_major: bool = False) -> np.ndarray:
+    """Rows of the fixes ``fixes`` in a measurement vector of ``m`` fixes in Eq. 3 order: in the
+    subset's own Eq. 3 order (``[x_j.., y_j.., z_j..]``), or fix-major (``x_j, y_j, z_j`` for each
+    fix in turn).
+
+    Example:
+        >>> vector_rows(3, [0, 2]).tolist(), vector_rows(3, [0, 2], fix_major=True).tolist()
+        ([0, 2, 3, 5, 6, 8], [0, 3, 6, 2, 5, 8])
+    """
+    rows = int(m) * np.arange(3)[:, None] + np.asarray(fixes, dtype=int).reshape(-1)[None, :]
+    return (rows.T if fix_major else rows).reshape(-1)
 
 
 def measurement_covariance(covariance_m2, sigma_m: float) -> np.ndarray:

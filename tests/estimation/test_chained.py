@@ -10,7 +10,8 @@ import pytest
 import scipy.linalg
 
 from inference.dynamics.linearization import Linearization
-from inference.estimation.chained import ChainedWhitener, chunk_bounds, fix_major
+from inference.estimation.chained import ChainedWhitener, chunk_bounds
+from oed.measurements import vector_rows
 
 
 @pytest.fixture(scope="module")
@@ -64,4 +65,4 @@ def test_chunk_bounds_and_rows():
     assert [nodes[i] / 3600.0 for i in b] == [0.0, 20.0, 40.0, 60.0, 80.0, 100.0]  # equal, none above 24 h
     assert len(chunk_bounds(np.arange(0.0, 30 * 3600.0 + 1.0, 60.0), 24.0)) == 2  # up to 1.25 chunks: one
     assert chunk_bounds(np.arange(0.0, 16 * 3600.0 + 1.0, 60.0), 24.0) == [0, 960]
-    assert fix_major(2, [1]).tolist() == [1, 3, 5]
+    assert vector_rows(2, [1], fix_major=True).tolist() == [1, 3, 5]

@@ -119,7 +119,8 @@ def test_continuation_prefix_covariance_is_the_prefix_arcs_own(make_scenario):
     arc's R: the modelling error of a later step moves no earlier position, so that block equals
     the R of a linearization built for the prefix alone (checked here on a 6 h arc, degree 4)."""
     from inference.dynamics.linearization import Linearization
-    from inference.estimation.continuation import continuation_stages, prefix_rows
+    from inference.estimation.continuation import continuation_stages
+    from oed.measurements import vector_rows
 
     sc = make_scenario("seed000-example", **{"maneuver.duration_h": 6.0, "maneuver.segments_h": [[0.5, 2.0]]})
     t = np.arange(0.0, 6 * 3600.0 + 1.0, 900.0)
@@ -127,7 +128,7 @@ def test_continuation_prefix_covariance_is_the_prefix_arcs_own(make_scenario):
     psi = full.nominal_psi()
     k = 13  # the fixes up to 3 h
     part = Linearization(sc, t[:k], degree=4, compiled=False)
-    rows = prefix_rows(t.size, k)
+    rows = vector_rows(t.size, np.arange(k))
     R_full = full.noise_covariance(psi)
     np.testing.assert_allclose(R_full[np.ix_(rows, rows)], part.noise_covariance(psi), rtol=1e-10, atol=1e-9)
     np.testing.assert_allclose(full.evaluate(psi)[1][rows], part.evaluate(psi)[1], rtol=1e-10, atol=1e-9)
