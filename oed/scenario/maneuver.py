@@ -13,6 +13,11 @@ power and eclipse.  Instead of listing every firing, a scenario gives the patter
   rate from the osculating semi-major axis drifts by ~0.2 deg per revolution in LEO), the
   first one at or after ``first_start_h``; ``length_h`` or ``duty_cycle`` (of the mean
   interval of N revolutions).
+* **sunlit** (a solar-electric thruster): ``every_orbits = N`` with ``sunlit = true``: a firing
+  every N sunlit passes, each starting when the spacecraft leaves the Earth's shadow
+  (:func:`oed.sunlight.sunlit_passes`: the same J2 orbit, brahe's Sun and conical shadow) and
+  lasting ``length_h``, or the whole pass up to the next shadow entry when ``length_h`` is
+  left out.  A ``length_h`` longer than a pass is refused, naming the shortest pass.
 
 Without ``count``, every firing that ends by ``maneuver.duration_h`` is planned.  The times
 are rounded to the second.  Every inconsistency (a firing at least as long as its period,
@@ -38,7 +43,8 @@ from oed.scenario.values import check_keys, integer, interval_list, number, numb
 
 __all__ = ["CAMPAIGN_KEYS", "expand_campaign", "parse_maneuver", "check_firings"]
 
-CAMPAIGN_KEYS = {"first_start_h", "period_h", "every_orbits", "arg_latitude_deg", "length_h", "duty_cycle", "count"}
+CAMPAIGN_KEYS = {"first_start_h", "period_h", "every_orbits", "arg_latitude_deg", "sunlit", "length_h", "duty_cycle",
+                 "count"}
 """The keys of ``[maneuver.campaign]``."""
 
 _W = "maneuver.campaign."
@@ -84,15 +90,21 @@ def expand_campaign(table: dict, duration_h: float, orbit: Orbit | None = None) 
     if len(by) != 1:
         raise ScenarioError(f"{_W[:-1]}: give exactly one of period_h (start to start) or every_orbits"
                             + (f" (found {', '.join(by)})" if by else ""))
+    sunlit = table.get("sunlit", False)
+    if not isinstance(sunlit, bool):
+        raise ScenarioError(f"{_W}sunlit: expected true or false, got {sunlit!r}")
     if "period_h" in table:
-        if "arg_latitude_deg" in table:
-            raise ScenarioError(f"{_W}arg_latitude_deg: applies to every_orbits, not to period_h")
+        for key in ("arg_latitude_deg", "sunlit"):
+            if key in table:
+                raise ScenarioError(f"{_W}{key}: applies to every_orbits, not to period_h")
         period_h = number(table["period_h"], _W + "period_h", positive=True)
         start_h, what = first, "the period"
     else:
         if orbit is None:
             raise ScenarioError(f"{_W}every_orbits: needs the scenario's orbit")
         every = integer(table["every_orbits"], _W + "every_orbits", minimum=1)
+        if sunlit:
+            return _sunlit_campaign(table, duration_h, orbit, first, every)
         u_target = number(table.get("arg_latitude_deg", 0.0), _W + "arg_latitude_deg")
         from oed.frames import initial_state_eci  # CasADi: not at import (the CLI's parser)
 
@@ -121,6 +133,38 @@ def expand_campaign(table: dict, duration_h: float, orbit: Orbit | None = None) 
         raise ScenarioError(f"{_W}count: {count} firings of {length:g} h every {period_h:.4g} h from "
                             f"{start_h:.4g} h end at {segs[-1][1]:.4g} h, past maneuver.duration_h = {duration_h:g} h")
     return segs
+
+
+def _sunlit_campaign(table: dict, duration_h: float, orbit: Orbit, first: float, every: int):
+    """``every_orbits`` with ``sunlit = true``: the firings of every N-th sunlit pass."""
+    if "arg_latitude_deg" in table or "duty_cycle" in table:
+        key = "arg_latitude_deg" if "arg_latitude_deg" in table else "duty_cycle"
+        raise ScenarioError(f"{_W}{key}: a sunlit campaign starts each firing at the shadow exit and lasts length_h "
+                            f"(or the whole pass); leave out {key}")
+    from oed.frames import initial_state_eci
+    from oed.sunlight import sunlit_passes
+
+    a, b = sunlit_passes(initial_state_eci(orbit), orbit.epoch, duration_h * 3600.0)
+    a, b = a / 3600.0, b / 3600.0
+    keep = a >= first - 1e-9
+    a, b = a[keep][::every], b[keep][::every]
+    if not a.size:
+        raise ScenarioError(f"{_W}sunlit: the orbit has no complete sunlit pass (shadow exit to entry) from "
+                            f"first_start_h = {first:g} h in maneuver.duration_h = {duration_h:g} h (no eclipse: a "
+                            "dawn-dusk or high-beta orbit); use arg_latitude_deg or period_h")
+    if "length_h" in table:
+        length = number(table["length_h"], _W + "length_h", positive=True)
+        shortest = int(np.argmin(b - a))
+        if length > b[shortest] - a[shortest] + 1e-9:
+            raise ScenarioError(f"{_W}length_h: {length:g} h firings do not fit in the sunlit passes: pass "
+                                f"{shortest + 1} (from {a[shortest]:.4g} h) lasts {b[shortest] - a[shortest]:.4g} h; "
+                                "shorten length_h or leave it out (the whole pass)")
+        b = a + length
+    count = integer(table["count"], _W + "count", minimum=1) if "count" in table else a.size
+    if count > a.size:
+        raise ScenarioError(f"{_W}count: {count} firings every {every} sunlit pass(es) from {first:g} h need more "
+                            f"than maneuver.duration_h = {duration_h:g} h ({a.size} fit)")
+    return tuple((round(x * 3600.0) / 3600.0, round(y * 3600.0) / 3600.0) for x, y in zip(a[:count], b[:count]))
 
 
 def _per_firing(t: dict, key: str, n: int, what: str, campaign: bool) -> tuple[float, ...]:

@@ -86,3 +86,59 @@ def test_a_listed_firing_shorter_than_the_step_names_its_segment(make_scenario):
     with pytest.raises(ScenarioError, match=r"maneuver\.segments_h\[1\]: a 30 s firing is shorter"):
         make_scenario("seed000-example", **{"maneuver.segments_h": [[0.0, 8.0], [9.0, 9.0 + 30 / 3600]],
                                             "maneuver.true_acceleration_um_s2": [25.0, 25.0]})
+
+
+def _shadow_fraction(sc) -> float:
+    """Closed-form fraction of a circular orbit in the Earth's cylindrical shadow,
+    ``arccos(sqrt(h^2 + 2 R h) / (r cos beta)) / pi`` with beta the Sun's angle to the orbit
+    plane at the epoch (Wertz, "Space Mission Engineering", Sect. 9.3)."""
+    import brahe
+
+    from oed.constants import R_EARTH_M
+    from oed.frames import brahe_epoch, initial_state_eci
+
+    x = initial_state_eci(sc.orbit)
+    h = np.cross(x[:3], x[3:])
+    s = brahe.sun_position(brahe_epoch(sc.orbit.epoch))
+    beta = np.arcsin(h @ s / np.linalg.norm(h) / np.linalg.norm(s))
+    r = np.linalg.norm(x[:3])
+    return float(np.arccos(np.sqrt(r * r - R_EARTH_M**2) / (r * np.cos(beta))) / np.pi)
+
+
+def test_sunlit_firings_fill_the_passes_between_shadows(make_scenario):
+    """``sunlit = true``: on seed 000's orbit every firing spans one sunlit pass, whose length
+    is the closed-form cylindrical-shadow figure to 1 % of the period (the conical model's
+    penumbra and J2 move it by seconds); every second pass with ``every_orbits = 2``; a fixed
+    ``length_h`` starts at the same shadow exits."""
+    sc = _campaign(make_scenario, {"every_orbits": 1, "sunlit": True}, **{"maneuver.duration_h": 24.0})
+    seg = np.array(sc.maneuver.segments_h)
+    period_h = 2 * np.pi / sc.orbit.mean_motion_rad_s / 3600.0
+    assert seg.shape[0] == 14 or seg.shape[0] == 15
+    np.testing.assert_allclose(np.diff(seg[:, 0]), period_h, atol=0.01 * period_h)
+    lit_h = seg[:, 1] - seg[:, 0]
+    np.testing.assert_allclose(lit_h, (1.0 - _shadow_fraction(sc)) * period_h, atol=0.01 * period_h)
+    every2 = _campaign(make_scenario, {"every_orbits": 2, "sunlit": True, "length_h": 0.5},
+                       **{"maneuver.duration_h": 24.0})
+    np.testing.assert_allclose([a for a, _ in every2.maneuver.segments_h], seg[::2, 0])
+    assert all(abs(b - a - 0.5) < 1e-3 for a, b in every2.maneuver.segments_h)
+
+
+def test_bad_sunlit_campaigns_name_the_key(make_scenario):
+    with pytest.raises(ScenarioError, match=r"campaign\.length_h: 1.2 h firings do not fit .* lasts 0\.94"):
+        _campaign(make_scenario, {"every_orbits": 1, "sunlit": True, "length_h": 1.2}, **{"maneuver.duration_h": 24.0})
+    with pytest.raises(ScenarioError, match=r"campaign\.sunlit: applies to every_orbits"):
+        _campaign(make_scenario, {**FOUR_DAY, "sunlit": True})
+    with pytest.raises(ScenarioError, match=r"campaign\.sunlit: expected true or false"):
+        _campaign(make_scenario, {"every_orbits": 1, "sunlit": "yes"})
+    # a polar orbit facing the Sun at the March equinox (beta ~ 90 deg) sees no eclipse
+    import brahe
+
+    from oed.frames import brahe_epoch
+
+    sc = make_scenario("seed000-example", **{"orbit.epoch": "2022-03-20T12:00:00Z"})
+    s = brahe.sun_position(brahe_epoch(sc.orbit.epoch))
+    raan = (np.degrees(np.arctan2(s[1], s[0])) + 90.0) % 360.0
+    with pytest.raises(ScenarioError, match=r"campaign\.sunlit: the orbit has no complete sunlit pass .*no eclipse"):
+        _campaign(make_scenario, {"every_orbits": 1, "sunlit": True},
+                  **{"maneuver.duration_h": 12.0, "orbit.epoch": "2022-03-20T12:00:00Z", "orbit.inclination_deg": 90.0,
+                     "orbit.raan_deg": float(raan)})
