@@ -94,10 +94,11 @@ def check_executor(spec: str, timeout_s: float = SCHEDULER_TIMEOUT_S) -> tuple[s
     return kind, address
 
 
-def _run_one(task, sample):
-    """Worker-side wrapper: never raises, returns (id, ok, payload)."""
+def _run_one(task, sample, shared=None):
+    """Worker-side wrapper: never raises, returns (id, ok, payload); ``shared`` (what every task
+    needs, shipped once per worker on Dask) is merged into the sample."""
     try:
-        return sample["id"], True, task(sample)
+        return sample["id"], True, task(sample if not shared else {**sample, **shared})
     except Exception:  # noqa: BLE001 - reported with the sample's seed
         return sample["id"], False, {"error": traceback.format_exc(), "seed": sample.get("seed")}
 
@@ -119,7 +120,8 @@ def _check_manifest(out: Path, samples: list[dict]) -> None:
 
 
 def run_campaign(task: Callable[[dict], dict], samples: list[dict], out: str | Path, executor: str = "local",
-                 workers: int | None = None, progress: bool = True, desc: str = "samples") -> CampaignResult:
+                 workers: int | None = None, progress: bool = True, desc: str = "samples",
+                 shared: dict | None = None) -> CampaignResult:
     """Run ``task`` on every sample not finished yet in ``out`` and collect all results.
 
     Args:
@@ -128,6 +130,9 @@ def run_campaign(task: Callable[[dict], dict], samples: list[dict], out: str | P
         out: campaign folder (created); results in ``out/samples``.
         executor: ``"local"``, ``"serial"``, ``"dask"`` or ``"dask=ADDRESS"``.
         workers: processes (local) or Dask workers (LocalCluster); default: CPU count.
+        shared: keys merged into every sample when it runs (data the task needs that a worker
+            may not have, e.g. a calibration's error series: workers of a cluster share no
+            filesystem); not in the manifest.  On Dask it is scattered to the workers once.
     """
     t0 = time.perf_counter()
     kind, address = parse_executor(executor)
@@ -168,11 +173,11 @@ def run_campaign(task: Callable[[dict], dict], samples: list[dict], out: str | P
             pass
         elif kind == "serial":
             for s in todo:
-                record(*_run_one(task, s))
+                record(*_run_one(task, s, shared))
         elif kind == "local":
             n = workers or os.cpu_count() or 1
             with cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
-                futures = [pool.submit(_run_one, task, s) for s in todo]
+                futures = [pool.submit(_run_one, task, s, shared) for s in todo]
                 for fut in cf.as_completed(futures):
                     record(*fut.result())
         else:
@@ -186,7 +191,8 @@ def run_campaign(task: Callable[[dict], dict], samples: list[dict], out: str | P
             else:
                 client = Client(address)
             try:
-                futures = [client.submit(_run_one, task, s, key=f"sample-{s['id']}-{id(out)}", pure=False)
+                common = client.scatter([shared], broadcast=True)[0] if shared else None  # one object, not its keys
+                futures = [client.submit(_run_one, task, s, common, key=f"sample-{s['id']}-{id(out)}", pure=False)
                            for s in todo]
                 for fut in as_completed(futures):
                     record(*fut.result())

@@ -31,7 +31,7 @@ from inference.workflows.figures import pyplot, save_figure
 from oed.results import output_dir, plain, write_csv, write_json
 from oed.scenario import load_scenario, scenario_from_dict
 
-__all__ = ["VARIANTS", "draw_samples", "scheduled_raw", "run_sample", "summarize_normalized_errors", "montecarlo"]
+__all__ = ["VARIANTS", "draw_samples", "scheduled_raw", "shipped_error_series", "run_sample", "summarize_normalized_errors", "montecarlo"]
 
 VARIANTS = ("fixed", "raan")
 SEED000_MC = {"fixed": {"mean": 0.177, "std": 0.630}, "raan": {"mean": -0.115, "std": 0.722}}
@@ -120,14 +120,44 @@ def _threads_per_worker() -> int:
     return max(1, int(os.environ.get("THRUST_OED_WORKER_THREADS", "2")))
 
 
+def shipped_error_series(scenario) -> dict:
+    """What a worker needs of the scenario's calibration (``campaign.run_campaign``'s ``shared``):
+    the bytes of its error-series file (``inference.error_series``; the workers of a cluster
+    cannot read the calibrating machine's cache), or nothing without one."""
+    path = scenario.inference.error_series
+    return {"error_series_npz": Path(path).read_bytes()} if path else {}
+
+
+def _local_error_series(data: bytes) -> str:
+    """The shipped error series written once into this machine's kernel cache (by content)."""
+    import hashlib
+    import os
+
+    from inference.workflows.auto_kernel import kernel_cache_dir
+
+    d = kernel_cache_dir() / "shipped"
+    d.mkdir(parents=True, exist_ok=True)
+    path = d / f"{hashlib.sha256(data).hexdigest()[:16]}.npz"
+    if not path.is_file():
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")
+        tmp.write_bytes(data)
+        tmp.replace(path)
+    return str(path)
+
+
 def run_sample(sample: dict) -> dict:
     """One Monte Carlo sample (module level so process pools and Dask can ship it); a
-    ``truth_forces`` dict in the sample changes the truth (:class:`inference.truth.forces.ForceToggles`)."""
+    ``truth_forces`` dict in the sample changes the truth (:class:`inference.truth.forces.ForceToggles`);
+    an ``error_series_npz`` (:func:`shipped_error_series`) replaces the scenario's error-series path."""
     from inference.estimation.methods import infer
     from inference.truth.simulate import simulate_truth
 
     t0, c0 = time.perf_counter(), time.process_time()
-    sc = sample_scenario(sample["scenario_raw"], sample)
+    raw = sample["scenario_raw"]
+    if sample.get("error_series_npz"):
+        raw = {**raw, "inference": {**raw.get("inference", {}),
+                                    "error_series": _local_error_series(sample["error_series_npz"])}}
+    sc = sample_scenario(raw, sample)
     truth = simulate_truth(sc, seed=sample["seed"], include=sample.get("truth_forces"))
     post = infer(sc, truth.measurements(), ensemble_size=sample["ensemble_size"], seed=sample["seed"],
                  method=sample.get("method", "ensemble"), progress=False, residuals=False,
@@ -234,7 +264,7 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
         os.environ["THRUST_OED_WORKER_THREADS"] = str(max(1, (os.cpu_count() or 1) // n_workers))
     try:
         res = run_campaign(run_sample, base, d / "campaign", executor=executor, workers=workers,
-                           progress=progress, desc=f"montecarlo {variant}")
+                           progress=progress, desc=f"montecarlo {variant}", shared=shipped_error_series(sc))
     finally:
         if previous is None:
             os.environ.pop("THRUST_OED_WORKER_THREADS", None)

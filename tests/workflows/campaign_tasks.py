@@ -14,7 +14,7 @@ def square(sample):
     time.sleep(sample.get("sleep", 0.0))
     if sample.get("fail"):
         raise RuntimeError(f"planned failure of sample {sample['id']}")
-    return {"id": sample["id"], "value": sample["x"] ** 2, "pid": os.getpid()}
+    return {"id": sample["id"], "value": sample["x"] ** 2 + sample.get("offset", 0), "pid": os.getpid()}
 
 
 def run_cli(out, n, sleep):

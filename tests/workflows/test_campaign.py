@@ -76,10 +76,17 @@ def test_extending_a_campaign_keeps_finished_samples(tmp_path, env):
 
 
 def test_dask_local_cluster(tmp_path, env):
+    """On Dask, with what every task needs shipped once to the workers (``shared``: merged into
+    each sample, kept out of the manifest, so a resume with other shared data is accepted)."""
     samples = [{"id": f"s{i}", "seed": i, "x": i} for i in range(6)]
-    res = run_campaign(campaign_tasks.square, samples, tmp_path / "d", executor="dask", workers=2, progress=False)
-    assert [r["value"] for r in res.results.values()] == [i * i for i in range(6)]
+    res = run_campaign(campaign_tasks.square, samples, tmp_path / "d", executor="dask", workers=2, progress=False,
+                       shared={"offset": 1000})
+    assert [r["value"] for r in res.results.values()] == [1000 + i * i for i in range(6)]
     assert len(list((tmp_path / "d" / "samples").glob("*.json"))) == 6
+    assert "offset" not in (tmp_path / "d" / "campaign.json").read_text()
+    local = run_campaign(campaign_tasks.square, samples[:2], tmp_path / "l", executor="local", workers=2,
+                         progress=False, shared={"offset": 7})
+    assert [r["value"] for r in local.results.values()] == [7, 8]
 
 
 def test_executor_spec_errors():

@@ -149,3 +149,30 @@ def test_default_method_follows_the_scenario_and_an_ensemble_size(tmp_path):
     lin = montecarlo(sc, "raan", out=tmp_path / "lin", **kw)
     ens = montecarlo(sc, "raan", out=tmp_path / "ens", ensemble_size=200, force=True, **kw)
     assert (lin["method"], ens["method"]) == ("linearized", "ensemble") and not lin["failed"] and not ens["failed"]
+
+
+def test_a_worker_without_the_calibration_file_runs_on_the_shipped_series(tmp_path, monkeypatch):
+    """A cluster's worker cannot read the driver's kernel cache: the error series travels with the
+    task (``shipped_error_series``), is written once into the worker's cache, and the sample is
+    the one computed from the driver's file."""
+    import copy
+
+    from conftest import synthetic_error_arcs
+    from inference.workflows.montecarlo import draw_samples, run_sample, shipped_error_series
+    from oed.scenario import scenario_from_dict
+
+    monkeypatch.setenv("THRUST_OED_KERNEL_CACHE", str(tmp_path / "worker-cache"))
+    d = copy.deepcopy(_short_arc().raw)
+    d["inference"]["error_series"] = str(synthetic_error_arcs(3, hours=3.0).save(tmp_path / "arcs.npz"))
+    sc = scenario_from_dict(d, source="short empirical arc")
+    sample = {**draw_samples(1, "raan", duration_h=(1.5, 2.0))[0], "scenario_raw": sc.raw, "ensemble_size": 200,
+              "method": "linearized"}
+    here = run_sample(sample)
+    shipped = shipped_error_series(sc)
+    (tmp_path / "arcs.npz").rename(tmp_path / "driver-only.npz")  # the worker's view: no such file
+    with pytest.raises(FileNotFoundError, match="error_series"):
+        run_sample(sample)
+    there = run_sample({**sample, **shipped})
+    assert there["thrust_mean_um_s2"] == pytest.approx(here["thrust_mean_um_s2"], rel=1e-9)
+    assert there["thrust_sigma_um_s2"] == pytest.approx(here["thrust_sigma_um_s2"], rel=1e-9)
+    assert len(list((tmp_path / "worker-cache" / "shipped").glob("*.npz"))) == 1
