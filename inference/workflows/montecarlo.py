@@ -8,6 +8,11 @@ inference estimates a_p, and the normalised error (mean - true) / sigma is recor
 the error bar is calibrated the normalised errors are standard normal; seed 000 reports
 mean 0.177 / std 0.630 (fixed orbit) and -0.115 / 0.722 (RAAN randomised).
 
+A firing campaign (a scenario with ``[maneuver.campaign]`` or several segments) keeps its
+firings, arc and true thrusts in every sample (the campaign re-expanded on the sample's orbit);
+the RAAN (variant ``raan``) and the noise seed change, every firing's normalised error is
+recorded and the summary pools them (``pooled_firings``).
+
 With a designed schedule (``schedule``: a ``thrust-oed schedule`` result.json), every
 sample keeps the scenario's duration and thrust magnitude and the schedule's measurement
 times, segments and thrust angles (:func:`scheduled_raw`); only the RAAN (variant ``raan``)
@@ -29,9 +34,11 @@ from scipy import stats
 from inference.workflows.campaign import check_executor, run_campaign
 from inference.workflows.figures import pyplot, save_figure
 from oed.results import output_dir, plain, write_csv, write_json
+from oed.parameters import thrust_name
 from oed.scenario import load_scenario, scenario_from_dict
 
-__all__ = ["VARIANTS", "draw_samples", "scheduled_raw", "shipped_error_series", "run_sample", "summarize_normalized_errors", "montecarlo"]
+__all__ = ["VARIANTS", "draw_samples", "scheduled_raw", "is_campaign", "shipped_error_series", "run_sample",
+           "summarize_normalized_errors", "montecarlo"]
 
 VARIANTS = ("fixed", "raan")
 SEED000_MC = {"fixed": {"mean": 0.177, "std": 0.630}, "raan": {"mean": -0.115, "std": 0.722}}
@@ -120,6 +127,11 @@ def _threads_per_worker() -> int:
     return max(1, int(os.environ.get("THRUST_OED_WORKER_THREADS", "2")))
 
 
+def is_campaign(scenario) -> bool:
+    """A firing campaign (``[maneuver.campaign]`` or several segments): its samples keep the firings."""
+    return scenario.maneuver.n_segments > 1 or "campaign" in (scenario.raw or {}).get("maneuver", {})
+
+
 def shipped_error_series(scenario) -> dict:
     """What a worker needs of the scenario's calibration (``campaign.run_campaign``'s ``shared``):
     the bytes of its error-series file (``inference.error_series``; the workers of a cluster
@@ -164,11 +176,14 @@ def run_sample(sample: dict) -> dict:
                  threads=_threads_per_worker(), force=sample.get("force", False))
     mean, sigma = post.estimate("a1")
     dmean, dsig = post.estimate("drag")
+    true = sc.maneuver.true_acceleration_um_s2 if sample.get("scheduled") else (sample["thrust_um_s2"],)
+    firings = [post.estimate(thrust_name(j)) for j in range(len(true))]
     return {
         "id": sample["id"], "seed": sample["seed"], "duration_h": sample["duration_h"],
-        "raan_deg": sample.get("raan_deg"), "true_thrust_um_s2": sample["thrust_um_s2"],
+        "raan_deg": sample.get("raan_deg"), "true_thrust_um_s2": float(true[0]),
         "thrust_mean_um_s2": mean, "thrust_sigma_um_s2": sigma,
-        "normalized_error": (mean - sample["thrust_um_s2"]) / sigma,
+        "normalized_error": (mean - true[0]) / sigma,
+        "normalized_errors": [(m - a) / s for (m, s), a in zip(firings, true)],
         "drag_mean_um_s2": dmean, "drag_sigma_um_s2": dsig,
         "true_drag_um_s2": float(truth.mean_along_track_drag_um_s2),
         "measurements": int(truth.times_s.size), "verdict": post.verdict["level"],
@@ -247,6 +262,10 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
             raise ValueError(f"scenario '{sc.name}': --schedule needs maneuver.true_acceleration_um_s2 (the thrust "
                              "every sample simulates)")
         raw = scheduled_raw(sc, schedule)
+    if schedule is not None or is_campaign(sc):
+        if sc.maneuver.true_acceleration_um_s2 is None:
+            raise ValueError(f"scenario '{sc.name}': a Monte Carlo of its firings needs "
+                             "maneuver.true_acceleration_um_s2 (the thrusts every sample simulates)")
         for s in base:  # the RAAN and the noise seed stay the draws of the variant
             s.update({"scheduled": True, "duration_h": sc.maneuver.duration_s / 3600.0,
                       "thrust_um_s2": float(sc.maneuver.true_acceleration_um_s2[0])})
@@ -271,7 +290,10 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
         else:
             os.environ["THRUST_OED_WORKER_THREADS"] = previous
     rows = list(res.results.values())
-    summary = summarize_normalized_errors([r["normalized_error"] for r in rows])
+    pooled = schedule is None and is_campaign(sc)
+    z_all = ([z for r in rows for z in r.get("normalized_errors", [r["normalized_error"]])] if pooled
+             else [r["normalized_error"] for r in rows])
+    summary = summarize_normalized_errors(z_all)
     verdicts = {}
     for r in rows:  # samples of an older campaign folder have no verdict
         verdicts[r.get("verdict", "unrecorded")] = verdicts.get(r.get("verdict", "unrecorded"), 0) + 1
@@ -279,6 +301,7 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
                   "model": schedule.get("model"), "measurements": len(schedule["measurement_times_s"]),
                   "segments_h": schedule["segments_h"]},
               "samples_requested": samples, "ensemble_size": N,
+              "pooled_firings": sc.maneuver.n_segments if pooled else None,
               "method": method, "summary": summary, "verdicts": verdicts, "seed000": SEED000_MC[variant],
               "thrust_sigma_median_um_s2": float(np.median([r["thrust_sigma_um_s2"] for r in rows])) if rows else None,
               "failed": {k: v.get("seed") for k, v in res.failed.items()},
@@ -287,8 +310,9 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
     write_json(d / "montecarlo.json", result)
     if rows:
         keys = list(rows[0])
-        write_csv(d / "samples.csv", keys, ([r[k] for k in keys] for r in rows))
-        _plot(d / "normalized_errors.png", [r["normalized_error"] for r in rows], summary, variant)
+        cell = lambda v: " ".join(f"{x:.6g}" for x in v) if isinstance(v, list) else v  # noqa: E731
+        write_csv(d / "samples.csv", keys, ([cell(r.get(k)) for k in keys] for r in rows))
+        _plot(d / "normalized_errors.png", z_all, summary, variant)
     return result
 
 

@@ -176,3 +176,28 @@ def test_a_worker_without_the_calibration_file_runs_on_the_shipped_series(tmp_pa
     assert there["thrust_mean_um_s2"] == pytest.approx(here["thrust_mean_um_s2"], rel=1e-9)
     assert there["thrust_sigma_um_s2"] == pytest.approx(here["thrust_sigma_um_s2"], rel=1e-9)
     assert len(list((tmp_path / "worker-cache" / "shipped").glob("*.npz"))) == 1
+
+
+def test_a_campaign_keeps_its_firings_and_pools_their_errors(tmp_path):
+    """A campaign scenario's samples keep its firings and true thrusts (only the RAAN and the
+    noise change), every firing's normalised error is recorded, and the summary pools them."""
+    import copy
+
+    from conftest import synthetic_error_arcs
+    from oed.scenario import scenario_from_dict
+
+    d = copy.deepcopy(_short_arc().raw)
+    d["maneuver"].pop("segments_h")
+    d["maneuver"].update({"duration_h": 2.5, "true_acceleration_um_s2": 30.0,
+                          "campaign": {"first_start_h": 0.25, "period_h": 0.75, "length_h": 0.4, "count": 3}})
+    d["measurements"].update({"interval_min": 5.0})
+    d["inference"]["error_series"] = str(synthetic_error_arcs(3, hours=3.0).save(tmp_path / "arcs.npz"))
+    sc = scenario_from_dict(d, source="short campaign")
+    res = montecarlo(sc, "raan", samples=2, out=tmp_path / "mc", executor="serial", progress=False)
+    assert not res["failed"] and res["pooled_firings"] == 3 and res["summary"]["count"] == 6
+    rows = [json.loads(p.read_text()) for p in sorted((tmp_path / "mc" / "campaign" / "samples").glob("*.json"))]
+    assert [len(r["normalized_errors"]) for r in rows] == [3, 3]
+    assert rows[0]["raan_deg"] != rows[1]["raan_deg"] and all(r["duration_h"] == 2.5 for r in rows)
+    z = [x for r in rows for x in r["normalized_errors"]]
+    assert res["summary"]["mean"] == pytest.approx(np.mean(z)) and max(abs(x) for x in z) < 5.0
+    assert rows[0]["normalized_errors"][0] == pytest.approx(rows[0]["normalized_error"])
