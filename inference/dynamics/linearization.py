@@ -292,8 +292,12 @@ class Linearization(OrbitModel):
 
         Chunk ``c`` holds the steps ``bounds[c] <= k < bounds[c+1]`` and the fixes whose node lies
         in ``(bounds[c], bounds[c+1]]`` (chunk 0 also the node 0).  With ``d_c`` the state
-        deviation at its first node, a fix's position deviation is ``H_c d_c + J_c n_c`` and the
-        deviation at the chunk's last node ``Phi_c d_c + M_c n_c`` (``n_c`` the chunk's step noise).
+        deviation at its first node ``b``, a fix's position deviation is ``H_c d_c + J_c n_c`` and
+        the deviation at the chunk's last node ``Phi_c d_c + M_c n_c`` (``n_c`` the chunk's step
+        noise), where, with ``Phi_k = Phi(node k, b)`` and the step's noise response
+        ``Psi_k = Phi_{k+1}^-1 G_k`` (the discrete chain rule, as
+        :class:`inference.information.dense.DenseModel`), the fix at node ``a`` has
+        ``J[a, k] = C Phi_a Psi_k`` for ``k < a`` (0 after) and ``M_k = Phi_c Psi_k``.
 
         Args:
             psi, theta: where the Jacobians are taken.
@@ -301,38 +305,22 @@ class Linearization(OrbitModel):
 
         Yields:
             dict: ``fixes`` (indices of the measurements), ``steps`` (slice of the steps), ``H``
-            ``(3 m_c, 6)``, ``J`` ``(3 m_c, 3 K_c)`` (rows fix-major ``3 j + axis``, columns
-            ``3 k + axis``), ``M`` ``(6, 3 K_c)``, ``Phi`` ``(6, 6)``.
+            ``(3 m_c, 6)`` (rows fix-major ``3 j + axis``), ``node`` (each fix's node from the
+            chunk's first, ``(m_c,)``), ``Psi`` ``(K_c, 6, 3)``, ``Phi`` ``(6, 6)``.
         """
         psi, theta = self._check(psi, theta)
         _, _, A, G = self._run(psi, theta)
         idx = self.grid.measurement_index
-        C = np.eye(6)[:3]
         for c in range(len(bounds) - 1):
             b0, b1 = int(bounds[c]), int(bounds[c + 1])
             fixes = np.nonzero((idx > b0) & (idx <= b1) | ((idx == 0) & (c == 0)))[0]
-            node_of = idx[fixes]
-            Phi = np.eye(6)
-            H = np.zeros((fixes.size, 3, 6))
-            H[node_of == b0] = C
+            Phis = np.empty((b1 - b0 + 1, 6, 6))
+            Phis[0] = np.eye(6)
             for k in range(b0, b1):  # forward: Phi(node k+1, b0)
-                Phi = A[k] @ Phi
-                H[node_of == k + 1] = Phi[:3]
-            K_c = b1 - b0
-            J = np.zeros((fixes.size, 3, K_c, 3))
-            M = np.zeros((6, K_c, 3))
-            rows = np.zeros((fixes.size, 3, 6))
-            E = np.eye(6)
-            row_at = {int(n): j for j, n in enumerate(node_of)}
-            for k in range(b1 - 1, b0 - 1, -1):  # backward: Phi(t_i, t_{k+1}) G_k
-                if k + 1 in row_at:
-                    rows[row_at[k + 1]] = C
-                J[:, :, k - b0, :] = rows @ G[k]
-                M[:, k - b0, :] = E @ G[k]
-                rows = rows @ A[k]
-                E = E @ A[k]
-            yield {"fixes": fixes, "steps": slice(b0, b1), "H": H.reshape(-1, 6), "J": J.reshape(3 * fixes.size, -1),
-                   "M": M.reshape(6, -1), "Phi": Phi}
+                Phis[k + 1 - b0] = A[k] @ Phis[k - b0]
+            node = idx[fixes] - b0
+            yield {"fixes": fixes, "steps": slice(b0, b1), "H": Phis[node, :3].reshape(-1, 6), "node": node,
+                   "Psi": np.linalg.solve(Phis[1:], G[b0:b1]), "Phi": Phis[-1]}
 
     def axis_step_covariances(self) -> list[np.ndarray]:
         """Per-axis (K, K) covariances of the step-averaged GP noise, computed once per

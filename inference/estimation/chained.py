@@ -35,12 +35,46 @@ import scipy.linalg
 from inference.noise.empirical import CHAIN_ARC_H, chunk_bounds
 from oed.measurements import vector_rows
 
-__all__ = ["CHAIN_ARC_H", "chunk_bounds", "ChainedWhitener", "DenseWhitener", "fix_blocks"]
+__all__ = ["CHAIN_ARC_H", "chunk_bounds", "ChainedWhitener", "DenseWhitener", "fix_blocks", "local_covariances"]
 
 def fix_blocks(R_fix_major) -> np.ndarray:
     """``(n, 3, 3)``: each fix's 3x3 diagonal block of a ``(3n, 3n)`` fix-major covariance."""
     n = R_fix_major.shape[0] // 3
     return R_fix_major.reshape(n, 3, n, 3)[np.arange(n), :, np.arange(n), :]
+
+
+def local_covariances(terms: dict, S_n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A chunk's ``(J S J^T, M S J^T, M S M^T)`` (fixes fix-major) from its
+    :meth:`~inference.dynamics.linearization.Linearization.chunk_terms` and its step covariance
+    ``S_n`` (3K x 3K), without forming ``J``: with ``J[a, k] = C Phi_a Psi_k`` for ``k < a``,
+    ``S J^T`` column block of a fix is ``(sum_{l < a} S[:, l] Psi_l^T) Phi_a^T C^T`` and ``J V`` row
+    block ``C Phi_a sum_{k < a} Psi_k V[k]``: two running sums over the steps, ``O(K (K + m))``
+    work per 6 columns instead of the ``O(K^2 m)`` products."""
+    H, node, Psi, Phi = terms["H"], terms["node"], terms["Psi"], terms["Phi"]
+    K, m = Psi.shape[0], node.size
+    Lam = H.reshape(m, 3, 6)
+    S = np.asarray(S_n)
+    at = [[] for _ in range(K + 1)]  # the fixes at each node
+    for j, a in enumerate(node):
+        at[a].append(j)
+    V = np.zeros((3 * K, 3 * m))   # S J^T
+    Z = np.zeros((3 * K, 6))       # sum_{l < a} S[:, l] Psi_l^T
+    for a in range(K + 1):
+        for j in at[a]:
+            V[:, 3 * j:3 * j + 3] = Z @ Lam[j].T
+        if a < K:
+            Z += S[:, 3 * a:3 * a + 3] @ Psi[a].T
+    R = np.empty((3 * m, 3 * m))   # J S J^T
+    W = np.zeros((6, 3 * m))       # sum_{k < a} Psi_k V[k]
+    for a in range(K + 1):
+        for j in at[a]:
+            R[3 * j:3 * j + 3] = Lam[j] @ W
+        if a < K:
+            W += Psi[a] @ V[3 * a:3 * a + 3]
+    R += R.T
+    R *= 0.5
+    Q = Phi @ np.einsum("kij,kjl->il", Psi, Z.reshape(K, 3, 6)) @ Phi.T
+    return R, Phi @ W, 0.5 * (Q + Q.T)
 
 
 class DenseWhitener:
@@ -98,19 +132,17 @@ class ChainedWhitener:
 
     def _terms(self):
         """Per chunk ``(fixes, H, R_loc, C_loc, Q, Phi)``: the local covariance of its fixes (its own
-        modelling error plus the measurement noise, fix-major), ``Cov(M n, J n)``, ``M Sigma M^T``."""
+        modelling error plus the measurement noise, fix-major), ``Cov(M n, J n)``, ``M Sigma M^T``
+        (:func:`local_covariances`)."""
         lin, psi, step_covariance, cov = self._args
         nodes = lin.grid.nodes_s
         for t in lin.chunk_terms(psi, self.bounds):
-            sl, fixes, J, M = t["steps"], t["fixes"], t["J"], t["M"]
+            sl, fixes = t["steps"], t["fixes"]
             S_n = step_covariance(nodes[sl.start:sl.stop + 1] - nodes[sl.start])
-            JS = J @ S_n
+            R_loc, C_loc, Q = local_covariances(t, S_n)
             n = fixes.size
-            R_loc = JS @ J.T
-            R_loc += R_loc.T
-            R_loc *= 0.5
             R_loc.reshape(n, 3, n, 3)[np.arange(n), :, np.arange(n), :] += cov[fixes]  # the measurement noise
-            yield fixes, t["H"], R_loc, M @ JS.T, M @ S_n @ M.T, t["Phi"]
+            yield fixes, t["H"], R_loc, C_loc, Q, t["Phi"]
 
     def chunk_marginals(self):
         """Per chunk ``(fixes, R_cc)``: the marginal covariance of its fixes (fix-major), their own

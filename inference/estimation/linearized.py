@@ -48,6 +48,7 @@ import numpy as np
 from scipy import stats
 
 from inference.estimation.chained import CHAIN_ARC_H, ChainedWhitener, DenseWhitener, chunk_bounds, fix_blocks
+from inference.noise.empirical import coarsen_steps, union_grid
 from inference.estimation.continuation import continuation_stages
 from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
 from inference.estimation.fit import fit_statistics, residual_band_rsw, time_blocks
@@ -134,13 +135,20 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     chained = len(chunk_bounds(lin.grid.nodes_s)) > 2  # a long arc: linear cost (inference.estimation.chained)
     R_meas = None if chained else obs.noise_covariance()
 
-    chunk_covariances: dict = {}  # a chunk's step covariance, computed once per fit (20 s a 24 h chunk)
+    union: dict = {}  # the chunks' step covariance on the union of their grids, computed once per fit
 
     def chunk_covariance(nodes):
-        key = nodes.tobytes()
-        if key not in chunk_covariances:
-            chunk_covariances[key] = lin.step_covariance(nodes)
-        return chunk_covariances[key]
+        """A chunk's step covariance, averaged from the one on the union of every chunk's grid
+        (held once: a 24 h chunk of 60 s steps is 150 MB, and the chunks of a campaign differ in
+        their switch nodes)."""
+        if not union:
+            nodes_all, bounds = lin.grid.nodes_s, chunk_bounds(lin.grid.nodes_s)
+            fine = union_grid([nodes_all[b0:b1 + 1] - nodes_all[b0] for b0, b1 in zip(bounds[:-1], bounds[1:])])
+            union.update(fine=fine, S=lin.step_covariance(fine))
+        try:
+            return coarsen_steps(union["S"], union["fine"], nodes)
+        except ValueError:  # not a chunk of this arc's grid
+            return lin.step_covariance(nodes)
 
     def whitener(psi, with_error: bool = modelling_error):
         if chained:
@@ -184,6 +192,7 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
                        "converged": bool(res.converged), "chi2": res.extra["chi2"]})
     for k in range(passes):
         if k:
+            W = None  # the previous factors go before the new ones are made (1 GB on a week of 1-min fixes)
             W = whitener(psi)
         res = fit(psi, W)
         psi = res.x

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["ErrorArcs", "SHIFT_S", "CHAIN_ARC_H", "CHAIN_SHIFT_H", "chunk_bounds", "step_averages", "window_covariance",
-           "covariance_factor", "scenario_error_arcs", "scenario_covariance"]
+           "union_grid", "coarsen_steps", "covariance_factor", "scenario_error_arcs", "scenario_covariance"]
 
 SHIFT_S = 60.0
 """Shift between windows, s (one model step: shifts closer than that give nearly the same window)."""
@@ -199,21 +199,112 @@ def window_covariance(arcs: ErrorArcs, nodes_s, shift_s: float = SHIFT_S) -> np.
     +0.0014, the error bar 2x optimistic).
     """
     K = np.asarray(nodes_s).size - 1
-    ip, ct, n = np.zeros((2 * K, 2 * K)), np.zeros((K, K)), 0
-    for w in arcs.windows(nodes_s, shift_s, batch=_WINDOW_BATCH):  # memory: one batch of windows at a time
-        v = w[:, :, :2].reshape(w.shape[0], -1)
-        ip += v.T @ v
-        ct += w[:, :, 2].T @ w[:, :, 2]
-        n += w.shape[0]
-    S = np.zeros((K, 3, K, 3))
-    S[:, :2, :, :2] = (ip / n).reshape(K, 2, K, 2)
-    S[:, 2, :, 2] = ct / n
+    sliding = _sliding_moments(arcs, nodes_s, shift_s)
+    if sliding is not None:
+        S = sliding
+        S[:, :2, :, 2] = 0.0
+        S[:, 2, :, :2] = 0.0
+    else:
+        ip, ct, n = np.zeros((2 * K, 2 * K)), np.zeros((K, K)), 0
+        for w in arcs.windows(nodes_s, shift_s, batch=_WINDOW_BATCH):  # memory: one batch of windows at a time
+            v = w[:, :, :2].reshape(w.shape[0], -1)
+            ip += v.T @ v
+            ct += w[:, :, 2].T @ w[:, :, 2]
+            n += w.shape[0]
+        S = np.zeros((K, 3, K, 3))
+        S[:, :2, :, :2] = (ip / n).reshape(K, 2, K, 2)
+        S[:, 2, :, 2] = ct / n
     S = S.reshape(3 * K, 3 * K)
     return 0.5 * (S + S.T)
 
 
+def _sliding_moments(arcs: ErrorArcs, nodes_s, shift_s: float) -> np.ndarray | None:
+    """The mean of ``v v^T`` over the windows as :func:`window_covariance` sums it, ``(K, 3, K, 3)``,
+    at the cost of one pass over the lags instead of one product per window, when every node
+    lies a whole number of shifts from the first (the usual grid: steps of one shift).
+
+    The windows then slide over the same per-shift averages ``a_t`` of each arc: a window that
+    starts ``s`` shifts in has ``v_s = B (a_s, ..., a_{s+J-1})`` (``B`` the average over each step's
+    shifts), so ``sum_s v_s v_s^T = B G B^T`` with ``G[i, i+d] = sum_s a_{s+i} a_{s+i+d}^T``, a
+    difference of prefix sums of the lag-d products.  None: a grid off the shifts (the windows
+    are summed one by one).
+    """
+    nodes = np.asarray(nodes_s, dtype=float).reshape(-1)
+    if nodes.size < 2 or np.any(np.diff(nodes) <= 0) or not shift_s > 0:
+        return None
+    off = (nodes - nodes[0]) / shift_s
+    idx = np.rint(off).astype(int)
+    if np.max(np.abs(off - idx)) > 1e-6:
+        return None
+    span = nodes[-1] - nodes[0]
+    window = span if arcs.window_s is None else arcs.window_s
+    room = arcs.duration_s - window
+    if room < -1e-9 or span > window + 1e-6:
+        arcs.windows(nodes_s, shift_s)  # its error names the mismatch
+    N = np.arange(0.0, max(room, 0.0) + 1e-9, shift_s).size    # windows per arc
+    J = int(idx[-1])                                            # shifts in the grid
+    t = np.arange(arcs.series_um_s2.shape[1]) * arcs.step_s
+    grid = np.arange(N + J) * shift_s
+    if grid[-1] > t[-1] + 1e-9:
+        return None
+    a = np.stack([step_averages(grid, t, x) for x in arcs.series_um_s2])  # (arcs, N + J - 1, 3)
+    G = np.zeros((J, 3, J, 3))
+    for d in range(J):
+        prod = np.einsum("rti,rtj->tij", a[:, : a.shape[1] - d], a[:, d:])  # summed over the arcs
+        P = np.concatenate([np.zeros((1, 3, 3)), np.cumsum(prod, axis=0)])
+        block = P[N: N + J - d] - P[: J - d]                             # (J - d, 3, 3): G[i, :, i + d, :]
+        i = np.arange(J - d)
+        G[i, :, i + d, :] = block
+        if d:
+            G[i + d, :, i, :] = block.transpose(0, 2, 1)
+    G /= arcs.series_um_s2.shape[0] * N
+    K = nodes.size - 1
+    if J == K:
+        return G
+    B = np.zeros((K, J))
+    for k in range(K):
+        B[k, idx[k]: idx[k + 1]] = 1.0 / (idx[k + 1] - idx[k])
+    return np.einsum("kp,piqj,lq->kilj", B, G, B, optimize=True)
+
+
 _WINDOW_BATCH = 1024
 """Windows held at once while the covariance is summed (a 24 h grid of 60 s steps: 35 MB a batch)."""
+
+
+def union_grid(grids, tol_s: float = 1e-6) -> np.ndarray:
+    """The increasing union of step grids (nodes closer than ``tol_s`` taken as one)."""
+    t = np.sort(np.concatenate([np.asarray(g, dtype=float).reshape(-1) for g in grids]))
+    return t[np.concatenate([[True], np.diff(t) > tol_s])]
+
+
+def coarsen_steps(S_fine: np.ndarray, fine_nodes_s, nodes_s, tol_s: float = 1e-6) -> np.ndarray:
+    """``Sigma_n`` on the step grid ``nodes_s`` from the one on a finer grid that holds every
+    node of it: a step's average is the length-weighted mean of the fine steps it covers, so
+    ``Sigma = B Sigma_fine B^T`` exactly (rows ``3k + axis`` as :func:`window_covariance`).
+
+    Raises:
+        ValueError: a node of ``nodes_s`` is not on the fine grid.
+    """
+    import scipy.sparse as sp
+
+    fine = np.asarray(fine_nodes_s, dtype=float)
+    nodes = np.asarray(nodes_s, dtype=float)
+    pos = np.searchsorted(fine, nodes - tol_s)
+    if np.any(pos >= fine.size) or np.any(np.abs(fine[np.minimum(pos, fine.size - 1)] - nodes) > tol_s):
+        raise ValueError("nodes_s: every node must lie on the fine grid")
+    K, Kf = nodes.size - 1, fine.size - 1
+    if K == Kf:
+        return S_fine
+    h = np.diff(fine)
+    step_of = np.searchsorted(pos, np.arange(Kf), side="right") - 1   # the coarse step of each fine one
+    inside = (step_of >= 0) & (step_of < K)
+    u = np.nonzero(inside)[0]
+    k = step_of[u]
+    w = h[u] / (nodes[k + 1] - nodes[k])
+    B = sp.csr_matrix((np.repeat(w, 3), (3 * np.repeat(k, 3) + np.tile(np.arange(3), u.size),
+                                         3 * np.repeat(u, 3) + np.tile(np.arange(3), u.size))), shape=(3 * K, 3 * Kf))
+    out = B @ (B @ np.asarray(S_fine)).T
+    return 0.5 * (out + out.T)
 
 
 def covariance_factor(S: np.ndarray) -> np.ndarray:

@@ -196,3 +196,32 @@ def test_windows_in_batches_are_the_same_windows():
     S = window_covariance(arcs, nodes).reshape(K, 3, K, 3)
     np.testing.assert_allclose(S[:, :2, :, :2].reshape(2 * K, 2 * K), v.T @ v / n, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(S[:, 2, :, 2], whole[:, :, 2].T @ whole[:, :, 2] / n, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("nodes", [
+    np.array([0.0, 300.0, 900.0, 1200.0, 2400.0, 3600.0]),  # uneven steps on the shifts: one pass over the lags
+    np.array([0.0, 300.0, 750.0, 1234.5, 3600.0]),          # thrust switches off the shifts: window by window
+])
+def test_uneven_grids_have_the_mean_outer_product_of_their_windows(nodes):
+    arcs = _arcs(seed=4)
+    S = window_covariance(arcs, nodes, shift_s=300.0)
+    v = arcs.windows(nodes, shift_s=300.0)
+    np.testing.assert_allclose(S, _block(v.reshape(v.shape[0], -1)), rtol=1e-11, atol=1e-14)
+
+
+def test_chunk_grids_share_one_covariance_on_their_union():
+    """Chunks whose switches fall at different offsets: each one's covariance averaged from the
+    covariance on the union of their grids is its own (exact: a step average is the length-weighted
+    mean of the sub-steps it covers)."""
+    from inference.noise.empirical import coarsen_steps, union_grid
+
+    arcs = _arcs(seed=5)
+    grids = [np.array([0.0, 300.0, 420.0, 900.0, 3600.0]), np.array([0.0, 300.0, 600.0, 1777.0, 3600.0])]
+    fine = union_grid(grids + [np.array([420.0 + 1e-8])])
+    assert fine.tolist() == [0.0, 300.0, 420.0, 600.0, 900.0, 1777.0, 3600.0]
+    S_fine = window_covariance(arcs, fine, shift_s=300.0)
+    for g in grids:
+        np.testing.assert_allclose(coarsen_steps(S_fine, fine, g), window_covariance(arcs, g, shift_s=300.0),
+                                   rtol=1e-11, atol=1e-14)
+    with pytest.raises(ValueError, match="nodes_s: every node must lie on the fine grid"):
+        coarsen_steps(S_fine, fine, np.array([0.0, 500.0, 3600.0]))
