@@ -22,6 +22,7 @@ module only dispatches: the method modules never import it.
 
 from __future__ import annotations
 
+from inference.estimation.common_thrust import common_thrust_of
 from inference.estimation.ensemble import ensemble_kalman
 from inference.estimation.es_mda import es_mda
 from inference.estimation.linearized import batch, linearized
@@ -132,6 +133,9 @@ def estimate(scenario: Scenario | str, measurements, method: str | None = None,
         for key in ("flagged", "worst"):
             post.outliers[key] = [{**f, "index": original[f["index"]]} for f in post.outliers[key]]
         post.outliers.update(action=resolved.outliers, rejected=rejected, refits=refits)
+    common = common_thrust_of(post, sc.maneuver)  # thrust_model = "common": one thruster over the firings
+    if common is not None:
+        post.extra["common_thrust"] = common
     return post
 
 

@@ -177,6 +177,8 @@ def run_infer(args) -> int:
         print(f"warning: {post.extra['forced']}", file=sys.stderr)
     print("\n".join(thrust_headline(scenario, accelerations(post.parameters, post.estimate), post.verdict,
                                     post.prior.get("summary"), worst=worst_fixes(post.outliers))))
+    if post.extra.get("common_thrust"):
+        print(f"  {post.extra['common_thrust']['message']}")
     _print_outliers(post.outliers)
     for p in files.values():
         print(f"  wrote {p}")

@@ -41,7 +41,7 @@ from oed.j2_orbit import arg_latitude_times_s
 from oed.scenario.model import InferenceSettings, Maneuver, MeasurementPlan, Orbit, ScenarioError
 from oed.scenario.values import check_keys, integer, interval_list, number, number_list
 
-__all__ = ["CAMPAIGN_KEYS", "expand_campaign", "parse_maneuver", "check_firings"]
+__all__ = ["CAMPAIGN_KEYS", "THRUST_MODELS", "expand_campaign", "parse_maneuver", "check_firings"]
 
 CAMPAIGN_KEYS = {"first_start_h", "period_h", "every_orbits", "arg_latitude_deg", "sunlit", "length_h", "duty_cycle",
                  "count"}
@@ -177,7 +177,8 @@ def _per_firing(t: dict, key: str, n: int, what: str, campaign: bool) -> tuple[f
 
 def parse_maneuver(t: dict, orbit: Orbit) -> Maneuver:
     check_keys(t, {"duration_h", "segments_h", "campaign", "true_acceleration_um_s2", "estimate_drag",
-                   "thrust_pitch_deg", "thrust_yaw_deg"}, "maneuver.")
+                   "thrust_pitch_deg", "thrust_yaw_deg", "thrust_model", "thrust_drift", "firing_spread_um_s2"},
+               "maneuver.")
     if "duration_h" not in t:
         raise ScenarioError("maneuver.duration_h: required")
     T = number(t["duration_h"], "maneuver.duration_h", positive=True)
@@ -224,7 +225,33 @@ def parse_maneuver(t: dict, orbit: Orbit) -> Maneuver:
         for i, x in enumerate(angles[k]):
             if abs(x) > 90.0:
                 raise ScenarioError(f"maneuver.{k}[{i}]: expected an angle in [-90, 90] deg, got {x:g}")
-    return Maneuver(T, segs, true_acc, estimate_drag, **angles)
+    return Maneuver(T, segs, true_acc, estimate_drag, **angles, **_thrust_model(t, len(segs)))
+
+
+THRUST_MODELS = ("per-firing", "common")
+"""``maneuver.thrust_model``: one thrust per firing only, or also their common thrust."""
+
+
+def _thrust_model(t: dict, n: int) -> dict:
+    """``thrust_model``, ``thrust_drift`` and ``firing_spread_um_s2`` checked."""
+    model = t.get("thrust_model", "per-firing")
+    if model not in THRUST_MODELS:
+        raise ScenarioError(f"maneuver.thrust_model: expected one of {', '.join(THRUST_MODELS)}, got {model!r}")
+    extra = [k for k in ("thrust_drift", "firing_spread_um_s2") if k in t]
+    if model == "per-firing" and extra:
+        raise ScenarioError(f"maneuver.{extra[0]}: applies to thrust_model = \"common\"")
+    drift = t.get("thrust_drift")
+    if drift is not None and not isinstance(drift, bool):
+        raise ScenarioError(f"maneuver.thrust_drift: expected true or false, got {drift!r}")
+    need = 3 if (drift if drift is not None else n >= 3) else 2
+    if model == "common" and n < need:
+        raise ScenarioError(f"maneuver.thrust_model: a common thrust{' and a drift' * (need == 3)} needs at least "
+                            f"{need} firings (one more than its parameters, to test them), got {n}"
+                            + ("; set maneuver.thrust_drift = false" if need == 3 and n == 2 else ""))
+    spread = t.get("firing_spread_um_s2")
+    if spread is not None:
+        spread = number(spread, "maneuver.firing_spread_um_s2", nonneg=True)
+    return {"thrust_model": model, "thrust_drift": drift, "firing_spread_um_s2": spread}
 
 
 def check_firings(maneuver: Maneuver, inference: InferenceSettings, campaign: bool, plan: MeasurementPlan,

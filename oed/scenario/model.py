@@ -115,6 +115,12 @@ class Maneuver:
     ``thrust_yaw_deg[k]`` toward +W (:func:`oed.frames.thrust_direction_rsw`; default
     all 0, along-track as in seeds 000 and 001).  Drag (constant along-track magnitude over
     the whole period) is estimated unless ``estimate_drag = false``.
+
+    ``thrust_model = "common"`` (one thruster) adds the common thrust of the firings, its
+    linear drift (``thrust_drift``, default on from three firings) and their spread
+    (``firing_spread_um_s2``, default estimated) to the results
+    (:mod:`inference.estimation.common_thrust`); the default ``"per-firing"`` reports the
+    firings only.
     """
 
     duration_h: float
@@ -123,6 +129,9 @@ class Maneuver:
     estimate_drag: bool = True
     thrust_pitch_deg: tuple[float, ...] | None = None
     thrust_yaw_deg: tuple[float, ...] | None = None
+    thrust_model: str = "per-firing"
+    thrust_drift: bool | None = None
+    firing_spread_um_s2: float | None = None
 
     def __post_init__(self):
         n = len(self.segments_h)
