@@ -11,7 +11,8 @@ must lie outside the source repository (compiled artefacts never go into the rep
 :func:`cache_dir` raises ``ValueError`` otherwise.
 
 **Compiling announces itself**: a build (not a cache hit) prints one line to stderr,
-"compiling the dynamics for this degree (one time, ~20-60 s) ...", with the elapsed seconds
+"compiling the dynamics for this degree (one time, about 120 s for 2.7 MB of C) ...", with the
+elapsed seconds (the estimate: :data:`SECONDS_PER_MB` of generated C)
 ticking on a terminal and the time taken at the end.
 
 **Without a compiler.**  ``THRUST_OED_COMPILE=0`` turns compilation off; when it is on
@@ -35,8 +36,12 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["cache_dir", "compile_functions", "compile_source", "compiler_ready", "COMPILE_ENV", "DEFAULT_FLAGS",
-           "VM_SLOWDOWN"]
+__all__ = ["SECONDS_PER_MB", "cache_dir", "compile_functions", "compile_source", "compiler_ready", "COMPILE_ENV",
+           "DEFAULT_FLAGS", "VM_SLOWDOWN"]
+
+SECONDS_PER_MB = 45.0
+"""Compile time per MB of generated C, s (:data:`DEFAULT_FLAGS` on a 2-core machine: 2.7 MB, a
+16-firing campaign at degree 30, in 121 s)."""
 
 DEFAULT_FLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
 COMPILE_ENV = "THRUST_OED_COMPILE"
@@ -187,8 +192,10 @@ def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = 
     c_path.write_text(source)
     fd, tmp_so = tempfile.mkstemp(suffix=".so", dir=root)
     os.close(fd)
-    note = f" ({c_path.name}, {len(source) / 1e6:.1f} MB of C)" if verbose else ""
-    with _announce(f"compiling the dynamics for this degree (one time, ~20-60 s; cached in {root}){note}"):
+    note = f" ({c_path.name})" if verbose else ""
+    mb = len(source) / 1e6
+    with _announce(f"compiling the dynamics for this degree (one time, about {max(5.0, SECONDS_PER_MB * mb):.0f} s "
+                   f"for {mb:.1f} MB of C; cached in {root}){note}"):
         try:
             subprocess.run([cc, *flags, str(c_path), "-o", tmp_so, "-lm"], check=True,
                            capture_output=True, text=True)

@@ -17,7 +17,7 @@ def test_compiling_prints_one_line_only_when_it_compiles(monkeypatch, tmp_path, 
     so, now = codegen.compile_source("thrust_oed_test", src, flags=("-O0", "-fPIC", "-shared"))
     err = capsys.readouterr().err
     assert now and so.exists()
-    assert err.count("compiling the dynamics for this degree (one time, ~20-60 s") == 1
+    assert err.count("compiling the dynamics for this degree (one time, about ") == 1
     assert "compiled in" in err or "done in" in err
     again, now = codegen.compile_source("thrust_oed_test", src, flags=("-O0", "-fPIC", "-shared"))
     assert again == so and not now and capsys.readouterr().err == ""
