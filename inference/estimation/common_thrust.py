@@ -54,27 +54,25 @@ SPREAD_GRID = 200
 """Points of the spread's grid when it is integrated out."""
 
 
-def _restricted_nll(a, C, X, s):
-    """``-2 log`` of the restricted likelihood of the spread ``s``, and the GLS at ``s``."""
-    beta, covb, L = _gls(a, C + s * s * np.eye(a.size), X)
-    r = a - X @ beta
-    nll = 2.0 * np.sum(np.log(np.diag(L[0]))) - np.linalg.slogdet(covb)[1] + r @ scipy.linalg.cho_solve(L, r)
-    return float(nll), beta, covb
-
-
 def _marginal(a, C, X):
     """Mean and covariance of beta, and the spread's posterior mean and 95 % interval, with the
-    spread integrated out (module docstring)."""
-    scale = float(np.sqrt(max(np.var(a), np.mean(np.diag(C)), 1e-300)))
+    spread integrated out (module docstring), on every grid point at once: with ``C = U L U^T``,
+    ``V_s = U (L + s^2) U^T``."""
+    lam, U = np.linalg.eigh(C)
+    ya, Xu = U.T @ a, U.T @ X
+    scale = float(np.sqrt(max(np.var(a), np.mean(lam), 1e-300)))
     grid = np.linspace(0.0, 5.0 * scale, SPREAD_GRID)
-    fits = [_restricted_nll(a, C, X, s) for s in grid]
-    nll = np.array([f[0] for f in fits])
+    w_inv = 1.0 / (lam[None, :] + grid[:, None] ** 2)                      # (G, n): V_s^-1 in U's basis
+    F = np.einsum("ip,gi,iq->gpq", Xu, w_inv, Xu)
+    covb = np.linalg.inv(F)
+    B = np.einsum("gpq,ip,gi,i->gq", covb, Xu, w_inv, ya)
+    r = ya[None, :] - np.einsum("ip,gp->gi", Xu, B)
+    nll = np.sum(np.log(lam[None, :] + grid[:, None] ** 2), axis=1) + np.linalg.slogdet(F)[1] \
+        + np.einsum("gi,gi,gi->g", r, w_inv, r)                            # -2 log restricted likelihood
     w = np.exp(-0.5 * (nll - nll.min()))
     w /= w.sum()
-    B = np.array([f[1] for f in fits])
     mean = w @ B
-    cov = np.einsum("i,ijk->jk", w, np.array([f[2] for f in fits])) + np.einsum("i,ij,ik->jk", w, B, B)
-    cov -= np.outer(mean, mean)
+    cov = np.einsum("g,gjk->jk", w, covb) + np.einsum("g,gj,gk->jk", w, B, B) - np.outer(mean, mean)
     cdf = np.cumsum(w)
     return mean, 0.5 * (cov + cov.T), float(w @ grid), [float(np.interp(q, cdf, grid)) for q in (0.025, 0.975)]
 

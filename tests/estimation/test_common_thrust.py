@@ -35,7 +35,7 @@ def test_the_common_thrust_and_drift_are_calibrated_over_replicates(spread_given
     C = _random_spd(rng, n, 0.04)
     Lc = np.linalg.cholesky(C)
     za, zd, spreads = [], [], []
-    for _ in range(2000 if spread_given else 600):
+    for _ in range(2000):
         tau = (t - t.mean()) / 24.0
         a = a0 + d * tau + s * rng.standard_normal(n) + Lc @ rng.standard_normal(n)
         r = common_thrust(a, C, t, spread_um_s2=s if spread_given else None)
