@@ -39,11 +39,43 @@ import scipy.sparse as sp
 from inference.dynamics.grid import DEFAULT_STEP_S
 from inference.dynamics.linearization import Linearization
 
-__all__ = ["MAX_NODES", "DenseModel", "hermite_weights"]
+__all__ = ["MAX_NODES", "MEMORY_FRACTION", "DenseModel", "dense_model_gb", "hermite_weights"]
 
 MAX_NODES = 1200
 """Largest number of design intervals; longer arcs space the nodes by a multiple of the
 integration step (the covariance array holds (6 N)^2 doubles)."""
+
+
+MEMORY_FRACTION = 0.75
+"""Share of the machine's memory the dense full model may plan to hold."""
+
+
+def dense_model_gb(n_steps: int, empirical: bool) -> float:
+    """Peak of :meth:`DenseModel._covariance`, GB: the step-pair array ``(K, 6, K, 6)`` and, for the
+    empirical covariance, ``Sigma_n`` and its half product (8 bytes a number)."""
+    K = int(n_steps)
+    return 8.0 * K * K * (36 + (9 + 18 if empirical else 0)) / 1e9
+
+
+def _check_memory(scenario, n_steps: int) -> None:
+    """Refuse, before any work, a full model that cannot fit in this machine's memory."""
+    import os
+
+    if not scenario.inference.process_noise:
+        return
+    need = dense_model_gb(n_steps, bool(scenario.inference.error_series or scenario.inference.kernel == "empirical"))
+    try:
+        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 1e9
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return
+    if need > MEMORY_FRACTION * have:
+        T_h = scenario.maneuver.duration_s / 3600.0
+        fits_h = T_h * math.sqrt(MEMORY_FRACTION * have / need)
+        raise ValueError(
+            f"the full-dynamics model of the {T_h:g} h arc ({n_steps} steps of inference.step_s) would hold "
+            f"~{need:.0f} GB of modelling-error covariance (it grows as the square of the arc), more than "
+            f"{100 * MEMORY_FRACTION:g} % of this machine's {have:.0f} GB; arcs up to ~{fits_h:.0f} h fit here. "
+            "Design a long campaign on the analytic model (--model cw), or on a shorter arc")
 
 
 def hermite_weights(s):
@@ -83,6 +115,7 @@ class DenseModel:
         if not (step > 0):
             raise ValueError(f"step_s: expected a positive step, got {step:g}")
         n_int = max(1, math.ceil(T / step - 1e-9))
+        _check_memory(scenario, n_int)
         stride = max(1, math.ceil(n_int / MAX_NODES))
         N = max(1, math.ceil(n_int / stride))
         self.scenario = scenario
