@@ -38,14 +38,14 @@ import math
 import numpy as np
 
 from oed.j2_orbit import arg_latitude_times_s
+from oed.scenario.keys import table_keys
 from oed.scenario.model import InferenceSettings, Maneuver, MeasurementPlan, Orbit, ScenarioError
 from oed.scenario.values import check_keys, integer, interval_list, number, number_list
 
 __all__ = ["CAMPAIGN_KEYS", "THRUST_MODELS", "expand_campaign", "parse_maneuver", "check_firings"]
 
-CAMPAIGN_KEYS = {"first_start_h", "period_h", "every_orbits", "arg_latitude_deg", "sunlit", "length_h", "duty_cycle",
-                 "count"}
-"""The keys of ``[maneuver.campaign]``."""
+CAMPAIGN_KEYS = table_keys("maneuver.campaign")
+"""The keys of ``[maneuver.campaign]`` (:data:`oed.scenario.keys.KEYS`)."""
 
 _W = "maneuver.campaign."
 
@@ -176,9 +176,7 @@ def _per_firing(t: dict, key: str, n: int, what: str, campaign: bool) -> tuple[f
 
 
 def parse_maneuver(t: dict, orbit: Orbit) -> Maneuver:
-    check_keys(t, {"duration_h", "segments_h", "campaign", "true_acceleration_um_s2", "estimate_drag",
-                   "thrust_pitch_deg", "thrust_yaw_deg", "thrust_model", "thrust_drift", "firing_spread_um_s2"},
-               "maneuver.")
+    check_keys(t, table_keys("maneuver"), "maneuver.")
     if "duration_h" not in t:
         raise ScenarioError("maneuver.duration_h: required")
     T = number(t["duration_h"], "maneuver.duration_h", positive=True)

@@ -20,6 +20,7 @@ import numpy as np
 from oed.constants import R_EARTH_M
 from oed.measurements import check_times
 from oed.parameters import design_parameters
+from oed.scenario.keys import table_keys
 from oed.scenario.maneuver import check_firings, parse_maneuver
 from oed.scenario.model import (
     CRITERIA,
@@ -51,18 +52,8 @@ from oed.scenario.values import (
 __all__ = ["scenario_from_dict"]
 
 
-_TOP_KEYS = {"name", "orbit", "spacecraft", "maneuver", "measurements", "prior", "design", "inference", "truth"}
-_ORBIT_KEYS = {
-    "epoch",
-    "semi_major_axis_km",
-    "eccentricity",
-    "inclination_deg",
-    "raan_deg",
-    "arg_perigee_deg",
-    "mean_anomaly_deg",
-    "altitude_km",
-    "arg_latitude_deg",
-}
+_TOP_KEYS = table_keys("")
+_ORBIT_KEYS = table_keys("orbit")
 
 
 MIN_PERIGEE_ALTITUDE_KM = 100.0
@@ -171,7 +162,7 @@ def _parse_spacecraft(t: dict) -> Spacecraft:
 
 
 def _parse_measurements(t: dict, T_h: float) -> MeasurementPlan:
-    check_keys(t, {"count", "interval_min", "times_s", "min_spacing_min", "sigma_m", "blackout_h"}, "measurements.")
+    check_keys(t, table_keys("measurements"), "measurements.")
     given = [k for k in ("count", "interval_min", "times_s") if k in t]
     if len(given) != 1:
         raise ScenarioError(
@@ -280,7 +271,7 @@ def _parse_gp_bands(v) -> tuple:
         key = f"inference.gp_bands[{i}]"
         if not isinstance(b, dict):
             raise ScenarioError(f"{key}: expected a table with frequency_cpr, length_s, scale_um_s2, got {b!r}")
-        check_keys(b, {"frequency_cpr", "length_s", "scale_um_s2"}, f"{key}.")
+        check_keys(b, table_keys("inference.gp_bands"), f"{key}.")
         for k in ("frequency_cpr", "length_s", "scale_um_s2"):
             if k not in b:
                 raise ScenarioError(f"{key}: missing {k}")
