@@ -38,12 +38,12 @@ def main(argv=None) -> int:
     from inference.dynamics.linearization import Linearization
     from inference.truth.simulate import simulate_truth
     from inference.workflows.diagnose import Diagnosis, diagnose
-    from inference.workflows.diagnose_plan import plan
+    from inference.workflows.diagnose.plan import plan
 
     if args.kernel == "seed":
         s = load_scenario("seed000-example")
     else:
-        from inference.workflows.diagnose_matrix import CALIBRATED_KERNEL, arc_scenario
+        from inference.workflows.diagnose.matrix import CALIBRATED_KERNEL, arc_scenario
 
         s = arc_scenario({"id": "bench", "kernel": CALIBRATED_KERNEL, "duration_h": 16.0, "interval_min": 10.0,
                           "firing_fraction": 0.5})

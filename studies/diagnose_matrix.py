@@ -2,7 +2,7 @@
 
 Arcs of seed 000's orbit drawn space-filling over arc length 6-16 h, measurement spacing
 5-20 min and firing fraction 1/4-1/2 (thrust 25 um/s^2 from t = 0), with the two kernels
-(seed 000's Table 3, and ``kernel = "empirical"`` on seed 000's 16 h arc against the model); see :mod:`inference.workflows.diagnose_matrix` for
+(seed 000's Table 3, and ``kernel = "empirical"`` on seed 000's 16 h arc against the model); see :mod:`inference.workflows.diagnose.matrix` for
 one arc.  Cells:
 
 * every effect with a truth knob at 1.5x and 3x its minimum detectable strength
@@ -41,7 +41,7 @@ CHECKED = ("thrust_misalignment_crosstrack", "thrust_timing_offset", "srp", "mea
 
 def targets(per_cell: int, per_check: int, null: int) -> dict:
     """``(effect, multiple) -> valid arcs wanted``; ``(None, 1.0)`` the null arcs."""
-    from inference.workflows.diagnose_matrix import MATRIX_EFFECTS
+    from inference.workflows.diagnose.matrix import MATRIX_EFFECTS
 
     out = {(e, m): per_cell for e in MATRIX_EFFECTS for m in MULTIPLES}
     out.update({(e, 1.0): per_check for e in CHECKED})
@@ -54,7 +54,7 @@ def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:
     more pass: a finished cell short of valid arcs gets as many next points as it misses,
     scaled by its skip rate so far (at most ``max_factor`` x its target in all); a cell
     none of whose arcs was plausible is left as it is."""
-    from inference.workflows.diagnose_matrix import draw_cell
+    from inference.workflows.diagnose.matrix import draw_cell
 
     if not chunks:
         return [(0, e, m, 0, n) for (e, m), n in want.items()]
@@ -77,7 +77,7 @@ def ordered(chunks: list) -> list[dict]:
     """The samples of the chunks, pass by pass and, within a pass, the cells interleaved
     (every cell's first point, then every cell's second, ...), so that an interrupted run
     has covered every cell alike and a new pass extends the pinned list."""
-    from inference.workflows.diagnose_matrix import draw_cell
+    from inference.workflows.diagnose.matrix import draw_cell
 
     keyed = [((r, int(smp["id"].split("#")[1]), k), smp) for k, (r, e, m, a, n) in enumerate(chunks)
              for smp in draw_cell(e, m, a, n)]
@@ -128,7 +128,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=3, help="top-up passes for cells with skipped arcs")
     args = ap.parse_args(argv)
     from inference.workflows.campaign import run_campaign
-    from inference.workflows.diagnose_matrix import run_arc, summarize
+    from inference.workflows.diagnose.matrix import run_arc, summarize
 
     t0 = time.perf_counter()
     want = targets(args.per_cell, args.per_check, args.null)

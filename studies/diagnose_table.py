@@ -38,7 +38,7 @@ def scenario(kernel: str, hours: float, interval_min: float):
     modelling-error covariance a new scenario gets, with ``"nrlmsise"`` drag (the diagnose
     matrix's calibrated arm, calibrated once on seed 000's 16 h arc and cached)."""
     if kernel == "empirical":
-        from inference.workflows.diagnose_matrix import CALIBRATED_KERNEL, base_document
+        from inference.workflows.diagnose.matrix import CALIBRATED_KERNEL, base_document
 
         doc = base_document(CALIBRATED_KERNEL)
     else:

@@ -4,7 +4,7 @@ other commands' handlers under the project's module size)."""
 from __future__ import annotations
 
 from inference.workflows.diagnose import DiagnosisSettings, diagnose
-from inference.workflows.diagnose_plan import plan
+from inference.workflows.diagnose.plan import plan
 from inference.workflows.headline import verdict_exit_status
 from inference.workflows.montecarlo import scheduled_raw
 from oed.cli.handlers import _read, resolved_scenario
@@ -22,7 +22,7 @@ def run_diagnose(args) -> int:
     FAILED, else 3 when the gap stays open."""
     from inference.estimation.priors import prior_provenance, prior_spec
     from inference.estimation.verdicts import posterior_verdict
-    from inference.workflows.diagnose_report import (
+    from inference.workflows.diagnose.report import (
         ambiguity_thrust_lines,
         format_detectability,
         status_line,

@@ -16,7 +16,7 @@ MODULES = [
     "inference.noise.kernels", "inference.noise.sampling", "inference.noise.step_noise",
     "inference.estimation.enkf", "inference.estimation.continuation", "inference.estimation.methods", "inference.estimation.verdicts", "oed.scenario.model",
     "inference.workflows.headline",
-    "inference.workflows.calibrate", "inference.workflows.diagnose", "inference.workflows.diagnose_statistics",
+    "inference.workflows.calibrate", "inference.workflows.diagnose.workflow", "inference.workflows.diagnose.statistics",
 ]
 
 

@@ -32,7 +32,7 @@ def test_a_cell_with_skipped_arcs_is_topped_up_in_proportion():
 
 
 def test_markdown_reports_the_bias_left_after_the_addition():
-    from inference.workflows.diagnose_matrix import KERNELS, summarize
+    from inference.workflows.diagnose.matrix import KERNELS, summarize
 
     runs = [{"id": f"thrust_drift@3#{i:03d}", "cell": "thrust_drift@3", "effect": "thrust_drift", "multiple": 3.0,
              "kernel": KERNELS[i % 2], "named": True, "screened": True, "named_or_ambiguous": True,

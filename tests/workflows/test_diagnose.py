@@ -25,7 +25,7 @@ import tomli_w
 
 from inference.truth.simulate import simulate_truth
 from inference.workflows.diagnose import DiagnosisSettings, diagnose, group_moves_thrust_alike
-from inference.workflows.diagnose_statistics import holm, ljung_box
+from inference.workflows.diagnose.statistics import holm, ljung_box
 
 QUIET = {"sun": False, "moon": False}
 CASES = {
@@ -226,7 +226,7 @@ def test_open_gap_is_never_reported_closed(tmp_path, scen, capsys):
 def test_plan_from_a_schedule_output(tmp_path, scen, capsys):
     """``diagnose SCENARIO --plan --schedule result.json``: the table of the schedule's
     times, the same numbers as :func:`plan` on them (and not those of the uniform times)."""
-    from inference.workflows.diagnose_plan import plan
+    from inference.workflows.diagnose.plan import plan
     from oed.cli import main
 
     s = scen(6.0)

@@ -7,7 +7,7 @@ import types
 
 import pytest
 
-from inference.workflows.diagnose_ambiguity import ambiguity_envelope
+from inference.workflows.diagnose.ambiguity import ambiguity_envelope
 
 SC = types.SimpleNamespace(maneuver=types.SimpleNamespace(n_segments=1))
 

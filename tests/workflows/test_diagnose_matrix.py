@@ -11,7 +11,7 @@ import pytest
 from inference.dynamics.effects import get_effect
 from inference.truth.forces import ForceToggles
 from inference.dynamics.linearization import Linearization
-from inference.workflows.diagnose_matrix import (
+from inference.workflows.diagnose.matrix import (
     BASE,
     CALIBRATED_KERNEL,
     DOMAIN,
@@ -108,8 +108,8 @@ def test_fast_subset(short_arcs):
     from scipy import stats
 
     from inference.workflows.diagnose import DiagnosisSettings, default_candidates
-    from inference.workflows.diagnose_plan import plan_problem
-    from inference.workflows.diagnose_power import detection_threshold
+    from inference.workflows.diagnose.plan import plan_problem
+    from inference.workflows.diagnose.power import detection_threshold
 
     sc = arc_scenario({**draw_cell(None, 1.0, 0, 1)[0], "duration_h": 6.0, "interval_min": 10.0,
                        "firing_fraction": 0.5, "kernel": KERNELS[0]})

@@ -13,15 +13,15 @@ from scipy import stats
 
 from inference.dynamics.effects import EFFECT_NAMES, get_effect
 from inference.workflows.diagnose import DiagnosisSettings, default_candidates
-from inference.workflows.diagnose_confirmation import cv_folds
-from inference.workflows.diagnose_fit import WhitenedProblem
-from inference.workflows.diagnose_plan import plan, plan_problem
-from inference.workflows.diagnose_power import (
+from inference.workflows.diagnose.confirmation import cv_folds
+from inference.workflows.diagnose.fit import WhitenedProblem
+from inference.workflows.diagnose.plan import plan, plan_problem
+from inference.workflows.diagnose.power import (
     detection_threshold,
     minimum_detectable_along,
     noncentrality_for_power,
 )
-from inference.workflows.diagnose_screening import screen
+from inference.workflows.diagnose.screening import screen
 from oed.measurements import measurement_vector
 
 
@@ -174,7 +174,7 @@ def test_the_strength_that_tells_an_effect_from_its_alias():
     the separation strength is the closed form sqrt(lambda* / |P_[J, X_f] x u|^2) (NumPy
     re-derivation), many times the MDS, and a Monte Carlo of the score test in the model that
     already has the alias detects the effect at that strength in 80 % of the draws."""
-    from inference.workflows.diagnose_power import detectability, separable_along
+    from inference.workflows.diagnose.power import detectability, separable_along
 
     rng = np.random.default_rng(11)
     pb = _Linear(rng)

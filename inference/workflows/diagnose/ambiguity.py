@@ -1,7 +1,7 @@
 """The thrust a diagnosis reports when the data cannot say which of several effects is
 missing (``thrust-oed diagnose``, issue 12).
 
-An ambiguity group (:func:`inference.workflows.diagnose_confirmation.select_addition`) holds
+An ambiguity group (:func:`inference.workflows.diagnose.confirmation.select_addition`) holds
 effects that explain the data equally well.  When they explain the thrust differently (with
 ``mass_depletion`` a_k is the initial thrust, with ``thrust_drift`` the segment mean; a radial
 pointing error and a late switch-off move the thrust opposite ways), no single model's
@@ -34,7 +34,7 @@ def ambiguity_envelope(scenario, final, groups, true_thrust=None) -> dict:
 
     Args:
         scenario: the diagnosed scenario (its thrust segments).
-        final: the final :class:`inference.workflows.diagnose_fit.Fit`.
+        final: the final :class:`inference.workflows.diagnose.fit.Fit`.
         groups: one ``(before, chosen, members)`` per ambiguity group: the fit the group was
             added to, the chosen member's name, and ``{name: fit}`` of every member (chosen
             included).

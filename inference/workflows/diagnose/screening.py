@@ -6,7 +6,7 @@ parameters at zero is
     LM = z^T P X (X^T P X)^+ X^T P z  ~  chi^2(rank)  under the null,
 
 with z the whitened augmented residual of the current fit (seed 000 Eq. 5 residuals in the
-metric of Eqs. 9-10, see :mod:`inference.workflows.diagnose_fit`), X the candidate's
+metric of Eqs. 9-10, see :mod:`inference.workflows.diagnose.fit`), X the candidate's
 whitened sensitivity columns and P the projector orthogonal to the estimated parameters'
 columns.  p-values are Holm-corrected over the candidates of the step.
 """
@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from inference.workflows.diagnose_power import orthogonal_basis
-from inference.workflows.diagnose_statistics import holm
+from inference.workflows.diagnose.power import orthogonal_basis
+from inference.workflows.diagnose.statistics import holm
 
 __all__ = ["screen"]
 
@@ -26,8 +26,8 @@ def screen(problem, fit, candidates, alpha: float) -> list[dict]:
     """Score test of every candidate effect at ``fit``.
 
     Args:
-        problem: :class:`inference.workflows.diagnose_fit.WhitenedProblem`.
-        fit: the current :class:`inference.workflows.diagnose_fit.Fit`.
+        problem: :class:`inference.workflows.diagnose.fit.WhitenedProblem`.
+        fit: the current :class:`inference.workflows.diagnose.fit.Fit`.
         candidates: effect names to test (not in ``fit.active``).
         alpha: family-wise significance level (Holm).
 

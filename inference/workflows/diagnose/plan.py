@@ -1,21 +1,21 @@
 """What planned measurements could detect, without data (``thrust-oed diagnose SCENARIO
 --plan``): the minimum detectable strength of every candidate effect of the diagnosis and
-the thrust bias it causes if missed (:mod:`inference.workflows.diagnose_power`), at the
+the thrust bias it causes if missed (:mod:`inference.workflows.diagnose.power`), at the
 nominal trajectory of the scenario and a schedule
-(:meth:`inference.workflows.diagnose_fit.WhitenedProblem.nominal`)."""
+(:meth:`inference.workflows.diagnose.fit.WhitenedProblem.nominal`)."""
 
 from __future__ import annotations
 
 import time
 
-from inference.workflows.diagnose import (
+from inference.workflows.diagnose.workflow import (
     MIN_MEASUREMENTS,
     DiagnosisSettings,
     default_candidates,
     thrust_summary,
 )
-from inference.workflows.diagnose_fit import WhitenedProblem
-from inference.workflows.diagnose_power import detectability
+from inference.workflows.diagnose.fit import WhitenedProblem
+from inference.workflows.diagnose.power import detectability
 from oed.measurements import check_times
 
 __all__ = ["PLAN_MODEL", "plan", "plan_problem"]
@@ -33,7 +33,7 @@ model."""
 def plan(scenario, times_s=None, *, settings: DiagnosisSettings | None = None, degree=None, step_s=None) -> dict:
     """What planned measurements could detect, without data: the minimum detectable
     strength of every candidate and the thrust bias it causes if missed, at the nominal
-    trajectory (:meth:`inference.workflows.diagnose_fit.WhitenedProblem.nominal`), with the
+    trajectory (:meth:`inference.workflows.diagnose.fit.WhitenedProblem.nominal`), with the
     sensitivities of :data:`PLAN_MODEL` unless ``degree`` is given (:func:`plan_problem`).
 
     Args:

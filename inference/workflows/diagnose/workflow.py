@@ -3,20 +3,20 @@ effects, confirm, add, repeat (``thrust-oed diagnose``).
 
 The pieces, one module each:
 
-* :mod:`inference.workflows.diagnose_fit`: the whitened least-squares fit of psi (seed 000
+* :mod:`inference.workflows.diagnose.fit`: the whitened least-squares fit of psi (seed 000
   Eq. 4) and effect parameters, in the metric of measurement noise plus the GP modelling
   error (seed 000 Eqs. 9-10), and its linearised cross-validation;
-* :mod:`inference.workflows.diagnose_statistics`: the gap (chi^2/dof with its two-sided
+* :mod:`inference.workflows.diagnose.statistics`: the gap (chi^2/dof with its two-sided
   acceptance interval and Ljung-Box whiteness; "closed" when chi^2/dof <= the upper bound
   and the residuals are white), Holm's correction;
-* :mod:`inference.workflows.diagnose_screening`: the score test of every candidate;
-* :mod:`inference.workflows.diagnose_power`: the minimum detectable strength of every
+* :mod:`inference.workflows.diagnose.screening`: the score test of every candidate;
+* :mod:`inference.workflows.diagnose.power`: the minimum detectable strength of every
   candidate (80 % power at the family-wise false-alarm level ``alpha``) and the thrust bias
   it causes if missed;
-* :mod:`inference.workflows.diagnose_confirmation`: likelihood ratio, plausibility,
+* :mod:`inference.workflows.diagnose.confirmation`: likelihood ratio, plausibility,
   correlation and cross-validation checks, and the choice among confirmed candidates (ambiguity);
-* :mod:`inference.workflows.diagnose_report`: diagnosis.json, report.md, the tables and figures;
-* :mod:`inference.workflows.diagnose_plan`: the same detectability without data, for planned
+* :mod:`inference.workflows.diagnose.report`: diagnosis.json, report.md, the tables and figures;
+* :mod:`inference.workflows.diagnose.plan`: the same detectability without data, for planned
   measurements (``thrust-oed diagnose SCENARIO --plan``).
 
 **Loop** (this module).  Stop when the gap is closed and no candidate is significant, when
@@ -29,7 +29,7 @@ true; members that disagree leave it out), or with ``keep_significant``: an effe
 neither only costs thrust sigma.  An ambiguous effect reports the thrust each member of its group gives
 (``ambiguity_details``); when they differ by more than their sigma the reported thrust
 (``thrust_after``) is the envelope of the members' intervals
-(:mod:`inference.workflows.diagnose_ambiguity`): members can mean different things by the
+(:mod:`inference.workflows.diagnose.ambiguity`): members can mean different things by the
 thrust (with ``mass_depletion`` a_k is the initial thrust, with ``thrust_drift`` the mean), so
 they are not averaged, and whichever is true its interval is inside the reported one.
 When the final gap is open the result says "gap NOT closed" with what is left, and its
@@ -47,12 +47,12 @@ import numpy as np
 
 from inference.dynamics.effects import EFFECT_NAMES, check_effect_names, get_effect
 from inference.estimation.consistency import check_orbit_consistency
-from inference.workflows.diagnose_ambiguity import ambiguity_envelope
-from inference.workflows.diagnose_confirmation import competes, confirm, select_addition
-from inference.workflows.diagnose_fit import Fit, WhitenedProblem
-from inference.workflows.diagnose_power import DEFAULT_POWER, detectability
-from inference.workflows.diagnose_screening import screen
-from inference.workflows.diagnose_statistics import (
+from inference.workflows.diagnose.ambiguity import ambiguity_envelope
+from inference.workflows.diagnose.confirmation import competes, confirm, select_addition
+from inference.workflows.diagnose.fit import Fit, WhitenedProblem
+from inference.workflows.diagnose.power import DEFAULT_POWER, detectability
+from inference.workflows.diagnose.screening import screen
+from inference.workflows.diagnose.statistics import (
     canonical_correlation,
     gap_statistics,
 )
@@ -393,7 +393,7 @@ def diagnose(scenario, times_s, positions_m, out_dir=None, *, settings: Diagnosi
                   true_thrust_um_s2=true_thrust_um_s2, verbose=verbose, source=source)
     result = d.run()
     if out_dir is not None:
-        from inference.workflows.diagnose_report import write_outputs
+        from inference.workflows.diagnose.report import write_outputs
 
         write_outputs(d, result, out_dir, figures=figures)
     return result, d

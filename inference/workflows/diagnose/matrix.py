@@ -11,7 +11,7 @@ One arc (:func:`run_arc`, the campaign task of ``studies/diagnose_matrix.py``):
    model's drag density :data:`DRAG_DENSITY` (the default of new scenarios; the built-ins
    keep seed 000's constant drag);
 2. the effect's minimum detectable strength along the drawn direction, from the plan of
-   these measurement times (:func:`inference.workflows.diagnose_plan.plan_problem`; for
+   these measurement times (:func:`inference.workflows.diagnose.plan.plan_problem`; for
    ``drag_variation``, whose signature is a relative density change, at the drag of the
    effect-free truth instead of the prior centre: seed 000's U[0, 7] centre, 3.5 um/s^2,
    against the truth's 2.25 made its MDS 0.64x the data's), and the
@@ -218,13 +218,13 @@ def _plausible(effect: str, strength) -> bool:
 def run_arc(sample: dict) -> dict:
     """One arc of the matrix (module docstring); JSON-serialisable."""
     from inference.truth.simulate import simulate_truth
-    from inference.workflows.diagnose import (
+    from inference.workflows.diagnose.workflow import (
         DiagnosisSettings,
         default_candidates,
         diagnose,
     )
-    from inference.workflows.diagnose_plan import plan_problem
-    from inference.workflows.diagnose_power import EffectGeometry, nearest_alias
+    from inference.workflows.diagnose.plan import plan_problem
+    from inference.workflows.diagnose.power import EffectGeometry, nearest_alias
 
     t0 = time.perf_counter()
     sc = arc_scenario(sample)
@@ -284,13 +284,13 @@ def natural_power(problem, fit, k: int, alpha: float) -> dict:
     """The probability that the first screening finds the Sun and the Moon on an arc where
     both act at their natural strength (gm_scale 1): each body's score statistic is non-central
     chi^2 with noncentrality ``|U_e^T (P X_sun + P X_moon)|^2`` (``U_e`` the orthonormal basis of
-    its own orthogonalised columns, :mod:`inference.workflows.diagnose_power`), so the other
+    its own orthogonalised columns, :mod:`inference.workflows.diagnose.power`), so the other
     body's signal counts where their signatures overlap.  What the null arcs' Sun and Moon
     detections are checked against (at 1.5x their minimum detectable strength they would leave
     the plausible bounds on nearly every arc of the matrix)."""
     from scipy import stats
 
-    from inference.workflows.diagnose_power import EffectGeometry, detection_threshold
+    from inference.workflows.diagnose.power import EffectGeometry, detection_threshold
 
     geoms = {n: EffectGeometry(problem, fit, n) for n in REAL_IN_NULL}
     signal = sum(g.PX @ (np.ones(1) / g.scales) for g in geoms.values())
@@ -305,7 +305,7 @@ def named_or_inseparable(arc: dict, named: list, ambiguous: list) -> bool:
     """Whether an arc's hidden effect was named, or reported ambiguous with the alias that
     the plan of its measurement times said it cannot be told apart from at the hidden
     strength (``multiple x mds_along`` below ``separable_along``,
-    :func:`inference.workflows.diagnose_power.separable_along`): then naming the pair is all
+    :func:`inference.workflows.diagnose.power.separable_along`): then naming the pair is all
     the data allow, and the plan's table says so before the data exist."""
     effect = arc["effect"]
     if effect in named:
@@ -323,7 +323,7 @@ def _predicted_bias(r: dict) -> float:
 def screened_first(result: dict, effect: str) -> bool:
     """Whether the first screening of a diagnosis (``result``: ``diagnosis.json``) found ``effect``
     significant: the event the minimum detectable strength predicts (score statistic above the
-    Holm threshold, :mod:`inference.workflows.diagnose_power`), before the confirmation that
+    Holm threshold, :mod:`inference.workflows.diagnose.power`), before the confirmation that
     naming also needs."""
     steps = result.get("candidates") or []
     return bool(steps) and any(c["name"] == effect and c["significant"] for c in steps[0]["candidates"])

@@ -5,8 +5,8 @@ of ``thrust-oed diagnose`` and the thrust bias it would cause if missed.
 natural parameters divided by the registry scales), the whitened residual of the base fit
 is noise plus ``P X theta`` (``X`` the effect's whitened sensitivity columns, ``P`` the
 projector orthogonal to the estimated parameters' columns, seed 000 Eqs. 5 and 9-10 in the
-metric of :mod:`inference.workflows.diagnose_fit`), so the score statistic of
-:mod:`inference.workflows.diagnose_screening` is non-central chi^2 with ``r`` dof (the rank
+metric of :mod:`inference.workflows.diagnose.fit`), so the score statistic of
+:mod:`inference.workflows.diagnose.screening` is non-central chi^2 with ``r`` dof (the rank
 of ``P X``) and noncentrality
 
     lambda(theta) = |P X theta|^2.
@@ -48,7 +48,7 @@ import scipy.linalg
 from scipy import optimize, stats
 
 from inference.dynamics.effects import get_effect
-from inference.workflows.diagnose_statistics import canonical_correlation
+from inference.workflows.diagnose.statistics import canonical_correlation
 from oed.measurements import measurement_vector
 from oed.parameters import is_thrust
 
@@ -128,7 +128,7 @@ class EffectGeometry:
     """The detection geometry of one candidate effect at one fit.
 
     Args:
-        problem: :class:`inference.workflows.diagnose_fit.WhitenedProblem`.
+        problem: :class:`inference.workflows.diagnose.fit.WhitenedProblem`.
         fit: the fit the effect is missing from (the base fit, or the nominal linearisation).
         name: the candidate effect.
 
@@ -235,7 +235,7 @@ def detectability(problem, fit, candidates, alpha: float, power: float = DEFAULT
     """The minimum detectable strength of every candidate, one parameter at a time.
 
     Args:
-        problem: :class:`inference.workflows.diagnose_fit.WhitenedProblem`.
+        problem: :class:`inference.workflows.diagnose.fit.WhitenedProblem`.
         fit: the fit without the candidates (base fit or nominal linearisation).
         candidates: effect names screened together (their number ``k`` sets the threshold).
         alpha: family-wise false-alarm probability of the screening.

@@ -81,7 +81,7 @@ def status_line(result) -> str:
 
 def ambiguity_thrust_lines(result) -> list[str]:
     """One line per thrust segment whose reported thrust is the envelope of an ambiguity
-    group's explanations (:mod:`inference.workflows.diagnose_ambiguity`)."""
+    group's explanations (:mod:`inference.workflows.diagnose.ambiguity`)."""
     out = []
     for q, a in result["thrust_after"].items():
         if "members" in a:

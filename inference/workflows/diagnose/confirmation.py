@@ -2,7 +2,7 @@
 (``thrust-oed diagnose``).
 
 Each Holm-significant candidate is refitted with everything else (seed 000 Eq. 5 residuals
-in the metric of Eqs. 9-10, :mod:`inference.workflows.diagnose_fit`); it is accepted when
+in the metric of Eqs. 9-10, :mod:`inference.workflows.diagnose.fit`); it is accepted when
 
 1. the likelihood ratio ``LR = cost_before - cost_after`` is significant at the level the
    screening gave it: ``chi2.sf(LR, r) * h < alpha`` with ``r`` the rank of its
@@ -13,7 +13,7 @@ in the metric of Eqs. 9-10, :mod:`inference.workflows.diagnose_fit`); it is acce
    ``max_correlation``; and
 4. it predicts measurements it was not fitted to better than the current model: the
    linearised K-fold cross-validation chi^2
-   (:meth:`~inference.workflows.diagnose_fit.WhitenedProblem.cross_validation_chi2`) falls.
+   (:meth:`~inference.workflows.diagnose.fit.WhitenedProblem.cross_validation_chi2`) falls.
    The folds follow where the effect shows (:attr:`inference.dynamics.effects.Effect.signature`):
    a thrust effect lives in the firing and right after it, so its folds interleave (every
    fold keeps part of the firing, and a left-out arc end, where the effect has nothing new
@@ -37,7 +37,7 @@ import numpy as np
 from scipy import stats
 
 from inference.dynamics.effects import get_effect
-from inference.workflows.diagnose_statistics import canonical_correlation
+from inference.workflows.diagnose.statistics import canonical_correlation
 
 __all__ = ["CV_FOLDS", "competes", "confirm", "cv_folds", "max_correlation_with", "plausible", "select_addition"]
 
@@ -97,7 +97,7 @@ def confirm(problem, fit, candidate: dict, *, alpha: float, max_correlation: flo
     """Refit with the candidate effect added and run the four checks of the module docstring.
 
     Args:
-        problem: :class:`inference.workflows.diagnose_fit.WhitenedProblem`.
+        problem: :class:`inference.workflows.diagnose.fit.WhitenedProblem`.
         fit: the current model's fit.
         candidate: the screening entry (``name``, ``df``, ``holm_factor``).
         alpha: family-wise significance level.

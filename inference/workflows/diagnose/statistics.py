@@ -3,7 +3,7 @@ whiteness test, the chi^2/dof gap with its acceptance interval, and the canonica
 correlation that decides whether two candidate effects are ambiguous.
 
 The residuals they act on are the whitened innovations of
-:mod:`inference.workflows.diagnose_fit` (seed 000 Eq. 5 residuals, Eq. 3 order, whitened
+:mod:`inference.workflows.diagnose.fit` (seed 000 Eq. 5 residuals, Eq. 3 order, whitened
 by the noise-plus-modelling-error covariance of Eqs. 9-10).
 """
 
@@ -89,7 +89,7 @@ def gap_statistics(fit, alpha: float) -> dict:
     probability at most alpha.
 
     Args:
-        fit: :class:`inference.workflows.diagnose_fit.Fit`.
+        fit: :class:`inference.workflows.diagnose.fit.Fit`.
         alpha: significance level of the bounds and of the gap test.
 
     Returns:
