@@ -7,7 +7,7 @@ the documentation build).  The defaults of the tables that are dataclasses (``[s
 ``[prior]``, ``[design]``, ``[inference]``, ``[truth]``) are read from the dataclass itself;
 the others are written here and checked against the parser by ``tests/core/test_scenario_keys.py``.
 
-Example:
+Examples:
     >>> sorted(table_keys("maneuver.campaign"))[:3]
     ['arg_latitude_deg', 'count', 'duty_cycle']
     >>> default_text(key("design", "criterion"))

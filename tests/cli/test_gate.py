@@ -220,9 +220,10 @@ def test_version_and_exit_status_table(capsys):
         main(["--help"])
     text = capsys.readouterr().out
     assert "exit status:" in text and [c for c, _ in EXIT_CODES] == [0, 1, 2, 3, 4]
-    readme = (__import__("pathlib").Path(__file__).resolve().parents[2] / "README.md").read_text()
+    manual = (__import__("pathlib").Path(__file__).resolve().parents[2] / "docs" / "reference"
+              / "exit-status.md").read_text()
     for code, what in EXIT_CODES:
-        assert f"| {code} | {what} |" in readme
+        assert f"| {code} | {what} |" in manual
 
 
 def test_infer_defaults_to_the_linearised_fit_with_the_empirical_covariance(arc_files, tmp_path, capsys):
