@@ -7,8 +7,8 @@ revolution, and they drift as the Earth turns under the plane.  Along the 350 km
 sun-synchronous thrusting orbit the log-density varies with std 0.19-0.20, almost all of it
 at 1 and 2 cpr; a drag model that keeps only the altitude term (or a one-revolution mean)
 leaves that variation as the largest low-frequency band of the modelling error, and its
-Sun-locked part aliases onto solar radiation pressure in ``diagnose`` (README, "The density
-model").  ``inference.drag_density = "nrlmsise"`` therefore multiplies the exponential
+Sun-locked part aliases onto solar radiation pressure in ``diagnose`` (docs/reference/methods.md, "The
+inference model").  ``inference.drag_density = "nrlmsise"`` therefore multiplies the exponential
 density by the rest of NRLMSISE-00 along the reference orbit,
 
     rho / rho_ref = exp(-(h(r) - h_ref) / H + g(t)),

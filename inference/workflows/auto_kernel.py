@@ -49,7 +49,7 @@ AUTO_CALIBRATION = {"error": "full", "arcs": 4, "slow_drag_hours": 8.0}
 """The options of :func:`calibrate_gp` that ``kernel = "auto"`` sets (the rest are its defaults):
 ``thrust-oed calibrate SCENARIO --error full --arcs 4 --slow-drag-hours 8``, the band powers
 averaged over four RAAN of the orbit and the drag's slow drift in an 8 h along-track band
-(README, "Where the bias comes from")."""
+(docs/validation/monte-carlo.md, "the error budget")."""
 
 _CODE_MODULES = ("inference.workflows.calibrate", "inference.noise.empirical", "inference.noise.calibration",
                  "inference.noise.band_fit", "inference.noise.kernels", "inference.noise.band_shapes",

@@ -13,7 +13,7 @@ calibration fits).  Their ratio is the squared normalised thrust error the kerne
 noise-free data, per axis and in total, and the cross-axis terms ``2 E[(g_a . n_a)(g_b . n_b)]``
 show what the independent-axis kernel leaves out.
 
-Measured with 36 arcs per orbit (README, "The kernel check"): the auto kernel's total ratio is
+Measured with 36 arcs per orbit (docs/validation/monte-carlo.md, "The kernel check"): the auto kernel's total ratio is
 0.51 at 350 km SSO (16 h, 8 h firing; the radial / along-track cross term, -0.0019 (um/s^2)^2, is
 missing), 0.63 on seed 000's orbit, 0.43 at 600 km / 30 deg, 0.82 on a 6 h SSO arc; the empirical
 covariance's 0.94, 1.29, 1.16 and 1.26.

@@ -22,7 +22,7 @@ fit did not converge.
 
 The normalised errors on one fixed orbit are not independent draws of the model error:
 every seed flies the same ground track, so the gravity-truncation error is one realisation
-shared by all of them and shifts their mean (README, "fixed orbit").
+shared by all of them and shifts their mean (docs/how-to/monte-carlo.md, "Fixed orbit or RAAN?").
 """
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ EXIT_CODES = (
     (4, "internal failure: a computation broke down (non-finite numbers, a singular matrix) on inputs that passed "
         "their checks; the message names the step that failed"),
 )
-"""The exit statuses of ``thrust-oed`` (the ``--help`` epilog and the README print this table)."""
+"""The exit statuses of ``thrust-oed`` (the ``--help`` epilog prints this table; docs/reference/exit-status.md shows it)."""
 
 
 def method(text: str) -> str:

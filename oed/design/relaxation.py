@@ -13,8 +13,8 @@ criteria are convex in F, hence in w, so IPOPT finds the global optimum of the r
 The bound reported is certified, not just IPOPT's objective: for a convex f and the
 polytope W of feasible weights, ``f(w*) + min_{v in W} grad f(w*)^T (v - w*)`` is a lower
 bound on min_W f (the Frank-Wolfe duality gap); the inner minimum is a linear programme
-solved with SciPy's HiGHS.  The bound holds for designs on the grid; the README discusses
-the grid step.
+solved with SciPy's HiGHS.  The bound holds for designs on the grid; the manual discusses
+the grid step (docs/reference/methods.md).
 
 The problem is lifted for speed: IPOPT's variables are the weights and the p(p+1)/2
 entries of F, tied by linear equalities, so the Hessian is only p(p+1)/2 square.

@@ -1,7 +1,7 @@
 """The scenario: one validated description of an orbit, a spacecraft, a maneuver, a
 measurement plan and a prior, shared by every ``thrust-oed`` command.
 
-A scenario is written once as TOML (see the README for the format) or picked by name from
+A scenario is written once as TOML (docs/reference/scenario.md lists every key) or picked by name from
 the built-ins (``single-segment``, ``three-segment``, ``three-segment-a2``,
 ``seed000-example``) and loaded into the frozen :class:`Scenario` dataclass with
 :func:`load_scenario`.  Every bad input raises :class:`ScenarioError` naming the key and what

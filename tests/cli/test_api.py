@@ -42,7 +42,7 @@ def test_schedule_reproduces_seed001_table1():
 
 
 def test_seed000_example_end_to_end():
-    """The README's Python API example with fast settings (300 members)."""
+    """The Python API end to end with fast settings (300 members; docs/tutorial.md shows the same calls)."""
     from inference import infer, simulate
     from oed import load_scenario
 

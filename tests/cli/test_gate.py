@@ -84,7 +84,7 @@ def test_batch_on_the_seed000_example_fails_and_says_why(seed000_files, tmp_path
     assert rc == 1 and "FAILED: fit chi^2" in out and "far above" in out
     assert "batch least squares leaves the modelling error out" in out and "--method linearized" in out
     chi = json.loads((tmp_path / "o" / "posterior.json").read_text())["fit"]["chi2_per_dof"]
-    assert chi > 10   # 14.6 in the README
+    assert chi > 10   # 14.6 in docs/reference/methods.md
 
 
 def test_altitude_in_metres_is_refused(tmp_path, capsys):
@@ -106,7 +106,7 @@ def test_british_method_names_are_aliases(tmp_path, capsys):
     assert CLI_ALIASES == METHOD_ALIASES and INFERENCE_METHODS == METHODS
     args = build_parser().parse_args(["montecarlo", "--method", "linearised", "--out", str(tmp_path / "o")])
     assert args.method == "linearized" and method_name("Linearised") == "linearized"
-    # the README's spelling with an ensemble size: refused before any sample is simulated
+    # the manual's spelling with an ensemble size: refused before any sample is simulated
     rc, _, err = _run(capsys, ["montecarlo", "--method", "linearised", "--ensemble", "300", "--samples", "2",
                                "--out", tmp_path / "o"])
     assert rc == 2 and "--ensemble: only for the ensemble methods" in err and not (tmp_path / "o").exists()

@@ -1,5 +1,5 @@
 """studies/glitch_screen.py without the 100 arcs: the glitched arcs it draws, its summary, and
-the linearised screen on a few arcs of the short brahe arc (the full run is in the README)."""
+the linearised screen on a few arcs of the short brahe arc (the full run is in docs/validation/truths.md)."""
 
 import importlib.util
 from pathlib import Path
