@@ -10,7 +10,7 @@ import importlib
 import pytest
 
 MODULES = [
-    "oed.parameters", "oed.measurements", "oed.results", "oed.scenario.load", "oed.design.linear_model",
+    "oed.parameters", "oed.measurements", "oed.results", "oed.scenario.load", "oed.scenario.keys", "oed.design.linear_model",
     "inference.dynamics.ephemerides", "inference.dynamics.gravity", "inference.dynamics.grid",
     "inference.dynamics.linearization", "inference.dynamics.propagator",
     "inference.noise.kernels", "inference.noise.sampling", "inference.noise.step_noise",
