@@ -10,7 +10,11 @@ measured in the same run:
 * ``trade --model full`` against ``trade --infer --method linearized`` on a 5-point sweep of
   the maneuver duration.
 
-    python benchmarks/bench_full_design.py [--out benchmarks/out/full_design.json] [--skip-trade]
+    python benchmarks/bench_full_design.py [--out benchmarks/out/full_design.json] [--skip-trade] [--smoke]
+
+``--smoke``: a 3 h arc of ``seed000-calibrated`` (19 fixes, one 1.5 h firing), one timed
+prediction, the uniform and CW starts only, a 2-point trade (seconds; the test suite runs it,
+``tests/studies/test_benchmarks_smoke.py``: the script runs and prints its lines).
 """
 
 from __future__ import annotations
@@ -61,20 +65,33 @@ def _slsqp(problem, model):
     return time.perf_counter() - t0, float(res.fun * v0), bool(res.success)
 
 
+def _smoke_scenario():
+    """``seed000-calibrated`` cut to 3 h with one 1.5 h firing."""
+    import tomllib
+
+    from oed.scenario import builtin_toml, scenario_from_dict
+
+    doc = tomllib.loads(builtin_toml(SCENARIO))
+    doc["name"] = f"{SCENARIO}-3h"
+    doc["maneuver"].update(duration_h=3.0, segments_h=[[0.0, 1.5]])
+    return scenario_from_dict(doc)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="benchmarks/out/full_design.json")
     ap.add_argument("--skip-trade", action="store_true", help="leave out the 5-point trade comparison")
+    ap.add_argument("--smoke", action="store_true", help="a 3 h arc, one prediction, two starts, 2-point trade")
     args = ap.parse_args(argv)
-    sc = load_scenario(SCENARIO)
+    sc = _smoke_scenario() if args.smoke else load_scenario(SCENARIO)
     tau = sc.uniform_times_s()
-    out = {"scenario": SCENARIO, "measurements": int(tau.size)}
+    out = {"scenario": sc.name, "measurements": int(tau.size)}
 
     t0 = time.perf_counter()
     model = full_model(sc)
     out["model_build_s"] = time.perf_counter() - t0
     model.sigma(tau)
-    reps = 10
+    reps = 1 if args.smoke else 10
     t0 = time.perf_counter()
     for _ in range(reps):
         sigma = model.sigma(tau)["a1"]
@@ -88,7 +105,7 @@ def main(argv=None) -> int:
           f"x{out['prediction_speedup']:.0f}); sigma(a1) {sigma:.5f} vs {peer:.5f}; model build {out['model_build_s']:.1f} s")
 
     t0 = time.perf_counter()
-    res = schedule(sc, model=model)
+    res = schedule(sc, model=model, multistart=0 if args.smoke else None)
     out["schedule_s"] = time.perf_counter() - t0
     out["schedule_sigma_a1"] = res["sigma_optimized"]["a1"]
     out["schedule_starts"] = len(res["starts"])
@@ -104,7 +121,7 @@ def main(argv=None) -> int:
     if not args.skip_trade:
         from inference.workflows.trade import trade
 
-        vary = "maneuver.duration_h=4,6,8,12,16"
+        vary = "maneuver.duration_h=2,3" if args.smoke else "maneuver.duration_h=4,6,8,12,16"
         t0 = time.perf_counter()
         fast = trade(sc, vary, model="full", progress=False)
         out["trade_full_s"] = time.perf_counter() - t0
@@ -113,7 +130,8 @@ def main(argv=None) -> int:
         out["trade_infer_s"] = time.perf_counter() - t0
         out["trade_speedup"] = out["trade_infer_s"] / out["trade_full_s"]
         out["trade_exponents"] = {"full": fast["power_law"], "infer": slow["power_law"]}
-        print(f"trade 5 points: --model full {out['trade_full_s']:.1f} s, --infer {out['trade_infer_s']:.1f} s "
+        print(f"trade {vary.count(',') + 1} points: --model full {out['trade_full_s']:.1f} s, "
+              f"--infer {out['trade_infer_s']:.1f} s "
               f"(x{out['trade_speedup']:.1f})")
     write_json(args.out, out)
     print(f"wrote {args.out}")

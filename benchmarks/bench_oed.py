@@ -5,7 +5,10 @@ the wall time of the whole global pipeline (relaxation bound + design).
 Targets (2-core machine): one local IPOPT solve of single-segment <= 50 ms; the global
 pipeline <= 5 s per case.
 
-    python benchmarks/bench_oed.py [--out benchmarks/out/oed.json] [--repeat 5]
+    python benchmarks/bench_oed.py [--out benchmarks/out/oed.json] [--repeat 5] [--smoke]
+
+``--smoke``: the single-segment case only, one timed solve (seconds; the test suite runs it,
+``tests/studies/test_benchmarks_smoke.py``: the script runs and prints its lines).
 """
 
 from __future__ import annotations
@@ -57,14 +60,16 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="benchmarks/out/oed.json")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--smoke", action="store_true", help="single-segment only, one repeat (a smoke run)")
     args = ap.parse_args(argv)
+    repeat = 1 if args.smoke else args.repeat
     rows = {}
-    for name in CASES:
+    for name in CASES[:1] if args.smoke else CASES:
         pr = design_problem(load_scenario(name))
         tau0 = pr.tau_nominal_s
         solve_local(pr, "measurements", tau0)  # build the solver once (not timed)
         times = []
-        for _ in range(args.repeat):
+        for _ in range(repeat):
             res = solve_local(pr, "measurements", tau0)
             times.append(res.wall_time_s)
         t_ipopt = float(np.median(times))

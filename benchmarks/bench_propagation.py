@@ -16,7 +16,10 @@ Measures, for a 16-h LEO arc (the ``seed000-example`` scenario, 97 measurements 
 
 Usage::
 
-    python benchmarks/bench_propagation.py [--out benchmarks/out/propagation.json]
+    python benchmarks/bench_propagation.py [--out benchmarks/out/propagation.json] [--smoke]
+
+``--smoke``: a 2 h arc, 8 members timed and 16 propagated (seconds; the test suite runs it,
+``tests/studies/test_benchmarks_smoke.py``: the script runs and prints its lines).
 
 The machine's load average is recorded: timings on a shared 2-core machine vary.
 """
@@ -73,7 +76,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--batch", type=int, default=256)
     ap.add_argument("--members", type=int, default=2500)
     ap.add_argument("--hours", type=float, default=16.0)
+    ap.add_argument("--smoke", action="store_true", help="2 h, 8 + 16 members (a smoke run)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.hours, args.batch, args.members = 2.0, 8, 16
 
     from inference.dynamics.propagator import ForwardModel
     from oed.frames import initial_state_eci

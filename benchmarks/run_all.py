@@ -1,13 +1,18 @@
 """Every performance figure of the project in one command and one JSON table.
 
-    python benchmarks/run_all.py [--quick] [--out benchmarks/out/summary.json]
+    python benchmarks/run_all.py [--quick | --smoke] [--out benchmarks/out/summary.json]
 
 Runs ``bench_oed.py`` (designer solve times and the SLSQP ratio), ``bench_propagation.py``
 (per-member propagation cost and the brahe ratio), ``bench_inference.py`` (ensemble and
 linearised wall times, Monte Carlo throughput on 1 and 2 workers) and ``bench_diagnose.py``
 (a full diagnosis of a 16 h arc, with seed 000's kernel and with the empirical covariance), ``bench_full_design.py`` (full-model prediction,
 schedule and trade) and ``bench_long_arcs.py`` (the fit against the arc length, chained beside dense), each measured against its peer in the same run, and
-collects their headline numbers.  ``--quick`` skips the Monte Carlo throughput.
+collects their headline numbers.  ``--quick`` skips the Monte Carlo throughput and keeps the long
+arcs to 16-96 h at 10-min fixes.  ``--smoke`` runs every script at its smallest size (each
+one's ``--smoke``; ``bench_diagnose.py`` with seed 000's kernel only; one 10 h arc, the
+shortest the long arcs' 8 h firing allows, chained only, for ``bench_long_arcs.py``): its
+figures mean nothing, it only shows that every script runs and prints its lines, in about a
+minute (``tests/studies/test_benchmarks_smoke.py``).
 """
 
 from __future__ import annotations
@@ -36,18 +41,26 @@ def run(script: str, out: Path, *extra: str) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(HERE / "out" / "summary.json"))
-    ap.add_argument("--quick", action="store_true")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--quick", action="store_true", help="no Monte Carlo throughput; long arcs 16-96 h, 10-min fixes")
+    mode.add_argument("--smoke", action="store_true", help="every script at its smallest size (a smoke run)")
     args = ap.parse_args(argv)
     out = Path(args.out).parent
     out.mkdir(parents=True, exist_ok=True)
-    oed = run("bench_oed.py", out / "oed.json")
-    prop = run("bench_propagation.py", out / "propagation.json")
-    inf = run("bench_inference.py", out / "inference.json", *(["--mc-samples", "0"] if args.quick else []))
-    diag = run("bench_diagnose.py", out / "diagnose.json")
-    diag_emp = run("bench_diagnose.py", out / "diagnose_empirical.json", "--kernel", "empirical")
-    full = run("bench_full_design.py", out / "full_design.json")
-    long_arcs = run("bench_long_arcs.py", out / "long_arcs.json",
-                    *(["--arcs-h", "16", "48", "96", "--intervals-min", "10"] if args.quick else []))
+    smoke = ["--smoke"] if args.smoke else []
+    oed = run("bench_oed.py", out / "oed.json", *smoke)
+    prop = run("bench_propagation.py", out / "propagation.json", *smoke)
+    inf = run("bench_inference.py", out / "inference.json", *(["--mc-samples", "0"] if args.quick else smoke))
+    diag = run("bench_diagnose.py", out / "diagnose.json", *smoke)
+    if args.smoke:  # the same script and path as the seed kernel's, 20 s more: not in the smoke run
+        print("bench_diagnose.py --kernel empirical: not in the smoke run")
+        diag_emp = {}
+    else:
+        diag_emp = run("bench_diagnose.py", out / "diagnose_empirical.json", "--kernel", "empirical")
+    full = run("bench_full_design.py", out / "full_design.json", *smoke)
+    arcs = (["--arcs-h", "16", "48", "96", "--intervals-min", "10"] if args.quick
+            else ["--arcs-h", "10", "--intervals-min", "10", "--dense-limit-gb", "0"] if args.smoke else [])
+    long_arcs = run("bench_long_arcs.py", out / "long_arcs.json", *arcs)
     table = {
         "load_average_1min": os.getloadavg()[0],
         "long_arc_growth_exponents": long_arcs.get("exponents"),
