@@ -42,6 +42,7 @@ Gauss-Newton ones.  The solver is :func:`inference.estimation.gauss_newton.dampe
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -150,15 +151,19 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
         except ValueError:  # not a chunk of this arc's grid
             return lin.step_covariance(nodes)
 
-    def whitener(psi, with_error: bool = modelling_error):
+    def whitener(psi, with_error: bool = modelling_error, model=None, k=None):
+        """The whitening of R linearised at ``psi`` (over the first ``k`` fixes, with their
+        ``model``, for a stage of the continuation: chained arcs only)."""
         if chained:
             zero = lambda nodes: np.zeros((3 * (len(nodes) - 1),) * 2)  # noqa: E731
             carry = with_error and scenario.inference.process_noise
-            return ChainedWhitener(lin, psi, chunk_covariance if carry else zero, obs.covariance_m2)
+            fixes_cov = obs.covariance_m2 if k is None else obs.covariance_m2[:k]
+            return ChainedWhitener(lin if model is None else model, psi, chunk_covariance if carry else zero,
+                                   fixes_cov)
         R = R_meas + lin.noise_covariance(psi, include_measurement=False) if with_error else R_meas
         return DenseWhitener(R, obs.count)
 
-    def fit(psi0, W, model=lin, k=None):
+    def assembler(W, model=lin, k=None):
         y_fit = y if k is None else y[vector_rows(obs.count, np.arange(k))]
 
         def assemble(psi):
@@ -171,25 +176,35 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
             z = np.concatenate([zw, zp])
             return z, Ja, float(z @ z), {"chi2": float(zw @ zw), "residual_m": r}
 
+        return assemble
+
+    def fit(psi0, W, model=lin, k=None):
         def apply(psi, delta):
             out = psi.copy()
             out[fi] += delta * scales
             return out
 
-        return damped_gauss_newton(assemble, apply, psi0, max_iter=settings.max_iter)
+        return damped_gauss_newton(assembler(W, model, k), apply, psi0, max_iter=settings.max_iter)
 
     t0 = time.perf_counter()
     psi = spec.center.copy()
     histories, stages = [], []
     passes = 2 if modelling_error else 1
-    W = whitener(psi)
     counts = continuation_stages(obs.times_s)
+    # a chained R is linearised where each stage starts, on the stage's own fixes (cost linear in
+    # the stage), and the whole arc's at the continuation's end: the prior centre's trajectory
+    # strays by hundreds of km over days, and a whitening taken there stalled a 14-day fit in its
+    # 256 h stage (chi^2 1.7e6, iteration limit)
+    W = None if chained and len(counts) > 1 else whitener(psi)
     for k in counts[:-1]:  # arc continuation (a long arc): fit a prefix, extend, refit
-        res = fit(psi, W, _prefix_linearization(lin, scenario, obs.times_s[:k]), k)
+        stage = _prefix_linearization(lin, scenario, obs.times_s[:k])
+        res = fit(psi, whitener(psi, model=stage, k=k) if chained else W, stage, k)
         psi = res.x
         histories.append(res.history)
         stages.append({"fixes": int(k), "arc_h": float(obs.times_s[k - 1] / 3600.0), "iterations": res.iterations,
                        "converged": bool(res.converged), "chi2": res.extra["chi2"]})
+    if W is None:
+        W = whitener(psi)
     for k in range(passes):
         if k:
             W = None  # the previous factors go before the new ones are made (1 GB on a week of 1-min fixes)
@@ -197,6 +212,16 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
         res = fit(psi, W)
         psi = res.x
         histories.append(res.history)
+    if chained and modelling_error:
+        # the error bar and chi^2 from R linearised at the estimate itself.  A pass holds R where it
+        # started while psi moves; the drag and thrust columns of J lie almost in the span of the
+        # modelling error's Jacobian, so an R taken even 1e-3 um/s^2 away from the J it whitens
+        # leaves a spurious remainder that reads as information (a week of seed 000's kernels:
+        # sigma(drag) 0.045 consistent, 0.022 with R off by 1e-3 in drag)
+        W = None
+        W = whitener(psi)
+        z, Ja, cost, extra = assembler(W)(psi)
+        res = dataclasses.replace(res, z=z, Ja=Ja, cost=cost, extra=extra)
     timings["fit_s"] = time.perf_counter() - t0
     H = res.Ja.T @ res.Ja
     cov_s = np.linalg.inv(H)
