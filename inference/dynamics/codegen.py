@@ -11,9 +11,16 @@ must lie outside the source repository (compiled artefacts never go into the rep
 :func:`cache_dir` raises ``ValueError`` otherwise.
 
 **Compiling announces itself**: a build (not a cache hit) prints one line to stderr,
-"compiling the dynamics for this degree (one time, about 120 s for 2.7 MB of C) ...", with the
+"compiling the dynamics for this degree (one time, about 15 s for 1.0 MB of C) ...", with the
 elapsed seconds (the estimate: :data:`SECONDS_PER_MB` of generated C)
 ticking on a terminal and the time taken at the end.
+
+**Once per process.**  A library is built at most once per process: a second request for the
+same source (another arc, schedule or model object of the same degree) loads the cached
+file, and a request while that source is being built (:func:`start_compile` runs the
+compiler in a background thread, so a command can compile while it does other work) waits
+for that build instead of starting another.  :data:`COMPILES` records every build of the
+process (name, library, seconds).
 
 **Without a compiler.**  ``THRUST_OED_COMPILE=0`` turns compilation off; when it is on
 (default) but ``$CC`` (or ``gcc``) cannot build a shared library, :func:`compiler_ready`
@@ -31,17 +38,23 @@ import sys
 import tempfile
 import threading
 import time
+from concurrent.futures import Future
 from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["SECONDS_PER_MB", "cache_dir", "compile_functions", "compile_source", "compiler_ready", "COMPILE_ENV",
-           "DEFAULT_FLAGS", "VM_SLOWDOWN"]
+__all__ = ["SECONDS_PER_MB", "COMPILES", "cache_dir", "compile_functions", "compile_source", "compiler_ready",
+           "COMPILE_ENV", "DEFAULT_FLAGS", "VM_SLOWDOWN", "start_compile"]
 
-SECONDS_PER_MB = 45.0
-"""Compile time per MB of generated C, s (:data:`DEFAULT_FLAGS` on a 2-core machine: 2.7 MB, a
-16-firing campaign at degree 30, in 121 s)."""
+SECONDS_PER_MB = 20.0
+"""Compile time per MB of generated C, s, on one core of this 2-core machine with the other core
+busy: the degree-30 SIMD ensemble step (1.0 MB) in 13.7 s at ``-O3`` (13.5 s at ``-O1``, 15.1 s
+at ``-O2``: the optimisation level hardly changes it), the scalar CasADi step (1.0 MB, ``-O3``) in
+18 s, the variational step (2.15 MB, ``-O1``) in 55 s."""
+COMPILES: list = []
+"""Every build of this process, in order: ``{"name", "so_path", "seconds", "background"}`` (a test
+hook: a command's builds are counted here; cache hits are not builds)."""
 
 DEFAULT_FLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
 COMPILE_ENV = "THRUST_OED_COMPILE"
@@ -51,6 +64,8 @@ VM_SLOWDOWN = "4-25x"
 at degree 30 over 16 h: the ensemble 23x (229 against 9.9 ms per member), the
 linearisation 4x (0.56 against 0.14 s per evaluation)."""
 _LOADED: dict = {}
+_INFLIGHT: dict = {}  # library path -> Future of its build running in this process
+_INFLIGHT_LOCK = threading.Lock()
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 _WARNED: set = set()
 _log = logging.getLogger("thrust_oed")
@@ -166,8 +181,75 @@ def compile_functions(name: str, functions, flags=DEFAULT_FLAGS, verbose: bool =
     return externals, so_path, compiled_now
 
 
+def _library(name: str, source: str, flags) -> tuple[str, Path]:
+    """The compiler and the cache path of the library built from ``source`` with ``flags``."""
+    if not name.isidentifier():
+        raise ValueError(f"name: expected a C identifier, got {name!r}")
+    cc = os.environ.get("CC", "gcc")
+    key = hashlib.sha256(
+        "\n".join([source, cc, " ".join(flags), _toolchain_id(cc)]).encode()
+    ).hexdigest()[:20]
+    return cc, cache_dir() / f"{name}_{key}.so"
+
+
+def _estimate_text(source: str, root: Path) -> str:
+    mb = len(source) / 1e6
+    return f"about {max(5.0, SECONDS_PER_MB * mb):.0f} s for {mb:.1f} MB of C; cached in {root}"
+
+
+def _build(cc: str, name: str, source: str, flags, so_path: Path) -> float:
+    """Run the compiler into a temporary file and move it to ``so_path``; returns the seconds."""
+    t0 = time.perf_counter()
+    root = so_path.parent
+    c_path = so_path.with_suffix(".c")
+    c_path.write_text(source)
+    fd, tmp_so = tempfile.mkstemp(suffix=".so", dir=root)
+    os.close(fd)
+    try:
+        subprocess.run([cc, *flags, str(c_path), "-o", tmp_so, "-lm"], check=True, capture_output=True, text=True)
+    except subprocess.CalledProcessError as exc:
+        os.unlink(tmp_so)
+        raise RuntimeError(f"compiling {c_path} failed:\n{exc.stderr[-4000:]}") from None
+    os.replace(tmp_so, so_path)  # atomic: concurrent runs never load a partial file
+    return time.perf_counter() - t0
+
+
+def start_compile(name: str, source: str, flags=DEFAULT_FLAGS) -> Path | None:
+    """Start building ``source`` in a background thread (the compiler is a separate process, so
+    the caller's Python work and the compiler share the two cores); a later
+    :func:`compile_source` of the same source waits for this build.
+
+    Prints one line with the estimate when it starts.  Returns the library path, or ``None``
+    when the library is cached already or being built in this process.
+    """
+    cc, so_path = _library(name, source, flags)
+    with _INFLIGHT_LOCK:
+        if so_path.exists() or so_path in _INFLIGHT:
+            return None
+        fut: Future = Future()
+        _INFLIGHT[so_path] = fut
+    print(f"compiling the dynamics for this degree in the background (one time, "
+          f"{_estimate_text(source, so_path.parent)}) ...", file=sys.stderr, flush=True)
+
+    def run():
+        try:
+            seconds = _build(cc, name, source, flags, so_path)
+        except BaseException as exc:  # handed to whoever waits for the library
+            fut.set_exception(exc)
+        else:
+            COMPILES.append({"name": name, "so_path": so_path, "seconds": seconds, "background": True})
+            fut.set_result(seconds)
+        finally:
+            with _INFLIGHT_LOCK:
+                _INFLIGHT.pop(so_path, None)
+
+    threading.Thread(target=run, name=f"compile-{name}", daemon=True).start()
+    return so_path
+
+
 def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = False):
-    """Compile C ``source`` to a shared library in the cache (or reuse the cached one).
+    """Compile C ``source`` to a shared library in the cache (or reuse the cached one, or wait for
+    this process's build of it started by :func:`start_compile`).
 
     Args:
         name: library base name (a C identifier prefix).
@@ -176,33 +258,42 @@ def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = 
         verbose: print when compiling.
 
     Returns:
-        ``(so_path, compiled_now)``.
+        ``(so_path, compiled_now)``: ``compiled_now`` is whether this process built it.
     """
-    if not name.isidentifier():
-        raise ValueError(f"name: expected a C identifier, got {name!r}")
-    cc = os.environ.get("CC", "gcc")
-    key = hashlib.sha256(
-        "\n".join([source, cc, " ".join(flags), _toolchain_id(cc)]).encode()
-    ).hexdigest()[:20]
-    root = cache_dir()
-    so_path = root / f"{name}_{key}.so"
-    if so_path.exists():
-        return so_path, False
-    c_path = root / f"{name}_{key}.c"
-    c_path.write_text(source)
-    fd, tmp_so = tempfile.mkstemp(suffix=".so", dir=root)
-    os.close(fd)
-    note = f" ({c_path.name})" if verbose else ""
-    mb = len(source) / 1e6
-    with _announce(f"compiling the dynamics for this degree (one time, about {max(5.0, SECONDS_PER_MB * mb):.0f} s "
-                   f"for {mb:.1f} MB of C; cached in {root}){note}"):
-        try:
-            subprocess.run([cc, *flags, str(c_path), "-o", tmp_so, "-lm"], check=True,
-                           capture_output=True, text=True)
-        except subprocess.CalledProcessError as exc:
-            os.unlink(tmp_so)
-            raise RuntimeError(f"compiling {c_path} failed:\n{exc.stderr[-4000:]}") from None
-    os.replace(tmp_so, so_path)  # atomic: concurrent runs never load a partial file
+    cc, so_path = _library(name, source, flags)
+    root = so_path.parent
+    with _INFLIGHT_LOCK:
+        fut = _INFLIGHT.get(so_path)
+        if fut is None:
+            if so_path.exists():
+                return so_path, False
+            fut = Future()  # this thread builds it; any other waits for this build
+            _INFLIGHT[so_path] = fut
+            mine = True
+        else:
+            mine = False
+    if not mine:
+        t0 = time.perf_counter()
+        if not fut.done():
+            print("waiting for the background compile of the dynamics ...", file=sys.stderr, flush=True)
+        seconds = fut.result()  # raises the build's error
+        if time.perf_counter() - t0 > 0.5:
+            print(f"  compiled in {seconds:.1f} s (waited {time.perf_counter() - t0:.1f} s)", file=sys.stderr,
+                  flush=True)
+        return so_path, True
+    note = f" ({so_path.with_suffix('.c').name})" if verbose else ""
+    try:
+        with _announce(f"compiling the dynamics for this degree (one time, {_estimate_text(source, root)}){note}"):
+            seconds = _build(cc, name, source, flags, so_path)
+    except BaseException as exc:
+        fut.set_exception(exc)
+        raise
+    else:
+        COMPILES.append({"name": name, "so_path": so_path, "seconds": seconds, "background": False})
+        fut.set_result(seconds)
+    finally:
+        with _INFLIGHT_LOCK:
+            _INFLIGHT.pop(so_path, None)
     return so_path, True
 
 

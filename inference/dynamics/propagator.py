@@ -28,8 +28,11 @@ the step averages are jointly Gaussian with covariance
 **Speed.** The SX step function is compiled to C once (:mod:`inference.dynamics.codegen`, cached
 on disk keyed by the source hash).  The default ``backend="simd"`` vectorises it over 4
 members (:mod:`inference.dynamics.simd`) with a C loop over the K steps, on ``threads`` threads;
-``backend="casadi"`` compiles the member function (``mapaccum`` over the steps) and
-``map``s it over members.  ``compiled=False`` (or no usable C compiler,
+``backend="casadi"`` compiles the scalar step and ``map``s the member function
+(``mapaccum`` of the compiled step over the K steps) over members.  Either way the compiled
+code is the step alone, independent of the grid, so one library serves every arc of a
+process, and :meth:`ForwardModel.trajectory` runs on the library :meth:`ForwardModel.propagate`
+uses.  ``compiled=False`` (or no usable C compiler,
 :func:`inference.dynamics.codegen.compiler_ready`) evaluates the same functions in CasADi's
 virtual machine (slow at degree 30, fine for tests).
 
@@ -55,7 +58,26 @@ from inference.dynamics.orbit_model import OrbitModel
 from inference.dynamics.step import rk_step_function
 from oed.results import plain
 
-__all__ = ["ForwardModel"]
+__all__ = ["ForwardModel", "start_forward_compile"]
+
+
+def start_forward_compile(degree: int = 30, method: str = "dop853", gravity_mode: str = "gauss2",
+                          simd_width: int = 4) -> bool:
+    """Start compiling the library of :class:`ForwardModel` (default ``backend="simd"``) in the
+    background (:func:`inference.dynamics.codegen.start_compile`), so that a command compiles
+    while it does other work; the model built later waits for this build instead of starting one.
+
+    Returns:
+        Whether a build was started (False: no usable compiler, or cached, or under way).
+    """
+    from inference.dynamics.codegen import compiler_ready, start_compile
+    from inference.dynamics.simd import simd_source
+
+    if not compiler_ready():
+        return False
+    step = rk_step_function(degree, method, gravity_mode)
+    name = f"thrust_oed_simd{simd_width}_{method}_{gravity_mode}_{degree}"
+    return start_compile(name, simd_source(step, simd_width)) is not None
 
 
 class ForwardModel(OrbitModel):
@@ -74,8 +96,8 @@ class ForwardModel(OrbitModel):
         threads: threads over which members are mapped.
         backend: with ``compiled=True``, ``"simd"`` (default: :mod:`inference.dynamics.simd`,
             ``simd_width`` members per vector, ~4x faster) or ``"casadi"`` (CasADi's
-            compiled ``map`` over the scalar member function).  :meth:`trajectory` always
-            uses the CasADi function (compiled on first use).
+            ``map`` over the member function, a ``mapaccum`` of the compiled scalar step).
+            :meth:`trajectory` uses the same compiled library as :meth:`propagate`.
         simd_width: members per SIMD vector (4 = AVX2, 8 = AVX-512).
         verbose: print when a compile runs.
     """
@@ -102,7 +124,9 @@ class ForwardModel(OrbitModel):
         self.compiled_now = False
         self._simd = None
         self._step = rk_step_function(self.degree, self.method, self.gravity_mode)
-        member, traj = self._build()
+        # what is compiled is the one step only, whose code depends on the degree, the tableau
+        # and the gravity mode but not on the grid: every arc, schedule and scenario of a
+        # process (and of later runs, from the disk cache) shares one library per backend
         if self.compiled and self.backend == "simd":
             from inference.dynamics.simd import SimdPropagator
 
@@ -111,11 +135,9 @@ class ForwardModel(OrbitModel):
                                         verbose=verbose)
             self.library_path, self.compiled_now = self._simd.library_path, self._simd.compiled_now
         elif self.compiled:
-            (member, traj), self.library_path, self.compiled_now = compile_functions(
-                f"thrust_oed_fm_{self._tag()}", [member, traj], verbose=verbose)
-        self._member = member
-        self._traj = traj
-        self._traj_ready = not (self.compiled and self.backend == "simd")
+            (self._step,), self.library_path, self.compiled_now = compile_functions(
+                f"thrust_oed_{self._step.name()}", [self._step], verbose=verbose)
+        self._member, self._traj = self._build()
         self._maps: dict = {}
 
     # ------------------------------------------------------------------ construction
@@ -212,9 +234,7 @@ class ForwardModel(OrbitModel):
         """
         psi = self._check_psi(psi_row, rows=False)
         noise = self._check_noise(noise_row, None)
+        if self._simd is not None:  # the ensemble's library, its arithmetic, no second compile
+            return self._simd.states(psi[None, :], None if noise is None else noise[None])[0]
         nz = ca.DM.zeros(3, self.grid.n_steps) if noise is None else noise.T
-        if not self._traj_ready:  # simd backend: compile the CasADi trajectory on first use
-            (self._traj,), _, _ = compile_functions(f"thrust_oed_traj_{self._tag()}", [self._traj],
-                                                    verbose=self.verbose)
-            self._traj_ready = True
         return np.asarray(self._traj(psi, nz, *self._grid_args)).T

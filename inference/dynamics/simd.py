@@ -34,19 +34,21 @@ __all__ = ["simd_source", "SimdPropagator"]
 _DRIVER = r"""
 CASADI_SYMBOL_EXPORT int traj_simd(int K, int ngroups, const int* rec_slot,
     const double* x0, const double* drag, const double* thrust, const double* noise,
-    const double* h, const double* t, const double* frame, int nframe, double* out, int nrec) {
+    const double* h, const double* t, const double* frame, int nframe, double* out, int nrec, int ncomp) {
   /* x0: groups x 6 x W; drag: groups x W; thrust, noise: groups x K x 3 x W (RSW);
-     h, t: K; frame: nframe; out: groups x nrec x 3 x W; rec_slot: K+1 (-1: not recorded) */
+     h, t: K; frame: nframe; out: groups x nrec x ncomp x W (ncomp = 3: positions, 6: states);
+     rec_slot: K+1 (-1: not recorded) */
   vreal fr[NFRAME];
   if (nframe != NFRAME) return 1;
+  if (ncomp != 3 && ncomp != 6) return 2;
   for (int i = 0; i < nframe; ++i) fr[i] = VB(frame[i]);
   for (int g = 0; g < ngroups; ++g) {
     vreal x[6], xn[6], hv, tv, thr[3], dr, nz[3];
     for (int i = 0; i < 6; ++i) x[i] = *(const vreal_u*)(x0 + ((size_t)g * 6 + i) * W);
     dr = *(const vreal_u*)(drag + (size_t)g * W);
-    double* og = out + (size_t)g * nrec * 3 * W;
+    double* og = out + (size_t)g * nrec * ncomp * W;
     if (rec_slot[0] >= 0)
-      for (int i = 0; i < 3; ++i) *(vreal_u*)(og + ((size_t)rec_slot[0] * 3 + i) * W) = x[i];
+      for (int i = 0; i < ncomp; ++i) *(vreal_u*)(og + ((size_t)rec_slot[0] * ncomp + i) * W) = x[i];
     const vreal* arg[7] = {x, &hv, &tv, thr, &dr, nz, fr};
     vreal* res[1] = {xn};
     for (int k = 0; k < K; ++k) {
@@ -58,7 +60,7 @@ CASADI_SYMBOL_EXPORT int traj_simd(int K, int ngroups, const int* rec_slot,
       for (int i = 0; i < 6; ++i) x[i] = xn[i];
       int s = rec_slot[k + 1];
       if (s >= 0)
-        for (int i = 0; i < 3; ++i) *(vreal_u*)(og + ((size_t)s * 3 + i) * W) = x[i];
+        for (int i = 0; i < ncomp; ++i) *(vreal_u*)(og + ((size_t)s * ncomp + i) * W) = x[i];
     }
   }
   return 0;
@@ -153,7 +155,7 @@ class SimdPropagator:
         lib = ctypes.CDLL(str(self.library_path))
         self._f = lib.traj_simd
         self._f.argtypes = [ctypes.c_int, ctypes.c_int, _IP, _P, _P, _P, _P, _P, _P, _P, ctypes.c_int, _P,
-                            ctypes.c_int]
+                            ctypes.c_int, ctypes.c_int]
         self._f.restype = ctypes.c_int
         self._lib = lib
         self.K = grid.n_steps
@@ -161,6 +163,7 @@ class SimdPropagator:
         self._nrec = nodes.size
         self._rec = -np.ones(self.K + 1, dtype=np.int32)
         self._rec[nodes] = np.arange(nodes.size, dtype=np.int32)
+        self._rec_all = np.arange(self.K + 1, dtype=np.int32)
         self._h = np.ascontiguousarray(grid.step_s, dtype=float)
         self._t = np.ascontiguousarray(grid.nodes_s[:-1], dtype=float)
         self._on = np.asarray(grid.thrust_on, dtype=float)
@@ -171,6 +174,14 @@ class SimdPropagator:
 
     def propagate(self, psi: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
         """``(N, m, 3)`` positions; ``psi`` (N, 7 + n_seg), ``noise`` (N, K, 3) or None."""
+        return self._run(psi, noise, self._rec, self._nrec, 3)
+
+    def states(self, psi: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
+        """``(N, K + 1, 6)`` inertial states at every grid node (the same library and
+        arithmetic as :meth:`propagate`: no second compile for a trajectory)."""
+        return self._run(psi, noise, self._rec_all, self.K + 1, 6)
+
+    def _run(self, psi, noise, rec, nrec: int, ncomp: int) -> np.ndarray:
         W, K = self.width, self.K
         n = psi.shape[0]
         G = -(-n // W)
@@ -186,16 +197,16 @@ class SimdPropagator:
         else:
             nzp = np.concatenate([noise, np.repeat(noise[-1:], pad, axis=0)]) if pad else noise
             nz = np.ascontiguousarray(nzp.reshape(G, W, K, 3).transpose(0, 2, 3, 1))
-        out = np.empty((G, self._nrec, 3, W))
+        out = np.empty((G, nrec, ncomp, W))
         errors = []
 
         def work(a: int, b: int) -> None:
             if b <= a:
                 return
-            rc = self._f(K, b - a, self._rec.ctypes.data_as(_IP), _ptr(x0, a * 6 * W * 8), _ptr(drag, a * W * 8),
+            rc = self._f(K, b - a, rec.ctypes.data_as(_IP), _ptr(x0, a * 6 * W * 8), _ptr(drag, a * W * 8),
                          _ptr(thrust, a * K * 3 * W * 8), _ptr(nz, a * K * 3 * W * 8), _ptr(self._h), _ptr(self._t),
-                         _ptr(self._frame), int(self._frame.size), _ptr(out, a * self._nrec * 3 * W * 8),
-                         int(self._nrec))
+                         _ptr(self._frame), int(self._frame.size), _ptr(out, a * nrec * ncomp * W * 8),
+                         int(nrec), int(ncomp))
             if rc:
                 errors.append(rc)
 
@@ -211,4 +222,4 @@ class SimdPropagator:
                 th.join()
         if errors:
             raise RuntimeError(f"traj_simd failed with code {errors[0]}")
-        return out.transpose(0, 3, 1, 2).reshape(G * W, self._nrec, 3)[:n]
+        return out.transpose(0, 3, 1, 2).reshape(G * W, nrec, ncomp)[:n]

@@ -46,6 +46,11 @@ def demo(scenario="single-segment", out="out/demo", ensemble_size: int = 1000, s
     sc = load_scenario(scenario)
     check_verify_ensemble(sc, ensemble_size, force)  # before the schedule is optimised
     d = output_dir(out)
+    # the ensemble's one compiled library (on a cold cache) builds on the second core while the
+    # schedule is optimised and the truth simulated; the forward models wait for it
+    from inference.dynamics.propagator import start_forward_compile
+
+    start_forward_compile(sc.inference.gravity_degree)
     print(f"[1/3] optimising the measurement schedule of {sc.name} ...", flush=True)
     sched = schedule(sc, out=d / "schedule")
     print(format_table(sched), flush=True)

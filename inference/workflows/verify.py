@@ -183,6 +183,10 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
         raise ValueError(f"ensemble_size: expected an integer >= 2, got {plain(ensemble_size)}")
     sc = load_scenario(scenario)
     check_verify_ensemble(sc, ensemble_size, force)
+    if compiled:  # the forward model's library builds in the background while the truth is simulated
+        from inference.dynamics.propagator import start_forward_compile
+
+        start_forward_compile(sc.inference.gravity_degree if degree is None else degree)
     if schedule_result is None:
         schedule_result = schedule(sc, out=None, figures=False)
     tau_opt, seg_opt = optimized_schedule(sc, schedule_result)

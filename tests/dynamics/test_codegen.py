@@ -21,3 +21,39 @@ def test_compiling_prints_one_line_only_when_it_compiles(monkeypatch, tmp_path, 
     assert "compiled in" in err or "done in" in err
     again, now = codegen.compile_source("thrust_oed_test", src, flags=("-O0", "-fPIC", "-shared"))
     assert again == so and not now and capsys.readouterr().err == ""
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs a C compiler")
+def test_each_dynamics_function_compiles_once_per_process(monkeypatch, tmp_path, capsys):
+    """What ``demo`` and ``verify`` build (forward models on two schedules of different length, the
+    reference trajectory of each, a background build started first) compiles the ensemble step
+    once; the CasADi backend on two grids compiles its step once too.  Degree 2, a fresh cache."""
+    from inference.dynamics.propagator import ForwardModel, start_forward_compile
+    from oed.scenario import load_scenario
+
+    monkeypatch.setenv("THRUST_OED_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", "gcc")
+    monkeypatch.delenv(codegen.COMPILE_ENV, raising=False)
+    sc = load_scenario("single-segment")
+    uniform, optimised = [0.0, 600.0, 1200.0, 1800.0], [0.0, 300.0, 1500.0]
+    before = len(codegen.COMPILES)
+    assert start_forward_compile(2) is True
+    assert start_forward_compile(2) is False  # under way: not a second build
+    fms = [ForwardModel(sc, t, degree=2, compiled=True) for t in (uniform, optimised)]
+    for fm in fms:
+        psi = fm.nominal_psi()
+        traj = fm.trajectory(psi)
+        assert traj.shape == (fm.grid.n_steps + 1, 6)
+        assert abs(traj[fm.grid.measurement_index, :3] - fm.propagate(psi[None])[0]).max() < 1e-9
+    assert fms[0].library_path == fms[1].library_path
+    built = codegen.COMPILES[before:]
+    assert [b["name"] for b in built] == ["thrust_oed_simd4_dop853_gauss2_2"] and built[0]["background"]
+    cas = [ForwardModel(sc, t, degree=2, compiled=True, backend="casadi") for t in (uniform, optimised)]
+    for fm in cas:
+        fm.trajectory(fm.nominal_psi())
+    assert cas[0].library_path == cas[1].library_path
+    assert [b["name"] for b in codegen.COMPILES[before + 1:]] == ["thrust_oed_rk_dop853_gauss2_2"]
+    err = capsys.readouterr().err
+    assert err.count("in the background (one time, about ") == 1
+    assert err.count("compiling the dynamics for this degree") == 2
+    assert start_forward_compile(2) is False  # cached now

@@ -353,8 +353,15 @@ def test_compiled_cached_and_equal(compiled_models):
     np.testing.assert_allclose(second.propagate(psi), vm.propagate(psi), rtol=0, atol=1e-5)
     with pytest.raises(ValueError, match=r"measurement_times_s\[2\]: duplicate time: 900 s"):
         ForwardModel(vm.scenario, [0.0, 900.0, 900.0], degree=4, compiled=False)  # one validator: check_times
-    traj = second.trajectory(psi[2], noise[2])  # compiles the CasADi trajectory on first use
+    # the trajectory runs on the ensemble's library (no second compile), equal to propagate
+    traj = second.trajectory(psi[2], noise[2])
+    assert traj.shape == (second.grid.n_steps + 1, 6)
+    np.testing.assert_allclose(traj[second.grid.measurement_index, :3], second.propagate(psi[2:3], noise[2:3])[0],
+                               rtol=0, atol=1e-9)
     np.testing.assert_allclose(traj[second.grid.measurement_index, :3], ref[2], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(traj, vm.trajectory(psi[2], noise[2]), rtol=0, atol=1e-5)
+    cas = compiled_models["casadi"]
+    np.testing.assert_allclose(cas.trajectory(psi[2], noise[2]), traj, rtol=0, atol=1e-5)
 
 
 def test_cache_refuses_repo_dir(monkeypatch):
