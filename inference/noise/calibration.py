@@ -99,6 +99,7 @@ class CalibrationResult:
     component_summary: dict | None = None
     mean_drag_um_s2: float | None = None
     error_arcs: object = None  # inference.noise.empirical.ErrorArcs (calibrate_gp(error_arcs=True)), or None
+    raan_deg: tuple = ()  # RAAN of the arcs the fit read (error="full" with arcs > 1: several), deg
 
     @property
     def scale_um_s2(self) -> tuple[float, float, float]:
@@ -140,10 +141,33 @@ class CalibrationResult:
         return text
 
     def calibrated_scenario(self, scenario: "Scenario") -> dict:
-        """``scenario``'s TOML document with this calibration's ``[inference]`` keys."""
+        """``scenario``'s TOML document with this calibration's fitted ``[inference]`` keys
+        (``thrust-oed calibrate --scenario-kernel fitted``; the kernel holds on the orbit and arc
+        of :meth:`fitted_on`)."""
         d = document_with_kernel(scenario.raw, self.inference_settings())
         d["name"] = f"{scenario.name}-calibrated"
         return d
+
+    def fitted_on(self, scenario: "Scenario") -> dict:
+        """Where the fitted kernel holds: the orbit (epoch and elements) of ``scenario``, the
+        calibration ran on, the arc (h from the epoch), the sample step and the RAAN of the arcs
+        read.  Off that orbit and arc its error bar is not calibrated."""
+        o = scenario.orbit
+        return {"scenario": scenario.name, "epoch": o.epoch.isoformat(),
+                "semi_major_axis_km": o.semi_major_axis_m / 1e3, "eccentricity": o.eccentricity,
+                "inclination_deg": o.inclination_deg, "raan_deg": o.raan_deg, "arg_perigee_deg": o.arg_perigee_deg,
+                "arc_h": [0.0, float(self.hours)], "step_s": float(self.step_s),
+                "arcs_raan_deg": [float(r) for r in (self.raan_deg or (o.raan_deg,))]}
+
+    def fitted_on_text(self, scenario: "Scenario") -> str:
+        """:meth:`fitted_on` in words, one sentence."""
+        d = self.fitted_on(scenario)
+        arcs = d["arcs_raan_deg"]
+        over = (f"; band powers over {len(arcs)} arcs at RAAN {', '.join(f'{r:g}' for r in arcs)} deg"
+                if len(arcs) > 1 else "")
+        return (f"fitted on the orbit of '{d['scenario']}' (epoch {d['epoch']}, a {d['semi_major_axis_km']:.1f} km, "
+                f"e {d['eccentricity']:.4g}, i {d['inclination_deg']:g} deg, RAAN {d['raan_deg']:g} deg) over the arc "
+                f"{d['arc_h'][0]:g}-{d['arc_h'][1]:g} h from the epoch at {d['step_s']:g} s{over}")
 
     def orbital_band_power(self, orbit_frequency_hz: float, segments: int = 4) -> dict:
         """Measured power spectral density of each axis' error near the orbital frequencies

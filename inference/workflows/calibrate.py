@@ -8,7 +8,15 @@ Sun, Moon, SRP and drag varying around the orbit).  The per-axis kernels of Eq. 
 000 (and, with ``"full"``, the low-frequency band terms) are fitted to it by
 :mod:`inference.noise.calibration`; :func:`write_calibration_outputs` writes
 ``gp_kernel.json``, the calibrated scenario and the figure of the fitted series with the
-kernel in use (:mod:`inference.workflows.calibration_figure`).
+fitted kernel (:mod:`inference.workflows.calibration_figure`).
+
+The calibrated scenario (``scenario_calibrated.toml``) carries by default the empirical
+covariance of the orbit's calibration arcs (``kernel = "empirical"``, :func:`empirical_scenario`):
+off seed 000's orbit the fitted kernel does not give a calibrated error bar even on the orbit it
+was fitted to (350 km sun-synchronous, 60 RAAN samples: normalised thrust error mean -0.64, std
+1.14, against -0.06 / 0.95 with the empirical covariance).  ``scenario_kernel="fitted"`` writes the
+fitted kernel instead, with the orbit and arc it was fitted on in the file's comments and in
+``gp_kernel.json``.
 """
 
 from __future__ import annotations
@@ -36,7 +44,14 @@ from inference.workflows.calibration_figure import plot_calibration
 from oed.results import output_dir, write_json
 from oed.scenario import Scenario, scenario_from_dict
 
-__all__ = ["calibrate_gp", "write_calibration_outputs"]
+__all__ = ["SCENARIO_KERNELS", "calibrate_gp", "empirical_scenario", "write_calibration_outputs"]
+
+SCENARIO_KERNELS = ("empirical", "fitted")
+"""What ``scenario_calibrated.toml`` carries (``thrust-oed calibrate --scenario-kernel``):
+``"empirical"`` (default), ``kernel = "empirical"``, the covariance of the orbit's own calibration
+arcs, computed and cached as that key does (:func:`inference.workflows.auto_kernel.resolve_kernel`),
+calibrated across the orbit's RAAN; ``"fitted"``, the kernel fitted by the run, which holds on the
+orbit and arc it was fitted on (:meth:`~inference.noise.calibration.CalibrationResult.fitted_on`)."""
 
 
 def calibrate_gp(
@@ -160,7 +175,8 @@ def calibrate_gp(
                if error_arcs else None)
     return CalibrationResult(scenario.name, series, fits, hours, step_s, time.perf_counter() - t0, error="full",
                              bands=bands, band_table=table, component_summary=me.summary(),
-                             mean_drag_um_s2=me.mean_drag_um_s2, error_arcs=windows)
+                             mean_drag_um_s2=me.mean_drag_um_s2, error_arcs=windows,
+                             raan_deg=tuple(_at_raan(scenario, k, arcs).orbit.raan_deg for k in range(arcs)))
 
 
 ERROR_SHIFT_H = 24.0
@@ -192,35 +208,109 @@ def _at_raan(scenario: Scenario, k: int, arcs: int) -> Scenario:
     return scenario_from_dict(doc, source=f"{scenario.name} at RAAN {raan:g} deg")
 
 
+def empirical_scenario(scenario: Scenario, degree: int | None = None, *, progress: bool = False
+                       ) -> tuple[dict, dict]:
+    """``scenario``'s TOML document with the empirical modelling-error covariance (``kernel =
+    "empirical"``, no ``gp_*`` key, ``gravity_degree`` ``degree``), and that covariance resolved
+    now: calibrated on the orbit's arcs and cached, or read from the cache
+    (:func:`inference.workflows.auto_kernel.resolve_kernel`), so the written scenario's first
+    command finds it there.
+
+    Returns:
+        ``(document, record)``: the TOML document (named ``<name>-calibrated``) and the
+        :func:`~inference.workflows.auto_kernel.resolve_kernel` record with ``"calibration"``,
+        the calibration's settings (arcs, hours, shift).
+    """
+    from inference.workflows.auto_kernel import kernel_inputs, resolve_kernel
+    from oed.scenario import GP_KEYS
+
+    doc = copy.deepcopy(scenario.raw)
+    inf = {k: v for k, v in doc.get("inference", {}).items() if k not in GP_KEYS and k != "kernel"}
+    inf["kernel"] = "empirical"
+    if degree is not None:
+        inf["gravity_degree"] = int(degree)
+    doc["inference"] = inf
+    doc["name"] = f"{scenario.name}-calibrated"
+    emp = scenario_from_dict(doc, source=scenario.source)
+    _, record = resolve_kernel(emp, progress=progress)
+    record = {**record, "calibration": kernel_inputs(emp, {"error_arcs": True})["calibration"]}
+    return doc, record
+
+
+def _empirical_header(scenario: Scenario, record: dict) -> str:
+    c = record["calibration"]
+    shift = max(c["hours"], ERROR_SHIFT_H) if c.get("shift_hours") is None else c["shift_hours"]
+    raans = ", ".join(f"{(scenario.orbit.raan_deg + 360.0 * k / c['arcs']) % 360.0:g}" for k in range(c["arcs"]))
+    return (f"# thrust-oed calibrate: '{scenario.name}' with the empirical modelling-error covariance\n"
+            f"# (kernel = \"empirical\"): the model error of this orbit's own calibration arcs, {c['arcs']} arcs at\n"
+            f"# RAAN {raans} deg, each the {c['hours']:g} h arc plus {shift:g} h of window shifts, cached as\n"
+            f"# {record['path']} (hash {record['hash']}; recomputed from this file when the\n"
+            "# cache is missing).  The kernel this run fitted is in gp_kernel.json (--scenario-kernel fitted\n"
+            "# writes it here instead; it holds only on the orbit and arc it was fitted on).\n")
+
+
+def _fitted_header(cal: CalibrationResult, scenario: Scenario) -> str:
+    import textwrap
+
+    text = (f"thrust-oed calibrate --scenario-kernel fitted: the modelling-error kernel "
+            f"{cal.fitted_on_text(scenario)}. It holds on that orbit and arc; off them its error bar is not "
+            "calibrated (the default, --scenario-kernel empirical, writes kernel = \"empirical\", calibrated "
+            "across the orbit's RAAN).")
+    return "".join(f"# {line}\n" for line in textwrap.wrap(text, 96))
+
+
 def write_calibration_outputs(cal: CalibrationResult, out_dir: str | Path, *, figure: bool = True,
-                              orbit_frequency_hz: float | None = None, scenario: Scenario | None = None
-                              ) -> dict[str, Path]:
+                              orbit_frequency_hz: float | None = None, scenario: Scenario | None = None,
+                              scenario_kernel: str = "empirical", progress: bool = False) -> dict:
     """Write ``gp_kernel.json`` (and ``gp_kernel.png``) to ``out_dir``; with ``scenario``,
-    also ``scenario_calibrated.toml``, the scenario with the fitted ``[inference]`` kernel
-    (ready for ``infer``, ``montecarlo`` and the others).
+    also ``scenario_calibrated.toml``, the scenario ready for ``infer``, ``montecarlo`` and the
+    others, with the modelling error ``scenario_kernel`` (:data:`SCENARIO_KERNELS`).
 
     Args:
         cal: the calibration.
         out_dir: output directory (created).
-        figure: also write the figure (needs ``scenario``: it draws the calibrated
-            scenario's kernels, :func:`inference.workflows.calibration_figure.plot_calibration`).
+        figure: also write the figure (needs ``scenario``: it draws the fitted kernel,
+            :func:`inference.workflows.calibration_figure.plot_calibration`).
         orbit_frequency_hz: adds the orbital-band power comparison to the JSON, Hz.
-        scenario: the calibrated scenario to write with the fitted kernel.
+        scenario: the calibrated scenario to write.
+        scenario_kernel: ``"empirical"`` (default: ``kernel = "empirical"``, calibrated now or read
+            from the kernel cache, :func:`empirical_scenario`) or ``"fitted"`` (the fitted
+            ``[inference]`` keys; the comments say on which orbit and arc they hold).
+        progress: announce and show the progress of the empirical calibration.
 
     Returns:
-        ``{"gp_kernel_json": path, ["scenario_toml": path,] ["gp_kernel_png": path]}``.
+        ``{"gp_kernel_json": path, ["scenario_toml": path,] ["gp_kernel_png": path]}`` and, with
+        ``scenario``, ``"scenario_kernel"``: the record written to ``gp_kernel.json`` under that
+        key (``{"kind": "empirical", "hash", "path", "cached", ...}`` or ``{"kind": "fitted",
+        "fitted_on": ...}``).
     """
     import tomli_w
 
+    if scenario_kernel not in SCENARIO_KERNELS:
+        raise ValueError(f"scenario_kernel: expected one of {', '.join(SCENARIO_KERNELS)}, got {scenario_kernel!r}")
     if figure and scenario is None:
         raise ValueError("scenario: the figure draws the calibrated scenario's kernels; pass the scenario "
                          "(or figure=False)")
     out = output_dir(out_dir)
-    files = {"gp_kernel_json": write_json(out / "gp_kernel.json", cal.to_json_dict(orbit_frequency_hz))}
+    doc = cal.to_json_dict(orbit_frequency_hz)
+    files: dict = {}
     if scenario is not None:
+        doc["fitted_on"] = cal.fitted_on(scenario)
         path = out / "scenario_calibrated.toml"
-        path.write_text(tomli_w.dumps(cal.calibrated_scenario(scenario)))
+        if scenario_kernel == "empirical":
+            toml, record = empirical_scenario(scenario, cal.series.degree, progress=progress)
+            header = _empirical_header(scenario, record)
+            kernel = {"kind": "empirical", **{k: record[k] for k in ("hash", "path", "cached", "calibration_s")},
+                      "error_series": record["inference"]["error_series"], "calibration": record["calibration"]}
+        else:
+            toml, header = cal.calibrated_scenario(scenario), _fitted_header(cal, scenario)
+            kernel = {"kind": "fitted", "fitted_on": doc["fitted_on"]}
+        path.write_text(header + tomli_w.dumps(toml))
+        doc["scenario_kernel"] = kernel
         files["scenario_toml"] = path
+    files = {"gp_kernel_json": write_json(out / "gp_kernel.json", doc), **files}
     if figure:
         files["gp_kernel_png"] = plot_calibration(cal, scenario, out / "gp_kernel.png")
+    if scenario is not None:
+        files["scenario_kernel"] = doc["scenario_kernel"]
     return files

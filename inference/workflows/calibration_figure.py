@@ -1,7 +1,7 @@
 """``gp_kernel.png`` of ``thrust-oed calibrate``: the series the kernels were fitted to (the
 gravity-truncation error, or with ``--error full`` the whole model error), its sample
-autocorrelation and its spectrum, each axis with the kernel in use overlaid: the kernel of
-the calibrated scenario (``scenario_calibrated.toml``, through
+autocorrelation and its spectrum, each axis with the fitted kernel overlaid, as a scenario
+carries it (``calibrate --scenario-kernel fitted``'s ``scenario_calibrated.toml``, through
 :func:`inference.noise.kernels.scenario_kernels`: the short EQ / derivative-of-EQ kernel of
 Eq. 10 of seed 000 plus the band terms), seed 000 Figs. 1 and 3 extended to long lags and
 to the spectrum.
@@ -28,9 +28,9 @@ LAG_ORBITS = 2.0  # the autocorrelation is drawn out to two orbital periods (the
 
 
 def calibrated_kernels(cal: CalibrationResult, scenario: Scenario) -> tuple[AxisKernel, AxisKernel, AxisKernel]:
-    """The kernels of the calibrated scenario (``cal.calibrated_scenario(scenario)``, the
-    ``[inference]`` written to ``scenario_calibrated.toml``), radial / along-track /
-    cross-track."""
+    """The fitted kernels (``cal.calibrated_scenario(scenario)``, the ``[inference]`` that
+    ``calibrate --scenario-kernel fitted`` writes to ``scenario_calibrated.toml``), radial /
+    along-track / cross-track."""
     return scenario_kernels(scenario_from_dict(cal.calibrated_scenario(scenario)))
 
 
@@ -43,7 +43,7 @@ def calibration_figure(cal: CalibrationResult, scenario: Scenario):
     """The calibration figure: per axis (columns) the fitted series, its sample
     autocorrelation against lag (log axis, out to two orbital periods) and its one-sided
     spectral density (Hann periodogram, :func:`inference.noise.band_fit.periodogram`),
-    with the kernel in use (:func:`calibrated_kernels`) overlaid; with band terms also the
+    with the fitted kernel (:func:`calibrated_kernels`) overlaid; with band terms also the
     short kernel alone.
 
     Lines of the overlay carry matplotlib gids: ``"kernel-correlation"`` (the kernel's
@@ -83,7 +83,7 @@ def calibration_figure(cal: CalibrationResult, scenario: Scenario):
         ax = axes[1, j]
         ax.semilogx(lags_s, autocorrelation(x, max_j)[1:], ".", ms=2, color="C0", label="sample autocorrelation")
         ax.semilogx(lags_s, kernel.correlation(lags_s), "-", color="C3", lw=1.2, gid="kernel-correlation",
-                    label=f"kernel in use: {_describe(kernel)}")
+                    label=f"fitted kernel: {_describe(kernel)}")
         if kernel.bands:
             short = dataclasses.replace(kernel, bands=())
             ax.semilogx(lags_s, short.value(lags_s) / kernel.variance_um2_s4, "--", color="C2", lw=1.0,
@@ -101,7 +101,7 @@ def calibration_figure(cal: CalibrationResult, scenario: Scenario):
         fine = np.union1d(np.geomspace(f_hz[0], f_hz[-1], 4000),  # narrow band lines fall between the bins
                           [b.frequency_hz for b in kernel.bands if f_hz[0] <= b.frequency_hz <= f_hz[-1]])
         ax.loglog(fine / f_orb, 2.0 * kernel.spectral_density(fine), "-", color="C3", lw=1.2, gid="kernel-spectrum",
-                  label="kernel in use, 2 S(f)")
+                  label="fitted kernel, 2 S(f)")
         expected = expected_periodogram(kernel.value, x.size, step)[1:] / (f_hz[1] - f_hz[0])
         ax.loglog(f_hz / f_orb, expected, "-", color="k", lw=0.8, alpha=0.7, gid="kernel-expected-periodogram",
                   label="its expected periodogram on this arc")
@@ -113,8 +113,8 @@ def calibration_figure(cal: CalibrationResult, scenario: Scenario):
         ax.set_xlabel("frequency [cycles per revolution]")
         ax.set_ylabel("one-sided PSD [(um/s^2)^2/Hz]")
         ax.legend(fontsize=7, loc="lower left")
-    fig.suptitle(f"{cal.scenario_name}: {what} ({s.times_s[-1] / 3600.0:g} h at {step:g} s); kernels of "
-                 f"{scenario.name}-calibrated ([inference] of scenario_calibrated.toml)", fontsize=10)
+    fig.suptitle(f"{cal.scenario_name}: {what} ({s.times_s[-1] / 3600.0:g} h at {step:g} s); the kernel "
+                 "fitted to it (gp_kernel.json; scenario_calibrated.toml with --scenario-kernel fitted)", fontsize=10)
     return fig
 
 

@@ -71,7 +71,9 @@ def run_calibrate(args) -> int:
         mean_bins=args.mean_bins,
     )
     f_orb = scenario.orbit.mean_motion_rad_s / (2 * math.pi)
-    files = write_calibration_outputs(cal, args.out, orbit_frequency_hz=f_orb, scenario=scenario)
+    files = write_calibration_outputs(cal, args.out, orbit_frequency_hz=f_orb, scenario=scenario,
+                                      scenario_kernel=args.scenario_kernel, progress=True)
+    kernel = files.pop("scenario_kernel")
     print(f"calibrate {scenario.name}: degree {cal.series.degree} vs {cal.series.reference_degree}, "
           f"{cal.hours:g} h at {cal.step_s:g} s ({cal.series.times_s.size} samples), {cal.runtime_s:.1f} s")
     for f, (ts, tl) in zip(cal.fits, zip(*SEED000_TABLE3.values())):
@@ -86,7 +88,16 @@ def run_calibrate(args) -> int:
               "cross-track):")
         for f, L, sc in cal.bands:
             print(f"    {f:g} cpr (length {L:.0f} s): " + " / ".join(f"{x:.3f}" for x in sc))
+    print(f"fitted kernel ({cal.fitted_on_text(scenario)}; it holds on that orbit and arc):")
     print(cal.toml_snippet().rstrip())
+    if kernel["kind"] == "empirical":
+        how = "read from the cache" if kernel["cached"] else f"calibrated now in {kernel['calibration_s']:.1f} s"
+        print(f"scenario_calibrated.toml: kernel = \"empirical\", the covariance of this orbit's own calibration "
+              f"arcs ({kernel['calibration']['arcs']} arcs of {kernel['calibration']['hours']:g} h; {how}; "
+              f"hash {kernel['hash']}; {kernel['error_series']}); --scenario-kernel fitted writes the fitted kernel")
+    else:
+        print("scenario_calibrated.toml: the fitted kernel above; off that orbit and arc its error bar is not "
+              "calibrated (the default --scenario-kernel empirical is)")
     for p in files.values():
         print(f"  wrote {p}")
     return 0

@@ -55,7 +55,10 @@ def add_calibrate(sub) -> None:
         help="fit the Gaussian-process kernels of the modelling error (seed 000 Sections 5-6)",
         description="Propagate a nearby orbit with brahe (degree-70 gravity), compute the acceleration error of "
         "a degree-N field against degree 70 along it in radial / along-track / cross-track, and fit the "
-        "exponentiated-quadratic kernel (Eq. 10 of seed 000) per axis. Writes gp_kernel.json and gp_kernel.png.",
+        "exponentiated-quadratic kernel (Eq. 10 of seed 000) per axis. Writes gp_kernel.json and gp_kernel.png, "
+        "and scenario_calibrated.toml: by default with the empirical covariance of the orbit's own calibration "
+        "arcs (kernel = \"empirical\", computed and cached now), calibrated across the orbit's RAAN; with "
+        "--scenario-kernel fitted the fitted kernel, which holds on the orbit and arc it was fitted on only.",
     )
     p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name")
     p.add_argument("--degree", type=int, default=None, help="degree of the inference model's gravity "
@@ -68,7 +71,12 @@ def add_calibrate(sub) -> None:
     p.add_argument("--error", choices=("gravity", "full"), default="gravity",
                    help="what to calibrate on: 'gravity' (seed 000: the truncation error only) or 'full' (the "
                    "whole model error: truncation, Sun, Moon, SRP and drag varying around the orbit, with "
-                   "low-frequency band terms; writes scenario_calibrated.toml)")
+                   "low-frequency band terms)")
+    p.add_argument("--scenario-kernel", choices=("empirical", "fitted"), default="empirical",
+                   help="the modelling error of scenario_calibrated.toml: 'empirical' (default: kernel = "
+                   "\"empirical\", the covariance of this orbit's calibration arcs at four RAAN, calibrated now "
+                   "and cached as that key does) or 'fitted' (the kernel fitted here; it holds on this orbit and arc "
+                   "only, as the file's comments and gp_kernel.json say)")
     p.add_argument("--kernel", default="deq,deq,deq", help="--error full: short kernel per axis, three of eq/deq "
                    "as radial,along-track,cross-track (default deq,deq,deq: the bands alone carry the power below "
                    "the top band), or 'auto' "

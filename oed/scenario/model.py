@@ -220,7 +220,8 @@ DEFAULT_KERNEL = "empirical"
 empirical covariance of its own orbit, the only one that met the calibration campaign's
 targets (docs/validation/monte-carlo.md, "Calibration across orbits"); a scenario with ``gp_*`` keys uses them."""
 GP_KEYS = ("gp_scale_um_s2", "gp_length_s", "gp_kernel", "gp_floor_um_s2", "gp_bands", "error_series")
-"""The ``[inference]`` keys of the modelling-error kernel (written by ``thrust-oed calibrate``)."""
+"""The ``[inference]`` keys of the modelling-error kernel (written by ``thrust-oed calibrate
+--scenario-kernel fitted``)."""
 
 
 @dataclass(frozen=True)

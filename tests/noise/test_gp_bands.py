@@ -140,7 +140,7 @@ def test_calibrate_full_on_brahe_data(tmp_path, seed000):
     parser = argparse.ArgumentParser()
     commands.register(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["calibrate", "seed000-example", "--error", "full", "--hours", "4", "--step", "10",
-                              "--bands", "0,1,2", "--out", str(tmp_path)])
+                              "--bands", "0,1,2", "--scenario-kernel", "fitted", "--out", str(tmp_path)])
     assert args.handler(args) == 0
     data = json.loads((tmp_path / "gp_kernel.json").read_text())
     assert data["error"] == "full" and data["kinds"] == ["deq", "deq", "deq"]
@@ -157,6 +157,12 @@ def test_calibrate_full_on_brahe_data(tmp_path, seed000):
     assert rows[("along_track", 1)]["measured_um2_s4"] > 5 * rows[("along_track", 0)]["measured_um2_s4"]
     sc = load_scenario(tmp_path / "scenario_calibrated.toml")
     assert sc.name == "seed000-example-calibrated"
+    # the fitted kernel says where it holds: the orbit and the arc it was fitted on
+    head = " ".join(line[2:] for line in (tmp_path / "scenario_calibrated.toml").read_text().splitlines()
+                    if line.startswith("# "))
+    assert "fitted on the orbit of 'seed000-example'" in head and "over the arc 0-4 h from the epoch" in head
+    assert data["scenario_kernel"]["kind"] == "fitted" and data["fitted_on"]["arc_h"] == [0.0, 4.0]
+    assert data["fitted_on"]["raan_deg"] == seed000.orbit.raan_deg
     assert sc.inference.gp_kernel == ("deq", "deq", "deq")
     assert len(sc.inference.gp_bands) >= 2
     assert sc.inference.gp_scale_um_s2 == pytest.approx(tuple(data["gp_scale_um_s2"]), rel=1e-3)

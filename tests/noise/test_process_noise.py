@@ -187,7 +187,8 @@ def test_calibrate_command_writes_kernel(tmp_path):
 
     parser = argparse.ArgumentParser()
     commands.register(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["calibrate", "seed000-example", "--degree", "20", "--hours", "0.5", "--out", str(tmp_path)])
+    args = parser.parse_args(["calibrate", "seed000-example", "--degree", "20", "--hours", "0.5",
+                              "--scenario-kernel", "fitted", "--out", str(tmp_path)])
     assert args.handler(args) == 0
     data = json.loads((tmp_path / "gp_kernel.json").read_text())
     assert set(data["axes"]) == {"radial", "along_track", "cross_track"}

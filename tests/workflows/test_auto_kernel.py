@@ -40,7 +40,7 @@ def test_auto_is_the_explicit_calibration_and_is_cached(make_scenario, counted, 
     path = tmp_path / "auto.toml"
     path.write_text(tomli_w.dumps(sc.raw))
     assert main(["calibrate", str(path), "--error", "full", "--arcs", "4", "--slow-drag-hours", "8",
-                 "--out", str(tmp_path / "cal")]) == 0
+                 "--scenario-kernel", "fitted", "--out", str(tmp_path / "cal")]) == 0
     explicit = load_scenario(tmp_path / "cal" / "scenario_calibrated.toml")
     assert explicit.inference.kernel == "explicit"
     resolved, rec = auto_kernel.resolve_kernel(sc)
@@ -63,6 +63,46 @@ def test_auto_is_the_explicit_calibration_and_is_cached(make_scenario, counted, 
     out, rec3 = auto_kernel.resolve_kernel(tweaked)
     assert rec3["cached"] and out.inference.ensemble_size == 64 and out.inference.gp_bands == resolved.inference.gp_bands
     assert counted == [sc.orbit.semi_major_axis_m]
+
+
+def test_calibrate_writes_the_empirical_covariance_by_default(make_scenario, counted, tmp_path, monkeypatch,
+                                                              capsys):
+    """``calibrate`` writes ``kernel = "empirical"`` (no fitted keys) and caches that covariance now, so
+    the written scenario loads, resolves from the cache and infers; the fitted kernel's orbit and arc are in
+    ``gp_kernel.json``.  A 3 h arc with windows shifted over 3 h (not a day) keeps the brahe work small."""
+    from inference.truth.io import write_truth_outputs
+    from inference.truth.simulate import simulate_truth
+    from inference.workflows import calibrate as calibrate_module
+
+    monkeypatch.setattr(calibrate_module, "ERROR_SHIFT_H", 1.0)
+    sc = make_scenario(**{"name": "tiny-arc", "maneuver.duration_h": 3.0, "maneuver.segments_h": [[0.0, 1.5]]})
+    path = tmp_path / "tiny.toml"
+    path.write_text(tomli_w.dumps(sc.raw))
+    assert main(["calibrate", str(path), "--error", "full", "--step", "10", "--out", str(tmp_path / "cal")]) == 0
+    out = capsys.readouterr().out
+    written = tmp_path / "cal" / "scenario_calibrated.toml"
+    text = written.read_text()
+    assert text.startswith("# thrust-oed calibrate: 'tiny-arc' with the empirical modelling-error covariance")
+    cal = load_scenario(written)
+    assert cal.name == "tiny-arc-calibrated" and cal.inference.kernel == "empirical"
+    import tomllib
+
+    assert not set(tomllib.loads(text)["inference"]) & set(GP_KEYS) and len(counted) == 1
+    data = json.loads((tmp_path / "cal" / "gp_kernel.json").read_text())
+    kernel = data["scenario_kernel"]
+    assert kernel["kind"] == "empirical" and kernel["cached"] is False and kernel["hash"] in text
+    assert data["fitted_on"]["scenario"] == "tiny-arc" and data["fitted_on"]["arc_h"] == [0.0, 3.0]
+    assert "fitted kernel (fitted on the orbit of 'tiny-arc'" in out and 'kernel = "empirical"' in out
+    # the written scenario resolves from the cache (no second calibration) and infers
+    resolved, rec = auto_kernel.resolve_kernel(cal)
+    assert rec["cached"] and rec["hash"] == kernel["hash"] and len(counted) == 1
+    assert resolved.inference.error_series == kernel["error_series"]
+    write_truth_outputs(simulate_truth(sc, seed=3), tmp_path / "sim")
+    assert main(["infer", str(written), str(tmp_path / "sim" / "measurements.csv"), "--method", "linearized",
+                 "--no-progress", "--out", str(tmp_path / "inf")]) == 0
+    post = json.loads((tmp_path / "inf" / "posterior.json").read_text())
+    assert post["extra"]["kernel"]["kernel"] == "empirical" and post["extra"]["kernel"]["cached"] is True
+    assert len(counted) == 1 and abs(post["estimates"]["a1"]["mean"] - 25.0) < 3.0
 
 
 def test_an_input_change_misses_the_cache(make_scenario, counted):

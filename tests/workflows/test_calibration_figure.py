@@ -1,6 +1,7 @@
-"""``gp_kernel.png`` draws the series that was fitted and the kernel in use: the plotted
-kernel lines read back from the matplotlib axes equal the calibrated scenario's
-:class:`~inference.noise.kernels.AxisKernel` (from ``scenario_calibrated.toml``) at the
+"""``gp_kernel.png`` draws the series that was fitted and the fitted kernel: the plotted
+kernel lines read back from the matplotlib axes equal the fitted scenario's
+:class:`~inference.noise.kernels.AxisKernel` (``scenario_calibrated.toml`` of
+``scenario_kernel="fitted"``) at the
 plotted lags and frequencies; built here by hand from the calibration's numbers."""
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ def test_full_figure_draws_the_kernel_in_use_with_its_bands(seed000, tmp_path):
     series, f_orb = _series(seed000, hours=8.0)
     fits, bands, table = fit_full_kernels(series, STEP_S, f_orb, bands_cpr=(0, 1, 2), kinds=("deq", "deq", "deq"))
     cal = CalibrationResult(seed000.name, series, fits, 8.0, STEP_S, 0.0, error="full", bands=bands, band_table=table)
-    files = write_calibration_outputs(cal, tmp_path, scenario=seed000, figure=False)
+    files = write_calibration_outputs(cal, tmp_path, scenario=seed000, figure=False, scenario_kernel="fitted")
     in_use = scenario_kernels(load_scenario(files["scenario_toml"]))
     # the same kernels from the calibration's numbers (rounded as written) and cpr -> Hz by hand
     settings = cal.inference_settings()
@@ -89,3 +90,5 @@ def test_gravity_figure_draws_the_eq_fit(seed000):
         np.testing.assert_allclose(rho, np.exp(-0.5 * (lags_s / round(f.length_s, 2)) ** 2), rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="scenario: the figure draws the calibrated scenario's kernels"):
         write_calibration_outputs(cal, "unused")
+    with pytest.raises(ValueError, match="scenario_kernel: expected one of empirical, fitted, got 'auto'"):
+        write_calibration_outputs(cal, "unused", scenario=seed000, scenario_kernel="auto")
