@@ -132,7 +132,10 @@ def main(argv=None) -> int:
             e_t, e_m = _exponent(sel, "fit_s"), _exponent(sel, "peak_gb")
             summary["exponents"][f"{mode}_{interval:g}min"] = {"time": e_t, "memory": e_m}
             if e_t is not None:
-                print(f"{interval:g}-min fixes, {mode}: growth exponents 2-14 days: time {e_t:.2f}, memory {e_m:.2f}")
+                span = [r["arc_h"] for r in sel if 48 <= r["arc_h"] <= 336]
+                summary["exponents"][f"{mode}_{interval:g}min"]["arcs_h"] = span
+                print(f"{interval:g}-min fixes, {mode}: growth exponents {min(span) / 24:g}-{max(span) / 24:g} days: "
+                      f"time {e_t:.2f}, memory {e_m:.2f}")
         for arc in args.arcs_h:
             pair = {r["mode"]: r for r in rows if r["interval_min"] == interval and r["arc_h"] == arc}
             if len(pair) == 2:

@@ -225,6 +225,37 @@ class ForwardModel(OrbitModel):
             out[a:b] = np.asarray(res).T.reshape(b - a, m, 3)
         return out
 
+    def jacobian(self, psi_row, steps, columns=None) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and their central-difference Jacobian in seed 000 Eq. 3 row order, all
+        ``2 q + 1`` propagations in one mapped call.
+
+        The derivative of this discrete map itself, where the variational step of
+        :mod:`inference.dynamics.linearization` holds the ``gauss2`` Gauss-point gravity constant
+        (a relative error of ~1e-6 a step): over days of fixes whitened by a modelling error
+        whose span nearly holds the drag and thrust columns, that approximation left 30-45 % of
+        their whitened norm (:mod:`inference.estimation.linearized`).
+
+        Args:
+            psi_row: ``(p,)`` parameters.
+            steps: ``(q,)`` positive half-widths of the differences, units of the parameters.
+            columns: the ``q`` parameter indices to differentiate (default all, ``q = p``).
+
+        Returns:
+            ``(positions (m, 3) m, J (3m, q))``.
+        """
+        psi = self._check_psi(psi_row, rows=False)
+        cols = np.arange(psi.size) if columns is None else np.asarray(columns, dtype=int).reshape(-1)
+        h = np.asarray(steps, dtype=float).reshape(-1)
+        if h.shape != cols.shape or not np.all(np.isfinite(h) & (h > 0)):
+            raise ValueError(f"steps: expected {cols.size} positive finite half-widths, got {plain(steps)}")
+        rows = np.repeat(psi[None, :], 2 * cols.size + 1, axis=0)
+        q = np.arange(cols.size)
+        rows[1 + q, cols] += h
+        rows[1 + cols.size + q, cols] -= h
+        out = self.propagate(rows)
+        d = (out[1:1 + cols.size] - out[1 + cols.size:]) / (2.0 * h[:, None, None])  # (q, m, 3)
+        return out[0], d.transpose(2, 1, 0).reshape(-1, cols.size)
+
     def trajectory(self, psi_row, noise_row=None) -> np.ndarray:
         """Full-grid inertial states of one member, ``(K+1, 6)`` at :attr:`grid_s`.
 

@@ -35,7 +35,8 @@ import scipy.linalg
 from inference.noise.empirical import CHAIN_ARC_H, chunk_bounds
 from oed.measurements import vector_rows
 
-__all__ = ["CHAIN_ARC_H", "chunk_bounds", "ChainedWhitener", "DenseWhitener", "fix_blocks", "local_covariances"]
+__all__ = ["CHAIN_ARC_H", "FD_STEP", "chunk_bounds", "ChainedWhitener", "DenseWhitener", "DifferencedJacobian",
+           "fix_blocks", "local_covariances"]
 
 def fix_blocks(R_fix_major) -> np.ndarray:
     """``(n, 3, 3)``: each fix's 3x3 diagonal block of a ``(3n, 3n)`` fix-major covariance."""
@@ -181,3 +182,41 @@ class ChainedWhitener:
         for fixes, R_cc in self.chunk_marginals():
             out[fixes] = fix_blocks(R_cc)
         return out
+
+
+FD_STEP = 1e-3
+"""Half-width of the central differences of :class:`DifferencedJacobian`, in prior sigmas of each
+parameter (the whitened columns agree to 1e-4 between 1e-2 and 1e-5)."""
+
+
+class DifferencedJacobian:
+    """``evaluate(psi) -> (positions, J, None)`` like the linearisation's, with ``J`` the central
+    differences of the ensemble's propagator (:meth:`inference.dynamics.propagator.ForwardModel.jacobian`,
+    the same discrete map to ~1e-5 m over a day).  On a chained arc the variational step's
+    Jacobian (the ``gauss2`` gravity held constant in it) is off by 30-45 % of the drag and
+    thrust columns' whitened norm: the fit stalled ("no decrease possible" with a Gauss-Newton
+    decrement of 0.4) and its error bar came from the wrong columns.  The last pass and the
+    error bar use these; ``2 q + 1`` propagations of the positions alone cost less than one
+    variational evaluation (:mod:`inference.estimation.linearized`).
+
+    Args:
+        lin: the arc's :class:`inference.dynamics.linearization.Linearization` (its degree,
+            step, tableau and gravity mode are used).
+        scenario, times_s: the scenario and the measurement times.
+        free_index: indices of the differentiated parameters (the others' columns are zero).
+        scales: their prior sigmas (the differences are :data:`FD_STEP` of them).
+        n_names: number of parameters (columns of ``J``).
+    """
+
+    def __init__(self, lin, scenario, times_s, free_index, scales, n_names: int):
+        from inference.dynamics.propagator import ForwardModel
+
+        self.fm = ForwardModel(scenario, times_s, degree=lin.degree, step_s=lin.step_max_s, compiled=lin.compiled,
+                               method=lin.method, gravity_mode=lin.gravity_mode)
+        self.fi, self.steps, self.n = np.asarray(free_index), FD_STEP * np.asarray(scales), int(n_names)
+
+    def evaluate(self, psi):
+        pos, J = self.fm.jacobian(psi, self.steps, self.fi)
+        full = np.zeros((J.shape[0], self.n))
+        full[:, self.fi] = J
+        return pos, full, None

@@ -48,7 +48,8 @@ import time
 import numpy as np
 from scipy import stats
 
-from inference.estimation.chained import CHAIN_ARC_H, ChainedWhitener, DenseWhitener, chunk_bounds, fix_blocks
+from inference.estimation.chained import (CHAIN_ARC_H, ChainedWhitener, DenseWhitener, DifferencedJacobian,
+                                         chunk_bounds, fix_blocks)
 from inference.noise.empirical import coarsen_steps, union_grid
 from inference.estimation.continuation import continuation_stages
 from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
@@ -205,11 +206,12 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
                        "converged": bool(res.converged), "chi2": res.extra["chi2"]})
     if W is None:
         W = whitener(psi)
+    exact = DifferencedJacobian(lin, scenario, obs.times_s, fi, scales, len(names)) if chained and modelling_error else None
     for k in range(passes):
         if k:
             W = None  # the previous factors go before the new ones are made (1 GB on a week of 1-min fixes)
             W = whitener(psi)
-        res = fit(psi, W)
+        res = fit(psi, W, exact if exact is not None and k == passes - 1 else lin)
         psi = res.x
         histories.append(res.history)
     if chained and modelling_error:
@@ -220,7 +222,7 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
         # sigma(drag) 0.045 consistent, 0.022 with R off by 1e-3 in drag)
         W = None
         W = whitener(psi)
-        z, Ja, cost, extra = assembler(W)(psi)
+        z, Ja, cost, extra = assembler(W, exact)(psi)
         res = dataclasses.replace(res, z=z, Ja=Ja, cost=cost, extra=extra)
     timings["fit_s"] = time.perf_counter() - t0
     H = res.Ja.T @ res.Ja
@@ -235,7 +237,7 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     r_xyz = res.extra["residual_m"].reshape(3, m).T           # Eq. 3 order -> (m, 3)
     fit_stats, resid = fit_statistics(obs.times_s, r_xyz, states, chi2=res.extra["chi2"], free_parameters=fi.size,
                                       metric=f"{obs.metric} + GP modelling error" if modelling_error else obs.metric)
-    Jp = lin.evaluate(psi)[1][:, fi]
+    Jp = (lin if exact is None else exact).evaluate(psi)[1][:, fi]
     t0 = time.perf_counter()
     metric = f"{obs.metric} + GP modelling error"
     if chained:  # the screen chunk by chunk; the residual band from each fix's marginal block of the fit's R

@@ -39,7 +39,7 @@ import scipy.sparse as sp
 from inference.dynamics.grid import DEFAULT_STEP_S
 from inference.dynamics.linearization import Linearization
 
-__all__ = ["MAX_NODES", "MEMORY_FRACTION", "DenseModel", "dense_model_gb", "hermite_weights"]
+__all__ = ["MAX_NODES", "MEMORY_FRACTION", "DenseModel", "dense_model_gb", "dense_model_refusal", "hermite_weights"]
 
 MAX_NODES = 1200
 """Largest number of design intervals; longer arcs space the nodes by a multiple of the
@@ -55,6 +55,16 @@ def dense_model_gb(n_steps: int, empirical: bool) -> float:
     empirical covariance, ``Sigma_n`` and its half product (8 bytes a number)."""
     K = int(n_steps)
     return 8.0 * K * K * (36 + (9 + 18 if empirical else 0)) / 1e9
+
+
+def dense_model_refusal(scenario, step_s: float | None = None) -> str | None:
+    """Why the dense full model of ``scenario`` cannot be held here (None: it can)."""
+    step = DEFAULT_STEP_S if step_s is None else float(step_s)
+    try:
+        _check_memory(scenario, max(1, math.ceil(scenario.maneuver.duration_s / step - 1e-9)))
+    except ValueError as exc:
+        return str(exc)
+    return None
 
 
 def _check_memory(scenario, n_steps: int) -> None:
@@ -75,7 +85,8 @@ def _check_memory(scenario, n_steps: int) -> None:
             f"the full-dynamics model of the {T_h:g} h arc ({n_steps} steps of inference.step_s) would hold "
             f"~{need:.0f} GB of modelling-error covariance (it grows as the square of the arc), more than "
             f"{100 * MEMORY_FRACTION:g} % of this machine's {have:.0f} GB; arcs up to ~{fits_h:.0f} h fit here. "
-            "Design a long campaign on the analytic model (--model cw), or on a shorter arc")
+            "Design a long campaign on the analytic model (--model cw), or on a shorter arc; `schedule --model "
+            "full` predicts such a campaign's plan on the chained covariance instead")
 
 
 def hermite_weights(s):

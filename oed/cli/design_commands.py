@@ -19,10 +19,17 @@ def _schedule(args) -> int:
     kind = args.model or sc.design.model
     model = None
     if kind == "full":
+        from inference.dynamics.precompile import start_compiles
         from inference.information.design import full_model
         from oed.cli.handlers import resolved_scenario
 
+        start_compiles(sc, ["linearized"])  # the variational step builds while the kernel is calibrated
         sc, record = resolved_scenario(sc)
+        from inference.information.dense import dense_model_refusal
+
+        refusal = dense_model_refusal(sc)
+        if refusal:
+            return _predict_campaign(sc, record, refusal, args.out)
         print(f"building the full-dynamics model of {sc.name} (variational equations, GP covariance) ...",
               file=sys.stderr)
         model = full_model(sc)
@@ -41,6 +48,44 @@ def _schedule(args) -> int:
     if not result["success"]:
         print(f"warning: the optimiser did not converge: {result['solver_status']}", file=sys.stderr)
         return 1
+    return 0
+
+
+def _predict_campaign(sc, record, refusal: str, out) -> int:
+    """``schedule --model full`` on an arc too long for the dense model: the plan's predicted
+    posterior on the chained covariance the fit uses (not an optimisation)."""
+    import time
+
+    from inference.information.chained_prediction import predict_chained
+    from inference.information.design import kernel_note
+    from oed.parameters import parameter_unit
+    from oed.results import output_dir, write_json
+
+    print(f"note: {refusal.split('; arcs up to')[0]}.", file=sys.stderr)
+    print(f"note: predicting {sc.name}'s plan on the chained modelling-error covariance that `infer` uses "
+          "(linear in the arc); measurement times and firings are NOT optimised on an arc this long",
+          file=sys.stderr)
+    t0 = time.perf_counter()
+    pred = predict_chained(sc)
+    folder = output_dir(out)
+    result = {
+        "scenario": sc.name, "model": "full-chained", "optimized": False, "success": True,
+        "message": "predicted, not optimised: the dense full model does not fit in memory on this arc",
+        "kernel": {**kernel_note(sc), "resolved": record},
+        "parameters": [n for n in pred["parameters"] if n in pred["sigma"]],
+        "units": {n: parameter_unit(n) for n in pred["sigma"]},
+        "sigma_predicted": pred["sigma"], "prior_sigma": pred["prior_sigma"],
+        "measurement_times_s": pred["measurement_times_s"], "measurements": pred["measurements"],
+        "segments_h": sc.maneuver.segments_h, "modelling_error_covariance": {
+            "representation": pred["representation"], "chunks": pred["chunks"]},
+        "covariance": pred["covariance"], "wall_time_s": time.perf_counter() - t0,
+    }
+    write_json(folder / "result.json", result)
+    print(f"scenario {sc.name}: predicted the plan on the full model (chained covariance, {pred['chunks']} chunks, "
+          f"{pred['measurements']} fixes, {result['wall_time_s']:.0f} s) -> {folder}/result.json")
+    print(f"{'parameter':>10s} {'unit':>7s} {'prior':>11s} {'predicted':>11s}")
+    for n in result["parameters"]:
+        print(f"{n:>10s} {result['units'][n]:>7s} {pred['prior_sigma'][n]:11.4g} {pred['sigma'][n]:11.4g}")
     return 0
 
 

@@ -278,6 +278,39 @@ def test_ensemble_and_linearization_trajectories_agree(name, hours, builtin):
     assert np.linalg.norm(fm.propagate(psi[None])[0, -1] - fm.propagate(fm.nominal_psi()[None])[0, -1]) > 1.0
 
 
+
+def test_differenced_jacobian_is_the_derivative_of_the_map(builtin):
+    """ForwardModel.jacobian (central differences of the propagated positions, one mapped call)
+    against central differences of the linearisation's own positions (the same discrete map,
+    other code): within 5e-5 of each column's norm.  The variational step's Jacobian holds the
+    split gravity's Gauss-point terms constant, ~1e-6 a step: over 6 h its columns are off by
+    up to ~1e-3 of their norm, which the differences do not share."""
+    from oed.measurements import measurement_vector
+
+    s = builtin("single-segment")
+    t = np.arange(0.0, 6.0 * H + 1, 600.0)
+    fm = ForwardModel(s, t, degree=30, compiled=True)
+    lin = Linearization(s, t, degree=30, compiled=True)
+    psi = fm.nominal_psi()
+    psi[6] = 2.0
+    steps = np.array([3.0, 3.0, 3.0, 0.5, 0.5, 0.5, 2.0] + [10.0] * (psi.size - 7)) * 1e-3
+    pos, J = fm.jacobian(psi, steps)
+    pos_l, J_v, _ = lin.evaluate(psi)
+    assert J.shape == J_v.shape == (3 * t.size, psi.size)
+    np.testing.assert_allclose(pos, pos_l, atol=1e-4)
+    worst = 0.0
+    for i, h in enumerate(steps):
+        e = np.eye(psi.size)[i] * h
+        ref = (measurement_vector(lin.evaluate(psi + e)[0]) - measurement_vector(lin.evaluate(psi - e)[0])) / (2 * h)
+        n = np.linalg.norm(ref)
+        assert np.linalg.norm(J[:, i] - ref) < 5e-5 * n, i       # measured <= 1.4e-5 (the maps' rounding)
+        worst = max(worst, np.linalg.norm(J_v[:, i] - ref) / n)  # measured 1.0e-4 to 1.0e-3
+    assert 2e-4 < worst < 5e-3, worst
+    _, J2 = fm.jacobian(psi, steps[[6, 7]], columns=[6, 7])
+    np.testing.assert_allclose(J2, J[:, [6, 7]], rtol=1e-12)
+    with pytest.raises(ValueError, match="steps"):
+        fm.jacobian(psi, np.zeros(psi.size))
+
 # ------------------------------------------------------------------------------ no compiler
 def test_no_compiler_falls_back_to_the_vm_with_one_warning(monkeypatch, caplog, tmp_path, one_hour_firing):
     """CC pointing at no compiler: one warning line naming the cost, the VM's (correct)

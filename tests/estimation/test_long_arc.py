@@ -50,29 +50,60 @@ def four_days(make_scenario):
     return sc, simulate_truth(sc, seed=5).measurements()
 
 
-def test_the_chained_error_bar_is_taken_where_the_fit_ends(four_days):
-    """The posterior covariance is (J^T R^-1 J + P0^-1)^-1 with J and R both at the estimate.  On
-    days of seed 000's kernels the drag and thrust columns of J lie almost in the span of the
-    modelling error's Jacobian, so an R held where a pass started (a few thousandths of an
-    um/s^2 away) reads a spurious remainder as information: the reference here whitens J with a
-    chained R built afresh at the estimate, with the step covariance straight from the kernels."""
+@pytest.fixture(scope="module")
+def four_days_fit(four_days):
+    sc, meas = four_days
+    return sc, meas, infer(sc, meas, method="linearized")
+
+
+def test_the_chained_error_bar_is_taken_where_the_fit_ends(four_days_fit):
+    """The posterior covariance is (J^T R^-1 J + P0^-1)^-1 with J and R both at the estimate and J
+    the derivative of the propagated positions.  On days of seed 000's kernels the drag and
+    thrust columns of J lie almost in the span of the modelling error's Jacobian: an R held
+    where a pass started (a few thousandths of an um/s^2 away) reads a spurious remainder as
+    information, and so do the variational step's columns (the split gravity held constant in
+    them).  The reference: a chained R built afresh at the estimate (step covariance straight
+    from the kernels) whitening central differences of the linearisation's own positions."""
     from inference.dynamics.linearization import Linearization
     from inference.estimation.chained import ChainedWhitener
     from inference.estimation.priors import prior_spec
+    from oed.measurements import measurement_vector
 
-    sc, meas = four_days
-    post = infer(sc, meas, method="linearized")
+    sc, meas, post = four_days_fit
     assert post.extra["modelling_error_covariance"]["representation"] == "chained"
+    assert post.extra["converged"] and post.verdict["level"] != "FAILED", post.extra["fit_status"]
     lin = Linearization(sc, meas.times_s)
     psi = post.summary.mean
     names = list(lin.parameter_names)
     spec = prior_spec(sc, meas.times_s, meas.positions_m, names=names)
+    J = np.empty((3 * meas.times_s.size, len(names)))
+    for i, h in enumerate(1e-3 * spec.sigma):
+        e = np.zeros(len(names))
+        e[i] = h
+        J[:, i] = (measurement_vector(lin.evaluate(psi + e)[0]) - measurement_vector(lin.evaluate(psi - e)[0])) / (2 * h)
     cov_fix = np.broadcast_to(np.eye(3) * sc.measurements.sigma_m**2, (lin.m, 3, 3)).copy()
     W = ChainedWhitener(lin, psi, lin.step_covariance, cov_fix)
-    Z = W.whiten(lin.evaluate(psi)[1])
+    Z = W.whiten(J)
     cov = np.linalg.inv(Z.T @ Z + np.diag(1.0 / spec.sigma**2))
+    Zv = W.whiten(lin.evaluate(psi)[1])
+    cov_v = np.linalg.inv(Zv.T @ Zv + np.diag(1.0 / spec.sigma**2))
     for p in ("a1", "drag"):
         i = names.index(p)
         assert abs(post.estimate(p)[1] / np.sqrt(cov[i, i]) - 1) < 0.01, (p, post.estimate(p)[1], np.sqrt(cov[i, i]))
+    i = names.index("drag")  # the variational columns alone would give another error bar
+    assert abs(np.sqrt(cov_v[i, i] / cov[i, i]) - 1) > 0.02, (cov_v[i, i], cov[i, i])
     a, sa = post.estimate("a1")
     assert abs(a - 25.0) < 3 * sa, (a, sa)
+
+
+def test_the_plan_predicted_before_launch_is_the_fits_error_bar(four_days_fit):
+    """The full-model prediction of a long arc (chained covariance at the nominal trajectory,
+    before any data) against the error bar the fit of brahe truth then reports: within 5 %
+    (the designer's target is 10 %)."""
+    from inference.information.chained_prediction import predict_chained
+
+    sc, _, post = four_days_fit
+    pred = predict_chained(sc)
+    assert pred["representation"] == "chained" and pred["chunks"] == 4 and pred["measurements"] == 97
+    for p in ("a1", "drag", "x0", "vy0"):
+        assert abs(pred["sigma"][p] / post.estimate(p)[1] - 1) < 0.05, (p, pred["sigma"][p], post.estimate(p)[1])
