@@ -19,8 +19,9 @@ ticking on a terminal and the time taken at the end.
 same source (another arc, schedule or model object of the same degree) loads the cached
 file, and a request while that source is being built (:func:`start_compile` runs the
 compiler in a background thread, so a command can compile while it does other work) waits
-for that build instead of starting another.  :data:`COMPILES` records every build of the
-process (name, library, seconds).
+for that build instead of starting another; processes sharing the cache (a Monte Carlo's
+workers) take a lock per library, so one builds it and the others wait and load it.
+:data:`COMPILES` records every build of the process (name, library, seconds).
 
 **Without a compiler.**  ``THRUST_OED_COMPILE=0`` turns compilation off; when it is on
 (default) but ``$CC`` (or ``gcc``) cannot build a shared library, :func:`compiler_ready`
@@ -30,6 +31,7 @@ virtual machine instead (same numbers, :data:`VM_SLOWDOWN` slower).
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import logging
 import os
@@ -45,7 +47,8 @@ from pathlib import Path
 import casadi as ca
 
 __all__ = ["SECONDS_PER_MB", "COMPILES", "cache_dir", "compile_functions", "compile_source", "compiler_ready",
-           "COMPILE_ENV", "DEFAULT_FLAGS", "VM_SLOWDOWN", "start_compile"]
+           "COMPILE_ENV", "DEFAULT_FLAGS", "VM_SLOWDOWN", "start_compile", "start_compile_functions",
+           "wait_compiles"]
 
 SECONDS_PER_MB = 20.0
 """Compile time per MB of generated C, s, on one core of this 2-core machine with the other core
@@ -66,6 +69,7 @@ linearisation 4x (0.56 against 0.14 s per evaluation)."""
 _LOADED: dict = {}
 _INFLIGHT: dict = {}  # library path -> Future of its build running in this process
 _INFLIGHT_LOCK = threading.Lock()
+_RUNNING: dict = {}  # compiler process -> its temporary output file
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 _WARNED: set = set()
 _log = logging.getLogger("thrust_oed")
@@ -146,6 +150,21 @@ def compiler_ready() -> bool:
     return False
 
 
+def _function_source(name: str, functions) -> str:
+    """The C source ``casadi.CodeGenerator`` writes for ``functions`` in one file."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False, "verbose": False})
+        for f in functions:
+            cg.add(f)
+        cg.generate(tmp + os.sep)
+        return Path(tmp, f"{name}.c").read_text()
+
+
+def start_compile_functions(name: str, functions, flags=DEFAULT_FLAGS) -> Path | None:
+    """:func:`start_compile` of the library :func:`compile_functions` builds for ``functions``."""
+    return start_compile(name, _function_source(name, functions), flags)
+
+
 def compile_functions(name: str, functions, flags=DEFAULT_FLAGS, verbose: bool = False):
     """Generate C for ``functions``, compile (or reuse the cached build) and load them.
 
@@ -169,13 +188,7 @@ def compile_functions(name: str, functions, flags=DEFAULT_FLAGS, verbose: bool =
     hit = _LOADED.get(key)
     if hit is not None and all(a is b for a, b in zip(hit[0], functions)):
         return list(hit[1]), hit[2], False
-    with tempfile.TemporaryDirectory() as tmp:
-        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False, "verbose": False})
-        for f in functions:
-            cg.add(f)
-        cg.generate(tmp + os.sep)
-        source = Path(tmp, f"{name}.c").read_text()
-    so_path, compiled_now = compile_source(name, source, flags, verbose)
+    so_path, compiled_now = compile_source(name, _function_source(name, functions), flags, verbose)
     externals = [ca.external(f.name(), str(so_path)) for f in functions]
     _LOADED[key] = (list(functions), externals, so_path)  # holding the functions keeps their ids unique
     return externals, so_path, compiled_now
@@ -197,21 +210,57 @@ def _estimate_text(source: str, root: Path) -> str:
     return f"about {max(5.0, SECONDS_PER_MB * mb):.0f} s for {mb:.1f} MB of C; cached in {root}"
 
 
-def _build(cc: str, name: str, source: str, flags, so_path: Path) -> float:
-    """Run the compiler into a temporary file and move it to ``so_path``; returns the seconds."""
+def _build(cc: str, name: str, source: str, flags, so_path: Path) -> float | None:
+    """Run the compiler into a temporary file and move it to ``so_path``; returns the seconds,
+    or ``None`` when another process built the library meanwhile (an exclusive lock on
+    ``<library>.lock`` makes processes sharing the cache, e.g. a Monte Carlo's workers, build
+    it once and the others wait and load it)."""
+    import fcntl
+
+    with open(so_path.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if so_path.exists():
+            return None
+        return _compile_now(cc, source, flags, so_path)
+
+
+def _compile_now(cc: str, source: str, flags, so_path: Path) -> float:
     t0 = time.perf_counter()
     root = so_path.parent
     c_path = so_path.with_suffix(".c")
     c_path.write_text(source)
     fd, tmp_so = tempfile.mkstemp(suffix=".so", dir=root)
     os.close(fd)
+    proc = subprocess.Popen([cc, *flags, str(c_path), "-o", tmp_so, "-lm"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    with _INFLIGHT_LOCK:
+        _RUNNING[proc] = tmp_so
     try:
-        subprocess.run([cc, *flags, str(c_path), "-o", tmp_so, "-lm"], check=True, capture_output=True, text=True)
-    except subprocess.CalledProcessError as exc:
-        os.unlink(tmp_so)
-        raise RuntimeError(f"compiling {c_path} failed:\n{exc.stderr[-4000:]}") from None
+        _, stderr = proc.communicate()
+    finally:
+        with _INFLIGHT_LOCK:
+            _RUNNING.pop(proc, None)
+    if proc.returncode != 0:
+        if os.path.exists(tmp_so):
+            os.unlink(tmp_so)
+        raise RuntimeError(f"compiling {c_path} failed (exit {proc.returncode}):\n{stderr[-4000:]}")
     os.replace(tmp_so, so_path)  # atomic: concurrent runs never load a partial file
     return time.perf_counter() - t0
+
+
+def _stop_running() -> None:
+    """At exit: a command that ends before its background build (a refusal, an error) stops the
+    compiler and leaves no partial file in the cache."""
+    with _INFLIGHT_LOCK:
+        running = list(_RUNNING.items())
+    for proc, tmp_so in running:
+        proc.kill()
+        proc.wait()
+        if os.path.exists(tmp_so):
+            os.unlink(tmp_so)
+
+
+atexit.register(_stop_running)
 
 
 def start_compile(name: str, source: str, flags=DEFAULT_FLAGS) -> Path | None:
@@ -237,7 +286,8 @@ def start_compile(name: str, source: str, flags=DEFAULT_FLAGS) -> Path | None:
         except BaseException as exc:  # handed to whoever waits for the library
             fut.set_exception(exc)
         else:
-            COMPILES.append({"name": name, "so_path": so_path, "seconds": seconds, "background": True})
+            if seconds is not None:
+                COMPILES.append({"name": name, "so_path": so_path, "seconds": seconds, "background": True})
             fut.set_result(seconds)
         finally:
             with _INFLIGHT_LOCK:
@@ -277,10 +327,10 @@ def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = 
         if not fut.done():
             print("waiting for the background compile of the dynamics ...", file=sys.stderr, flush=True)
         seconds = fut.result()  # raises the build's error
-        if time.perf_counter() - t0 > 0.5:
+        if seconds is not None and time.perf_counter() - t0 > 0.5:
             print(f"  compiled in {seconds:.1f} s (waited {time.perf_counter() - t0:.1f} s)", file=sys.stderr,
                   flush=True)
-        return so_path, True
+        return so_path, seconds is not None
     note = f" ({so_path.with_suffix('.c').name})" if verbose else ""
     try:
         with _announce(f"compiling the dynamics for this degree (one time, {_estimate_text(source, root)}){note}"):
@@ -289,12 +339,22 @@ def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = 
         fut.set_exception(exc)
         raise
     else:
-        COMPILES.append({"name": name, "so_path": so_path, "seconds": seconds, "background": False})
+        if seconds is not None:
+            COMPILES.append({"name": name, "so_path": so_path, "seconds": seconds, "background": False})
         fut.set_result(seconds)
     finally:
         with _INFLIGHT_LOCK:
             _INFLIGHT.pop(so_path, None)
-    return so_path, True
+    return so_path, seconds is not None
+
+
+def wait_compiles() -> None:
+    """Wait for this process's background builds (:func:`start_compile`); raises a build's error.
+    Called before work that other processes do (they would otherwise wait on the build's lock)."""
+    with _INFLIGHT_LOCK:
+        futures = list(_INFLIGHT.values())
+    for fut in futures:
+        fut.result()
 
 
 class _announce:

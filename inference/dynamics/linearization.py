@@ -55,13 +55,39 @@ from inference.dynamics.step import effect_layout, rk_step_function
 from inference.noise.empirical import scenario_covariance
 from inference.noise.kernels import scenario_kernels
 
-__all__ = ["Linearization"]
+__all__ = ["Linearization", "start_linearization_compile"]
 
 COMPILE_FLAGS = ("-O1", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
 """-O1: the ~190k-instruction variational step compiles in ~15 s (-O3 takes minutes) and
 runs at ~0.2 ms per step (degree 30, every effect on)."""
 
 NO_SWITCH_S = 1.0e7  # "since_start" of a segment with no observable start, s
+
+
+def _variational_step(degree: int, method: str, gravity_mode: str, effects, n_segments: int, harmonics_degree):
+    """The compiled step of a :class:`Linearization` with these settings, and whether it carries the
+    dynamics effects."""
+    with_effects = any(get_effect(n).kind == "dynamics" for n in check_effect_names(effects))
+    step = rk_step_function(degree, method, gravity_mode, variational=True, effects=with_effects,
+                            n_segments=n_segments, harmonics_degree=harmonics_degree if with_effects else None)
+    return step, with_effects
+
+
+def start_linearization_compile(scenario, effects=(), degree=None, harmonics_degree=None, method: str = "dop853",
+                                gravity_mode: str = "gauss2") -> bool:
+    """Start compiling the step of ``Linearization(scenario, ..., effects, degree, ...)`` in the
+    background (:func:`inference.dynamics.codegen.start_compile_functions`): a command compiles
+    while it does other work (a calibration, the other model's build), and the model built later
+    waits for this build.  Returns whether a build was started."""
+    from inference.dynamics.codegen import compiler_ready, start_compile_functions
+    from inference.dynamics.gravity import _check_degree
+
+    if not compiler_ready():
+        return False
+    degree = _check_degree(scenario.inference.gravity_degree if degree is None else degree)
+    step, _ = _variational_step(degree, method, gravity_mode, effects, scenario.maneuver.n_segments,
+                                harmonics_degree)
+    return start_compile_functions(f"thrust_oed_{step.name()}", [step], flags=COMPILE_FLAGS) is not None
 
 
 class Linearization(OrbitModel):
@@ -94,11 +120,10 @@ class Linearization(OrbitModel):
         self.effects = check_effect_names(effects)
         super().__init__(scenario, times_s, degree, step_s, method, gravity_mode, compiled)
         self.m = self.measurement_times_s.size
-        with_effects = any(get_effect(n).kind == "dynamics" for n in self.effects)
+        step, with_effects = _variational_step(self.degree, self.method, self.gravity_mode, self.effects,
+                                               self.n_segments, harmonics_degree)
         self.layout, self.q_dyn = effect_layout() if with_effects else ([], 0)
         self._dyn_offset = {n: off for n, off, _ in self.layout}
-        step = rk_step_function(self.degree, self.method, self.gravity_mode, variational=True, effects=with_effects,
-                                n_segments=self.n_segments, harmonics_degree=harmonics_degree if with_effects else None)
         self.library_path, self.compiled_now = None, False
         if self.compiled:
             (step,), self.library_path, self.compiled_now = compile_functions(

@@ -42,7 +42,7 @@ from oed.results import to_jsonable
 from oed.scenario import GP_KEYS, Scenario, document_with_kernel, scenario_from_dict
 
 __all__ = ["CACHE_ENV", "AUTO_CALIBRATION", "kernel_cache_dir", "calibration_code_version", "kernel_inputs",
-           "kernel_hash", "apply_kernel", "resolve_kernel", "describe_kernel", "kernel_task"]
+           "kernel_hash", "apply_kernel", "needs_calibration", "resolve_kernel", "describe_kernel", "kernel_task"]
 
 CACHE_ENV = "THRUST_OED_KERNEL_CACHE"
 AUTO_CALIBRATION = {"error": "full", "arcs": 4, "slow_drag_hours": 8.0}
@@ -199,6 +199,23 @@ def _read_cached(path: Path, key: str) -> dict | None:
     if doc.get("calibration", {}).get("hash") != key or "inference" not in doc:
         return None
     return doc
+
+
+def needs_calibration(scenario: Scenario, *, cache_dir: str | Path | None = None,
+                      calibration: dict | None = None) -> bool:
+    """Whether :func:`resolve_kernel` of ``scenario`` will calibrate (``kernel = "auto"`` or
+    ``"empirical"`` not in the cache): a command then starts its compiles first, to run beside
+    the calibration (:func:`inference.dynamics.precompile.start_compiles`)."""
+    mode = scenario.inference.kernel
+    if mode not in ("auto", "empirical"):
+        return False
+    if mode == "empirical":
+        calibration = {**(calibration or {}), "error_arcs": True}
+    key = kernel_hash(scenario, calibration)
+    root = Path(cache_dir) if cache_dir is not None else kernel_cache_dir()
+    if _read_cached(root / f"{key}.toml", key) is None:
+        return True
+    return mode == "empirical" and not (root / f"{key}.npz").is_file()
 
 
 def resolve_kernel(scenario: Scenario, *, progress: bool = False, cache_dir: str | Path | None = None,

@@ -238,6 +238,10 @@ def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_f
         raise ValueError("scenario: verify --model full needs the scenario's TOML document (load it with load_scenario)")
     if schedule_result is not None:
         schedule_layout(sc, schedule_result)   # a bad result.json fails before the model is built
+    if ensemble_draws:  # the ensemble's library builds on the second core while the model is built
+        from inference.dynamics.precompile import start_compiles
+
+        start_compiles(sc, ["ensemble"])
     model = full_model(sc) if model is None else model
     if schedule_result is None:
         schedule_result = schedule(sc, out=None, figures=False, model=model)
@@ -250,6 +254,9 @@ def verify_full(scenario, schedule_result: dict | None = None, out="out/verify_f
                 **({"force": True} if force else {})}
                for i in range(draws) for k in SCHEDULES]
     d = output_dir(out)
+    from inference.dynamics.codegen import wait_compiles
+
+    wait_compiles()  # before the draws (worker processes would wait on the build's lock)
     res = run_campaign(run_draw, samples, d / "campaign", executor=executor, workers=workers, progress=progress,
                        desc="verify --model full")
     rows = list(res.results.values())

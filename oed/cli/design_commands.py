@@ -19,11 +19,10 @@ def _schedule(args) -> int:
     kind = args.model or sc.design.model
     model = None
     if kind == "full":
-        from inference.dynamics.precompile import start_compiles
         from inference.information.design import full_model
-        from oed.cli.handlers import resolved_scenario
+        from oed.cli.handlers import _start_compiles, resolved_scenario
 
-        start_compiles(sc, ["linearized"])  # the variational step builds while the kernel is calibrated
+        _start_compiles(sc, ["linearized"])  # the variational step builds while the kernel is calibrated
         sc, record = resolved_scenario(sc)
         from inference.information.dense import dense_model_refusal
 

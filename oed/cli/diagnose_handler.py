@@ -7,11 +7,11 @@ from inference.workflows.diagnose import DiagnosisSettings, diagnose
 from inference.workflows.diagnose.plan import plan
 from inference.workflows.headline import verdict_exit_status
 from inference.workflows.montecarlo import scheduled_raw
-from oed.cli.handlers import _read, resolved_scenario
+from oed.cli.handlers import _read, _start_compiles, resolved_scenario
 from oed.cli.options import existing_file, json_file, positive
 from oed.parameters import is_thrust
 from oed.results import output_dir
-from oed.scenario import scenario_from_dict
+from oed.scenario import load_scenario, scenario_from_dict
 
 __all__ = ["run_diagnose"]
 
@@ -31,12 +31,20 @@ def run_diagnose(args) -> int:
     from inference.workflows.headline import thrust_headline
 
     positive(args.step, "--step")
-    scenario, _ = resolved_scenario(args.scenario)
+    scenario = load_scenario(args.scenario)
     settings = DiagnosisSettings(alpha=args.alpha, max_steps=args.max_steps, keep_significant=args.keep_significant,
                                  candidates=_candidates(scenario, args.exclude))  # checks alpha, max_steps, names
+    if args.plan and args.measurements is not None:
+        raise ValueError("MEASUREMENTS: not with --plan (the plan needs no data)")
+    if not args.plan:  # the options checked before any work; then the model builds while the kernel is calibrated
+        if args.schedule:
+            raise ValueError("--schedule: only with --plan (the measurements carry their own times)")
+        if args.measurements is None or args.out is None:
+            raise ValueError("MEASUREMENTS and --out: both required without --plan")
+        existing_file(args.measurements, "MEASUREMENTS")
+        _start_compiles(scenario, ["diagnose"], degree=args.degree)
+    scenario, _ = resolved_scenario(scenario)
     if args.plan:
-        if args.measurements is not None:
-            raise ValueError("MEASUREMENTS: not with --plan (the plan needs no data)")
         if args.schedule:
             scenario = scenario_from_dict(scheduled_raw(scenario, json_file(args.schedule, "--schedule")),
                                           source=f"{scenario.name} with {args.schedule}")
@@ -48,11 +56,6 @@ def run_diagnose(args) -> int:
         if args.out:
             write_plan(res, output_dir(args.out))
         return 0
-    if args.schedule:
-        raise ValueError("--schedule: only with --plan (the measurements carry their own times)")
-    if args.measurements is None or args.out is None:
-        raise ValueError("MEASUREMENTS and --out: both required without --plan")
-    existing_file(args.measurements, "MEASUREMENTS")
     meas = _read(args, scenario)
     true = scenario.maneuver.true_acceleration_um_s2 if getattr(args, "truth_thrust", False) else None
     out = args.out  # created by diagnose's outputs, after the data gate

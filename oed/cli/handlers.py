@@ -129,6 +129,24 @@ def _read(args, scenario):
                              satellite=args.satellite)
 
 
+def _start_compiles(scenario, methods, degree=None) -> None:
+    """When the kernel of ``scenario`` is calibrated now (:func:`inference.workflows.auto_kernel.needs_calibration`),
+    start the background build of the dynamics ``methods`` need first
+    (:func:`inference.dynamics.precompile.start_compiles`): on a cold cache the compiler then runs
+    beside the calibration instead of after it."""
+    from inference.dynamics.precompile import start_compiles
+    from inference.workflows.auto_kernel import needs_calibration
+
+    if needs_calibration(scenario):
+        start_compiles(scenario, methods, degree=degree)
+
+
+def _method_of(scenario, method, ensemble_options=()) -> str:
+    from inference.estimation.methods import resolve_method
+
+    return resolve_method(scenario, method, ensemble_options)
+
+
 def _method(given, scenario, ensemble_options=()) -> str:
     """``--method`` as given, else the scenario's default given the ensemble options
     (:func:`inference.estimation.methods.default_method`), announced."""
@@ -163,7 +181,9 @@ def run_infer(args) -> int:
     if args.outlier_sigma is not None:
         positive(args.outlier_sigma, "--outlier-sigma")
     truth = _truth_values(args.truth) if args.truth else None
-    scenario, kernel = resolved_scenario(args.scenario)
+    scenario = load_scenario(args.scenario)
+    _start_compiles(scenario, [_method_of(scenario, args.method, ensemble_options)], args.degree)
+    scenario, kernel = resolved_scenario(scenario)
     args.method = _method(args.method, scenario, ensemble_options)
     meas = _read(args, scenario)
     if args.method in ENSEMBLE_METHODS:  # the floor under the option's name (the estimation layer checks it too)
@@ -255,8 +275,11 @@ def run_montecarlo(args) -> int:
     sched = json_file(args.schedule, "--schedule") if args.schedule else None
     if sched is not None and not isinstance(sched, dict):
         raise ValueError(f"--schedule: {args.schedule} is not a result.json of `thrust-oed schedule`")
-    scenario, _ = resolved_scenario(args.scenario)
-    args.method = _method(args.method, scenario, ["--ensemble"] if args.ensemble is not None else [])
+    ensemble_options = ["--ensemble"] if args.ensemble is not None else []
+    scenario = load_scenario(args.scenario)
+    _start_compiles(scenario, [_method_of(scenario, args.method, ensemble_options)])
+    scenario, _ = resolved_scenario(scenario)
+    args.method = _method(args.method, scenario, ensemble_options)
     res = montecarlo(scenario, variant=args.variant, samples=args.samples, out=args.out,
                      ensemble_size=args.ensemble, seed=args.seed, executor=args.executor, workers=args.workers,
                      method=args.method, schedule=sched, force=args.force)

@@ -57,3 +57,32 @@ def test_each_dynamics_function_compiles_once_per_process(monkeypatch, tmp_path,
     assert err.count("in the background (one time, about ") == 1
     assert err.count("compiling the dynamics for this degree") == 2
     assert start_forward_compile(2) is False  # cached now
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs a C compiler")
+def test_processes_sharing_the_cache_build_a_library_once(monkeypatch, tmp_path):
+    """Two processes (a Monte Carlo's workers) asking for the same library at once: one builds it,
+    the other waits on its lock and loads it.  A slow compiler (a 1-s wrapper around gcc) makes the
+    requests overlap."""
+    import subprocess
+    import sys
+    import textwrap
+
+    cc = tmp_path / "slow-cc"
+    cc.write_text('#!/bin/sh\ncase "$1" in --version) exec gcc --version;; esac\nsleep 1\nexec gcc "$@"\n')
+    cc.chmod(0o755)
+    cache = tmp_path / "cache"
+    env = {**__import__("os").environ, "THRUST_OED_CACHE": str(cache), "CC": str(cc)}
+    script = textwrap.dedent('''
+        from inference.dynamics import codegen
+        so, now = codegen.compile_source("thrust_oed_lock", "double thrust_oed_lock(double x) { return x; }\\n",
+                                         flags=("-O0", "-fPIC", "-shared"))
+        print(int(now), so.name)
+    ''')
+    procs = [subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    built = sorted(int(o.split()[0]) for o, _ in outs)
+    assert built == [0, 1] and len({o.split()[1] for o, _ in outs}) == 1
+    assert sorted(p.suffix for p in cache.iterdir() if p.suffix == ".so") == [".so"]  # no partial file left
