@@ -9,7 +9,9 @@ variational step (:class:`inference.dynamics.linearization.Linearization`) for `
 / ``"batch"``, the variational step with every dynamics effect for ``"diagnose"``.  The model
 built later waits for the build instead of compiling again; a cached library starts nothing.
 An arc long enough to be fitted in chained chunks (:data:`inference.noise.empirical.CHAIN_ARC_H`)
-starts no variational build (its chunks' models have their own segment counts).
+starts no variational build (its chunks' models have their own segment counts) but the SIMD
+step, whose differenced Jacobian the chained fit uses (:meth:`ForwardModel.jacobian
+<inference.dynamics.propagator.ForwardModel.jacobian>`).
 """
 
 from __future__ import annotations
@@ -40,8 +42,8 @@ def start_compiles(scenario, methods, degree: int | None = None) -> list[str]:
     for m in dict.fromkeys(methods):
         if m in ("ensemble", "es-mda"):
             ok = start_forward_compile(degree)
-        elif m in ("linearized", "batch") and not chained:
-            ok = start_linearization_compile(scenario, degree=degree)
+        elif m in ("linearized", "batch"):
+            ok = start_forward_compile(degree) if chained else start_linearization_compile(scenario, degree=degree)
         elif m == "diagnose" and not chained:
             ok = start_linearization_compile(scenario, effects=EFFECT_NAMES, degree=degree)
         else:

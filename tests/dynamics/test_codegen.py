@@ -86,3 +86,23 @@ def test_processes_sharing_the_cache_build_a_library_once(monkeypatch, tmp_path)
     built = sorted(int(o.split()[0]) for o, _ in outs)
     assert built == [0, 1] and len({o.split()[1] for o, _ in outs}) == 1
     assert sorted(p.suffix for p in cache.iterdir() if p.suffix == ".so") == [".so"]  # no partial file left
+
+
+def test_start_compiles_picks_the_libraries_of_the_methods(monkeypatch):
+    """What each method starts: the SIMD step for the ensembles, the variational step (with every
+    effect for diagnose) for the fits, and for a chained arc the SIMD step of its differenced
+    Jacobian instead of a variational one; nothing twice, nothing for an unknown name."""
+    from inference.dynamics import linearization, precompile, propagator
+    from oed.scenario import load_scenario
+
+    calls = []
+    monkeypatch.setattr(propagator, "start_forward_compile", lambda degree: calls.append(("simd", degree)) or True)
+    monkeypatch.setattr(linearization, "start_linearization_compile",
+                        lambda sc, effects=(), degree=None: calls.append(("var", len(effects), degree)) or True)
+    short, week = load_scenario("seed000-example"), load_scenario("campaign-7day")
+    assert precompile.start_compiles(short, ["ensemble", "es-mda", "linearized", "diagnose", "other"]) == [
+        "ensemble", "es-mda", "linearized", "diagnose"]
+    assert calls[0] == ("simd", 30) and calls[2] == ("var", 0, 30) and calls[3][0] == "var" and calls[3][1] > 5
+    calls.clear()
+    assert precompile.start_compiles(week, ["linearized", "linearized", "diagnose"], degree=20) == ["linearized"]
+    assert calls == [("simd", 20)]
