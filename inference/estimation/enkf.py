@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.stats
+from threadpoolctl import threadpool_limits
 
 from oed.results import plain
 
@@ -112,6 +113,13 @@ def kalman_gain(Psi, Lam, *, noise_sigma_m: float | None = None, predicted=None,
     N, d = Lam.shape
     if method == "auto":
         method = "cholesky" if N > d or noise_sigma_m is None else "svd"
+    # one BLAS thread: these factorisations are small (N x d), and OpenBLAS's threads synchronise by
+    # spinning, so with another process on the second core a 1000 x 100 SVD took 1.7 s instead of 17 ms
+    with threadpool_limits(1, user_api="blas"):
+        return _kalman_gain(Psi, Lam, N, d, noise_sigma_m, predicted, method)
+
+
+def _kalman_gain(Psi, Lam, N: int, d: int, noise_sigma_m, predicted, method: str) -> np.ndarray:
     A = _anomalies(Psi)
     if method == "cholesky":
         B = _anomalies(Lam)
