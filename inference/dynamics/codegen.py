@@ -11,7 +11,7 @@ must lie outside the source repository (compiled artefacts never go into the rep
 :func:`cache_dir` raises ``ValueError`` otherwise.
 
 **Compiling announces itself**: a build (not a cache hit) prints one line to stderr,
-"compiling the dynamics for this degree (one time, about 15 s for 1.0 MB of C) ...", with the
+"compiling the dynamics for this degree (one time, about 20 s for 1.0 MB of C) ...", with the
 elapsed seconds (the estimate: :data:`SECONDS_PER_MB` of generated C)
 ticking on a terminal and the time taken at the end.
 
