@@ -31,6 +31,7 @@ about the ITRF pole) is worse again, 2.6e-6 rad at 16 h.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from datetime import UTC, datetime
 
@@ -253,6 +254,26 @@ def _check_rv(r, v):
     return r, v
 
 
+def _cross(a, b) -> tuple[float, float, float]:
+    """``np.cross`` of two 3-vectors of floats, the same operations in the same order."""
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+
+
+def _rsw_basis_one(r: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """:func:`rsw_basis` of one state in plain floats (the truth's thrust control calls it ~10^4
+    times a run; numpy's per-call overhead was ~0.1 ms): bit for bit the vectorised result (the
+    same products, sums in the same order, correctly rounded square roots)."""
+    r_, v_ = r.tolist(), v.tolist()
+    h = _cross(r_, v_)
+    rn = math.sqrt(r_[0] * r_[0] + r_[1] * r_[1] + r_[2] * r_[2])
+    hn = math.sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2])
+    if rn == 0 or hn == 0:
+        raise ValueError("r, v: RSW frame undefined for zero radius or zero angular momentum")
+    R = (r_[0] / rn, r_[1] / rn, r_[2] / rn)
+    W = (h[0] / hn, h[1] / hn, h[2] / hn)
+    return np.array([R, _cross(W, R), W])
+
+
 def rsw_basis(r, v) -> np.ndarray:
     """RSW unit vectors as rows, vectorised.
 
@@ -265,6 +286,8 @@ def rsw_basis(r, v) -> np.ndarray:
         along h = r x v); ``basis @ x_inertial`` gives RSW components.
     """
     r, v = _check_rv(r, v)
+    if r.ndim == 1:
+        return _rsw_basis_one(r, v)
     h = np.cross(r, v)
     rn = np.linalg.norm(r, axis=-1, keepdims=True)
     hn = np.linalg.norm(h, axis=-1, keepdims=True)

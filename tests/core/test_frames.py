@@ -80,3 +80,17 @@ def test_thrust_frame_rows_are_the_direction_and_its_derivatives():
     np.testing.assert_allclose(np.cos(a) * u + np.sin(a) * uy, thrust_direction_rsw(p, y + 7.0), rtol=0, atol=1e-15)
     with pytest.raises(ValueError, match="pitch_deg, yaw_deg"):
         thrust_direction_rsw([0.0, 1.0], [0.0])
+
+
+def test_rsw_basis_of_one_state_is_the_vectorised_one_bit_for_bit():
+    """The plain-float path of one state (the truth's thrust control) gives exactly the rows the
+    vectorised path gives for the same state inside a batch."""
+    from oed.frames import rsw_basis
+
+    rng = np.random.default_rng(5)
+    r = rng.standard_normal((500, 3)) * 7e6
+    v = rng.standard_normal((500, 3)) * 7.5e3
+    batch = rsw_basis(r, v)
+    assert all(np.array_equal(rsw_basis(r[i], v[i]), batch[i]) for i in range(500))
+    with pytest.raises(ValueError, match="zero angular momentum"):
+        rsw_basis(np.array([7e6, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
