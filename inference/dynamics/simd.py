@@ -84,6 +84,18 @@ def simd_source(step: ca.Function, width: int = 4) -> str:
     """
     if width not in (2, 4, 8):
         raise ValueError(f"width: expected 2, 4 or 8 members per vector, got {plain(width)}")
+    hit = _SOURCES.get((id(step), width))
+    if hit is not None and hit[0] is step:  # the same (lru-cached) step: its C is generated once a process
+        return hit[1]
+    source = _simd_source(step, width)
+    _SOURCES[(id(step), width)] = (step, source)  # holding the step keeps its id unique
+    return source
+
+
+_SOURCES: dict = {}
+
+
+def _simd_source(step: ca.Function, width: int) -> str:
     if step.n_in() != 7 or step.n_out() != 1 or step.size1_out(0) != 6:
         raise ValueError(f"step: expected the 7-input step signature of rk_step_function, got {step}")
     with tempfile.TemporaryDirectory() as d:
