@@ -93,7 +93,7 @@ def _run(arc_h, interval_min, mode, data) -> dict:
 
 
 def _exponent(rows, key: str) -> float | None:
-    pts = [(r["arc_h"], r[key]) for r in rows if 48 <= r["arc_h"] <= 336 and r.get(key)]
+    pts = [(r["arc_h"], r[key]) for r in rows if 48 <= r["arc_h"] <= 336 and r.get(key) and math.isfinite(r[key])]
     if len(pts) < 2:
         return None
     x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
@@ -120,7 +120,13 @@ def main(argv=None) -> int:
             data = _data(arc, interval, out.parent)
             modes = ["chained"] + (["dense"] if _dense_gb(arc, interval) <= args.dense_limit_gb else [])
             for mode in modes:
-                r = _run(arc, interval, mode, data)
+                try:
+                    r = _run(arc, interval, mode, data)
+                except RuntimeError as exc:  # one failed fit is a figure too; the others still run
+                    print(f"{arc:5g} h, {interval:g}-min fixes, {mode}: FAILED TO RUN: {exc}", flush=True)
+                    rows.append({"arc_h": arc, "interval_min": interval, "mode": mode, "fit_s": math.nan,
+                                 "peak_gb": math.nan, "error": str(exc)})
+                    continue
                 rows.append(r)
                 print(f"{arc:5g} h, {interval:g}-min fixes ({r['fixes']}), {mode:7s}: fit {r['fit_s']:7.1f} s, "
                       f"peak {r['peak_gb']:.2f} GB; a1 {r['a1']:.4f} +/- {r['sigma_a1']:.4f}, {r['verdict']}",

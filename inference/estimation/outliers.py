@@ -180,7 +180,15 @@ def screen_chunks(obs, residual_m, chunk_covariances, jacobian, psi_hat, spec, f
         sub = obs.subset(fixes)
         Jw = sub.whiten(np.asarray(jacobian)[vector_rows(m, fixes)].T).T
         r = sub.whiten(measurement_vector(residual_m[fixes])) + Jw @ (np.asarray(psi_hat)[free] - centre)
-        s, f = screen(r, sub.whiten(sub.whiten(C).T), Jw, prec, threshold_sigma)
+        try:
+            s, f = screen(r, sub.whiten(sub.whiten(C).T), Jw, prec, threshold_sigma)
+        except np.linalg.LinAlgError as exc:
+            t = obs.times_s[fixes]
+            raise ArithmeticError(  # exit 4, an internal failure, with this step named
+                f"outlier screen: the marginal covariance of fixes {int(fixes[0])}-{int(fixes[-1])} "
+                f"({t[0] / 3600:g}-{t[-1] / 3600:g} h) is not positive definite to rounding ({exc}); the modelling "
+                "error the orbit carries from the earlier chunks dwarfs the GPS noise there. An internal limit, "
+                "not bad input: fit a shorter arc, or sparser fixes") from exc
         sig[fixes] = s
         flagged += [int(fixes[i]) for i in f]
     return outlier_summary(obs, sig, flagged, threshold_sigma, metric, residual_m)

@@ -107,3 +107,20 @@ def test_the_plan_predicted_before_launch_is_the_fits_error_bar(four_days_fit):
     assert pred["representation"] == "chained" and pred["chunks"] == 4 and pred["measurements"] == 97
     for p in ("a1", "drag", "x0", "vy0"):
         assert abs(pred["sigma"][p] / post.estimate(p)[1] - 1) < 0.05, (p, pred["sigma"][p], post.estimate(p)[1])
+
+
+def test_a_chunk_the_screen_cannot_factor_is_named(monkeypatch):
+    """A chunk whose marginal covariance is not positive definite to rounding stops the screen with
+    an arithmetic error naming the fixes and hours (the CLI's exit 4, internal failure), not a
+    bare LinAlgError."""
+    from types import SimpleNamespace
+
+    import inference.estimation.outliers as outliers
+
+    obs = SimpleNamespace(count=2, times_s=np.array([0.0, 7200.0]),
+                          subset=lambda fixes: SimpleNamespace(whiten=lambda X: np.asarray(X)))
+    spec = SimpleNamespace(center=np.zeros(1), sigma=np.ones(1), kinds=["gaussian"], names=["a1"])
+    bad = -np.eye(6)  # not positive definite
+    with pytest.raises(ArithmeticError, match=r"fixes 0-1 \(0-2 h\) is not positive definite"):
+        outliers.screen_chunks(obs, np.zeros((2, 3)), [(np.array([0, 1]), bad)], np.zeros((6, 1)), np.zeros(1),
+                               spec, np.array([True]), 4.0, "GPS")
