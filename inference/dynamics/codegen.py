@@ -282,16 +282,9 @@ def start_compile(name: str, source: str, flags=DEFAULT_FLAGS) -> Path | None:
 
     def run():
         try:
-            seconds = _build(cc, name, source, flags, so_path)
-        except BaseException as exc:  # handed to whoever waits for the library
-            fut.set_exception(exc)
-        else:
-            if seconds is not None:
-                COMPILES.append({"name": name, "so_path": so_path, "seconds": seconds, "background": True})
-            fut.set_result(seconds)
-        finally:
-            with _INFLIGHT_LOCK:
-                _INFLIGHT.pop(so_path, None)
+            _build_for(fut, cc, name, source, flags, so_path, background=True)
+        except BaseException:  # noqa: S110 - already handed to whoever waits for the library
+            pass
 
     threading.Thread(target=run, name=f"compile-{name}", daemon=True).start()
     return so_path
@@ -332,20 +325,27 @@ def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = 
                   flush=True)
         return so_path, seconds is not None
     note = f" ({so_path.with_suffix('.c').name})" if verbose else ""
+    with _announce(f"compiling the dynamics for this degree (one time, {_estimate_text(source, root)}){note}"):
+        seconds = _build_for(fut, cc, name, source, flags, so_path, background=False)
+    return so_path, seconds is not None
+
+
+def _build_for(fut, cc, name, source, flags, so_path, *, background: bool):
+    """Build the library, record the compile in :data:`COMPILES` and hand the outcome (its
+    seconds, or its error, re-raised here) to everyone waiting on ``fut``."""
     try:
-        with _announce(f"compiling the dynamics for this degree (one time, {_estimate_text(source, root)}){note}"):
-            seconds = _build(cc, name, source, flags, so_path)
+        seconds = _build(cc, name, source, flags, so_path)
     except BaseException as exc:
         fut.set_exception(exc)
         raise
     else:
         if seconds is not None:
-            COMPILES.append({"name": name, "so_path": so_path, "seconds": seconds, "background": False})
+            COMPILES.append({"name": name, "so_path": so_path, "seconds": seconds, "background": background})
         fut.set_result(seconds)
+        return seconds
     finally:
         with _INFLIGHT_LOCK:
             _INFLIGHT.pop(so_path, None)
-    return so_path, seconds is not None
 
 
 def wait_compiles() -> None:

@@ -36,7 +36,13 @@ from inference.noise.empirical import CHAIN_ARC_H, chunk_bounds
 from oed.measurements import vector_rows
 
 __all__ = ["CHAIN_ARC_H", "FD_STEP", "chunk_bounds", "ChainedWhitener", "DenseWhitener", "DifferencedJacobian",
-           "fix_blocks", "local_covariances"]
+           "fix_blocks", "local_covariances", "no_step_noise"]
+
+def no_step_noise(nodes_s) -> np.ndarray:
+    """The step covariance of a model without modelling error: zeros, ``(3K, 3K)`` for the
+    ``K + 1`` nodes ``nodes_s`` (for :class:`ChainedWhitener` with ``process_noise`` off)."""
+    return np.zeros((3 * (len(nodes_s) - 1),) * 2)
+
 
 def fix_blocks(R_fix_major) -> np.ndarray:
     """``(n, 3, 3)``: each fix's 3x3 diagonal block of a ``(3n, 3n)`` fix-major covariance."""

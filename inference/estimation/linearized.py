@@ -49,7 +49,7 @@ import numpy as np
 from scipy import stats
 
 from inference.estimation.chained import (CHAIN_ARC_H, ChainedWhitener, DenseWhitener, DifferencedJacobian,
-                                         chunk_bounds, fix_blocks)
+                                         chunk_bounds, fix_blocks, no_step_noise)
 from inference.noise.empirical import coarsen_steps, union_grid
 from inference.estimation.continuation import continuation_stages
 from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
@@ -156,10 +156,9 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
         """The whitening of R linearised at ``psi`` (over the first ``k`` fixes, with their
         ``model``, for a stage of the continuation: chained arcs only)."""
         if chained:
-            zero = lambda nodes: np.zeros((3 * (len(nodes) - 1),) * 2)  # noqa: E731
             carry = with_error and scenario.inference.process_noise
             fixes_cov = obs.covariance_m2 if k is None else obs.covariance_m2[:k]
-            return ChainedWhitener(lin if model is None else model, psi, chunk_covariance if carry else zero,
+            return ChainedWhitener(lin if model is None else model, psi, chunk_covariance if carry else no_step_noise,
                                    fixes_cov)
         R = R_meas + lin.noise_covariance(psi, include_measurement=False) if with_error else R_meas
         return DenseWhitener(R, obs.count)

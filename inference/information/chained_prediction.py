@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from inference.estimation.chained import ChainedWhitener, DifferencedJacobian, chunk_bounds
+from inference.estimation.chained import ChainedWhitener, DifferencedJacobian, chunk_bounds, no_step_noise
 from inference.estimation.priors import prior_spec
 
 __all__ = ["predict_chained"]
@@ -71,12 +71,7 @@ def predict_chained(scenario, times_s=None, *, degree=None, step_s=None, compile
     J = DifferencedJacobian(lin, scenario, tau, fi, spec.sigma[fi], len(names)).evaluate(psi)[1]
     sigma_m = scenario.measurements.sigma_m
     fix_cov = np.broadcast_to(np.eye(3) * sigma_m**2, (tau.size, 3, 3)).copy()
-    if inf.process_noise:
-        step_cov = lin.step_covariance
-    else:
-        def step_cov(nodes):
-            return np.zeros((3 * (len(nodes) - 1),) * 2)
-    W = ChainedWhitener(lin, psi, step_cov, fix_cov)
+    W = ChainedWhitener(lin, psi, lin.step_covariance if inf.process_noise else no_step_noise, fix_cov)
     Z = W.whiten(J[:, free])
     F = Z.T @ Z + np.diag(1.0 / spec.sigma[free] ** 2)
     cov_f = np.linalg.inv(F)
