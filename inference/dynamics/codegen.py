@@ -6,6 +6,11 @@ SHA-256 of the generated source, the compiler command line, the compiler's versi
 the CPU flags (``-march=native`` code must not run on another CPU), so a second run with
 the same functions loads the library in milliseconds instead of rebuilding it.
 
+**The inputs' key.**  A second key, on the inputs of the generated code rather than the code,
+finds a library without building the CasADi function that generates it
+(:mod:`inference.dynamics.inputs_index`; ``inputs=`` of :func:`compile_source` and
+:func:`start_compile` records the entry).
+
 Cache directory: ``$THRUST_OED_CACHE`` if set, else ``~/.cache/thrust-oed/casadi``.  It
 must lie outside the source repository (compiled artefacts never go into the repo);
 :func:`cache_dir` raises ``ValueError`` otherwise.
@@ -45,6 +50,8 @@ from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
+
+from inference.dynamics.inputs_index import record_inputs as _record_inputs
 
 __all__ = ["SECONDS_PER_MB", "COMPILES", "cache_dir", "compile_functions", "compile_source", "compiler_ready",
            "COMPILE_ENV", "DEFAULT_FLAGS", "VM_SLOWDOWN", "start_compile", "start_compile_functions",
@@ -263,17 +270,22 @@ def _stop_running() -> None:
 atexit.register(_stop_running)
 
 
-def start_compile(name: str, source: str, flags=DEFAULT_FLAGS) -> Path | None:
+def start_compile(name: str, source: str, flags=DEFAULT_FLAGS, inputs: str | None = None) -> Path | None:
     """Start building ``source`` in a background thread (the compiler is a separate process, so
     the caller's Python work and the compiler share the two cores); a later
     :func:`compile_source` of the same source waits for this build.
 
     Prints one line with the estimate when it starts.  Returns the library path, or ``None``
-    when the library is cached already or being built in this process.
+    when the library is cached already or being built in this process.  ``inputs``: the
+    library's inputs key (:func:`inference.dynamics.inputs_index.input_key`), recorded in the index
+    once the library exists.
     """
     cc, so_path = _library(name, source, flags)
     with _INFLIGHT_LOCK:
-        if so_path.exists() or so_path in _INFLIGHT:
+        cached = so_path.exists()
+        if cached or so_path in _INFLIGHT:
+            if cached:
+                _record_inputs(name, inputs, so_path)
             return None
         fut: Future = Future()
         _INFLIGHT[so_path] = fut
@@ -282,7 +294,7 @@ def start_compile(name: str, source: str, flags=DEFAULT_FLAGS) -> Path | None:
 
     def run():
         try:
-            _build_for(fut, cc, name, source, flags, so_path, background=True)
+            _build_for(fut, cc, name, source, flags, so_path, background=True, inputs=inputs)
         except BaseException:  # noqa: S110 - already handed to whoever waits for the library
             pass
 
@@ -290,7 +302,7 @@ def start_compile(name: str, source: str, flags=DEFAULT_FLAGS) -> Path | None:
     return so_path
 
 
-def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = False):
+def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = False, inputs: str | None = None):
     """Compile C ``source`` to a shared library in the cache (or reuse the cached one, or wait for
     this process's build of it started by :func:`start_compile`).
 
@@ -299,6 +311,8 @@ def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = 
         source: the C source text.
         flags: compiler flags (part of the cache key).
         verbose: print when compiling.
+        inputs: the library's inputs key (:func:`inference.dynamics.inputs_index.input_key`),
+            recorded in the index once the library exists.
 
     Returns:
         ``(so_path, compiled_now)``: ``compiled_now`` is whether this process built it.
@@ -309,6 +323,7 @@ def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = 
         fut = _INFLIGHT.get(so_path)
         if fut is None:
             if so_path.exists():
+                _record_inputs(name, inputs, so_path)
                 return so_path, False
             fut = Future()  # this thread builds it; any other waits for this build
             _INFLIGHT[so_path] = fut
@@ -323,16 +338,18 @@ def compile_source(name: str, source: str, flags=DEFAULT_FLAGS, verbose: bool = 
         if seconds is not None and time.perf_counter() - t0 > 0.5:
             print(f"  compiled in {seconds:.1f} s (waited {time.perf_counter() - t0:.1f} s)", file=sys.stderr,
                   flush=True)
+        _record_inputs(name, inputs, so_path)
         return so_path, seconds is not None
     note = f" ({so_path.with_suffix('.c').name})" if verbose else ""
     with _announce(f"compiling the dynamics for this degree (one time, {_estimate_text(source, root)}){note}"):
-        seconds = _build_for(fut, cc, name, source, flags, so_path, background=False)
+        seconds = _build_for(fut, cc, name, source, flags, so_path, background=False, inputs=inputs)
     return so_path, seconds is not None
 
 
-def _build_for(fut, cc, name, source, flags, so_path, *, background: bool):
-    """Build the library, record the compile in :data:`COMPILES` and hand the outcome (its
-    seconds, or its error, re-raised here) to everyone waiting on ``fut``."""
+def _build_for(fut, cc, name, source, flags, so_path, *, background: bool, inputs: str | None = None):
+    """Build the library, record the compile in :data:`COMPILES` (and ``inputs`` in the index)
+    and hand the outcome (its seconds, or its error, re-raised here) to everyone waiting on
+    ``fut``."""
     try:
         seconds = _build(cc, name, source, flags, so_path)
     except BaseException as exc:
@@ -341,6 +358,7 @@ def _build_for(fut, cc, name, source, flags, so_path, *, background: bool):
     else:
         if seconds is not None:
             COMPILES.append({"name": name, "so_path": so_path, "seconds": seconds, "background": background})
+        _record_inputs(name, inputs, so_path)
         fut.set_result(seconds)
         return seconds
     finally:

@@ -66,18 +66,24 @@ def start_forward_compile(degree: int = 30, method: str = "dop853", gravity_mode
     """Start compiling the library of :class:`ForwardModel` (default ``backend="simd"``) in the
     background (:func:`inference.dynamics.codegen.start_compile`), so that a command compiles
     while it does other work; the model built later waits for this build instead of starting one.
+    A library recorded for the inputs of its code (:func:`inference.dynamics.simd.simd_inputs`)
+    starts nothing and builds no step.
 
     Returns:
         Whether a build was started (False: no usable compiler, or cached, or under way).
     """
     from inference.dynamics.codegen import compiler_ready, start_compile
-    from inference.dynamics.simd import simd_source
+    from inference.dynamics.inputs_index import library_for_inputs
+    from inference.dynamics.simd import simd_inputs, simd_source
 
     if not compiler_ready():
         return False
-    step = rk_step_function(degree, method, gravity_mode)
     name = f"thrust_oed_simd{simd_width}_{method}_{gravity_mode}_{degree}"
-    return start_compile(name, simd_source(step, simd_width)) is not None
+    inputs = simd_inputs(name, simd_width)
+    if library_for_inputs(name, inputs) is not None:
+        return False
+    step = rk_step_function(degree, method, gravity_mode)
+    return start_compile(name, simd_source(step, simd_width), inputs=inputs) is not None
 
 
 class ForwardModel(OrbitModel):
@@ -123,24 +129,49 @@ class ForwardModel(OrbitModel):
         self.library_path = None
         self.compiled_now = False
         self._simd = None
-        self._step = rk_step_function(self.degree, self.method, self.gravity_mode)
+        self._step_fn = None  # the (compiled) CasADi step of the casadi backend, built when first needed
+        self._functions = None  # its member and trajectory functions, likewise
         # what is compiled is the one step only, whose code depends on the degree, the tableau
         # and the gravity mode but not on the grid: every arc, schedule and scenario of a
         # process (and of later runs, from the disk cache) shares one library per backend
         if self.compiled and self.backend == "simd":
             from inference.dynamics.simd import SimdPropagator
 
-            self._simd = SimdPropagator(self._step, f"thrust_oed_simd{simd_width}_{self._tag()}", self.grid,
+            # the step's maker, not the step: a library recorded for the inputs of its code is
+            # loaded without building the step symbolically (~1.6 s at degree 30)
+            self._simd = SimdPropagator(self._make_step, f"thrust_oed_simd{simd_width}_{self._tag()}", self.grid,
                                         self.frame, self.thrust_frame[:, 0], width=simd_width, threads=threads,
                                         verbose=verbose)
             self.library_path, self.compiled_now = self._simd.library_path, self._simd.compiled_now
         elif self.compiled:
-            (self._step,), self.library_path, self.compiled_now = compile_functions(
-                f"thrust_oed_{self._step.name()}", [self._step], verbose=verbose)
-        self._member, self._traj = self._build()
+            step = self._make_step()
+            (self._step_fn,), self.library_path, self.compiled_now = compile_functions(
+                f"thrust_oed_{step.name()}", [step], verbose=verbose)
         self._maps: dict = {}
 
     # ------------------------------------------------------------------ construction
+    def _make_step(self) -> ca.Function:
+        return rk_step_function(self.degree, self.method, self.gravity_mode)
+
+    @property
+    def _step(self) -> ca.Function:
+        """The step the casadi backend maps: the compiled external, or the SX step in the VM."""
+        if self._step_fn is None:
+            self._step_fn = self._make_step()
+        return self._step_fn
+
+    @property
+    def _member(self) -> ca.Function:
+        if self._functions is None:
+            self._functions = self._build()
+        return self._functions[0]
+
+    @property
+    def _traj(self) -> ca.Function:
+        if self._functions is None:
+            self._functions = self._build()
+        return self._functions[1]
+
     def _tag(self) -> str:
         return f"{self.method}_{self.gravity_mode}_{self.degree}"
 

@@ -12,6 +12,10 @@ CasADi map on this machine's Xeon.
 
 Groups of members are split over ``threads`` Python threads (ctypes releases the GIL).
 The library is compiled once and cached like the CasADi ones (:mod:`inference.dynamics.codegen`).
+Given the step's *maker* instead of the step (as :class:`inference.dynamics.propagator.ForwardModel`
+does), :class:`SimdPropagator` first looks the library up by the inputs of its code
+(:func:`simd_inputs`, :mod:`inference.dynamics.inputs_index`) and builds the step only when
+that misses: a warm run loads the library without the ~1.6 s symbolic build of the degree-30 step.
 """
 
 from __future__ import annotations
@@ -26,10 +30,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from inference.dynamics.codegen import compile_source
+from inference.dynamics.codegen import DEFAULT_FLAGS, compile_source
+from inference.dynamics.forces import CONSTANTS_SIZE
+from inference.dynamics.inputs_index import input_key, library_for_inputs
 from oed.results import plain
 
-__all__ = ["simd_source", "SimdPropagator"]
+__all__ = ["simd_inputs", "simd_library", "simd_source", "SimdPropagator"]
 
 _DRIVER = r"""
 CASADI_SYMBOL_EXPORT int traj_simd(int K, int ngroups, const int* rec_slot,
@@ -136,6 +142,29 @@ static inline vreal vexp(vreal x) {{ vreal y; for (int i = 0; i < W; ++i) y[i] =
     return head + body + _DRIVER
 
 
+def simd_inputs(name: str, width: int = 4) -> str | None:
+    """The inputs key (:func:`inference.dynamics.inputs_index.input_key`) of the SIMD library ``name``
+    (``thrust_oed_simd<W>_<method>_<gravity mode>_<degree>``) of the ensemble step of
+    :func:`inference.dynamics.step.rk_step_function` at ``width`` members per vector."""
+    return input_key(name, DEFAULT_FLAGS, extra=(f"simd width {width}", "rk_step_function ensemble step"))
+
+
+def simd_library(name: str, make_step, width: int = 4, verbose: bool = False) -> tuple[Path, bool]:
+    """The SIMD library of the step ``make_step()`` builds: the cached one recorded for its inputs
+    (:func:`simd_inputs`; ``make_step`` is not called), else :func:`compile_source` of
+    :func:`simd_source` (a cache hit on the source, a wait for this process's build, or a build),
+    which records the inputs.
+
+    Returns:
+        ``(so_path, compiled_now)``.
+    """
+    inputs = simd_inputs(name, width)
+    so_path = library_for_inputs(name, inputs)
+    if so_path is not None:
+        return so_path, False
+    return compile_source(name, simd_source(make_step(), width), verbose=verbose, inputs=inputs)
+
+
 _P = ctypes.POINTER(ctypes.c_double)
 _IP = ctypes.POINTER(ctypes.c_int)
 
@@ -148,7 +177,10 @@ class SimdPropagator:
     """Positions at the recorded grid nodes for many members, W at a time.
 
     Args:
-        step: the ensemble step (:func:`inference.dynamics.step.rk_step_function`).
+        step: the ensemble step (:func:`inference.dynamics.step.rk_step_function`), or a
+            callable without arguments that returns it: then the library is first looked up by
+            its inputs (:func:`simd_library`) and the step built only when that misses (the
+            callable must build the step of :func:`rk_step_function` that ``name`` names).
         name: library base name (C identifier).
         grid: :class:`inference.dynamics.grid.IntegrationGrid`.
         frame: :attr:`oed.frames.EarthRotation.frame_vector`.
@@ -163,7 +195,12 @@ class SimdPropagator:
                  verbose: bool = False):
         self.width = width
         self.threads = threads
-        self.library_path, self.compiled_now = compile_source(name, simd_source(step, width), verbose=verbose)
+        if isinstance(step, ca.Function):
+            self.library_path, self.compiled_now = compile_source(name, simd_source(step, width), verbose=verbose)
+            n_frame = step.numel_in(6)
+        else:
+            self.library_path, self.compiled_now = simd_library(name, step, width, verbose)
+            n_frame = CONSTANTS_SIZE  # the step's frame input (rk_step_function)
         lib = ctypes.CDLL(str(self.library_path))
         self._f = lib.traj_simd
         self._f.argtypes = [ctypes.c_int, ctypes.c_int, _IP, _P, _P, _P, _P, _P, _P, _P, ctypes.c_int, _P,
@@ -181,8 +218,8 @@ class SimdPropagator:
         self._on = np.asarray(grid.thrust_on, dtype=float)
         self._direction = np.asarray(thrust_direction_rsw, dtype=float).reshape(self._on.shape[1], 3)
         self._frame = np.ascontiguousarray(frame, dtype=float)
-        if self._frame.size != step.numel_in(6):
-            raise ValueError(f"frame: expected the step's {step.numel_in(6)} constants, got {self._frame.size}")
+        if self._frame.size != n_frame:
+            raise ValueError(f"frame: expected the step's {n_frame} constants, got {self._frame.size}")
 
     def propagate(self, psi: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
         """``(N, m, 3)`` positions; ``psi`` (N, 7 + n_seg), ``noise`` (N, K, 3) or None."""

@@ -106,3 +106,83 @@ def test_start_compiles_picks_the_libraries_of_the_methods(monkeypatch):
     calls.clear()
     assert precompile.start_compiles(week, ["linearized", "linearized", "diagnose"], degree=20) == ["linearized"]
     assert calls == [("simd", 20)]
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs a C compiler")
+def test_a_second_process_loads_the_simd_library_by_its_inputs_without_building_the_step(tmp_path):
+    """The warm path: a fresh process with the same inputs (sources, versions, flags, compiler)
+    finds the SIMD library through the inputs index and never builds the symbolic step
+    (``rk_step_function`` is not called); the first process built it once and recorded the entry.
+    The same library and bit-identical positions either way.  Degree 2, a fresh cache."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    env = {**os.environ, "THRUST_OED_CACHE": str(tmp_path), "CC": "gcc"}
+    env.pop(codegen.COMPILE_ENV, None)
+    script = textwrap.dedent('''
+        import json
+        from inference.dynamics import codegen, propagator, step
+        calls = []
+        def counting(original):
+            def wrapper(*args, **kwargs):
+                calls.append(args)
+                return original(*args, **kwargs)
+            return wrapper
+        propagator.rk_step_function = counting(propagator.rk_step_function)
+        step.rk_step_function = counting(step.rk_step_function)
+        from oed.scenario import load_scenario
+        started = propagator.start_forward_compile(2)
+        fm = propagator.ForwardModel(load_scenario("single-segment"), [0.0, 600.0, 1200.0], degree=2)
+        pos = fm.propagate(fm.nominal_psi()[None])[0]
+        traj = fm.trajectory(fm.nominal_psi())
+        print(json.dumps({"calls": len(calls), "started": started, "compiles": len(codegen.COMPILES),
+                          "library": fm.library_path.name, "positions": pos.tolist(), "states": traj.shape}))
+    ''')
+
+    def run():
+        proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    first, second = run(), run()
+    assert first["calls"] >= 1 and first["started"] and first["compiles"] == 1
+    assert [p.suffix for p in tmp_path.glob("thrust_oed_simd4_dop853_gauss2_2_*.inputs")] == [".inputs"]
+    assert second["calls"] == 0 and not second["started"] and second["compiles"] == 0
+    assert second["library"] == first["library"] and second["positions"] == first["positions"]
+    assert second["states"] == first["states"]
+
+
+def test_the_inputs_key_follows_every_input_of_the_generated_code(monkeypatch, tmp_path):
+    """A changed dynamics source (here a stand-in for the source list), flag, name or extra setting
+    changes the inputs key, so the index entry of the old inputs is not found and the next model
+    builds the step the source-hash way; an entry whose library is gone is not found either."""
+    from inference.dynamics import inputs_index
+
+    monkeypatch.setenv("THRUST_OED_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", "gcc")
+    real = [p.relative_to(inputs_index._REPO_ROOT).as_posix() for p in inputs_index.input_sources()]
+    for must in ("inference/dynamics/step.py", "inference/dynamics/forces.py", "inference/dynamics/simd.py",
+                 "inference/dynamics/gravity.py", "oed/frames.py", "oed/constants.py", "oed/results.py"):
+        assert must in real
+    source = tmp_path / "dynamics_stand_in.py"
+    source.write_text("GM = 3.986004415e14\n")
+    monkeypatch.setattr(inputs_index, "input_sources", lambda: [source])
+    key = inputs_index.input_key("thrust_oed_simd4_x", extra=("simd width 4",))
+    assert key == inputs_index.input_key("thrust_oed_simd4_x", extra=("simd width 4",))
+    assert key != inputs_index.input_key("thrust_oed_simd4_x", extra=("simd width 8",))
+    assert key != inputs_index.input_key("thrust_oed_simd4_y", extra=("simd width 4",))
+    assert key != inputs_index.input_key("thrust_oed_simd4_x", flags=("-O1", "-fPIC", "-shared"), extra=("simd width 4",))
+    so = codegen.cache_dir() / "thrust_oed_simd4_x_0123456789abcdef0123.so"
+    so.write_bytes(b"stand-in")
+    inputs_index.record_inputs("thrust_oed_simd4_x", key, so)
+    assert inputs_index.library_for_inputs("thrust_oed_simd4_x", key) == so
+    source.write_text("GM = 3.986004418e14\n")  # an edited dynamics source
+    changed = inputs_index.input_key("thrust_oed_simd4_x", extra=("simd width 4",))
+    assert changed != key and inputs_index.library_for_inputs("thrust_oed_simd4_x", changed) is None
+    so.unlink()
+    assert inputs_index.library_for_inputs("thrust_oed_simd4_x", key) is None
+    monkeypatch.setattr(inputs_index, "input_sources", lambda: [tmp_path / "missing.py"])
+    assert inputs_index.input_key("thrust_oed_simd4_x") is None
