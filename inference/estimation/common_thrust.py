@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
-import scipy.stats
 
 from oed.parameters import thrust_name
 
@@ -115,7 +114,9 @@ def common_thrust(mean_um_s2, covariance, mid_times_h, *, drift: bool = True,
     beta0, _, L0 = _gls(a, C, X)
     r0 = a - X @ beta0
     Q = float(r0 @ scipy.linalg.cho_solve(L0, r0))
-    pval = float(scipy.stats.chi2.sf(Q, n - p))
+    from scipy.stats import chi2  # ~1 s to import: only where a common thrust is tested
+
+    pval = float(chi2.sf(Q, n - p))
     if spread_um_s2 is None:
         beta, covb, s, s_interval = _marginal(a, C, X)
     else:

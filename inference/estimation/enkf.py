@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.stats
+import scipy.special
 from threadpoolctl import threadpool_limits
 
 from oed.results import plain
@@ -316,6 +316,8 @@ def chi2_interval(dof: int, alpha: float = 0.05) -> tuple[float, float]:
         raise ValueError(f"dof: expected at least 1 degree of freedom, got {plain(dof)}")
     if not (0.0 < alpha < 1.0):
         raise ValueError(f"alpha: expected a probability in (0, 1), got {plain(alpha)}")
-    lo, hi = scipy.stats.chi2.ppf([alpha / 2.0, 1.0 - alpha / 2.0], dof)
+    # scipy.stats.chi2.ppf, as scipy computes it (scipy.stats takes ~1 s to import)
+    lo, hi = 2.0 * scipy.special.gammaincinv(np.asarray(dof, dtype=float) / 2.0,
+                                             np.array([alpha / 2.0, 1.0 - alpha / 2.0]))
     return float(lo), float(hi)
 

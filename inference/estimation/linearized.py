@@ -46,7 +46,7 @@ import dataclasses
 import time
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from inference.estimation.chained import (CHAIN_ARC_H, ChainedWhitener, DenseWhitener, DifferencedJacobian,
                                          chunk_bounds, fix_blocks, no_step_noise)
@@ -71,7 +71,7 @@ __all__ = ["linearized", "batch"]
 def _gaussian_summary(mean, cov) -> EnsembleSummary:
     sigma = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     corr = cov / np.outer(sigma, sigma)
-    q = np.array([mean + stats.norm.ppf(lv) * sigma for lv in QUANTILE_LEVELS])
+    q = np.array([mean + special.ndtri(lv) * sigma for lv in QUANTILE_LEVELS])  # scipy.stats.norm.ppf
     return EnsembleSummary(mean=mean, sigma=sigma, covariance=cov, correlation=corr,
                            quantile_levels=tuple(QUANTILE_LEVELS), quantiles=q)
 

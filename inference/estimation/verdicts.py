@@ -25,7 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.stats
+import scipy.special
 
 from inference.estimation.enkf import chi2_interval
 from oed.parameters import parameter_group, parameter_unit
@@ -118,8 +118,9 @@ def chi2_verdict(value: float, dof: int, *, statistic: str = "chi^2", alpha: flo
     x = float(value)
     if not (np.isfinite(x) and x >= 0.0):
         raise ValueError(f"value: expected a finite non-negative chi-square statistic, got {x:g}")
-    below = x < scipy.stats.chi2.median(dof)
-    p = float(scipy.stats.chi2.cdf(x, dof) if below else scipy.stats.chi2.sf(x, dof))
+    # scipy.stats.chi2's median, cdf and sf, as scipy computes them (scipy.stats takes ~1 s to import)
+    below = x < 2.0 * scipy.special.gammaincinv(dof / 2.0, 0.5)
+    p = float(scipy.special.chdtr(dof, x) if below else scipy.special.chdtrc(dof, x))
     band = "95 % band" if abs(alpha - 0.05) < 1e-12 else f"{100 * (1 - alpha):g} % band"
     band = f"{band} [{lo:.4g}, {hi:.4g}] (d = {dof}"
     if lo <= x <= hi:

@@ -29,7 +29,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 from inference.workflows.campaign import check_executor, run_campaign
 from inference.workflows.figures import pyplot, save_figure
@@ -199,6 +198,8 @@ def summarize_normalized_errors(z) -> dict:
     if z.size == 0:
         return {"count": 0}
     cover = {f"{k}sigma": float(np.mean(np.abs(z) <= k)) for k in (1, 2, 3)}
+    from scipy import stats  # ~1 s to import: not at import time (the CLI imports this module for every command)
+
     expected = {f"{k}sigma": float(2 * stats.norm.cdf(k) - 1) for k in (1, 2, 3)}
     ks = stats.kstest(z, "norm")
     out = {"count": int(z.size), "mean": float(z.mean()), "std": float(z.std(ddof=1)) if z.size > 1 else None,
@@ -322,6 +323,8 @@ def _plot(path: Path, z, summary, variant):
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.hist(z, bins=max(10, int(np.sqrt(z.size))), density=True, alpha=0.6, label="normalised error")
     x = np.linspace(-4, 4, 400)
+    from scipy import stats
+
     ax.plot(x, stats.norm.pdf(x), "-.", color="k", label="standard normal")
     ref = SEED000_MC[variant]
     ax.set_title(f"{variant}: mean {summary['mean']:.3f}, std {summary.get('std') or float('nan'):.3f} "
