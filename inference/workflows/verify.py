@@ -264,7 +264,7 @@ def _plot(path: Path, problem, tau, segs, H_an, H_nu, title):
                     label=f"{problem.names[i]} numerical")
         for k, (a, b) in enumerate(segs[kind]):
             ax.axvspan(a / 3600, b / 3600, color=f"C{k + 1}", alpha=0.1, lw=0)
-        ax.set_ylabel("along-track H$^+$ [(um/s$^2$)/km]")
+        ax.set_ylabel("along-track H\u207a [(um/s\u00b2)/km]")  # Unicode, not mathtext: ~0.2 s less
         ax.set_title(f"{title}: {kind} schedule", fontsize=10)
         ax.legend(fontsize=7, ncol=2)
     axes[-1].set_xlabel("time [h]")

@@ -1,5 +1,10 @@
 """Figures of the designer: the along-track measurement pseudoinverse (seed 001, Figs. 1-5)
-and the information-gain function over time."""
+and the information-gain function over time.
+
+Their text is plain Unicode (superscripts, the partial sign), not mathtext, and the log axis's
+tick labels are the same labels written in Unicode (:class:`_UnicodeLogFormatter`): parsing
+mathtext took ~0.4 s of the ~1 s the demo spent on its figures.  The demo's two figures have
+fixed margins, not a tight layout (one draw less)."""
 
 from __future__ import annotations
 
@@ -10,6 +15,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import LogFormatterSciNotation  # noqa: E402
 
 from oed.design.information import measurement_pseudoinverse  # noqa: E402
 
@@ -18,8 +24,32 @@ __all__ = ["plot_pseudoinverse", "plot_information_gain", "plot_schedule"]
 _COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
-def _save(fig, path) -> Path:
-    fig.tight_layout()
+_SUPERSCRIPT = str.maketrans("0123456789-+", "\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079\u207b\u207a")
+
+
+class _UnicodeLogFormatter(LogFormatterSciNotation):
+    """matplotlib's log-axis labels (the same ticks labelled, ``2x10^-5``) in Unicode text:
+    ``2×10⁻⁵`` instead of the mathtext ``$\\mathdefault{2\\times10^{-5}}$``."""
+
+    def __call__(self, x, pos=None):
+        label = super().__call__(x, pos)
+        if not label.startswith("$"):
+            return label
+        body = label.strip("$").replace("\\mathdefault{", "", 1)
+        body = body[:-1] if body.endswith("}") else body
+        body = body.replace("\\times", "\u00d7").replace("\\cdot", "\u00b7")
+        head, sep, exponent = body.partition("^")
+        head = head.replace("-", "\u2212")
+        return head + exponent.strip("{}").translate(_SUPERSCRIPT) if sep else head
+
+
+def _save(fig, path, margins: dict | None = None) -> Path:
+    """Write ``fig`` with fixed ``margins`` (``fig.subplots_adjust`` keywords: a tight layout
+    costs one more draw), or a tight layout without them, and close it."""
+    if margins is None:
+        fig.tight_layout()
+    else:
+        fig.subplots_adjust(**margins)
     path = Path(path)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -49,11 +79,13 @@ def plot_pseudoinverse(path, problem, schedules: dict, segments_s=None, title: s
                     label=problem.names[i])
         _shade_segments(ax, seg)
         ax.axhline(0, color="k", lw=0.5)
-        ax.set_ylabel("along-track H$^+$ [(um/s$^2$)/km]")
+        ax.set_ylabel("along-track H\u207a [(um/s\u00b2)/km]")
         ax.set_title(f"{label} schedule" + (f" - {title}" if title else ""), fontsize=10)
         ax.legend(fontsize=8, ncol=len(rows))
     axes[-1, 0].set_xlabel("time [h]")
-    return _save(fig, path)
+    n = len(schedules)
+    return _save(fig, path, {"left": 0.09, "right": 0.98, "bottom": 0.55 / (3.2 * n), "top": 1 - 0.32 / (3.2 * n),
+                             "hspace": 0.5 / 3.2})
 
 
 def plot_information_gain(path, t_s, gain, tau_s, segments_s, criterion: str, parameters=(), title: str = "") -> Path:
@@ -71,9 +103,9 @@ def plot_information_gain(path, t_s, gain, tau_s, segments_s, criterion: str, pa
 
     units = {parameter_unit(p) for p in parameters}
     unit = ("nats (log det)" if criterion == "D" else
-            f"({units.pop()})$^2$" if len(units) == 1 else "units of the criterion")
+            f"({units.pop()})\u00b2" if len(units) == 1 else "units of the criterion")
     fig, ax = plt.subplots(figsize=(8, 3.6))
-    ax.plot(np.asarray(t_s) / 3600, gain, lw=1.2, label="information gain $-\\partial J/\\partial w(t)$")
+    ax.plot(np.asarray(t_s) / 3600, gain, lw=1.2, label="information gain \u2212\u2202J/\u2202w(t)")
     g_at = np.interp(tau_s, t_s, gain)
     ax.plot(np.asarray(tau_s) / 3600, g_at, "v", ms=5, color="C3", label="optimised measurement times")
     _shade_segments(ax, segments_s, label=True)
@@ -81,10 +113,12 @@ def plot_information_gain(path, t_s, gain, tau_s, segments_s, criterion: str, pa
     what = f"{criterion}({', '.join(parameters)})" if parameters else criterion
     ax.set_ylabel(f"decrease of {what}\nper measurement [{unit}]", fontsize=9)
     ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(_UnicodeLogFormatter())
+    ax.yaxis.set_minor_formatter(_UnicodeLogFormatter(labelOnlyBase=False))
     ax.set_title(("" if not title else f"{title}: ") + f"where one more measurement lowers {what} most\n"
                  "(at an optimum the measurements sit on the peaks)", fontsize=9)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return _save(fig, path, {"left": 0.125, "right": 0.98, "bottom": 0.13, "top": 0.86})
 
 
 def plot_schedule(path, result: dict, title: str = "") -> Path:
@@ -107,4 +141,4 @@ def plot_schedule(path, result: dict, title: str = "") -> Path:
     bx.set_xticks(x, acc)
     bx.set_ylabel("predicted 1-sigma (um/s^2)")
     bx.legend(fontsize=8)
-    return _save(fig, path)
+    return _save(fig, path)  # not on the demo's path; its title may take two lines
