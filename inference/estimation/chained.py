@@ -116,18 +116,33 @@ class ChainedWhitener:
             grid (given from its first node).
         fix_covariance_m2: ``(m, 3, 3)`` per-fix measurement-noise covariances, m^2.
         chunk_h: the longest chunk, h.
+        bounds: the chunks' node indices (default :func:`chunk_bounds` of the grid with
+            ``chunk_h``; an in-flight update keeps the campaign's chunks, whatever the prefix).
+        start_chunk: the first chunk filtered (a chain resumed after the earlier chunks were
+            folded into an information summary, :mod:`inference.estimation.sequential`).
+        carried_covariance: ``(6, 6)`` covariance of the state deviation at that chunk's start
+            given the earlier chunks' fixes (default zero: the epoch).
 
     Attributes:
-        bounds: the chunks' node indices (:func:`chunk_bounds`).
+        bounds: the chunks' node indices.
+        carried: ``(6, 6)`` covariance of the state deviation after each filtered chunk given
+            the fixes up to it.
     """
 
-    def __init__(self, lin, psi, step_covariance, fix_covariance_m2, chunk_h: float = CHAIN_ARC_H):
+    def __init__(self, lin, psi, step_covariance, fix_covariance_m2, chunk_h: float = CHAIN_ARC_H, *,
+                 bounds=None, start_chunk: int = 0, carried_covariance=None):
         self.m = lin.m
-        self.bounds = chunk_bounds(lin.grid.nodes_s, chunk_h)
+        self.bounds = chunk_bounds(lin.grid.nodes_s, chunk_h) if bounds is None else [int(b) for b in bounds]
+        if not (0 <= start_chunk < len(self.bounds) - 1):
+            raise ValueError(f"start_chunk: expected a chunk index in [0, {len(self.bounds) - 2}], got {start_chunk}")
+        self.start_chunk = int(start_chunk)
         self._args = (lin, np.asarray(psi, dtype=float).copy(), step_covariance,
                       np.asarray(fix_covariance_m2, dtype=float))
         self._filter = []
-        P = np.zeros((6, 6))  # covariance of d_c given the earlier chunks' fixes
+        # covariance of d_c given the earlier chunks' fixes: zero at the epoch; a resumed chain's is
+        # what the chunks before ``start_chunk`` left (:class:`inference.estimation.sequential.ChainState`)
+        P = np.zeros((6, 6)) if carried_covariance is None else np.asarray(carried_covariance, dtype=float)
+        self.carried = []  # P after each filtered chunk
         for fixes, H, R_loc, C_loc, Q, Phi in self._terms():
             S = R_loc + H @ P @ H.T
             L = scipy.linalg.cholesky(0.5 * (S + S.T), lower=True)
@@ -136,6 +151,12 @@ class ChainedWhitener:
             P = Phi @ P @ Phi.T + Q - gain @ cross.T
             P = 0.5 * (P + P.T)
             self._filter.append((fixes, H, L, gain, Phi))
+            self.carried.append(P)
+
+    @property
+    def chunk_fixes(self) -> list[np.ndarray]:
+        """The fixes (measurement indices) of each filtered chunk, in time order."""
+        return [f[0] for f in self._filter]
 
     def _terms(self):
         """Per chunk ``(fixes, H, R_loc, C_loc, Q, Phi)``: the local covariance of its fixes (its own
@@ -143,7 +164,9 @@ class ChainedWhitener:
         (:func:`local_covariances`)."""
         lin, psi, step_covariance, cov = self._args
         nodes = lin.grid.nodes_s
-        for t in lin.chunk_terms(psi, self.bounds):
+        for c, t in enumerate(lin.chunk_terms(psi, self.bounds)):
+            if c < self.start_chunk:
+                continue
             sl, fixes = t["steps"], t["fixes"]
             S_n = step_covariance(nodes[sl.start:sl.stop + 1] - nodes[sl.start])
             R_loc, C_loc, Q = local_covariances(t, S_n)
@@ -153,22 +176,28 @@ class ChainedWhitener:
 
     def chunk_marginals(self):
         """Per chunk ``(fixes, R_cc)``: the marginal covariance of its fixes (fix-major), their own
-        chunk's error, the measurement noise and the earlier chunks' carried by the orbit."""
+        chunk's error, the measurement noise and the earlier chunks' carried by the orbit (a chain
+        from the epoch, ``start_chunk`` 0)."""
         P_free = np.zeros((6, 6))
         for fixes, H, R_loc, _, Q, Phi in self._terms():
             yield fixes, R_loc + H @ P_free @ H.T
             P_free = Phi @ P_free @ Phi.T + Q
 
-    def whiten(self, X, k: int | None = None) -> np.ndarray:
+    def whiten(self, X, k: int | None = None, *, carried=None, states: bool = False):
         """Whitened rows of ``X`` (``(3m, q)`` in Eq. 3 order; for a prefix of ``k`` fixes
-        ``(3k, q)``, the Eq. 3 vector of those fixes); out rows fix-major, in time order."""
+        ``(3k, q)``, the Eq. 3 vector of those fixes); out rows fix-major, in time order, of the
+        fixes of the chunks from ``start_chunk`` on.
+
+        ``carried`` (``(6, q)``, default zero) is the filter's estimate of ``d`` at the first
+        filtered chunk's start given the earlier chunks' rows (a resumed chain); with ``states``
+        the estimate after each complete chunk is returned too, ``(z, [d_1, ...])``."""
         X = np.asarray(X, dtype=float)
         vec = X.ndim == 1
         X2 = X[:, None] if vec else X
         k = self.m if k is None else int(k)
         rows_of = X2.shape[0] // 3
-        d = np.zeros((6, X2.shape[1]))
-        out = []
+        d = np.zeros((6, X2.shape[1])) if carried is None else np.asarray(carried, dtype=float).reshape(6, -1)
+        out, after = [], []
         for fixes, H, L, gain, Phi in self._filter:
             fx = fixes[fixes < k]
             if not fx.size:
@@ -179,8 +208,10 @@ class ChainedWhitener:
             if fx.size < fixes.size:
                 break
             d = Phi @ d + gain @ nu
-        z = np.vstack(out)
-        return z[:, 0] if vec else z
+            after.append(d[:, 0] if vec else d)
+        z = np.vstack(out) if out else np.zeros((0, X2.shape[1]))
+        z = z[:, 0] if vec else z
+        return (z, after) if states else z
 
     def marginal_blocks(self) -> np.ndarray:
         """``(m, 3, 3)``: each fix's 3x3 block of the marginal R (noise plus modelling error), m^2."""

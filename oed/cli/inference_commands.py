@@ -129,7 +129,7 @@ def add_infer(sub) -> None:
     p.add_argument("--reject-outliers", action="store_true", help="remove the flagged fixes and refit (default: "
                    "inference.outliers, 'flag')")
     p.add_argument("--ensemble", type=int, default=None, metavar="N",
-                   help="ensemble size of --method ensemble / es-mda (default: the scenario's "
+                   help="ensemble size of --method ensemble / es-mda / ies (default: the scenario's "
                    "inference.ensemble_size, 2500); an error with linearized or batch")
     p.add_argument("--force", action="store_true", help=_FORCE)
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's inference.seed)")
@@ -137,10 +137,12 @@ def add_infer(sub) -> None:
                    help="default: linearized when the scenario's modelling error is the empirical covariance "
                    "(kernel = 'empirical', the default of new scenarios), else ensemble; "
                    "ensemble: the single ensemble Kalman update of seed 000; es-mda: "
-                   "iterated updates with inflated noise (ES-MDA), more robust to nonlinearity; linearized: "
+                   "iterated updates with inflated noise (ES-MDA), more robust to nonlinearity; ies: the "
+                   "iterative ensemble smoother, Gauss-Newton steps of every member until they fall below 0.1 "
+                   "sigma; linearized: "
                    "Gauss-Newton with the modelling error in the noise; batch: classical least squares without it "
                    f"(over-confident); aliases {_ALIASES}")
-    p.add_argument("--iterations", type=int, default=4, help="ES-MDA updates (default 4)")
+    p.add_argument("--iterations", type=int, default=4, help="ES-MDA updates, or the ies iteration limit (default 4)")
     p.add_argument("--degree", type=int, default=None, help="gravity degree of the forward model "
                    "(default: inference.dynamics.gravity_degree)")
     p.add_argument("--step", type=float, default=None, metavar="S", help="integration step, s (default: inference.step_s)")
@@ -267,11 +269,35 @@ def add_montecarlo(sub) -> None:
     p.set_defaults(handler=_handler("run_montecarlo"))
 
 
+def add_update(sub) -> None:
+    p = sub.add_parser(
+        "update",
+        help="in flight: the posterior of the fixes downlinked so far and what the rest of the plan will give",
+        description="Fit the fixes downlinked so far (the linearised fit with the chained modelling-error "
+        "covariance; after the first downlink a sequential update that costs about the new data), predict the "
+        "posterior at the end of the campaign if the plan is flown, each thrust's sigma against time, and say "
+        "whether the target sigma is met (stop), when it will be, or that it cannot be in this campaign. Run it "
+        "after every downlink with the same --out: the folder keeps the state (inflight_state.npz). Writes "
+        "posterior.json, posterior_ensemble.csv, update.json and sigma_vs_time.png.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name (the campaign)")
+    p.add_argument("measurements", metavar="DATA", help="the downlink: measurement CSV, CCSDS OEM or SP3 (only "
+                   "the new fixes, or every fix so far: the fixes already used are recognised and skipped)")
+    _measurement_options(p)
+    p.add_argument("--target", type=float, default=None, metavar="S", help="target 1-sigma of every thrust, "
+                   "um/s^2 (default: design.target_sigma_um_s2)")
+    p.add_argument("--restart", action="store_true", help="ignore the state in --out and start from this "
+                   "downlink alone")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder, the same for every downlink")
+    p.set_defaults(handler=_handler("run_update", "inflight_handler"))
+
+
 def register(sub) -> None:
     """Add this package's sub-commands to the ``thrust-oed`` parser."""
     add_simulate(sub)
     add_calibrate(sub)
     add_infer(sub)
+    add_update(sub)
     add_verify(sub)
     add_demo(sub)
     add_montecarlo(sub)

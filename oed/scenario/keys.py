@@ -210,6 +210,9 @@ KEYS: tuple[Key, ...] = (
     Key("design", "optimize_direction", "boolean", "Full model: also design each segment's thrust pitch "
         "and yaw (`schedule --direction`)."),
     Key("design", "max_off_axis_deg", "number", "Bound on |pitch| and |yaw| from along-track, deg, in (0, 90]."),
+    Key("design", "target_sigma_um_s2", "number", "In flight: the 1-sigma each thrust must reach, um/s^2 "
+        "(`update` and `replan` say when it is met, or that it cannot be in the campaign).",
+        when_absent="no target"),
     # -- [inference] ----------------------------------------------------------------------------
     Key("inference", "ensemble_size", "integer", "Members of the ensemble methods (a floor of "
         "max(d + 3, 10 p) applies)."),

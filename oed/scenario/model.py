@@ -234,7 +234,8 @@ class Design:
     Clohessy-Wiltshire model of seed 001, white GPS noise) or ``"full"`` (the full dynamics
     with the GP modelling error, :mod:`inference.information`); ``optimize_direction``
     (full model) also chooses each segment's thrust pitch and yaw within
-    ``max_off_axis_deg`` of along-track.
+    ``max_off_axis_deg`` of along-track.  ``target_sigma_um_s2``: the 1-sigma each thrust must
+    reach in flight (:mod:`inference.workflows.inflight`).
     """
 
     criterion: str = "A"
@@ -248,6 +249,7 @@ class Design:
     model: str = "cw"
     optimize_direction: bool = False
     max_off_axis_deg: float = 90.0
+    target_sigma_um_s2: float | None = None
 
 
 @dataclass(frozen=True)
