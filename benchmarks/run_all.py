@@ -5,7 +5,9 @@
 Runs ``bench_oed.py`` (designer solve times and the SLSQP ratio), ``bench_propagation.py``
 (per-member propagation cost and the brahe ratio), ``bench_inference.py`` (ensemble and
 linearised wall times, Monte Carlo throughput on 1 and 2 workers) and ``bench_diagnose.py``
-(a full diagnosis of a 16 h arc, with seed 000's kernel and with the empirical covariance), ``bench_full_design.py`` (full-model prediction,
+(a full diagnosis of a 16 h arc, with seed 000's kernel and with the empirical covariance),
+``bench_iterative_ensemble.py`` (the iterative ensemble smoother against the single update on
+the seed 000 example), ``bench_full_design.py`` (full-model prediction,
 schedule and trade) and ``bench_long_arcs.py`` (the fit against the arc length, chained beside dense), each measured against its peer in the same run, and
 collects their headline numbers.  ``--quick`` skips the Monte Carlo throughput and keeps the long
 arcs to 16-96 h at 10-min fixes.  ``--smoke`` runs every script at its smallest size (each
@@ -57,6 +59,7 @@ def main(argv=None) -> int:
         diag_emp = {}
     else:
         diag_emp = run("bench_diagnose.py", out / "diagnose_empirical.json", "--kernel", "empirical")
+    ies = run("bench_iterative_ensemble.py", out / "iterative_ensemble.json", *smoke)
     full = run("bench_full_design.py", out / "full_design.json", *smoke)
     arcs = (["--arcs-h", "16", "48", "96", "--intervals-min", "10"] if args.quick
             else ["--arcs-h", "10", "--intervals-min", "10", "--dense-limit-gb", "0"] if args.smoke else [])
@@ -72,6 +75,8 @@ def main(argv=None) -> int:
         "propagation_2500_members_s": prop.get("members_wall_s"),
         "ensemble_example_s": inf.get("example_wall_s"),
         "linearized_example_s": inf.get("linearized_wall_s"),
+        "ies_example_s": ies.get("ies_wall_s"),
+        "ies_over_single_update": ies.get("ratio_ies_to_single"),
         "montecarlo_samples_per_min": {w: inf.get(f"montecarlo_samples_per_min_{w}_workers") for w in (1, 2)},
         "montecarlo_parallel_efficiency": inf.get("montecarlo_parallel_efficiency"),
         "diagnose_16h_s": diag.get("diagnosis_wall_s"),

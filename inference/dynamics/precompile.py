@@ -4,7 +4,7 @@ data or builds the other model on the other core.
 
 :func:`start_compiles` starts, in background threads (:func:`inference.dynamics.codegen.start_compile`),
 the build of each dynamics library an estimation method needs: the SIMD ensemble step
-(:class:`inference.dynamics.propagator.ForwardModel`) for ``"ensemble"`` / ``"es-mda"``, the
+(:class:`inference.dynamics.propagator.ForwardModel`) for ``"ensemble"`` / ``"es-mda"`` / ``"ies"``, the
 variational step (:class:`inference.dynamics.linearization.Linearization`) for ``"linearized"``
 / ``"batch"``, the variational step with every dynamics effect for ``"diagnose"``.  The model
 built later waits for the build instead of compiling again; a cached library starts nothing.
@@ -24,7 +24,7 @@ def start_compiles(scenario, methods, degree: int | None = None) -> list[str]:
 
     Args:
         scenario: the scenario (its gravity degree and thrust segments).
-        methods: iterable of ``"ensemble"``, ``"es-mda"``, ``"linearized"``, ``"batch"``,
+        methods: iterable of ``"ensemble"``, ``"es-mda"``, ``"ies"``, ``"linearized"``, ``"batch"``,
             ``"diagnose"`` (others start nothing).
         degree: the model degree (default ``scenario.inference.gravity_degree``).
 
@@ -40,7 +40,7 @@ def start_compiles(scenario, methods, degree: int | None = None) -> list[str]:
     chained = scenario.maneuver.duration_s > 1.25 * CHAIN_ARC_H * 3600.0
     started = []
     for m in dict.fromkeys(methods):
-        if m in ("ensemble", "es-mda"):
+        if m in ("ensemble", "es-mda", "ies"):
             ok = start_forward_compile(degree)
         elif m in ("linearized", "batch"):
             ok = start_forward_compile(degree) if chained else start_linearization_compile(scenario, degree=degree)

@@ -261,7 +261,8 @@ def _outliers(pp: PriorPredictive, obs: Observations, psi_mean, residual_m, thre
 
 
 def ensemble_posterior(scenario: Scenario, obs: Observations, settings: EstimationSettings, pp: PriorPredictive,
-                       posterior: np.ndarray, method: str, *, history: list | None, t_start: float) -> Posterior:
+                       posterior: np.ndarray, method: str, *, history: list | None, t_start: float,
+                       converged: bool | None = None, fit_status: str | None = None) -> Posterior:
     """Summarise a posterior ensemble as a :class:`Posterior` (with the fit statistics of
     its mean when ``settings.residuals``).
 
@@ -272,6 +273,8 @@ def ensemble_posterior(scenario: Scenario, obs: Observations, settings: Estimati
         method: the method's name.
         history: per-update records (``None`` for a single update).
         t_start: ``time.perf_counter()`` at the start of the method.
+        converged, fit_status: whether an iterative method converged and how it ended
+            (``None``: not iterative), for the verdict.
     """
     summary = enkf.summarize(posterior)
     timings = pp.timings_s
@@ -295,7 +298,8 @@ def ensemble_posterior(scenario: Scenario, obs: Observations, settings: Estimati
     # without process noise the residual chi^2 in R_meas is the method's own noise model
     tested = pp.noise is None and fit["chi2"] is not None
     verdict = posterior_verdict(method, nis=pp.nis, fit_chi2=(fit["chi2"], fit["dof"]) if tested else None,
-                                prior=prior, mean=summary.mean, note=pp.nis_note)
+                                prior=prior, mean=summary.mean, note=pp.nis_note, converged=converged,
+                                fit_status=fit_status)
     fm = pp.forward
     return Posterior(
         scenario_name=scenario.name, parameters=list(fm.parameter_names), ensemble=posterior, summary=summary,

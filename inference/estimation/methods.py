@@ -6,6 +6,9 @@
   :func:`inference.estimation.ensemble.ensemble_kalman`);
 * ``"es-mda"``: the ensemble smoother with multiple data assimilation, ``settings.iterations``
   updates with inflated noise (:func:`inference.estimation.es_mda.es_mda`);
+* ``"ies"``: the iterative ensemble smoother, each member's Gauss-Newton iteration with the
+  ensemble's average sensitivity until its steps fall below a tenth of a sigma, at most
+  ``settings.iterations`` propagations (:func:`inference.estimation.ies.ies`);
 * ``"linearized"``: damped Gauss-Newton on the full dynamics with the Gaussian-process
   modelling error of Section 5 in the measurement covariance
   (:func:`inference.estimation.linearized.linearized`);
@@ -25,6 +28,7 @@ from __future__ import annotations
 from inference.estimation.common_thrust import common_thrust_of
 from inference.estimation.ensemble import ensemble_kalman
 from inference.estimation.es_mda import es_mda
+from inference.estimation.ies import ies
 from inference.estimation.linearized import batch, linearized
 from inference.estimation.observations import observations
 from inference.estimation.posterior import Posterior
@@ -37,10 +41,11 @@ __all__ = ["MAX_REFITS", "METHODS", "METHOD_ALIASES", "default_method", "method_
 MAX_REFITS = 5
 """Most refits after removing outliers (each removes every fix its predecessor flagged)."""
 
-_METHODS = {"ensemble": ensemble_kalman, "es-mda": es_mda, "linearized": linearized, "batch": batch}
+_METHODS = {"ensemble": ensemble_kalman, "es-mda": es_mda, "ies": ies, "linearized": linearized, "batch": batch}
 METHODS = tuple(_METHODS)
-"""Names of the estimation methods: ``ensemble``, ``es-mda``, ``linearized``, ``batch``."""
-METHOD_ALIASES = {"linearised": "linearized", "es_mda": "es-mda", "esmda": "es-mda", "enkf": "ensemble"}
+"""Names of the estimation methods: ``ensemble``, ``es-mda``, ``ies``, ``linearized``, ``batch``."""
+METHOD_ALIASES = {"linearised": "linearized", "es_mda": "es-mda", "esmda": "es-mda", "enkf": "ensemble",
+                  "sies": "ies", "iterative": "ies"}
 """Other spellings accepted for :data:`METHODS` (British ``linearised``, ...)."""
 
 
@@ -153,7 +158,7 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
         measurements: ``times_s`` (m,) s since the epoch and ``positions_m`` (m, 3) GCRF m.
         ensemble_size: members N (default ``scenario.inference.ensemble_size``, 2500).
         seed: non-negative seed (default ``scenario.inference.seed``).
-        method: one of :data:`METHODS` (``"ensemble"``, ``"es-mda"``, ``"linearized"``, ``"batch"``;
+        method: one of :data:`METHODS` (``"ensemble"``, ``"es-mda"``, ``"ies"``, ``"linearized"``, ``"batch"``;
             ``None``: ``"ensemble"`` when ``ensemble_size`` or ``chunk_size`` is given, else
             :func:`default_method` of the scenario).
         progress: show a progress bar during the ensemble propagation.
@@ -163,7 +168,7 @@ def infer(scenario, measurements, ensemble_size: int | None = None, seed: int | 
         gain: Kalman-gain formulation (``"svd"``, ``"cholesky"``, ``"auto"``).
         forward: a ready model for these times (see ``model`` of :func:`estimate`).
         residuals: compute the fit statistics of the posterior mean (ensemble methods).
-        iterations: ES-MDA updates, >= 1.
+        iterations: ES-MDA updates, or the iteration limit of ``"ies"``, >= 1.
         threads: threads of the ensemble propagation (default 2).
         outliers, outlier_sigma: ``"flag"`` or ``"reject"`` glitched fixes above the threshold
             (equivalent normal sigmas; defaults ``inference.outliers`` / ``outlier_sigma``).

@@ -4,7 +4,7 @@ its summaries, written as ``posterior.json`` and ``posterior_ensemble.csv``.
 ``posterior.json`` has the same keys for every method (units follow seed 000 Eq. 4: m,
 m/s, um/s^2):
 
-* ``scenario``, ``method`` (``ensemble``, ``es-mda``, ``linearized``, ``batch``), ``seed``,
+* ``scenario``, ``method`` (``ensemble``, ``es-mda``, ``ies``, ``linearized``, ``batch``), ``seed``,
   ``ensemble_size`` (members of the ensemble methods; ``null`` for the Gauss-Newton fits,
   whose ``posterior_ensemble.csv`` is a seeded Gaussian sample of the exact posterior),
   ``measurement_count``, ``wall_time_s`` and ``timings_s`` (per stage);
@@ -31,7 +31,7 @@ m/s, um/s^2):
   threshold, metric, the ``flagged`` fixes (file line, time, score in sigma, residual), the
   ``worst`` fixes, the fixes ``rejected`` before the final fit and the number of ``refits``;
   ``null`` when the residuals were not computed;
-* ``history``: one entry per iteration (ES-MDA updates, Gauss-Newton passes), ``null`` for
+* ``history``: one entry per iteration (ES-MDA updates, IES iterations, Gauss-Newton passes), ``null`` for
   the single ensemble Kalman update;
 * ``extra``: method details (gain, gravity degree, convergence, ...) and anything a caller adds.
 

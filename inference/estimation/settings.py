@@ -87,7 +87,7 @@ class EstimationSettings:
             2500), >= 2.
         seed: non-negative seed of the prior, noise and perturbation streams (ensemble
             methods) or of the Gaussian sample (Gauss-Newton fits); default ``inference.seed``.
-        iterations: ES-MDA updates (``method="es-mda"``), >= 1.
+        iterations: ES-MDA updates (``method="es-mda"``), or the iteration limit of ``method="ies"``, >= 1.
         degree: gravity degree of the forward model (default
             ``inference.dynamics.gravity_degree``).
         step_s: largest integration step of the forward model, s (default ``inference.step_s``).

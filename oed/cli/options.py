@@ -13,9 +13,10 @@ __all__ = ["INFERENCE_METHODS", "METHOD_ALIASES", "ENSEMBLE_METHODS", "EXIT_CODE
 
 # the methods of inference.estimation.methods.METHODS and their aliases, spelled here so that
 # building the parser imports nothing heavy (tests/cli/test_cli.py checks that they agree)
-INFERENCE_METHODS = ("ensemble", "es-mda", "linearized", "batch")
-METHOD_ALIASES = {"linearised": "linearized", "es_mda": "es-mda", "esmda": "es-mda", "enkf": "ensemble"}
-ENSEMBLE_METHODS = ("ensemble", "es-mda")
+INFERENCE_METHODS = ("ensemble", "es-mda", "ies", "linearized", "batch")
+METHOD_ALIASES = {"linearised": "linearized", "es_mda": "es-mda", "esmda": "es-mda", "enkf": "ensemble",
+                  "sies": "ies", "iterative": "ies"}
+ENSEMBLE_METHODS = ("ensemble", "es-mda", "ies")
 
 EXIT_CODES = (
     (0, "success: the result passed its checks (a verdict consistent, conservative or over-confident)"),

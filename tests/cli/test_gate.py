@@ -110,7 +110,7 @@ def test_british_method_names_are_aliases(tmp_path, capsys):
     rc, _, err = _run(capsys, ["montecarlo", "--method", "linearised", "--ensemble", "300", "--samples", "2",
                                "--out", tmp_path / "o"])
     assert rc == 2 and "--ensemble: only for the ensemble methods" in err and not (tmp_path / "o").exists()
-    with pytest.raises(ValueError, match=r"method: expected one of ensemble, es-mda, linearized, batch \(or "):
+    with pytest.raises(ValueError, match=r"method: expected one of ensemble, es-mda, ies, linearized, batch \(or "):
         method_name("mcmc")
 
 

@@ -262,7 +262,7 @@ def test_every_method_writes_the_same_posterior_schema(tmp_path, simulated_arc):
         posts[method] = infer(sc, meas, ensemble_size=members, seed=1, method=method, progress=False,
                               degree=E2E_DEGREE, step_s=E2E_STEP_S, iterations=2)
         docs[method] = read_json(posts[method].write(tmp_path / method)["posterior"])
-    assert set(METHODS) == {"ensemble", "es-mda", "linearized", "batch"}
+    assert set(METHODS) == {"ensemble", "es-mda", "ies", "linearized", "batch"}
     for method, d in docs.items():
         assert tuple(d) == POSTERIOR_KEYS, method
         assert set(d["fit"]) == set(FIT_KEYS), method

@@ -46,6 +46,10 @@ LINES = {
         rf"diagnosis of a 3 h arc \(seed kernel\): {NUMBER} s wall \(\d+ model evaluations; .*\) = {NUMBER}x its "
         rf"peer, the base fit alone \({NUMBER} s\); named .*; plan in process {NUMBER} s",
     ],
+    "bench_iterative_ensemble.py": [
+        rf"seed000-example-3h, \d+ members: single update {NUMBER} s, ies {NUMBER} s \(\d+ iterations, "
+        rf"(NOT )?converged\) = {NUMBER}x \(target <= 3x\); thrust {NUMBER} \+/- {NUMBER} against {NUMBER} \+/- {NUMBER}",
+    ],
     "bench_full_design.py": [
         rf"prediction: {NUMBER} ms \(node linearisation {NUMBER} s, x{NUMBER}\)",
         rf"schedule --model full: {NUMBER} s for \d+ starts .* one start IPOPT {NUMBER} s .* vs SLSQP {NUMBER} s",
@@ -59,8 +63,8 @@ LINES = {
 # summary.json keys that every smoke run fills (the Monte Carlo, the empirical diagnosis, the
 # plan command and the growth exponents are not in it)
 FILLED = ("oed_local_ipopt_s", "oed_slsqp_over_ipopt", "propagation_ms_per_member", "brahe_over_member",
-          "ensemble_example_s", "linearized_example_s", "diagnose_16h_s", "diagnose_16h_over_base_fit",
-          "full_model_prediction_s", "full_model_schedule_s", "full_model_trade_speedup")
+          "ensemble_example_s", "linearized_example_s", "ies_example_s", "ies_over_single_update", "diagnose_16h_s",
+          "diagnose_16h_over_base_fit", "full_model_prediction_s", "full_model_schedule_s", "full_model_trade_speedup")
 
 
 @pytest.fixture(scope="module")
