@@ -51,6 +51,7 @@ nav:
       - Design on the full model: how-to/design-full-model.md
       - A trade study: how-to/trade-study.md
       - A Monte Carlo on a cluster: how-to/monte-carlo.md
+      - Update after each downlink: how-to/in-flight.md
   - Reference:
       - Commands: reference/commands.md
       - Scenario keys: reference/scenario.md

@@ -11,6 +11,8 @@ Python API (loaded on first use, so ``import inference.dynamics`` stays cheap):
   (:func:`inference.estimation.methods.infer`);
 * :func:`diagnose` -- which unmodelled effects the residuals call for
   (:func:`inference.workflows.diagnose.diagnose`);
+* :func:`update` -- in flight: the posterior of the fixes downlinked so far and the predicted
+  end of the campaign, downlink by downlink (:func:`inference.workflows.inflight.update`);
 * :func:`resolve_kernel` -- a ``[inference] kernel = "auto"`` scenario with its kernel
   calibrated on its own orbit (cached), and which kernel it is
   (:func:`inference.workflows.auto_kernel.resolve_kernel`); ``infer`` and ``diagnose``
@@ -31,7 +33,7 @@ Example (seed 000's example, fast settings)::
 (``tests/cli/test_api.py`` runs it.)
 """
 
-__all__ = ["simulate", "infer", "diagnose", "resolve_kernel"]
+__all__ = ["simulate", "infer", "diagnose", "update", "resolve_kernel"]
 
 
 def __getattr__(name: str):
@@ -41,6 +43,8 @@ def __getattr__(name: str):
         from inference.estimation.methods import infer as value
     elif name == "diagnose":
         from inference.workflows.diagnose import diagnose as value
+    elif name == "update":
+        from inference.workflows.inflight import update as value
     elif name == "resolve_kernel":
         from inference.workflows.auto_kernel import resolve_kernel as value
     else:

@@ -32,7 +32,7 @@ from oed.parameters import is_thrust
 __all__ = ["remaining_plan"]
 
 
-def remaining_plan(scenario, state: ChainState, data_covariance_m2, plan_times_s, *, prior_sigma,
+def remaining_plan(scenario, state: ChainState, data_covariance_m2, plan_times_s, *, prior_sigma=None,
                    report_times_s=None, degree=None, step_s=None, compiled: bool = True) -> dict:
     """The predicted posterior of the data so far plus the plan's fixes ahead (module docstring).
 
@@ -42,7 +42,8 @@ def remaining_plan(scenario, state: ChainState, data_covariance_m2, plan_times_s
             ``times_s`` are the data so far, its ``psi`` the linearisation point).
         data_covariance_m2: ``(n, 3, 3)`` measurement-noise covariances of those fixes.
         plan_times_s: the planned fixes after the last one, s from the epoch (may be empty).
-        prior_sigma: ``(q,)`` prior sigmas of the free parameters (the update's prior).
+        prior_sigma: ``(q,)`` prior sigmas of the free parameters (default the state's scales, which
+            are the update's prior sigmas).
         report_times_s: times at which the sigma curve is given (default: every planned fix's
             hour, and the end).
         degree, step_s, compiled: the dynamics (default the scenario's ``[inference]``).
@@ -74,7 +75,8 @@ def remaining_plan(scenario, state: ChainState, data_covariance_m2, plan_times_s
     cov = np.concatenate([np.asarray(data_covariance_m2, dtype=float),
                           np.broadcast_to(np.eye(3) * scenario.measurements.sigma_m ** 2, (plan.size, 3, 3))])
     bounds, _ = campaign_bounds(lin.grid.nodes_s, state.boundaries_s)
-    F0 = np.diag((scales / np.asarray(prior_sigma, dtype=float)) ** 2) + state.info
+    prior = scales if prior_sigma is None else np.asarray(prior_sigma, dtype=float)
+    F0 = np.diag((scales / prior) ** 2) + state.info
     if state.chunk < len(bounds) - 1:
         W = ChainedWhitener(lin, state.psi, lin.step_covariance if inf.process_noise else no_step_noise, cov,
                             bounds=bounds, start_chunk=state.chunk, carried_covariance=state.P)

@@ -135,8 +135,9 @@ def target_verdict(sigma_now: dict, sigma_final: dict, curve_times_s, curve: dic
         out["answer"] = f"stop now: every thrust is known to {target:g} um/s^2 or better"
     elif missing:
         worst = max(missing, key=lambda n: sigma_final[n])
+        verb = "ends" if len(missing) == 1 else "end"
         out["answer"] = (f"the target {target:g} um/s^2 is not reached in this campaign: {', '.join(missing)} "
-                         f"end at {', '.join(f'{sigma_final[n]:.3g}' for n in missing)} um/s^2 (worst {worst})")
+                         f"{verb} at {', '.join(f'{sigma_final[n]:.3g}' for n in missing)} um/s^2 (worst {worst})")
     else:
         when = max(reached.values())
         out["answer"] = f"the target is reached at {when / 3600.0:.1f} h if the plan is flown"
@@ -262,9 +263,8 @@ def update(scenario, measurements, *, state: ChainState | None = None, target_si
     t0 = time.perf_counter()
     plan = scenario.uniform_times_s() if plan_times_s is None else np.asarray(plan_times_s, dtype=float)
     plan = plan[plan > obs_all.times_s[-1] + 1e-6]
-    fi = np.nonzero(state.free)[0]
-    pred = remaining_plan(scenario, state, obs_all.covariance_m2, plan, prior_sigma=fit["prior"].sigma[fi],
-                          degree=settings.degree, step_s=settings.step_s, compiled=settings.compiled)
+    pred = remaining_plan(scenario, state, obs_all.covariance_m2, plan, degree=settings.degree,
+                          step_s=settings.step_s, compiled=settings.compiled)
     timings["prediction_s"] = time.perf_counter() - t0
     thr = pred["thrusts"]
     target = scenario.design.target_sigma_um_s2 if target_sigma_um_s2 is None else target_sigma_um_s2

@@ -292,12 +292,36 @@ def add_update(sub) -> None:
     p.set_defaults(handler=_handler("run_update", "inflight_handler"))
 
 
+def add_replan(sub) -> None:
+    p = sub.add_parser(
+        "replan",
+        help="in flight: re-plan the rest of a campaign from the posterior of the fixes so far",
+        description="Update with DATA as 'thrust-oed update' does (or start from the state in --out when DATA "
+        "brings nothing new), then predict the end-of-campaign posterior of candidate plans for the rest: as "
+        "planned, the downlink budget's fixes spread uniformly, the fixes on the firings, the firings not yet "
+        "begun lengthened within the scenario's constraints, and stopping now. Says which one reaches the "
+        "target sigma earliest (or gives the smallest thrust sigmas), its gain over the plan, or that the plan "
+        "is best. Writes replan.json (every candidate, the best one's fix times and firings) besides the "
+        "update's files.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name (the campaign)")
+    p.add_argument("measurements", metavar="DATA", help="the downlink (as for update)")
+    _measurement_options(p)
+    p.add_argument("--target", type=float, default=None, metavar="S", help="target 1-sigma of every thrust, "
+                   "um/s^2 (default: design.target_sigma_um_s2)")
+    p.add_argument("--budget", type=int, default=None, metavar="N", help="fixes the downlinks can still bring "
+                   "(default: the plan's remaining fixes)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder, the same as update's")
+    p.set_defaults(handler=_handler("run_replan", "inflight_handler"))
+
+
 def register(sub) -> None:
     """Add this package's sub-commands to the ``thrust-oed`` parser."""
     add_simulate(sub)
     add_calibrate(sub)
     add_infer(sub)
     add_update(sub)
+    add_replan(sub)
     add_verify(sub)
     add_demo(sub)
     add_montecarlo(sub)

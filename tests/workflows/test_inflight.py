@@ -146,3 +146,31 @@ def test_update_command(campaign, tmp_path):
     assert rec["downlink"]["repeated_fixes"] == k1 and rec["downlink"]["new_fixes"] == k2 - k1
     assert (out / "sigma_vs_time.png").stat().st_size > 0
     assert main(["update", "seed000-example", str(d2), "--out", str(out)]) == 2  # another scenario's state
+
+
+def test_replan_from_the_first_downlink(campaign, flown):
+    """The candidate plans from the 6 h state: 'as planned' is the update's own prediction, 'stop
+    now' the error bar of the fit so far, a larger downlink budget never raises a final sigma, the
+    lengthened firings keep the campaign's constraints, and the chosen plan is the best of them."""
+    from inference.workflows.replan import candidate_plans, replan
+
+    sc, _ = campaign
+    first = flown[0][0]
+    state = first.state
+    n_plan = int(np.sum(sc.uniform_times_s() > state.times_s[-1] + 1e-6))
+    plan = replan(sc, state, target_sigma_um_s2=0.3, budget_fixes=2 * n_plan)
+    by = {c["name"]: c for c in plan["candidates"]}
+    assert {"as planned", "every fix of the budget", "fixes on the firings", "longer firings", "stop now"} <= set(by)
+    for p in ("a1", "a2"):
+        assert abs(by["as planned"]["sigma_final"][p] / first.prediction["sigma_final"][p] - 1) < 1e-9
+        assert by["every fix of the budget"]["sigma_final"][p] <= by["as planned"]["sigma_final"][p] * (1 + 1e-9)
+    assert abs(by["stop now"]["sigma_final"]["a1"] / first.posterior.estimate("a1")[1] - 1) < 0.01
+    assert by["as planned"]["fixes"] == n_plan and by["every fix of the budget"]["fixes"] == 2 * n_plan
+    longer = np.asarray(next(c for c in candidate_plans(sc, state.times_s[-1], None)
+                             if c["name"] == "longer firings")["segments_h"])
+    assert longer[0].tolist() == [2.0, 8.0]  # under way at 6 h: not changed
+    assert longer[1, 0] == 22.0 and 28.0 < longer[1, 1] <= min(34.0, 40.0)
+    objective = {c["name"]: tuple(np.inf if x is None else x for x in c["objective"]) for c in plan["candidates"]}
+    assert objective[plan["best"]] == min(objective.values())
+    done = replan(sc, flown[0][-1].state)  # the last downlink reached the end
+    assert done["best"] is None and done["answer"].startswith("nothing left to fly")
