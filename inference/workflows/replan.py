@@ -31,7 +31,7 @@ import numpy as np
 from inference.information.remaining_plan import remaining_plan
 from inference.workflows.inflight import target_verdict
 
-__all__ = ["replan", "candidate_plans", "FINEST_CADENCE_S", "AFTER_FIRING_S", "ON_FIRING_SHARE", "MAX_EXTENSION"]
+__all__ = ["AFTER_FIRING_S", "FINEST_CADENCE_S", "LEVERS", "MAX_EXTENSION", "ON_FIRING_SHARE", "candidate_plans", "replan"]
 
 FINEST_CADENCE_S = 60.0
 """The finest fix cadence a candidate uses, s (a GPS receiver logs at 1 Hz; the downlink is the limit)."""
@@ -87,9 +87,17 @@ def _longer_firings(scenario, t_now: float) -> tuple[tuple[float, float], ...] |
     return tuple((float(a) / 3600.0, float(b) / 3600.0) for a, b in seg)
 
 
-def candidate_plans(scenario, t_now: float, budget_fixes: int | None = None) -> list[dict]:
+LEVERS = ("fixes", "firings")
+"""What :func:`replan` may change: the fixes still to come and the firings not yet begun."""
+
+
+def candidate_plans(scenario, t_now: float, budget_fixes: int | None = None, levers=LEVERS) -> list[dict]:
     """The candidate plans for the rest of the campaign (module docstring): each ``name``,
-    ``segments_h`` (``None``: as planned) and ``times_s`` (the fixes after ``t_now``)."""
+    ``segments_h`` (``None``: as planned) and ``times_s`` (the fixes after ``t_now``); ``levers``
+    (a subset of :data:`LEVERS`) says which kinds of candidate are made."""
+    bad = [x for x in levers if x not in LEVERS]
+    if bad:
+        raise ValueError(f"levers: expected a subset of {', '.join(LEVERS)}, got {', '.join(map(str, bad))}")
     T = scenario.maneuver.duration_s
     planned = scenario.uniform_times_s()
     planned = planned[planned > t_now + 1e-6]
@@ -102,16 +110,16 @@ def candidate_plans(scenario, t_now: float, budget_fixes: int | None = None) -> 
             np.zeros(0)
     segs = scenario.maneuver.segments_s
     out = [{"name": "as planned", "segments_h": None, "times_s": planned}]
-    if budget > planned.size:
+    if budget > planned.size and "fixes" in levers:
         out.append({"name": "every fix of the budget", "segments_h": None, "times_s": _uniform(t_now, T, budget, spacing)})
     n = max(budget, 0)
-    if n and np.any(segs[:, 1] + AFTER_FIRING_S > t_now):
+    if n and "fixes" in levers and np.any(segs[:, 1] + AFTER_FIRING_S > t_now):
         out.append({"name": "fixes on the firings", "segments_h": None,
                     "times_s": _on_firings(t_now, T, n, spacing, segs[segs[:, 1] + AFTER_FIRING_S > t_now])})
-    longer = _longer_firings(scenario, t_now)
+    longer = _longer_firings(scenario, t_now) if "firings" in levers else None
     if longer is not None:
         out.append({"name": "longer firings", "segments_h": longer, "times_s": planned})
-        if n:
+        if n and "fixes" in levers:
             s2 = np.asarray(longer) * 3600.0
             out.append({"name": "longer firings, fixes on them", "segments_h": longer,
                         "times_s": _on_firings(t_now, T, n, spacing, s2[s2[:, 1] + AFTER_FIRING_S > t_now])})
@@ -129,7 +137,7 @@ def _objective(verdict: dict, final: dict, target) -> tuple:
 
 
 def replan(scenario, state, data_covariance_m2=None, *, target_sigma_um_s2: float | None = None,
-           budget_fixes: int | None = None, settings=None) -> dict:
+           budget_fixes: int | None = None, levers=LEVERS, settings=None) -> dict:
     """The best of the candidate plans for the rest of the campaign, from the last update's state.
 
     Args:
@@ -139,11 +147,12 @@ def replan(scenario, state, data_covariance_m2=None, *, target_sigma_um_s2: floa
             state's, ``sigma_m`` where the data gave none).
         target_sigma_um_s2: the thrust sigma to reach (default ``design.target_sigma_um_s2``).
         budget_fixes: the fixes the downlinks can still bring (default the plan's remaining fixes).
+        levers: what may change (:data:`LEVERS`): the fixes, the firings not yet begun.
         settings: :class:`inference.estimation.settings.EstimationSettings` (its dynamics).
 
     Returns:
-        dict: ``candidates`` (each ``name``, ``fixes``, ``segments_h``, ``sigma_final`` per thrust,
-        ``target`` answer, ``reached_at_h``), ``best`` (its name), ``gain`` (per thrust, the fractional
+        dict: ``candidates`` (each ``name``, ``fixes``, ``times_s``, ``segments_h``, ``sigma_final`` per
+        thrust, ``target`` answer, ``reached_at_h``), ``best`` (its name), ``gain`` (per thrust, the fractional
         sigma reduction of the best over ``as planned``), ``answer`` and ``wall_time_s``.
 
     Raises:
@@ -165,7 +174,7 @@ def replan(scenario, state, data_covariance_m2=None, *, target_sigma_um_s2: floa
         return {"candidates": [], "best": None, "gain": {}, "wall_time_s": time.perf_counter() - t0,
                 "answer": f"nothing left to fly: the data reach {t_now / 3600.0:.2f} h of the "
                           f"{T / 3600.0:g} h campaign"}
-    for cand in candidate_plans(scenario, t_now, budget_fixes):
+    for cand in candidate_plans(scenario, t_now, budget_fixes, levers):
         sc = scenario if cand["segments_h"] is None else scenario.replace(
             maneuver=dataclasses.replace(scenario.maneuver, segments_h=cand["segments_h"]))
         pred = remaining_plan(sc, state, cov, cand["times_s"], degree=settings.degree, step_s=settings.step_s,
@@ -175,7 +184,8 @@ def replan(scenario, state, data_covariance_m2=None, *, target_sigma_um_s2: floa
         final = {n: pred["sigma_final"][n] for n in thr}
         curve = {n: pred["curve_sigma"][:, pred["parameters"].index(n)] for n in thr}
         verdict = target_verdict(now, final, pred["curve_times_s"], curve, target)
-        rows.append({"name": cand["name"], "fixes": int(cand["times_s"].size), "segments_h": cand["segments_h"],
+        rows.append({"name": cand["name"], "fixes": int(cand["times_s"].size), "times_s": cand["times_s"],
+                     "segments_h": cand["segments_h"],
                      "sigma_final": final, "target": verdict["answer"],
                      "reached_at_h": None if verdict["reached_at_s"] is None else
                      {n: (None if v is None else v / 3600.0) for n, v in verdict["reached_at_s"].items()},

@@ -83,13 +83,11 @@ def run_replan(args) -> int:
     plan = replan(scenario, state, target_sigma_um_s2=args.target, budget_fixes=args.budget)
     out = output_dir(args.out)
     best = next((c for c in plan["candidates"] if c["name"] == plan["best"]), None)
-    record = {**plan, "scenario": scenario.name}
+    record = {**plan, "scenario": scenario.name,
+              "candidates": [{k: v for k, v in c.items() if k != "times_s"} for c in plan["candidates"]]}
     if best is not None:
-        from inference.workflows.replan import candidate_plans
-
-        chosen = next(c for c in candidate_plans(scenario, state.times_s[-1], args.budget) if c["name"] == best["name"])
-        record["plan"] = {"name": best["name"], "measurement_times_s": chosen["times_s"].tolist(),
-                          "segments_h": chosen["segments_h"] or [list(s) for s in scenario.maneuver.segments_h]}
+        record["plan"] = {"name": best["name"], "measurement_times_s": best["times_s"],
+                          "segments_h": best["segments_h"] or [list(s) for s in scenario.maneuver.segments_h]}
     files["replan"] = write_json(out / "replan.json", record)
     print(f"replan {scenario.name} from {plan['last_fix_h']:.2f} h ({len(plan['candidates'])} candidate plans, "
           f"{plan['wall_time_s']:.1f} s):")
