@@ -58,18 +58,21 @@ def main(argv=None) -> int:
         estimate(sc, truth.measurements(), "ensemble", EstimationSettings(ensemble_size=floor, progress=False))
     settings = EstimationSettings(ensemble_size=args.members, progress=False)
     rows = {"scenario": sc.name, "members": args.members}
-    for method in ("ensemble", "ies"):
-        best, post = float("inf"), None
-        for _ in range(args.repeats):
+    best, posts = {"ensemble": float("inf"), "ies": float("inf")}, {}
+    for _ in range(args.repeats):  # interleaved, so that a change of the machine's load hits both
+        for method in best:
             t0 = time.perf_counter()
             post = estimate(sc, truth.measurements(), method, settings)
-            best = min(best, time.perf_counter() - t0)
-        rows[f"{method}_wall_s"] = best
+            wall = time.perf_counter() - t0
+            if wall < best[method]:
+                best[method], posts[method] = wall, post
+    for method, post in posts.items():
+        rows[f"{method}_wall_s"] = best[method]
         rows[f"{method}_thrust"] = list(post.estimate("a1"))
         rows[f"{method}_drag"] = list(post.estimate("drag"))
-        if method == "ies":
-            rows["ies_iterations"] = post.extra["iterations"]
-            rows["ies_converged"] = post.extra["converged"]
+        rows[f"{method}_timings_s"] = dict(post.timings_s)
+    rows["ies_iterations"] = posts["ies"].extra["iterations"]
+    rows["ies_converged"] = posts["ies"].extra["converged"]
     rows["ratio_ies_to_single"] = rows["ies_wall_s"] / rows["ensemble_wall_s"]
     rows["load_average_1min"] = os.getloadavg()[0]
     (a, sa), (b, sb) = rows["ensemble_thrust"], rows["ies_thrust"]

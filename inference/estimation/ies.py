@@ -263,8 +263,9 @@ def ies_iterate(X0, Y0, D, forward, *, free=None, names=None, max_iter: int = 4,
                 break
     last = history[-1].get("check", history[-1])
     worst = max(last["step_sigma"].items(), key=lambda kv: kv[1])
+    n = len(history)
     status = ("converged" if converged else
-              f"iteration limit: after {len(history)} iterations the {worst[0]} step is still "
+              f"iteration limit: after {n} iteration{'s' * (n != 1)} the {worst[0]} step is still "
               f"{worst[1]:.2g} sigma (tolerance {tolerance:g})")
     return IESResult(X, history, converged, status)
 

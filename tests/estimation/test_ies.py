@@ -7,6 +7,8 @@
 * on a nonlinear problem with a posterior 13x narrower than the prior, where the single update
   is off by 3 sigma in a mean and 4x in a sigma, it matches the Laplace posterior at the
   maximum a posteriori point (what the linearised fit computes) to 0.1 sigma and 3 %;
+* a tenth of the members decides convergence after a step above the tolerance, without
+  another full propagation;
 * on the short brahe arc it runs the compiled dynamics with process noise, converges, and says
   so, and an iteration limit it cannot converge within is reported (stderr, extra, verdict).
 """
@@ -57,6 +59,23 @@ def test_linear_gaussian_with_member_noise_matches_closed_form(sensitivity):
     assert np.all(np.abs(mean - m) / s < 0.08), (mean - m) / s
     assert np.all(np.abs(sigma / s - 1.0) < 0.04), sigma / s
     assert np.allclose(np.cov(res.ensemble, rowvar=False), P, rtol=0.0, atol=0.06 * np.outer(s, s).max())
+
+
+def test_a_tenth_of_the_members_decides_convergence_without_a_full_iteration():
+    g, y, x_map, P, X0, B, E = _nonlinear(beta=0.01)  # mildly nonlinear: iteration 2 steps 0.4 sigma
+    calls = []
+
+    def forward(X, it):
+        calls.append(X.shape[0])
+        return g(X) + B[:X.shape[0]]  # members 0..n-1 keep their own modelling error
+
+    res = ies_iterate(X0, g(X0) + B, y - E, forward, max_iter=6, check=forward, check_members=200)
+    assert res.converged and calls == [2000, 200], (calls, res.history)
+    assert max(res.history[-1]["step_sigma"].values()) > 0.1  # the full step alone would not have stopped
+    assert res.history[-1]["check"]["members"] == 200 and max(res.history[-1]["check"]["step_sigma"].values()) < 0.1
+    s = np.sqrt(np.diag(P))
+    assert np.all(np.abs(res.ensemble.mean(axis=0) - x_map) / s < 0.1)
+    assert np.all(np.abs(res.ensemble.std(axis=0, ddof=1) / s - 1.0) < 0.03)
 
 
 def _nonlinear(seed=0, N=2000, beta=0.15):
