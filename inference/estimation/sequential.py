@@ -19,14 +19,16 @@ and any new ones), with the summary as ``q`` pseudo-rows ``b - U delta`` (``U^T 
 whole arc.  The chunks are the campaign's (:func:`campaign_boundaries_s`), whatever prefix has
 arrived, so that a chunk's fixes never change between updates.
 
-Each update is a damped Gauss-Newton fit from the previous estimate with the whitening at that
-estimate, then the error bar and chi^2 with the whitening rebuilt at the new estimate (as the
-full fit does: R and J at the same psi), with the Jacobian the central differences of the
-propagator (:class:`~inference.estimation.chained.DifferencedJacobian`).
+Each update is a damped Gauss-Newton fit from the previous estimate, with the whitening at that
+estimate and the Jacobian held there (a chord iteration: a trial step costs one propagation),
+then the whitening rebuilt at its result and exact Jacobians to the optimum, where the error bar
+and chi^2 are taken (as the full fit does: R and J at the same psi).  The Jacobian is the central
+differences of the propagator (:class:`~inference.estimation.chained.DifferencedJacobian`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field, fields
@@ -214,24 +216,51 @@ def sequential_fit(scenario, obs, settings, state: ChainState, *, lin=None):
     const = state.rho - float(b @ b)
     d_r, d_J = state.d[:, 0], state.d[:, 1:]
 
-    def rows(psi, W, states=False):
-        p, J, _ = dj.evaluate(psi)
-        r = y - measurement_vector(p)
+    last: dict = {}  # the last exact evaluation: the propagator's differences cost 2 q + 1 members
+
+    def evaluate(psi):
+        key = psi.tobytes()
+        if last.get("key") != key:
+            last.update(key=key, value=dj.evaluate(psi)[:2])
+        return last["value"]
+
+    def carried(psi):
         delta = (psi - state.psi_ref)[fi] / scales
-        carried = np.column_stack([d_r - d_J @ delta, d_J])
-        out = W.whiten(np.column_stack([r, J[:, fi] * scales[None, :]]), carried=carried, states=states)
+        return delta, d_r - d_J @ delta
+
+    def rows(psi, W, states=False):
+        p, J = evaluate(psi)
+        r = y - measurement_vector(p)
+        delta, c_r = carried(psi)
+        out = W.whiten(np.column_stack([r, J[:, fi] * scales[None, :]]), carried=np.column_stack([c_r, d_J]),
+                       states=states)
         return (out, r, delta)
+
+    def stacked(psi, zw, Jw, delta, r, Z):
+        zs = b - U @ delta
+        zp = (mu[fi] - psi[fi]) / sd[fi]
+        z = np.concatenate([zw, zs, zp])
+        Ja = np.vstack([Jw, U, np.diag(scales / sd[fi])])
+        chi2 = float(zw @ zw + zs @ zs + const)
+        return z, Ja, float(z @ z), {"chi2": chi2, "residual_m": r, "whitened": Z}
 
     def assembler(W):
         def assemble(psi):
             Z, r, delta = rows(psi, W)
-            zw, Jw = Z[:, 0], Z[:, 1:]
-            zs = b - U @ delta
-            zp = (mu[fi] - psi[fi]) / sd[fi]
-            z = np.concatenate([zw, zs, zp])
-            Ja = np.vstack([Jw, U, np.diag(scales / sd[fi])])
-            chi2 = float(zw @ zw + zs @ zs + const)
-            return z, Ja, float(z @ z), {"chi2": chi2, "residual_m": r, "whitened": Z}
+            return stacked(psi, Z[:, 0], Z[:, 1:], delta, r, Z)
+        return assemble
+
+    def frozen_assembler(W, psi0):
+        """The Jacobian held at ``psi0`` (a chord Gauss-Newton): each trial costs one propagation."""
+        Z0 = rows(psi0, W)[0]
+        Jw = Z0[:, 1:]
+
+        def assemble(psi):
+            p = dj.fm.propagate(psi[None, :])[0]
+            r = y - measurement_vector(p)
+            delta, c_r = carried(psi)
+            zw = W.whiten(r, carried=c_r)
+            return stacked(psi, zw, Jw, delta, r, None)
         return assemble
 
     def apply(psi, delta):
@@ -239,18 +268,25 @@ def sequential_fit(scenario, obs, settings, state: ChainState, *, lin=None):
         out[fi] += delta * scales
         return out
 
+    # 1. from the previous estimate with R there and the Jacobian held; 2. R rebuilt at that
+    # estimate, exact Jacobians to the optimum (one or two steps), the error bar and chi^2 there
     t0 = time.perf_counter()
     W = _chain(lin, scenario, state.psi, obs, bounds, state)
     timings["whitening_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    res = damped_gauss_newton(assembler(W), apply, state.psi, max_iter=settings.max_iter)
+    res0 = damped_gauss_newton(frozen_assembler(W, state.psi), apply, state.psi, max_iter=settings.max_iter)
     timings["fit_s"] = time.perf_counter() - t0
-    psi = res.x
     t0 = time.perf_counter()
     W = None
-    W = _chain(lin, scenario, psi, obs, bounds, state)  # the error bar with R at the estimate
-    _, Ja, _, extra = assembler(W)(psi)
+    W = _chain(lin, scenario, res0.x, obs, bounds, state)
     timings["whitening_s"] += time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = damped_gauss_newton(assembler(W), apply, res0.x, max_iter=settings.max_iter)
+    timings["fit_s"] += time.perf_counter() - t0
+    psi, Ja, extra = res.x, res.Ja, res.extra
+    # the chord phase only brings the start: it may stall where its held Jacobian is off; the exact
+    # phase's status is the fit's
+    res = dataclasses.replace(res, iterations=res0.iterations + res.iterations, history=res0.history + res.history)
     cov_s = np.linalg.inv(Ja.T @ Ja)
     cov = np.zeros((len(names), len(names)))
     cov[np.ix_(fi, fi)] = cov_s * scales[:, None] * scales[None, :]
