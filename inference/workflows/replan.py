@@ -198,8 +198,10 @@ def replan(scenario, state, data_covariance_m2=None, *, target_sigma_um_s2: floa
     elif best["name"] == "stop now":
         answer = "stop now: " + best["target"]
     else:
-        answer = (f"fly '{best['name']}': " + best["target"] +
-                  f"; thrust sigmas {min(gain.values()):+.1%} to {max(gain.values()):+.1%} below the plan's")
+        lo, hi = min(gain.values()), max(gain.values())
+        span = (f"{lo:.1%} to {hi:.1%} smaller" if lo >= 0 else f"from {-lo:.1%} larger to {hi:.1%} smaller" if hi > 0 else
+                f"{-hi:.1%} to {-lo:.1%} larger")
+        answer = f"fly '{best['name']}': " + best["target"] + f"; final thrust sigmas {span} than the plan's"
     for r in rows:
         r["objective"] = [None if not np.isfinite(x) else float(x) for x in r["objective"]]
     return {"candidates": rows, "best": best["name"], "gain": gain, "answer": answer, "target_sigma_um_s2": target,
