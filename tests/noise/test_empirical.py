@@ -200,7 +200,8 @@ def test_windows_in_batches_are_the_same_windows():
 
 @pytest.mark.parametrize("nodes", [
     np.array([0.0, 300.0, 900.0, 1200.0, 2400.0, 3600.0]),  # uneven steps on the shifts: one pass over the lags
-    np.array([0.0, 300.0, 750.0, 1234.5, 3600.0]),          # thrust switches off the shifts: window by window
+    np.array([0.0, 300.0, 750.0, 1234.5, 3600.0]),          # thrust switches off the shifts: cut cells
+    np.array([0.0, 310.0, 320.0, 900.0, 1234.5, 3500.7]),   # two in one shift cell, an end off the shifts
 ])
 def test_uneven_grids_have_the_mean_outer_product_of_their_windows(nodes):
     arcs = _arcs(seed=4)
