@@ -19,10 +19,10 @@ and any new ones), with the summary as ``q`` pseudo-rows ``b - U delta`` (``U^T 
 whole arc.  The chunks are the campaign's (:func:`campaign_boundaries_s`), whatever prefix has
 arrived, so that a chunk's fixes never change between updates.
 
-Each update is a damped Gauss-Newton fit from the previous estimate, with the whitening at that
-estimate and the Jacobian held there (a chord iteration: a trial step costs one propagation),
-then the whitening rebuilt at its result and exact Jacobians to the optimum, where the error bar
-and chi^2 are taken (as the full fit does: R and J at the same psi).  The Jacobian is the central
+Each update is a damped Gauss-Newton fit from the previous estimate: with the whitening there and
+the Jacobian held (a chord iteration: a trial step costs one propagation), then with the whitening
+rebuilt where that ends and exact Jacobians to the optimum; the error bar and chi^2 are taken
+with the whitening rebuilt at the estimate (as the full fit does: R and J at the same psi).  The Jacobian is the central
 differences of the propagator (:class:`~inference.estimation.chained.DifferencedJacobian`).
 """
 
@@ -216,13 +216,15 @@ def sequential_fit(scenario, obs, settings, state: ChainState, *, lin=None):
     const = state.rho - float(b @ b)
     d_r, d_J = state.d[:, 0], state.d[:, 1:]
 
-    last: dict = {}  # the last exact evaluation: the propagator's differences cost 2 q + 1 members
+    last: dict = {}  # the last two exact evaluations: the propagator's differences cost 2 q + 1 members
 
     def evaluate(psi):
         key = psi.tobytes()
-        if last.get("key") != key:
-            last.update(key=key, value=dj.evaluate(psi)[:2])
-        return last["value"]
+        if key not in last:
+            while len(last) >= 2:
+                last.pop(next(iter(last)))
+            last[key] = dj.evaluate(psi)[:2]
+        return last[key]
 
     def carried(psi):
         delta = (psi - state.psi_ref)[fi] / scales
@@ -268,8 +270,12 @@ def sequential_fit(scenario, obs, settings, state: ChainState, *, lin=None):
         out[fi] += delta * scales
         return out
 
-    # 1. from the previous estimate with R there and the Jacobian held; 2. R rebuilt at that
-    # estimate, exact Jacobians to the optimum (one or two steps), the error bar and chi^2 there
+    # from the previous estimate with R there and the Jacobian held (a chord phase); then R rebuilt
+    # where that phase ends and exact Jacobians to the optimum (the full fit's second pass: R taken
+    # on the previous estimate's trajectory, with the new firings' thrusts still at the prior, moved
+    # a week's estimate by 0.6 sigma); the error bar and chi^2 with R rebuilt at the estimate itself
+    # (an R taken away from the J it whitens reads a spurious remainder as information: the same
+    # week gave sigma(drag) 13 % small with R where the exact phase began)
     t0 = time.perf_counter()
     W = _chain(lin, scenario, state.psi, obs, bounds, state)
     timings["whitening_s"] = time.perf_counter() - t0
@@ -283,10 +289,16 @@ def sequential_fit(scenario, obs, settings, state: ChainState, *, lin=None):
     t0 = time.perf_counter()
     res = damped_gauss_newton(assembler(W), apply, res0.x, max_iter=settings.max_iter)
     timings["fit_s"] += time.perf_counter() - t0
-    psi, Ja, extra = res.x, res.Ja, res.extra
+    psi = res.x
+    t0 = time.perf_counter()
+    W = None
+    W = _chain(lin, scenario, psi, obs, bounds, state)
+    timings["whitening_s"] += time.perf_counter() - t0
+    z, Ja, cost, extra = assembler(W)(psi)
     # the chord phase only brings the start: it may stall where its held Jacobian is off; the exact
     # phase's status is the fit's
-    res = dataclasses.replace(res, iterations=res0.iterations + res.iterations, history=res0.history + res.history)
+    res = dataclasses.replace(res, z=z, Ja=Ja, cost=cost, extra=extra, iterations=res0.iterations + res.iterations,
+                              history=res0.history + res.history)
     cov_s = np.linalg.inv(Ja.T @ Ja)
     cov = np.zeros((len(names), len(names)))
     cov[np.ix_(fi, fi)] = cov_s * scales[:, None] * scales[None, :]

@@ -218,6 +218,39 @@ def window_covariance(arcs: ErrorArcs, nodes_s, shift_s: float = SHIFT_S) -> np.
     return 0.5 * (S + S.T)
 
 
+_LATTICE: dict = {}  # (id of the arcs, N, J, shift) -> (arcs, a, G): the last two
+
+
+def _lattice_moments(arcs: ErrorArcs, N: int, J: int, shift_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The per-shift averages ``a`` ``(arcs, N + J - 1, 3)`` of every arc and their lag moments over
+    ``N`` windows of ``J`` shift cells, ``G[i, :, i + d, :] = mean_s a_{s+i} a_{s+i+d}^T`` (a difference of
+    prefix sums of the lag-d products), read-only.  They depend on the arcs and the window's length
+    only: every chunk of a campaign, whatever its nodes, shares them (the last two are kept)."""
+    key = (id(arcs), int(N), int(J), float(shift_s))
+    hit = _LATTICE.get(key)
+    if hit is not None and hit[0] is arcs:
+        return hit[1], hit[2]
+    t = np.arange(arcs.series_um_s2.shape[1]) * arcs.step_s
+    grid = np.arange(N + J) * shift_s
+    a = np.stack([step_averages(grid, t, x) for x in arcs.series_um_s2])  # (arcs, N + J - 1, 3)
+    G = np.zeros((J, 3, J, 3))
+    for d in range(J):
+        prod = np.einsum("rti,rtj->tij", a[:, : a.shape[1] - d], a[:, d:])  # summed over the arcs
+        P = np.concatenate([np.zeros((1, 3, 3)), np.cumsum(prod, axis=0)])
+        block = P[N: N + J - d] - P[: J - d]                             # (J - d, 3, 3): G[i, :, i + d, :]
+        i = np.arange(J - d)
+        G[i, :, i + d, :] = block
+        if d:
+            G[i + d, :, i, :] = block.transpose(0, 2, 1)
+    G /= arcs.series_um_s2.shape[0] * N
+    a.setflags(write=False)
+    G.setflags(write=False)
+    while len(_LATTICE) >= 2:
+        _LATTICE.pop(next(iter(_LATTICE)))
+    _LATTICE[key] = (arcs, a, G)
+    return a, G
+
+
 def _sliding_moments(arcs: ErrorArcs, nodes_s, shift_s: float) -> np.ndarray | None:
     """The mean of ``v v^T`` over the windows as :func:`window_covariance` sums it, ``(K, 3, K, 3)``,
     at the cost of one pass over the lags instead of one product per window.
@@ -260,23 +293,13 @@ def _sliding_moments(arcs: ErrorArcs, nodes_s, shift_s: float) -> np.ndarray | N
     f_l = cuts[:-1] / shift_s - cell_j
     f_r = cuts[1:] / shift_s - cell_j
     whole = (f_l < 1e-9) & (f_r > 1 - 1e-9)
-    a = np.stack([step_averages(grid, t, x) for x in arcs.series_um_s2])  # (arcs, N + J - 1, 3)
+    a, G = _lattice_moments(arcs, N, J, shift_s)
     n_arcs = arcs.series_um_s2.shape[0]
-    G = np.zeros((J, 3, J, 3))
-    for d in range(J):
-        prod = np.einsum("rti,rtj->tij", a[:, : a.shape[1] - d], a[:, d:])  # summed over the arcs
-        P = np.concatenate([np.zeros((1, 3, 3)), np.cumsum(prod, axis=0)])
-        block = P[N: N + J - d] - P[: J - d]                             # (J - d, 3, 3): G[i, :, i + d, :]
-        i = np.arange(J - d)
-        G[i, :, i + d, :] = block
-        if d:
-            G[i + d, :, i, :] = block.transpose(0, 2, 1)
-    G /= n_arcs * N
     K = nodes.size - 1
     pos = np.searchsorted(cuts, rel - 1e-6 * shift_s)  # each node's cut
     if whole.all():
         if J == K:
-            return G
+            return G.copy()
         B = np.zeros((K, J))
         for k in range(K):
             B[k, pos[k]: pos[k + 1]] = 1.0 / (pos[k + 1] - pos[k])
