@@ -66,3 +66,4 @@ nav:
       - Against peers: validation/peers.md
       - Monte Carlo calibration: validation/monte-carlo.md
       - The diagnosis: validation/diagnose.md
+      - In flight: validation/in-flight.md

@@ -145,15 +145,17 @@ def figure(results, summary, path):
         axes[0].plot(h, list(s["predicted_over_realised_final_sigma"].values()), "o-", color=color, label=strat)
         z = [v["z"] for r in results for d in r[strat] for v in d["thrusts"].values() if v["flown"]]
         axes[1].hist(z, bins=20, range=(-4, 4), histtype="step", density=True, color=color, label=strat)
-        big = np.array([[max(v["sigma"] for v in d["thrusts"].values()) for d in r[strat]] for r in results])
-        axes[2].semilogy(h, np.median(big, axis=0), "o-", color=color, label=strat)
+        big = np.array([[max([v["sigma"] for v in d["thrusts"].values() if v["flown"]] or [np.nan])
+                         for d in r[strat]] for r in results])
+        axes[2].plot(h, np.nanmedian(big, axis=0), "o-", color=color, label=strat)
     xs = np.linspace(-4, 4, 200)
     axes[1].plot(xs, np.exp(-xs**2 / 2) / np.sqrt(2 * np.pi), "k:", lw=1, label="N(0, 1)")
     axes[0].axhspan(0.9, 1.1, color="0.9")
     axes[0].set(xlabel="downlink, h", ylabel="predicted / realised final sigma", title="the end predicted in flight")
     axes[1].set(xlabel="(estimate - truth) / sigma", title="the update's error bar")
     axes[2].axhline(summary["target_sigma_um_s2"], color="k", ls="--", lw=1, label="target")
-    axes[2].set(xlabel="downlink, h", ylabel="largest thrust sigma (median), um/s^2", title="toward the target")
+    axes[2].set(xlabel="downlink, h", ylabel="largest flown-thrust sigma, um/s^2",
+                title="toward the target (median over truths)")
     for ax in axes:
         ax.legend(fontsize=7)
     return save_figure(fig, path)

@@ -21,7 +21,8 @@ arrived, so that a chunk's fixes never change between updates.
 
 Each update is a damped Gauss-Newton fit from the previous estimate: with the whitening there and
 the Jacobian held (a chord iteration: a trial step costs one propagation), then with the whitening
-rebuilt where that ends and exact Jacobians to the optimum; the error bar and chi^2 are taken
+rebuilt where that ends and exact Jacobians to the optimum (again while the optimum moves more
+than :data:`R_MOVE_SIGMA` from where the whitening was taken); the error bar and chi^2 are taken
 with the whitening rebuilt at the estimate (as the full fit does: R and J at the same psi).  The Jacobian is the central
 differences of the propagator (:class:`~inference.estimation.chained.DifferencedJacobian`).
 """
@@ -46,9 +47,13 @@ from inference.estimation.gauss_newton import damped_gauss_newton
 from inference.estimation.priors import prior_spec
 from oed.measurements import measurement_vector
 
-__all__ = ["STATE_FILE", "ChainState", "campaign_boundaries_s", "campaign_bounds", "sequential_fit", "srif_rows"]
+__all__ = ["MAX_PASSES", "R_MOVE_SIGMA", "STATE_FILE", "ChainState", "campaign_boundaries_s", "campaign_bounds", "sequential_fit", "srif_rows"]
 
 STATE_FILE = "inflight_state.npz"
+R_MOVE_SIGMA = 0.1
+"""A pass ends the fit when its optimum lies within this many posterior sigmas of where its R was
+taken (every free parameter); else R is taken again there, up to :data:`MAX_PASSES` passes."""
+MAX_PASSES = 4
 
 
 def campaign_boundaries_s(duration_s: float, chunk_h: float = CHAIN_ARC_H) -> np.ndarray:
@@ -271,7 +276,8 @@ def sequential_fit(scenario, obs, settings, state: ChainState, *, lin=None):
         return out
 
     # from the previous estimate with R there and the Jacobian held (a chord phase); then R rebuilt
-    # where that phase ends and exact Jacobians to the optimum (the full fit's second pass: R taken
+    # where that phase ends and exact Jacobians to the optimum, again until the optimum lies within
+    # R_MOVE_SIGMA of where R was taken (the full fit's passes: R taken
     # on the previous estimate's trajectory, with the new firings' thrusts still at the prior, moved
     # a week's estimate by 0.6 sigma); the error bar and chi^2 with R rebuilt at the estimate itself
     # (an R taken away from the J it whitens reads a spurious remainder as information: the same
@@ -282,13 +288,21 @@ def sequential_fit(scenario, obs, settings, state: ChainState, *, lin=None):
     t0 = time.perf_counter()
     res0 = damped_gauss_newton(frozen_assembler(W, state.psi), apply, state.psi, max_iter=settings.max_iter)
     timings["fit_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    W = None
-    W = _chain(lin, scenario, res0.x, obs, bounds, state)
-    timings["whitening_s"] += time.perf_counter() - t0
-    t0 = time.perf_counter()
-    res = damped_gauss_newton(assembler(W), apply, res0.x, max_iter=settings.max_iter)
-    timings["fit_s"] += time.perf_counter() - t0
+    psi_R, passes = res0.x, 0
+    while True:  # R where the last pass ended, until the optimum lies within 0.1 sigma of it
+        t0 = time.perf_counter()
+        W = None
+        W = _chain(lin, scenario, psi_R, obs, bounds, state)
+        timings["whitening_s"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        res = damped_gauss_newton(assembler(W), apply, psi_R, max_iter=settings.max_iter)
+        timings["fit_s"] += time.perf_counter() - t0
+        passes += 1
+        moved = np.abs((res.x - psi_R)[fi] / scales) / np.sqrt(np.diag(np.linalg.inv(res.Ja.T @ res.Ja)))
+        if float(moved.max()) < R_MOVE_SIGMA or passes == MAX_PASSES:
+            break
+        psi_R = res.x
+    timings["passes"] = passes
     psi = res.x
     t0 = time.perf_counter()
     W = None
