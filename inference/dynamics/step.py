@@ -57,7 +57,7 @@ from inference.dynamics.forces import (
 from inference.dynamics.gravity import MAX_DEGREE, _check_degree
 from oed.results import plain
 
-__all__ = ["GRAVITY_MODES", "METHODS", "AUX_SIZE", "effect_layout", "rk_step_function"]
+__all__ = ["AUX_SIZE", "GRAVITY_MODES", "METHODS", "effect_layout", "rk_step_function", "variational_step_name"]
 
 GRAVITY_MODES = ("gauss2", "mid", "stages")
 METHODS = ("rk4", "dp5", "dop853")
@@ -124,6 +124,24 @@ def effect_layout() -> tuple[list[tuple[str, int, int]], int]:
         out.append((n, off, q))
         off += q
     return out, off
+
+
+def _full_step_name(method: str, gravity_mode: str, degree: int, n_segments: int, variational: bool,
+                    harmonics_degree: int | None) -> str:
+    fx = f"_fx{harmonics_degree}" if harmonics_degree is not None else ""
+    return f"rk_{method}_{gravity_mode}_{degree}_{n_segments}{'_var' if variational else ''}{fx}"
+
+
+def variational_step_name(degree: int, method: str, gravity_mode: str, n_segments: int, *, effects: bool = False,
+                          harmonics_degree: int | None = None) -> str:
+    """The name :func:`rk_step_function` gives its variational step with these settings (the
+    function's name in its compiled library), without building it."""
+    degree = _check_degree(degree)
+    M = None
+    if effects:
+        M = min(MAX_DEGREE, degree + 10) if harmonics_degree is None else _check_degree(harmonics_degree,
+                                                                                         "harmonics_degree")
+    return _full_step_name(method, gravity_mode, degree, n_segments, True, M)
 
 
 @lru_cache(maxsize=None)
@@ -280,7 +298,7 @@ def rk_step_function(degree: int = 30, method: str = "dop853", gravity_mode: str
         in_names = ["x"] + (["s"] if variational else []) + [
             "h_s", "t_s", "on", "thrust_frame", "frac0", "frac_rate", "fire0", "fire_rate", "since_start", "since_end",
             "noise_rsw_um_s2", "p", "frame", "aux"]
-        name = f"rk_{method}_{gravity_mode}_{degree}_{ns}{'_var' if variational else ''}{f'_fx{M}' if effects else ''}"
+        name = _full_step_name(method, gravity_mode, degree, ns, variational, M if effects else None)
     else:
         ins = [x, h, t, thrust, drag, noise, frame]
         in_names = ["x", "h_s", "t_s", "thrust_rsw_um_s2", "drag_um_s2", "noise_rsw_um_s2", "frame"]

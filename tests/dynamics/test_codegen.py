@@ -186,3 +186,48 @@ def test_the_inputs_key_follows_every_input_of_the_generated_code(monkeypatch, t
     assert inputs_index.library_for_inputs("thrust_oed_simd4_x", key) is None
     monkeypatch.setattr(inputs_index, "input_sources", lambda: [tmp_path / "missing.py"])
     assert inputs_index.input_key("thrust_oed_simd4_x") is None
+
+
+def test_a_second_process_loads_the_variational_library_by_its_inputs(tmp_path):
+    """The linearisation's warm path: a fresh process finds the compiled variational step through
+    the inputs index without building it symbolically (``rk_step_function`` is not called), and
+    evaluates the same positions and Jacobian.  Degree 2, a fresh cache."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    env = {**os.environ, "THRUST_OED_CACHE": str(tmp_path), "CC": "gcc"}
+    env.pop(codegen.COMPILE_ENV, None)
+    script = textwrap.dedent('''
+        import json
+        from inference.dynamics import codegen, linearization, step
+        calls = []
+        def counting(original):
+            def wrapper(*args, **kwargs):
+                calls.append(args)
+                return original(*args, **kwargs)
+            return wrapper
+        linearization.rk_step_function = counting(linearization.rk_step_function)
+        step.rk_step_function = counting(step.rk_step_function)
+        from oed.scenario import load_scenario
+        sc = load_scenario("single-segment")
+        started = linearization.start_linearization_compile(sc, degree=2)
+        lin = linearization.Linearization(sc, [0.0, 600.0, 1200.0], degree=2)
+        pos, J, _ = lin.evaluate(lin.nominal_psi())
+        print(json.dumps({"calls": len(calls), "started": started, "compiles": len(codegen.COMPILES),
+                          "library": lin.library_path.name, "positions": pos.tolist(), "J": J.tolist()}))
+    ''')
+
+    def run():
+        proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    first, second = run(), run()
+    assert first["calls"] >= 1 and first["started"] and first["compiles"] == 1
+    assert len(list(tmp_path.glob("thrust_oed_rk_dop853_gauss2_2_1_var_*.inputs"))) == 1
+    assert second["calls"] == 0 and not second["started"] and second["compiles"] == 0
+    assert second["library"] == first["library"]
+    assert second["positions"] == first["positions"] and second["J"] == first["J"]
