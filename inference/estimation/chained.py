@@ -143,6 +143,7 @@ class ChainedWhitener:
         # what the chunks before ``start_chunk`` left (:class:`inference.estimation.sequential.ChainState`)
         P = np.zeros((6, 6)) if carried_covariance is None else np.asarray(carried_covariance, dtype=float)
         self.carried = []  # P after each filtered chunk
+        self._blocks = []  # each fix's 3x3 block of its chunk's innovation covariance
         for fixes, H, R_loc, C_loc, Q, Phi in self._terms():
             S = R_loc + H @ P @ H.T
             L = scipy.linalg.cholesky(0.5 * (S + S.T), lower=True)
@@ -151,6 +152,7 @@ class ChainedWhitener:
             P = Phi @ P @ Phi.T + Q - gain @ cross.T
             P = 0.5 * (P + P.T)
             self._filter.append((fixes, H, L, gain, Phi))
+            self._blocks.append(fix_blocks(S))
             self.carried.append(P)
 
     @property
@@ -212,6 +214,27 @@ class ChainedWhitener:
         z = np.vstack(out) if out else np.zeros((0, X2.shape[1]))
         z = z[:, 0] if vec else z
         return (z, after) if states else z
+
+    def fix_chi2(self, residual, carried=None) -> np.ndarray:
+        """Each fix's ``nu^T S_jj^-1 nu`` (3 dof) for the fixes of the filtered chunks, in time order:
+        its innovation given the earlier chunks' fixes against its block of the chunk's innovation
+        covariance (a glitch raises its own fix's score only, where the whitened residual of the
+        later fixes of its chunk carries it too)."""
+        r = np.asarray(residual, dtype=float).reshape(-1)
+        rows_of = r.size // 3
+        d = np.zeros(6) if carried is None else np.asarray(carried, dtype=float).reshape(6)
+        out = []
+        for (fixes, H, L, gain, Phi), blocks in zip(self._filter, self._blocks):
+            fx = fixes[fixes < rows_of]
+            if not fx.size:
+                break
+            nu = r[vector_rows(rows_of, fx, fix_major=True)] - H[: 3 * fx.size] @ d
+            v = nu.reshape(-1, 3)
+            out.append(np.einsum("ji,jik,jk->j", v, np.linalg.inv(blocks[: fx.size]), v))
+            if fx.size < fixes.size:
+                break
+            d = Phi @ d + gain @ nu
+        return np.concatenate(out) if out else np.zeros(0)
 
     def marginal_blocks(self) -> np.ndarray:
         """``(m, 3, 3)``: each fix's 3x3 block of the marginal R (noise plus modelling error), m^2."""

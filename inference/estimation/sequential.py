@@ -195,8 +195,8 @@ def sequential_fit(scenario, obs, settings, state: ChainState, *, lin=None):
     Returns:
         dict: ``psi``, ``covariance`` (p x p), ``chi2`` (the data's, folded rows included),
         ``dof``, ``result`` (:class:`~inference.estimation.gauss_newton.GaussNewtonResult`),
-        ``state`` (the new :class:`ChainState`), ``new_fix_chi2`` (per new fix, the chi^2 of
-        its 3 whitened residuals after the update, for a glitch screen), ``lin``,
+        ``state`` (the new :class:`ChainState`), ``new_fix_chi2`` (per new fix after the update,
+        :meth:`~inference.estimation.chained.ChainedWhitener.fix_chi2`, a glitch screen), ``lin``,
         ``residual_m`` and ``timings_s``.
     """
     from inference.dynamics.linearization import Linearization
@@ -343,10 +343,9 @@ def sequential_fit(scenario, obs, settings, state: ChainState, *, lin=None):
                      scenario.name)
     # the new fixes' whitened residuals after the update (chi^2 of 3 dof each): a glitch screen
     n_old = state.times_s.size - state.folded_fixes  # the active chunks' fixes already used
-    zw = extra["whitened"][:, 0]
-    zi = zw[3 * n_old:].reshape(-1, 3)
+    scores = W.fix_chi2(extra["residual_m"], carried=carried(psi)[1])[n_old:]
     timings["update_s"] = time.perf_counter() - t_all
     return {"psi": psi, "covariance": cov, "chi2": extra["chi2"], "dof": int(y.size - fi.size), "result": res,
-            "state": new, "new_fix_chi2": np.sum(zi**2, axis=1), "lin": lin, "residual_m": extra["residual_m"],
+            "state": new, "new_fix_chi2": scores, "lin": lin, "residual_m": extra["residual_m"],
             "prior": spec, "timings_s": timings, "chunks": {"complete": complete, "folded": new.chunk,
                                                            "filtered": len(bounds) - 1 - state.chunk}}

@@ -104,6 +104,17 @@ def merge_downlink(state: ChainState | None, measurements, duration_s: float) ->
             int(np.count_nonzero(old)))
 
 
+def _flagged(times_s, chi2, threshold_sigma: float) -> list[dict]:
+    """The new fixes whose whitened residual after the update (chi^2 of 3 dof) is beyond
+    ``threshold_sigma`` in equivalent normal sigmas: flagged, not removed."""
+    from scipy.special import chdtrc, ndtri
+
+    chi2 = np.asarray(chi2, dtype=float)
+    sigma = ndtri(1.0 - 0.5 * chdtrc(3, chi2))
+    return [{"time_h": float(t) / 3600.0, "chi2": float(c), "sigma": float(z)}
+            for t, c, z in zip(times_s, chi2, sigma) if z > threshold_sigma]
+
+
 def target_verdict(sigma_now: dict, sigma_final: dict, curve_times_s, curve: dict, target: float | None) -> dict:
     """The answer to "can we stop, and when is each thrust known to ``target``" (um/s^2).
 
@@ -255,9 +266,14 @@ def update(scenario, measurements, *, state: ChainState | None = None, target_si
         ends.append(int(np.searchsorted(obs_all.times_s, last + 1e-6)))
     ends = [k for k in ends if k > state.times_s.size] + [obs_all.count]
     t0 = time.perf_counter()
+    screened_t, screened_chi2 = [], []
     for k in ends:
-        fit = sequential_fit(scenario, obs_all if k == obs_all.count else obs_all.subset(np.arange(k)), settings, state)
+        obs_k = obs_all if k == obs_all.count else obs_all.subset(np.arange(k))
+        fit = sequential_fit(scenario, obs_k, settings, state)
         state = fit["state"]
+        c = fit["new_fix_chi2"]  # this step's new fixes, whitened after it
+        screened_t.append(obs_k.times_s[obs_k.count - c.size:])
+        screened_chi2.append(c)
     timings["update_s"] = time.perf_counter() - t0
     post = _posterior(scenario, obs_all, settings, fit, time.perf_counter() - t_start)
     t0 = time.perf_counter()
@@ -275,7 +291,9 @@ def update(scenario, measurements, *, state: ChainState | None = None, target_si
     verdict = target_verdict(now, {n: pred["sigma_final"][n] for n in thr}, pred["curve_times_s"], curve, target)
     downlink = {"new_fixes": n_new, "repeated_fixes": n_rep, "fixes_so_far": obs_all.count,
                 "last_fix_h": float(obs_all.times_s[-1] / 3600.0), "stages": len(ends),
-                "worst_new_fix_chi2": float(np.max(fit["new_fix_chi2"], initial=0.0))}
+                "worst_new_fix_chi2": float(np.max(np.concatenate(screened_chi2), initial=0.0)),
+                "flagged_new_fixes": _flagged(np.concatenate(screened_t), np.concatenate(screened_chi2),
+                                              settings.outlier_sigma)}
     state.updates.append({"last_fix_h": downlink["last_fix_h"], "fixes": obs_all.count,
                           "update_s": round(timings["update_s"], 3)})
     timings["total_s"] = time.perf_counter() - t_start

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from inference.estimation.sequential import STATE_FILE, ChainState
@@ -37,6 +38,12 @@ def _update(args, spec, scenario, state, meas) -> tuple:
         print(f"  {n} = {mean:.4f} +/- {sigma:.4f} um/s^2 now; {p['sigma_final'][n]:.4f} at the end of the plan "
               f"({p['end_s'] / 3600.0:g} h)")
     print(f"  verdict: {result.posterior.verdict['level']}: {result.posterior.verdict['message']}")
+    flagged = d["flagged_new_fixes"]
+    if flagged:
+        worst = max(flagged, key=lambda f: f["sigma"])
+        print(f"  warning: {len(flagged)} new fix{'es' * (len(flagged) > 1)} beyond {scenario.inference.outlier_sigma:g} "
+              f"sigma after the update (kept; worst at {worst['time_h']:.3f} h, {worst['sigma']:.1f} sigma): a glitch, "
+              "or an effect the model misses (thrust-oed diagnose)", file=sys.stderr)
     print(f"  {result.target['answer']}")
     return result, files
 

@@ -174,3 +174,17 @@ def test_replan_from_the_first_downlink(campaign, flown):
     assert objective[plan["best"]] == min(objective.values())
     done = replan(sc, flown[0][-1].state)  # the last downlink reached the end
     assert done["best"] is None and done["answer"].startswith("nothing left to fly")
+
+
+def test_a_glitch_in_a_downlink_is_flagged_and_kept(campaign, flown):
+    """A fix 300 m off in the next downlink: the update names it (time, sigma) and keeps it."""
+    sc, meas = campaign
+    state = flown[0][0].state  # after the 6 h downlink
+    k = state.times_s.size
+    d = _Fixes(meas, k, k + 12, "glitch.csv")
+    d.positions_m = d.positions_m.copy()
+    d.positions_m[5] += [300.0, 0.0, 0.0]
+    u = update(sc, d, state=state)
+    flagged = u.downlink["flagged_new_fixes"]
+    assert [round(f["time_h"] * 3600.0) for f in flagged] == [round(float(meas.times_s[k + 5]))]
+    assert flagged[0]["sigma"] > 10 and u.downlink["new_fixes"] == 12 and u.posterior.measurement_count == k + 12
