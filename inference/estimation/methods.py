@@ -35,7 +35,7 @@ from inference.estimation.posterior import Posterior
 from inference.estimation.settings import EstimationSettings
 from oed.scenario import Scenario, load_scenario
 
-__all__ = ["MAX_REFITS", "METHODS", "METHOD_ALIASES", "default_method", "method_name", "resolve_method", "estimate",
+__all__ = ["ENSEMBLE_METHODS", "MAX_REFITS", "METHODS", "METHOD_ALIASES", "default_method", "method_name", "resolve_method", "estimate",
            "infer"]
 
 MAX_REFITS = 5
@@ -43,6 +43,8 @@ MAX_REFITS = 5
 
 _METHODS = {"ensemble": ensemble_kalman, "es-mda": es_mda, "ies": ies, "linearized": linearized, "batch": batch}
 METHODS = tuple(_METHODS)
+ENSEMBLE_METHODS = ("ensemble", "es-mda", "ies")
+"""The methods that propagate an ensemble (their size floor applies, :func:`inference.estimation.settings.ensemble_floor`)."""
 """Names of the estimation methods: ``ensemble``, ``es-mda``, ``ies``, ``linearized``, ``batch``."""
 METHOD_ALIASES = {"linearised": "linearized", "es_mda": "es-mda", "esmda": "es-mda", "enkf": "ensemble",
                   "sies": "ies", "iterative": "ies"}

@@ -245,7 +245,7 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
         dict with the normalised-error summary (:func:`summarize_normalized_errors`),
         seed 000's figures, the samples per verdict, failed samples and counts.
     """
-    from inference.estimation.methods import resolve_method
+    from inference.estimation.methods import ENSEMBLE_METHODS, resolve_method
     from inference.estimation.settings import check_ensemble_size
 
     if ensemble_size is not None and not (isinstance(ensemble_size, (int, np.integer)) and ensemble_size >= 2):
@@ -272,7 +272,7 @@ def montecarlo(scenario="seed000-example", variant: str = "fixed", samples: int 
                       "thrust_um_s2": float(sc.maneuver.true_acceleration_um_s2[0])})
     for s in base:
         s.update({"scenario_raw": raw, "ensemble_size": N, "method": method, **({"force": True} if force else {})})
-    if method in ("ensemble", "es-mda"):  # the floor of the longest sample, before any is simulated
+    if method in ENSEMBLE_METHODS:  # the floor of the longest sample, before any is simulated
         m = max(sample_scenario(raw, s).measurement_count for s in base)
         check_ensemble_size(N, 3 * m, len(sc.model_parameters.estimated().names), force=force, option="--ensemble")
     d = output_dir(out)
