@@ -218,6 +218,9 @@ def window_covariance(arcs: ErrorArcs, nodes_s, shift_s: float = SHIFT_S) -> np.
     return 0.5 * (S + S.T)
 
 
+MAX_CUT_CELLS = 128
+"""Above this many cells cut by nodes off the shifts, the windows are summed one by one (their cost
+grows as the square of the cut cells here)."""
 _LATTICE: dict = {}  # (id of the arcs, N, J, shift) -> (arcs, a, G): the last two
 
 
@@ -305,6 +308,8 @@ def _sliding_moments(arcs: ErrorArcs, nodes_s, shift_s: float) -> np.ndarray | N
             B[k, pos[k]: pos[k + 1]] = 1.0 / (pos[k + 1] - pos[k])
         return np.einsum("kp,piqj,lq->kilj", B, G, B, optimize=True)
     cut_cells = np.nonzero(~whole)[0]
+    if cut_cells.size > MAX_CUT_CELLS:  # nodes off the shifts all over (fixes at arbitrary seconds)
+        return None
     # each cut cell's sequence of averages over its part of every shift cell, in its window slot
     e = {}
     for c in cut_cells:
@@ -324,9 +329,10 @@ def _sliding_moments(arcs: ErrorArcs, nodes_s, shift_s: float) -> np.ndarray | N
         corr /= n_arcs * N
         M[c, :, w_idx, :] = corr[cell_j[w_idx]]
         M[w_idx, :, c, :] = corr[cell_j[w_idx]].transpose(0, 2, 1)
-        for c2 in cut_cells:
-            y = e[c2][:, cell_j[c2]: cell_j[c2] + N]
-            M[c, :, c2, :] = np.einsum("rti,rtj->ij", x, y) / (n_arcs * N)
+    X = np.stack([e[c][:, cell_j[c]: cell_j[c] + N] for c in cut_cells])   # (cut, arcs, N, 3)
+    X = X.transpose(0, 3, 1, 2).reshape(3 * cut_cells.size, -1)
+    M[np.ix_(cut_cells, range(3), cut_cells, range(3))] = (X @ X.T / (n_arcs * N)).reshape(
+        cut_cells.size, 3, cut_cells.size, 3)
     import scipy.sparse as sp
 
     length = np.diff(cuts)
