@@ -49,46 +49,18 @@ import casadi as ca
 import numpy as np
 
 from inference.dynamics.codegen import compile_functions
-from inference.dynamics.inputs_index import input_key, library_for_inputs, record_inputs
+from inference.dynamics.inputs_index import library_for_inputs, record_inputs
+from inference.dynamics.variational_library import (COMPILE_FLAGS, variational_library_of, variational_step,
+                                                    with_dynamics_effects)
 from inference.dynamics.effects import check_effect_names, get_effect
 from inference.dynamics.orbit_model import OrbitModel, check_vector
-from inference.dynamics.step import effect_layout, rk_step_function, variational_step_name
+from inference.dynamics.step import effect_layout
 from inference.noise.empirical import scenario_covariance
 from inference.noise.kernels import scenario_kernels
 
 __all__ = ["Linearization", "start_linearization_compile"]
 
-COMPILE_FLAGS = ("-O1", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
-"""-O1: the ~190k-instruction variational step compiles in ~15 s (-O3 takes minutes) and
-runs at ~0.2 ms per step (degree 30, every effect on)."""
-
 NO_SWITCH_S = 1.0e7  # "since_start" of a segment with no observable start, s
-
-
-def _variational_step(degree: int, method: str, gravity_mode: str, effects, n_segments: int, harmonics_degree):
-    """The symbolic step of a :class:`Linearization` with these settings, and whether it carries the
-    dynamics effects."""
-    with_effects = _with_effects(effects)
-    step = rk_step_function(degree, method, gravity_mode, variational=True, effects=with_effects,
-                            n_segments=n_segments, harmonics_degree=harmonics_degree if with_effects else None)
-    return step, with_effects
-
-
-def _with_effects(effects) -> bool:
-    return any(get_effect(n).kind == "dynamics" for n in check_effect_names(effects))
-
-
-def _variational_library(degree: int, method: str, gravity_mode: str, effects, n_segments: int,
-                         harmonics_degree) -> tuple[str, str, str | None]:
-    """``(library name, step name, inputs key)`` of the compiled variational step: the names
-    :func:`rk_step_function` gives it, and the key on the inputs of its code
-    (:mod:`inference.dynamics.inputs_index`), so a warm run finds the library without building
-    the step symbolically (~3 s at degree 30)."""
-    with_effects = _with_effects(effects)
-    fname = variational_step_name(degree, method, gravity_mode, n_segments, effects=with_effects,
-                                  harmonics_degree=harmonics_degree if with_effects else None)
-    lib = f"thrust_oed_{fname}"
-    return lib, fname, input_key(lib, COMPILE_FLAGS, extra=("rk_step_function variational step",))
 
 
 def start_linearization_compile(scenario, effects=(), degree=None, harmonics_degree=None, method: str = "dop853",
@@ -103,11 +75,11 @@ def start_linearization_compile(scenario, effects=(), degree=None, harmonics_deg
     if not compiler_ready():
         return False
     degree = _check_degree(scenario.inference.gravity_degree if degree is None else degree)
-    lib, _, inputs = _variational_library(degree, method, gravity_mode, effects, scenario.maneuver.n_segments,
+    lib, _, inputs = variational_library_of(degree, method, gravity_mode, effects, scenario.maneuver.n_segments,
                                           harmonics_degree)
     if library_for_inputs(lib, inputs) is not None:
         return False
-    step, _ = _variational_step(degree, method, gravity_mode, effects, scenario.maneuver.n_segments,
+    step, _ = variational_step(degree, method, gravity_mode, effects, scenario.maneuver.n_segments,
                                 harmonics_degree)
     return start_compile_functions(lib, [step], flags=COMPILE_FLAGS) is not None
 
@@ -142,17 +114,17 @@ class Linearization(OrbitModel):
         self.effects = check_effect_names(effects)
         super().__init__(scenario, times_s, degree, step_s, method, gravity_mode, compiled)
         self.m = self.measurement_times_s.size
-        with_effects = _with_effects(self.effects)
+        with_effects = with_dynamics_effects(self.effects)
         self.layout, self.q_dyn = effect_layout() if with_effects else ([], 0)
         self._dyn_offset = {n: off for n, off, _ in self.layout}
         self.library_path, self.compiled_now = None, False
         args = (self.degree, self.method, self.gravity_mode, self.effects, self.n_segments, harmonics_degree)
-        lib, fname, inputs = _variational_library(*args) if self.compiled else (None, None, None)
+        lib, fname, inputs = variational_library_of(*args) if self.compiled else (None, None, None)
         found = library_for_inputs(lib, inputs) if self.compiled else None
         if found is not None:  # the warm path: no symbolic step
             step, self.library_path = ca.external(fname, str(found)), found
         else:
-            step, _ = _variational_step(*args)
+            step, _ = variational_step(*args)
             if self.compiled:
                 (step,), self.library_path, self.compiled_now = compile_functions(lib, [step], flags=COMPILE_FLAGS,
                                                                                   verbose=verbose)

@@ -202,14 +202,14 @@ def test_a_second_process_loads_the_variational_library_by_its_inputs(tmp_path):
     env.pop(codegen.COMPILE_ENV, None)
     script = textwrap.dedent('''
         import json
-        from inference.dynamics import codegen, linearization, step
+        from inference.dynamics import codegen, linearization, step, variational_library
         calls = []
         def counting(original):
             def wrapper(*args, **kwargs):
                 calls.append(args)
                 return original(*args, **kwargs)
             return wrapper
-        linearization.rk_step_function = counting(linearization.rk_step_function)
+        variational_library.rk_step_function = counting(variational_library.rk_step_function)
         step.rk_step_function = counting(step.rk_step_function)
         from oed.scenario import load_scenario
         sc = load_scenario("single-segment")

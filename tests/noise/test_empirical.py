@@ -231,11 +231,11 @@ def test_chunk_grids_share_one_covariance_on_their_union():
 def test_many_cut_cells_fall_back_to_the_windows(monkeypatch):
     """Beyond MAX_CUT_CELLS cells cut by off-shift nodes the windows are summed one by one: the
     same covariance either way."""
-    from inference.noise import empirical
+    from inference.noise import sliding_moments
 
     arcs = _arcs(seed=6)
     nodes = np.array([0.0, 310.0, 750.0, 1234.5, 2000.0, 3600.0])
     S = window_covariance(arcs, nodes, shift_s=300.0)
-    monkeypatch.setattr(empirical, "MAX_CUT_CELLS", 1)
-    assert empirical._sliding_moments(arcs, nodes, 300.0) is None
+    monkeypatch.setattr(sliding_moments, "MAX_CUT_CELLS", 1)
+    assert sliding_moments.sliding_moments(arcs, nodes, 300.0) is None
     np.testing.assert_allclose(window_covariance(arcs, nodes, shift_s=300.0), S, rtol=1e-11, atol=1e-14)
