@@ -43,13 +43,17 @@ MAX_EXTENSION = 2.0
 """``longer firings`` lengthens a firing at most to this multiple of its planned length."""
 
 
-def _uniform(t0: float, t1: float, n: int, spacing: float) -> np.ndarray:
-    if n <= 0 or t1 <= t0:
+def _spread(times: np.ndarray, n: int) -> np.ndarray:
+    """``n`` of ``times`` spread evenly over them, first and last included (all when there are fewer)."""
+    if n <= 0 or times.size == 0:
         return np.zeros(0)
-    grid = np.arange(t0 + spacing, t1 + 1e-6, spacing)
-    if grid.size <= n:
-        return grid
-    return grid[np.unique(np.round(np.linspace(0, grid.size - 1, n)).astype(int))]
+    if times.size <= n:
+        return times
+    return times[np.unique(np.round(np.linspace(0, times.size - 1, n)).astype(int))]
+
+
+def _uniform(t0: float, t1: float, n: int, spacing: float) -> np.ndarray:
+    return _spread(np.arange(t0 + spacing, t1 + 1e-6, spacing), n)
 
 
 def _on_firings(t0: float, t1: float, n: int, spacing: float, segments_s) -> np.ndarray:
@@ -58,9 +62,7 @@ def _on_firings(t0: float, t1: float, n: int, spacing: float, segments_s) -> np.
     for a, b in segments_s:
         on |= (grid >= a) & (grid <= b + AFTER_FIRING_S)
     n_on = min(int(round(ON_FIRING_SHARE * n)), int(on.sum()))
-    pick = lambda mask, k: grid[mask][np.unique(np.round(np.linspace(0, mask.sum() - 1, k)).astype(int))] \
-        if k > 0 and mask.any() else np.zeros(0)  # noqa: E731
-    return np.unique(np.concatenate([pick(on, n_on), pick(~on, min(n - n_on, int((~on).sum())))]))
+    return np.unique(np.concatenate([_spread(grid[on], n_on), _spread(grid[~on], min(n - n_on, int((~on).sum())))]))
 
 
 def _longer_firings(scenario, t_now: float) -> tuple[tuple[float, float], ...] | None:
@@ -106,8 +108,7 @@ def candidate_plans(scenario, t_now: float, budget_fixes: int | None = None, lev
         raise ValueError(f"budget_fixes: expected a non-negative number of fixes, got {budget_fixes}")
     spacing = max(FINEST_CADENCE_S, scenario.measurements.min_spacing_s)
     if planned.size > budget:  # the plan's own fixes, thinned to the budget
-        planned = planned[np.unique(np.round(np.linspace(0, planned.size - 1, budget)).astype(int))] if budget else \
-            np.zeros(0)
+        planned = _spread(planned, budget)
     segs = scenario.maneuver.segments_s
     out = [{"name": "as planned", "segments_h": None, "times_s": planned}]
     if budget > planned.size and "fixes" in levers:

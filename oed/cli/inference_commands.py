@@ -269,6 +269,15 @@ def add_montecarlo(sub) -> None:
     p.set_defaults(handler=_handler("run_montecarlo"))
 
 
+def _downlink_arguments(p, data_help: str) -> None:
+    """SCENARIO, DATA, the measurement-file options and --target of ``update`` and ``replan``."""
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name (the campaign)")
+    p.add_argument("measurements", metavar="DATA", help=data_help)
+    _measurement_options(p)
+    p.add_argument("--target", type=float, default=None, metavar="S", help="target 1-sigma of every thrust, "
+                   "um/s^2 (default: design.target_sigma_um_s2)")
+
+
 def add_update(sub) -> None:
     p = sub.add_parser(
         "update",
@@ -280,12 +289,8 @@ def add_update(sub) -> None:
         "after every downlink with the same --out: the folder keeps the state (inflight_state.npz). Writes "
         "posterior.json, posterior_ensemble.csv, update.json and sigma_vs_time.png.",
     )
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name (the campaign)")
-    p.add_argument("measurements", metavar="DATA", help="the downlink: measurement CSV, CCSDS OEM or SP3 (only "
-                   "the new fixes, or every fix so far: the fixes already used are recognised and skipped)")
-    _measurement_options(p)
-    p.add_argument("--target", type=float, default=None, metavar="S", help="target 1-sigma of every thrust, "
-                   "um/s^2 (default: design.target_sigma_um_s2)")
+    _downlink_arguments(p, "the downlink: measurement CSV, CCSDS OEM or SP3 (only the new fixes, or every fix "
+                        "so far: the fixes already used are recognised and skipped)")
     p.add_argument("--restart", action="store_true", help="ignore the state in --out and start from this "
                    "downlink alone")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder, the same for every downlink")
@@ -304,11 +309,7 @@ def add_replan(sub) -> None:
         "is best. Writes replan.json (every candidate, the best one's fix times and firings) besides the "
         "update's files.",
     )
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file or built-in name (the campaign)")
-    p.add_argument("measurements", metavar="DATA", help="the downlink (as for update)")
-    _measurement_options(p)
-    p.add_argument("--target", type=float, default=None, metavar="S", help="target 1-sigma of every thrust, "
-                   "um/s^2 (default: design.target_sigma_um_s2)")
+    _downlink_arguments(p, "the downlink (as for update)")
     p.add_argument("--budget", type=int, default=None, metavar="N", help="fixes the downlinks can still bring "
                    "(default: the plan's remaining fixes)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder, the same as update's")

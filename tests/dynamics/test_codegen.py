@@ -108,12 +108,24 @@ def test_start_compiles_picks_the_libraries_of_the_methods(monkeypatch):
     assert calls == [("simd", 20)]
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs a C compiler")
-def test_a_second_process_loads_the_simd_library_by_its_inputs_without_building_the_step(tmp_path):
-    """The warm path: a fresh process with the same inputs (sources, versions, flags, compiler)
-    finds the SIMD library through the inputs index and never builds the symbolic step
-    (``rk_step_function`` is not called); the first process built it once and recorded the entry.
-    The same library and bit-identical positions either way.  Degree 2, a fresh cache."""
+_COUNTING = """
+import json
+from inference.dynamics import codegen, linearization, propagator, step, variational_library
+calls = []
+def counting(original):
+    def wrapper(*args, **kwargs):
+        calls.append(args)
+        return original(*args, **kwargs)
+    return wrapper
+for module in (propagator, step, variational_library):
+    module.rk_step_function = counting(module.rk_step_function)
+from oed.scenario import load_scenario
+"""
+
+
+def _warm_runs(tmp_path, body: str) -> tuple[dict, dict]:
+    """Two fresh processes on one fresh compile cache, each running ``body`` after every maker of the
+    symbolic step (``rk_step_function``) is wrapped to count its calls; each prints one JSON line."""
     import json
     import os
     import subprocess
@@ -122,18 +134,23 @@ def test_a_second_process_loads_the_simd_library_by_its_inputs_without_building_
 
     env = {**os.environ, "THRUST_OED_CACHE": str(tmp_path), "CC": "gcc"}
     env.pop(codegen.COMPILE_ENV, None)
-    script = textwrap.dedent('''
-        import json
-        from inference.dynamics import codegen, propagator, step
-        calls = []
-        def counting(original):
-            def wrapper(*args, **kwargs):
-                calls.append(args)
-                return original(*args, **kwargs)
-            return wrapper
-        propagator.rk_step_function = counting(propagator.rk_step_function)
-        step.rk_step_function = counting(step.rk_step_function)
-        from oed.scenario import load_scenario
+    script = _COUNTING + textwrap.dedent(body)
+
+    def run():
+        proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    return run(), run()
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs a C compiler")
+def test_a_second_process_loads_the_simd_library_by_its_inputs_without_building_the_step(tmp_path):
+    """The warm path: a fresh process with the same inputs (sources, versions, flags, compiler)
+    finds the SIMD library through the inputs index and never builds the symbolic step
+    (``rk_step_function`` is not called); the first process built it once and recorded the entry.
+    The same library and bit-identical positions either way.  Degree 2, a fresh cache."""
+    first, second = _warm_runs(tmp_path, '''
         started = propagator.start_forward_compile(2)
         fm = propagator.ForwardModel(load_scenario("single-segment"), [0.0, 600.0, 1200.0], degree=2)
         pos = fm.propagate(fm.nominal_psi()[None])[0]
@@ -141,13 +158,6 @@ def test_a_second_process_loads_the_simd_library_by_its_inputs_without_building_
         print(json.dumps({"calls": len(calls), "started": started, "compiles": len(codegen.COMPILES),
                           "library": fm.library_path.name, "positions": pos.tolist(), "states": traj.shape}))
     ''')
-
-    def run():
-        proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
-        assert proc.returncode == 0, proc.stderr
-        return json.loads(proc.stdout.strip().splitlines()[-1])
-
-    first, second = run(), run()
     assert first["calls"] >= 1 and first["started"] and first["compiles"] == 1
     assert [p.suffix for p in tmp_path.glob("thrust_oed_simd4_dop853_gauss2_2_*.inputs")] == [".inputs"]
     assert second["calls"] == 0 and not second["started"] and second["compiles"] == 0
@@ -188,30 +198,12 @@ def test_the_inputs_key_follows_every_input_of_the_generated_code(monkeypatch, t
     assert inputs_index.input_key("thrust_oed_simd4_x") is None
 
 
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs a C compiler")
 def test_a_second_process_loads_the_variational_library_by_its_inputs(tmp_path):
     """The linearisation's warm path: a fresh process finds the compiled variational step through
     the inputs index without building it symbolically (``rk_step_function`` is not called), and
     evaluates the same positions and Jacobian.  Degree 2, a fresh cache."""
-    import json
-    import os
-    import subprocess
-    import sys
-    import textwrap
-
-    env = {**os.environ, "THRUST_OED_CACHE": str(tmp_path), "CC": "gcc"}
-    env.pop(codegen.COMPILE_ENV, None)
-    script = textwrap.dedent('''
-        import json
-        from inference.dynamics import codegen, linearization, step, variational_library
-        calls = []
-        def counting(original):
-            def wrapper(*args, **kwargs):
-                calls.append(args)
-                return original(*args, **kwargs)
-            return wrapper
-        variational_library.rk_step_function = counting(variational_library.rk_step_function)
-        step.rk_step_function = counting(step.rk_step_function)
-        from oed.scenario import load_scenario
+    first, second = _warm_runs(tmp_path, '''
         sc = load_scenario("single-segment")
         started = linearization.start_linearization_compile(sc, degree=2)
         lin = linearization.Linearization(sc, [0.0, 600.0, 1200.0], degree=2)
@@ -219,13 +211,6 @@ def test_a_second_process_loads_the_variational_library_by_its_inputs(tmp_path):
         print(json.dumps({"calls": len(calls), "started": started, "compiles": len(codegen.COMPILES),
                           "library": lin.library_path.name, "positions": pos.tolist(), "J": J.tolist()}))
     ''')
-
-    def run():
-        proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600)
-        assert proc.returncode == 0, proc.stderr
-        return json.loads(proc.stdout.strip().splitlines()[-1])
-
-    first, second = run(), run()
     assert first["calls"] >= 1 and first["started"] and first["compiles"] == 1
     assert len(list(tmp_path.glob("thrust_oed_rk_dop853_gauss2_2_1_var_*.inputs"))) == 1
     assert second["calls"] == 0 and not second["started"] and second["compiles"] == 0
