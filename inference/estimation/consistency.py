@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from inference.estimation.priors import two_body_j2_acceleration
 from oed.frames import initial_state_eci
@@ -80,6 +79,8 @@ def reference_orbit(scenario: Scenario, times_s) -> np.ndarray:
     if t[-1] <= 0.0:
         return np.tile(x0, (t.size, 1))
     ends = np.concatenate([[0.0], t[t > 0]])
+    from scipy.integrate import solve_ivp  # here: its import costs 0.3 s of every command's start
+
     sol = solve_ivp(lambda _t, y: np.concatenate([y[3:], two_body_j2_acceleration(y[:3])]), (0.0, float(t[-1])),
                     x0, method="DOP853", rtol=1e-10, atol=1e-6, t_eval=ends)
     if not sol.success:  # pragma: no cover - smooth dynamics

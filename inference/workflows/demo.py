@@ -37,7 +37,7 @@ def demo(scenario="single-segment", out="out/demo", ensemble_size: int = 1000, s
         the verdict of each schedule's inference.
     """
     from inference.workflows.headline import verify_headline
-    from inference.workflows.verify import check_verify_ensemble, format_verify, verify
+    from inference.workflows.verify import check_verify_ensemble, format_verify, start_uniform_truth, verify
     from oed.design.schedule import format_table, schedule
 
     t0 = time.perf_counter()
@@ -51,12 +51,14 @@ def demo(scenario="single-segment", out="out/demo", ensemble_size: int = 1000, s
     from inference.dynamics.propagator import start_forward_compile
 
     start_forward_compile(sc.inference.gravity_degree)
+    uniform_truth = start_uniform_truth(sc)  # on the core the schedule's solve leaves idle
     print(f"[1/3] optimising the measurement schedule of {sc.name} ...", flush=True)
     sched = schedule(sc, out=d / "schedule")
     print(format_table(sched), flush=True)
     print(f"[2/3] simulating brahe truth data and [3/3] inferring with {ensemble_size} members "
           "for both schedules ...", flush=True)
-    ver = verify(sc, schedule_result=sched, out=d / "verify", ensemble_size=ensemble_size, seed=seed, force=force)
+    ver = verify(sc, schedule_result=sched, out=d / "verify", ensemble_size=ensemble_size, seed=seed, force=force,
+                 truths={"uniform": uniform_truth})
     true = ver["true_acceleration_um_s2"]
     thrust = [p for p in ver["rows"] if is_thrust(p)]
     lines = [

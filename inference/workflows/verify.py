@@ -138,6 +138,15 @@ def check_verify_ensemble(scenario: Scenario, ensemble_size: int, force: bool = 
                                force=force, option="--ensemble")
 
 
+def start_uniform_truth(scenario: Scenario):
+    """The brahe truth of the uniform schedule (``scenario.uniform_times_s()``, noise seed
+    ``truth.seed``) started in the background (:mod:`inference.truth.background`), for
+    :func:`verify`'s ``truths``, so that it is simulated while the schedule is optimised."""
+    from inference.truth.background import simulate_in_background
+
+    return simulate_in_background(scenario, times_s=scenario.uniform_times_s(), seed=scenario.truth.seed)
+
+
 def optimized_schedule(scenario: Scenario, schedule_result: dict) -> tuple[np.ndarray, np.ndarray]:
     """The measurement times (s) and segments (s, (n, 2)) of a ``thrust-oed schedule``
     result, checked against the scenario (times inside the maneuver, one segment per
@@ -155,7 +164,7 @@ def optimized_schedule(scenario: Scenario, schedule_result: dict) -> tuple[np.nd
 
 def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_size: int = 5000, seed: int = 0,
            degree: int | None = None, step_s: float | None = None, compiled: bool = True,
-           progress: bool = True, force: bool = False) -> dict:
+           progress: bool = True, force: bool = False, truths: dict | None = None) -> dict:
     """Analytic (Eq. 6 of seed 001) against numerical (ensemble) sigmas for the uniform and
     the optimised schedule; writes ``verify.json`` and ``pseudoinverse_check.png``.
 
@@ -168,13 +177,16 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
         degree, step_s: forward-model gravity degree and integration step, s.
         force: run an ensemble below its size floor (2 components per fix here:
             :func:`inference.estimation.settings.check_ensemble_size`).
+        truths: the uniform schedule's truth already under way (``{"uniform": future}`` of
+            :func:`start_uniform_truth`);
+            the others are started here, in the background while the one before is inferred.
 
     Returns:
         dict with per drag/thrust parameter the analytic and numerical sigmas (um/s^2) of
         both schedules and their changes in percent, and per schedule the ``verdict``
         (the NIS of the verification ensemble, :mod:`inference.estimation.verdicts`).
     """
-    from inference.truth.simulate import simulate_truth
+    from inference.truth.background import simulate_in_background
     from oed.design.information import measurement_pseudoinverse
     from oed.design.schedule import schedule
 
@@ -187,6 +199,9 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
         from inference.dynamics.propagator import start_forward_compile
 
         start_forward_compile(sc.inference.gravity_degree if degree is None else degree)
+    pending = dict(truths or {})
+    if "uniform" not in pending:  # simulated while the schedule is optimised
+        pending["uniform"] = start_uniform_truth(sc)
     if schedule_result is None:
         schedule_result = schedule(sc, out=None, figures=False)
     tau_opt, seg_opt = optimized_schedule(sc, schedule_result)
@@ -198,9 +213,12 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
     else:
         sc_opt = sc
     scen = {"uniform": sc, "optimized": sc_opt}
-    analytic, numerical, H_an, H_nu, truths = {}, {}, {}, {}, {}
+    analytic, numerical, H_an, H_nu = {}, {}, {}, {}
+    if "optimized" not in pending:  # simulated while the uniform schedule's ensemble runs
+        pending["optimized"] = simulate_in_background(sc_opt, times_s=tau_opt, seed=sc.truth.seed + 1)
+    truths = {}
     for kind in ("uniform", "optimized"):
-        truth = simulate_truth(scen[kind], times_s=tau[kind], seed=sc.truth.seed + (kind == "optimized"))
+        truth = pending[kind].result()
         truths[kind] = truth
         drag_true = float(truth.mean_along_track_drag_um_s2)
         num = numerical_posterior(scen[kind], tau[kind], truth.measured_positions_m, truth.initial_state,

@@ -1,22 +1,12 @@
 """Command handlers: turn the parsed command line into calls of the workflows and print the
-terminal summary.  The only code besides :mod:`oed.cli` that reads ``argparse`` results."""
+terminal summary.  The only code besides :mod:`oed.cli` that reads ``argparse`` results.
+Each handler imports the workflows it runs, so that a command's start pays for its own."""
 
 from __future__ import annotations
 
 import math
 import sys
 
-from inference.estimation.methods import infer
-from inference.estimation.settings import check_ensemble_size
-from inference.noise.calibration import SEED000_TABLE3
-from inference.truth.io import load_times_file, write_truth_outputs
-from inference.truth.simulate import simulate_truth
-from inference.workflows.auto_kernel import describe_kernel, resolve_kernel
-from inference.workflows.calibrate import calibrate_gp, write_calibration_outputs
-from inference.workflows.demo import demo
-from inference.workflows.headline import verdict_exit_status
-from inference.workflows.montecarlo import montecarlo
-from inference.workflows.verify import format_verify, verify
 from oed.cli.options import (
     ENSEMBLE_METHODS,
     at_least,
@@ -34,6 +24,8 @@ def resolved_scenario(spec):
     """The scenario ``spec`` with its modelling-error kernel resolved (``kernel = "auto"``:
     calibrated on its orbit or read from the cache, :func:`resolve_kernel`), and the record
     of which kernel it is; the kernel line is printed on stderr."""
+    from inference.workflows.auto_kernel import describe_kernel, resolve_kernel
+
     scenario, record = resolve_kernel(load_scenario(spec), progress=True)
     print(describe_kernel(record), file=sys.stderr)
     return scenario, record
@@ -41,6 +33,9 @@ def resolved_scenario(spec):
 
 def run_calibrate(args) -> int:
     """Handler of ``thrust-oed calibrate``."""
+    from inference.noise.calibration import SEED000_TABLE3
+    from inference.workflows.calibrate import calibrate_gp, write_calibration_outputs
+
     for option, value in (("--hours", args.hours), ("--step", args.step), ("--max-lag", args.max_lag)):
         positive(value, option)
     at_least(args.reference_degree, "--reference-degree", 2)
@@ -115,6 +110,9 @@ def _kinds_arg(text: str):
 
 def run_demo(args) -> int:
     """Handler of ``thrust-oed demo``."""
+    from inference.workflows.demo import demo
+    from inference.workflows.headline import verdict_exit_status
+
     at_least(args.ensemble, "--ensemble", 2)
     at_least(args.seed, "--seed", 0)
     res = demo(args.scenario, out=args.out, ensemble_size=args.ensemble, seed=args.seed, force=args.force)
@@ -163,9 +161,10 @@ def run_infer(args) -> int:
     """Handler of ``thrust-oed infer``: writes posterior.json, posterior_ensemble.csv,
     fitted_trajectory.oem and the figures into ``--out``; exit status 1 when the verdict is
     FAILED."""
-
+    from inference.estimation.methods import infer
+    from inference.estimation.settings import check_ensemble_size
     from inference.estimation.outliers import worst_fixes
-    from inference.workflows.headline import accelerations, thrust_headline
+    from inference.workflows.headline import accelerations, thrust_headline, verdict_exit_status
     from inference.workflows.plots import write_figures
 
     ensemble_options = [o for o, v in (("--ensemble", args.ensemble), ("--chunk", args.chunk)) if v is not None]
@@ -263,6 +262,7 @@ def _truth_values(path) -> dict:
 def run_montecarlo(args) -> int:
     """Handler of ``thrust-oed montecarlo``: exit status 1 when a sample failed."""
     from inference.workflows.campaign import check_executor
+    from inference.workflows.montecarlo import montecarlo
 
     at_least(args.samples, "--samples", 1)
     at_least(args.ensemble, "--ensemble", 2)
@@ -310,6 +310,9 @@ def run_montecarlo(args) -> int:
 
 def run_simulate(args) -> int:
     """Handler of ``thrust-oed simulate``."""
+    from inference.truth.io import load_times_file, write_truth_outputs
+    from inference.truth.simulate import simulate_truth
+
     at_least(args.seed, "--seed", 0)
     option, sched = ("--schedule", args.schedule) if args.schedule else ("--times", args.times)
     if sched:
@@ -331,6 +334,9 @@ def run_simulate(args) -> int:
 
 def run_verify(args) -> int:
     """Handler of ``thrust-oed verify`` (``--model full``: :func:`_verify_full`)."""
+    from inference.workflows.headline import verdict_exit_status
+    from inference.workflows.verify import format_verify, verify
+
     at_least(args.ensemble, "--ensemble", 2)
     at_least(args.seed, "--seed", 0)
     sched = json_file(args.schedule, "--schedule") if args.schedule else None
