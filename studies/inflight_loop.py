@@ -38,16 +38,12 @@ from inference.workflows.figures import pyplot, save_figure
 from inference.workflows.inflight import update
 from inference.workflows.montecarlo import summarize_normalized_errors
 from inference.workflows.replan import replan
+from oed.measurements import MeasuredPositions
 from oed.parameters import is_thrust
 from oed.results import output_dir, write_json
 from oed.scenario import load_scenario, scenario_from_dict
 
 STRATEGIES = ("fixed", "replanned")
-
-
-class _Fixes:
-    def __init__(self, times_s, positions_m, source):
-        self.times_s, self.positions_m, self.source = times_s, positions_m, source
 
 
 def base_scenario(name: str, interval_min: float):
@@ -88,8 +84,8 @@ def fly(inf, truth, strategy: str, downlinks_s, target: float) -> list[dict]:
         idx = np.searchsorted(dense_t, take - 1e-6)
         if not np.allclose(dense_t[idx], take, atol=1e-6):
             raise ValueError("a planned fix is not on the truth's one-minute grid")
-        u = update(inf, _Fixes(take, truth.measured_positions_m[idx], f"downlink to {t_d / 3600:g} h"), state=state,
-                   target_sigma_um_s2=target, plan_times_s=plan[plan > t_d + 1e-6])
+        fixes = MeasuredPositions(take, truth.measured_positions_m[idx], f"downlink to {t_d / 3600:g} h")
+        u = update(inf, fixes, state=state, target_sigma_um_s2=target, plan_times_s=plan[plan > t_d + 1e-6])
         state, prev = u.state, t_d
         rec = {"downlink_h": t_d / 3600.0, "update_s": u.timings_s["update_s"], "prediction_s":
                u.timings_s["prediction_s"], "thrusts": {}}

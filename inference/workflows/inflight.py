@@ -46,6 +46,7 @@ from inference.estimation.settings import EstimationSettings
 from inference.estimation.trajectory import fitted_trajectory
 from inference.estimation.verdicts import posterior_verdict
 from inference.information.remaining_plan import remaining_plan
+from oed.measurements import MeasuredPositions
 from oed.results import write_json
 
 __all__ = ["SMALL_GAIN", "InFlightUpdate", "merge_downlink", "target_verdict", "update"]
@@ -54,20 +55,12 @@ SMALL_GAIN = 0.02
 """A remaining plan that lowers no thrust's sigma by this fraction or more "adds < 2 %"."""
 
 
-@dataclass
-class _Fixes:
-    times_s: np.ndarray
-    positions_m: np.ndarray
-    covariance_m2: np.ndarray
-    source: str
-    labels: tuple = ()
-
-
-def merge_downlink(state: ChainState | None, measurements, duration_s: float) -> tuple[_Fixes, int, int]:
+def merge_downlink(state: ChainState | None, measurements, duration_s: float) -> tuple[MeasuredPositions, int, int]:
     """Every fix so far: the state's and the downlink's new ones.
 
     A downlink may repeat the fixes already used (a receiver file that grows): those must be the
-    same fixes and are skipped.  Returns ``(fixes, new, repeated)``.
+    same fixes and are skipped.  Returns ``(fixes, new, repeated)``, ``fixes`` a
+    :class:`~oed.measurements.MeasuredPositions` whose covariances are NaN where a fix carries none.
 
     Raises:
         ValueError: a fix after the campaign's end, a downlink that overlaps the previous one with
@@ -82,7 +75,8 @@ def merge_downlink(state: ChainState | None, measurements, duration_s: float) ->
         raise ValueError(f"{src}: a fix at {t.max() / 3600.0:.3f} h lies past the campaign's end "
                          f"({duration_s / 3600.0:g} h, maneuver.duration_h)")
     if state is None or state.times_s.size == 0:
-        return _Fixes(t, r, cov, src, tuple(getattr(measurements, "labels", ()) or ())), int(t.size), 0
+        labels = tuple(getattr(measurements, "labels", ()) or ())
+        return MeasuredPositions(t, r, src, covariance_m2=cov, labels=labels), int(t.size), 0
     last = float(state.times_s[-1])
     old = t <= last + 1e-6
     if np.any(old):
@@ -99,9 +93,9 @@ def merge_downlink(state: ChainState | None, measurements, duration_s: float) ->
     if not np.any(new):
         raise ValueError(f"{src}: nothing new: its {t.size} fixes were all used by the previous update "
                          f"(last fix {last / 3600.0:.4f} h)")
-    return (_Fixes(np.concatenate([state.times_s, t[new]]), np.vstack([state.positions_m, r[new]]),
-                   np.concatenate([state.covariance_m2, cov[new]]), src), int(np.count_nonzero(new)),
-            int(np.count_nonzero(old)))
+    return (MeasuredPositions(np.concatenate([state.times_s, t[new]]), np.vstack([state.positions_m, r[new]]), src,
+                              covariance_m2=np.concatenate([state.covariance_m2, cov[new]]), labels=()),
+            int(np.count_nonzero(new)), int(np.count_nonzero(old)))
 
 
 def _flagged(times_s, chi2, threshold_sigma: float) -> list[dict]:

@@ -17,13 +17,15 @@ import pytest
 from inference.estimation.methods import infer
 from inference.truth.simulate import simulate_truth
 from inference.workflows.inflight import target_verdict, update
+from oed.measurements import MeasuredPositions
 
 DOWNLINKS_H = (6.0, 21.0, 40.0)
 
 
-class _Fixes:
-    def __init__(self, meas, a, b, source):
-        self.times_s, self.positions_m, self.source = meas.times_s[a:b], meas.positions_m[a:b], source
+def _downlink(meas, a, b, source, *, dt_s=0.0, dr_m=0.0):
+    """Fixes ``a:b`` of ``meas`` as the downlink ``source``, their times and positions moved by
+    ``dt_s`` and ``dr_m``."""
+    return MeasuredPositions(meas.times_s[a:b] + dt_s, meas.positions_m[a:b] + dr_m, source)
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +45,7 @@ def flown(campaign):
     state, out, a = None, [], 0
     for end_h in DOWNLINKS_H:
         b = int(np.searchsorted(meas.times_s, end_h * 3600.0 + 1e-6))
-        u = update(sc, _Fixes(meas, a, b, f"downlink to {end_h} h"), state=state, target_sigma_um_s2=0.05)
+        u = update(sc, _downlink(meas, a, b, f"downlink to {end_h} h"), state=state, target_sigma_um_s2=0.05)
         out.append(u)
         state, a = u.state, b
     return out, infer(sc, meas, method="linearized")
@@ -107,14 +109,12 @@ def test_bad_downlinks(campaign, flown):
     sc, meas = campaign
     state = flown[0][1].state  # after the 21 h downlink
     k = state.times_s.size
-    shifted = _Fixes(meas, k - 5, k + 5, "shifted.csv")
-    shifted.positions_m = shifted.positions_m + 1.0
+    shifted = _downlink(meas, k - 5, k + 5, "shifted.csv", dr_m=1.0)
     with pytest.raises(ValueError, match="shifted.csv: the fix at .* overlaps the previous downlink"):
         update(sc, shifted, state=state)
     with pytest.raises(ValueError, match="nothing new"):
-        update(sc, _Fixes(meas, 0, k, "again.csv"), state=state)
-    late = _Fixes(meas, k, k + 3, "late.csv")
-    late.times_s = late.times_s + 40 * 3600.0
+        update(sc, _downlink(meas, 0, k, "again.csv"), state=state)
+    late = _downlink(meas, k, k + 3, "late.csv", dt_s=40 * 3600.0)
     with pytest.raises(ValueError, match="late.csv: a fix at .* past the campaign's end"):
         update(sc, late, state=state)
 
@@ -181,9 +181,9 @@ def test_a_glitch_in_a_downlink_is_flagged_and_kept(campaign, flown):
     sc, meas = campaign
     state = flown[0][0].state  # after the 6 h downlink
     k = state.times_s.size
-    d = _Fixes(meas, k, k + 12, "glitch.csv")
-    d.positions_m = d.positions_m.copy()
-    d.positions_m[5] += [300.0, 0.0, 0.0]
+    r = meas.positions_m[k:k + 12].copy()
+    r[5] += [300.0, 0.0, 0.0]
+    d = MeasuredPositions(meas.times_s[k:k + 12], r, "glitch.csv")
     u = update(sc, d, state=state)
     flagged = u.downlink["flagged_new_fixes"]
     assert [round(f["time_h"] * 3600.0) for f in flagged] == [round(float(meas.times_s[k + 5]))]
