@@ -46,18 +46,16 @@ import dataclasses
 import time
 
 import numpy as np
-from scipy import special
 
 from inference.estimation.chained import (CHAIN_ARC_H, ChainedWhitener, DenseWhitener, DifferencedJacobian,
                                          chunk_bounds, fix_blocks, no_step_noise)
 from inference.noise.empirical import coarsen_steps, union_grid
 from inference.estimation.continuation import continuation_stages
-from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary
 from inference.estimation.fit import fit_statistics, residual_band_rsw, time_blocks
 from inference.estimation.gauss_newton import damped_gauss_newton
 from inference.estimation.observations import Observations
 from inference.estimation.outliers import screen_chunks, screen_fit
-from inference.estimation.posterior import Posterior
+from inference.estimation.posterior import Posterior, gaussian_summary
 from inference.estimation.priors import prior_provenance, prior_spec
 from inference.estimation.settings import EstimationSettings
 from inference.estimation.trajectory import fitted_trajectory
@@ -66,14 +64,6 @@ from oed.measurements import measurement_vector, vector_rows
 from oed.scenario import Scenario
 
 __all__ = ["linearized", "batch"]
-
-
-def _gaussian_summary(mean, cov) -> EnsembleSummary:
-    sigma = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    corr = cov / np.outer(sigma, sigma)
-    q = np.array([mean + special.ndtri(lv) * sigma for lv in QUANTILE_LEVELS])  # scipy.stats.norm.ppf
-    return EnsembleSummary(mean=mean, sigma=sigma, covariance=cov, correlation=corr,
-                           quantile_levels=tuple(QUANTILE_LEVELS), quantiles=q)
 
 
 def _linearization(scenario: Scenario, obs: Observations, settings: EstimationSettings, model):
@@ -228,7 +218,7 @@ def gauss_newton_fit(scenario: Scenario, obs: Observations, settings: Estimation
     cov_s = np.linalg.inv(H)
     cov = np.zeros((len(names), len(names)))
     cov[np.ix_(fi, fi)] = cov_s * scales[:, None] * scales[None, :]
-    summary = _gaussian_summary(psi, cov)
+    summary = gaussian_summary(psi, cov)
     rng = np.random.default_rng(settings.seed)
     ens = rng.multivariate_normal(psi, cov, size=settings.samples, method="cholesky")
     m = obs.count

@@ -46,13 +46,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy import special
 
-from inference.estimation.enkf import EnsembleSummary, NISResult
+from inference.estimation.enkf import QUANTILE_LEVELS, EnsembleSummary, NISResult
 from oed.parameters import is_thrust, parameter_unit
 from oed.results import read_json, write_json
 from oed.scenario import Spacecraft
 
-__all__ = ["Posterior", "read_posterior", "read_ensemble_csv", "write_ensemble_csv",
+__all__ = ["Posterior", "gaussian_summary", "read_posterior", "read_ensemble_csv", "write_ensemble_csv",
            "POSTERIOR_JSON", "ENSEMBLE_CSV", "POSTERIOR_KEYS"]
 
 POSTERIOR_JSON = "posterior.json"
@@ -190,6 +191,31 @@ class Posterior:
             "posterior": write_json(out / POSTERIOR_JSON, self.to_dict()),
             "ensemble": write_ensemble_csv(out / ENSEMBLE_CSV, self.parameters, self.ensemble),
         }
+
+
+def gaussian_summary(mean, cov) -> EnsembleSummary:
+    """The summaries of the Gaussian posterior ``N(mean, cov)`` (the Gauss-Newton fits' exact
+    posterior): its mean, 1-sigma, covariance, correlation and the normal quantiles at
+    :data:`~inference.estimation.enkf.QUANTILE_LEVELS`, ``mean + z_level * sigma``.
+
+    Args:
+        mean: ``(p,)`` posterior mean.
+        cov: ``(p, p)`` posterior covariance.
+
+    Returns:
+        :class:`~inference.estimation.enkf.EnsembleSummary`, as
+        :func:`~inference.estimation.enkf.summarize` gives for an ensemble.
+
+    Example:
+        >>> s = gaussian_summary(np.array([1.0, 2.0]), np.diag([4.0, 0.25]))
+        >>> s.sigma.tolist(), s.quantiles[1].round(3).tolist()
+        ([2.0, 0.5], [-0.989, 1.503])
+    """
+    sigma = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    corr = cov / np.outer(sigma, sigma)
+    q = np.array([mean + special.ndtri(lv) * sigma for lv in QUANTILE_LEVELS])  # scipy.stats.norm.ppf
+    return EnsembleSummary(mean=mean, sigma=sigma, covariance=cov, correlation=corr,
+                           quantile_levels=tuple(QUANTILE_LEVELS), quantiles=q)
 
 
 def write_ensemble_csv(path: str | Path, names: list[str], ensemble) -> Path:

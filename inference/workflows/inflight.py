@@ -32,9 +32,9 @@ import numpy as np
 from inference.estimation.chained import CHAIN_ARC_H
 from inference.estimation.continuation import GROWTH
 from inference.estimation.fit import fit_statistics
-from inference.estimation.linearized import _gaussian_summary, gauss_newton_fit
+from inference.estimation.linearized import gauss_newton_fit
 from inference.estimation.observations import Observations, observations
-from inference.estimation.posterior import Posterior
+from inference.estimation.posterior import Posterior, gaussian_summary
 from inference.estimation.priors import prior_provenance, prior_spec
 from inference.estimation.sequential import (
     STATE_FILE,
@@ -209,7 +209,7 @@ def _posterior(scenario, obs: Observations, settings, fit, wall) -> Posterior:
     rng = np.random.default_rng(settings.seed)
     ens = rng.multivariate_normal(psi, cov, size=settings.samples, method="cholesky")
     return Posterior(
-        scenario_name=scenario.name, parameters=list(names), ensemble=ens, summary=_gaussian_summary(psi, cov),
+        scenario_name=scenario.name, parameters=list(names), ensemble=ens, summary=gaussian_summary(psi, cov),
         method="linearized", seed=settings.seed, ensemble_size=None, measurement_count=m, wall_time_s=wall,
         nis=None, prior=prior, timings_s=fit["timings_s"], fit=fit_stats, outliers=None, history=[res.history],
         residuals=resid, trajectory=fitted_trajectory(obs.times_s, states, S[:, :, :len(names)], cov),

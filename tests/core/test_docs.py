@@ -14,7 +14,7 @@ MODULES = [
     "inference.dynamics.ephemerides", "inference.dynamics.gravity", "inference.dynamics.grid",
     "inference.dynamics.linearization", "inference.dynamics.propagator",
     "inference.noise.kernels", "inference.noise.sampling", "inference.noise.step_noise",
-    "inference.estimation.enkf", "inference.estimation.continuation", "inference.estimation.methods", "inference.estimation.verdicts", "oed.scenario.model",
+    "inference.estimation.enkf", "inference.estimation.posterior", "inference.estimation.continuation", "inference.estimation.methods", "inference.estimation.verdicts", "oed.scenario.model",
     "inference.workflows.headline", "inference.workflows.inflight", "inference.estimation.sequential",
     "inference.workflows.calibrate", "inference.workflows.diagnose.workflow", "inference.workflows.diagnose.statistics",
 ]
