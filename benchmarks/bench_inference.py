@@ -40,6 +40,15 @@ def _smoke_scenario():
     return scenario_from_dict(doc)
 
 
+def example_setup(smoke: bool):
+    """``(scenario, truth, floor)``: the seed 000 example (``smoke``: its 3 h cut), its brahe truth and
+    the fewest members the ensemble accepts on it (max(d + 3, 10 p)); also the setup of
+    ``bench_iterative_ensemble.py``."""
+    sc = _smoke_scenario() if smoke else load_scenario("seed000-example")
+    truth = simulate_truth(sc)
+    return sc, truth, ensemble_floor(3 * truth.times_s.size, len(parameter_names(sc)))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--members", type=int, default=2500)
@@ -48,10 +57,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="benchmarks/out/inference.json")
     ap.add_argument("--smoke", action="store_true", help="a 3 h arc, the member floor, no Monte Carlo (a smoke run)")
     args = ap.parse_args(argv)
-    sc = _smoke_scenario() if args.smoke else load_scenario("seed000-example")
-    truth = simulate_truth(sc)
-    # build/load the model once, with the fewest members the ensemble accepts (max(d + 3, 10 p))
-    warm_up = ensemble_floor(3 * truth.times_s.size, len(parameter_names(sc)))
+    # build/load the model once, with the fewest members the ensemble accepts
+    sc, truth, warm_up = example_setup(args.smoke)
     if args.smoke:  # no warm-up: the times include the model builds
         args.members, args.mc_samples = warm_up, 0
     else:

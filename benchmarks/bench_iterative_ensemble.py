@@ -20,26 +20,13 @@ import os
 import sys
 import time
 
+from bench_inference import example_setup  # the same example, truth and member floor
+
 from inference.estimation.methods import estimate
-from inference.estimation.priors import parameter_names
-from inference.estimation.settings import EstimationSettings, ensemble_floor
-from inference.truth.simulate import simulate_truth
+from inference.estimation.settings import EstimationSettings
 from oed.results import write_json
-from oed.scenario import load_scenario
 
 TARGET_RATIO = 3.0
-
-
-def _smoke_scenario():
-    """seed000-example cut to 3 h with one 1.5 h firing (the tests' short arc)."""
-    import tomllib
-
-    from oed.scenario import builtin_toml, scenario_from_dict
-
-    doc = tomllib.loads(builtin_toml("seed000-example"))
-    doc["name"] = "seed000-example-3h"
-    doc["maneuver"].update(duration_h=3.0, segments_h=[[0.0, 1.5]])
-    return scenario_from_dict(doc)
 
 
 def main(argv=None) -> int:
@@ -49,9 +36,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="benchmarks/out/iterative_ensemble.json")
     ap.add_argument("--smoke", action="store_true", help="a 3 h arc, the member floor, no warm-up (a smoke run)")
     args = ap.parse_args(argv)
-    sc = _smoke_scenario() if args.smoke else load_scenario("seed000-example")
-    truth = simulate_truth(sc)
-    floor = ensemble_floor(3 * truth.times_s.size, len(parameter_names(sc)))
+    sc, truth, floor = example_setup(args.smoke)
     if args.smoke:
         args.members, args.repeats = floor, 1
     else:  # build/load the model once
