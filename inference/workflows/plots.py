@@ -99,7 +99,9 @@ def plot_thrust_drag(posterior, path: str | Path, truth: dict | None = None, max
         ax.set_ylabel(_label(a))
     if not thrust:
         axes[0][0].text(0.5, 0.5, "no thrust segments", ha="center", transform=axes[0][0].transAxes)
-    fig.suptitle(f"Thrust against drag, {posterior.scenario_name} ({posterior.method}; seed 000 Fig. 8)", fontsize=10)
+    # no-break spaces: a title too wide for one panel wraps before the parenthesis, not inside it
+    note = f"({posterior.method}; seed 000 Fig. 8)".replace(" ", "\u00a0")
+    fig.suptitle(f"Thrust against drag, {posterior.scenario_name} {note}", fontsize=10)
     return save_figure(fig, path)
 
 
