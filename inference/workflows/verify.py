@@ -37,8 +37,9 @@ from oed.measurements import check_times
 from oed.results import output_dir, plain, write_json
 from oed.scenario import Scenario, load_scenario
 
-__all__ = ["verification_prior", "numerical_posterior", "numerical_measurement_matrix", "optimized_schedule",
-           "check_verify_ensemble", "verify", "format_verify"]
+__all__ = ["verification_prior", "VerificationEnsemble", "propagate_verification", "numerical_posterior",
+           "numerical_measurement_matrix", "optimized_schedule", "check_verify_ensemble", "start_uniform_truth", "verify",
+           "format_verify"]
 
 
 def verification_prior(scenario: Scenario, x0_true, accelerations_um_s2, drag_um_s2, n: int, rng):
@@ -69,14 +70,13 @@ def verification_prior(scenario: Scenario, x0_true, accelerations_um_s2, drag_um
     return Psi, local
 
 
-def numerical_measurement_matrix(fm, Psi, local, positions, psi_ref):
+def numerical_measurement_matrix(reference, local, positions):
     """The linear model estimated from the prior ensemble (seed 001, Figs. 1 and 3): the
-    radial/along-track deviations of each member from the reference trajectory regressed on
-    its local-frame parameter deviations.  Returns ``H_num`` (2m, 4+1+k) in seed 001's
-    parameter order ``[dr0, ds0, dvr0, dvs0, drag, a1..ak]``."""
-    traj = fm.trajectory(psi_ref)
-    idx = fm.grid.measurement_index
-    ref = traj[idx]
+    radial/along-track deviations of each member from the reference trajectory (``reference``,
+    ``(m, 6)`` states of the prior mean at the fixes) regressed on its local-frame parameter
+    deviations.  Returns ``H_num`` (2m, 4+1+k) in seed 001's parameter order
+    ``[dr0, ds0, dvr0, dvs0, drag, a1..ak]``."""
+    ref = np.asarray(reference)
     M = rsw_basis(ref[:, :3], ref[:, 3:])               # (m, 3, 3)
     d = positions - ref[None, :, :3]               # (N, m, 3)
     loc = np.einsum("mij,nmj->nmi", M, d)          # (N, m, [R, S, W])
@@ -89,26 +89,65 @@ def numerical_measurement_matrix(fm, Psi, local, positions, psi_ref):
     return H[:, keep]
 
 
-def numerical_posterior(scenario: Scenario, times_s, measured_positions, x0_true, accelerations_um_s2,
-                        drag_um_s2, ensemble_size: int = 2500, seed: int = 0, degree: int | None = None,
-                        step_s: float | None = None, compiled: bool = True, progress: bool = False) -> dict:
-    """Ensemble Kalman update with the verification prior (see module doc)."""
-    from inference.dynamics.propagator import ForwardModel
-    from inference.estimation import enkf as enku
+@dataclasses.dataclass
+class VerificationEnsemble:
+    """The verification prior's ensemble propagated once (:func:`propagate_verification`), at
+    the union of the schedules' fixes when their firings are the same."""
 
+    times_s: np.ndarray
+    names: list
+    Psi: np.ndarray
+    local: np.ndarray
+    positions: np.ndarray          # (N, m, 3) at times_s
+    reference: np.ndarray          # (m, 6) states of the prior mean at times_s
+    rng_state: dict                # the prior's stream after the draws: each update's perturbations go on from it
+    propagation_s: float
+
+    def at(self, times_s):
+        """``(positions, reference)`` at the fixes ``times_s`` (each one of :attr:`times_s`)."""
+        t = np.asarray(times_s, dtype=float)
+        rows = np.searchsorted(self.times_s, t)
+        if np.any(rows >= self.times_s.size) or not np.array_equal(self.times_s[np.minimum(rows, self.times_s.size - 1)], t):
+            raise ValueError("times_s: expected fixes of the propagated ensemble")
+        return self.positions[:, rows], self.reference[rows]
+
+
+def propagate_verification(scenario: Scenario, times_s, x0_true, accelerations_um_s2, drag_um_s2,
+                           ensemble_size: int = 2500, seed: int = 0, degree: int | None = None,
+                           step_s: float | None = None, compiled: bool = True) -> VerificationEnsemble:
+    """The prior ensemble of :func:`verification_prior` (stream ``seed``) propagated through the
+    full dynamics to ``times_s`` (sorted), without modelling error: deterministic, so one
+    propagation serves every schedule of the same firings."""
+    from inference.dynamics.propagator import ForwardModel
+
+    t = np.unique(np.asarray(times_s, dtype=float))
     rng = np.random.default_rng(seed)
-    fm = ForwardModel(scenario, times_s, degree=degree, step_s=step_s, compiled=compiled)
+    fm = ForwardModel(scenario, t, degree=degree, step_s=step_s, compiled=compiled)
     Psi, local = verification_prior(scenario, x0_true, accelerations_um_s2, drag_um_s2, ensemble_size, rng)
     t0 = time.perf_counter()
     pos = fm.propagate(Psi)
     prop = time.perf_counter() - t0
-    sigma = scenario.measurements.sigma_m
+    ref = fm.trajectory(Psi.mean(axis=0))[fm.grid.measurement_index]
+    return VerificationEnsemble(t, list(fm.parameter_names), Psi, local, pos, ref, rng.bit_generator.state, prop)
 
-    names = fm.parameter_names
-    psi_ref = Psi.mean(axis=0)
+
+def numerical_posterior(scenario: Scenario, times_s, measured_positions, x0_true, accelerations_um_s2,
+                        drag_um_s2, ensemble_size: int = 2500, seed: int = 0, degree: int | None = None,
+                        step_s: float | None = None, compiled: bool = True, progress: bool = False,
+                        ensemble: VerificationEnsemble | None = None) -> dict:
+    """Ensemble Kalman update with the verification prior (see module doc); ``ensemble``: the
+    prior already propagated to these fixes (and others), else propagated here."""
+    from inference.estimation import enkf as enku
+
+    if ensemble is None:
+        ensemble = propagate_verification(scenario, times_s, x0_true, accelerations_um_s2, drag_um_s2,
+                                          ensemble_size, seed, degree, step_s, compiled)
+    pos, ref = ensemble.at(times_s)
+    rng = np.random.default_rng()
+    rng.bit_generator.state = ensemble.rng_state
+    sigma = scenario.measurements.sigma_m
     # seed 001 Eq. 2: radial and along-track deviations from the reference trajectory
     # (the prior mean), in the reference's local frame; the noise stays sigma^2 I
-    ref = fm.trajectory(psi_ref)[fm.grid.measurement_index]
     M = rsw_basis(ref[:, :3], ref[:, 3:])
 
     def vec(p):
@@ -118,15 +157,15 @@ def numerical_posterior(scenario: Scenario, times_s, measured_positions, x0_true
     pred = vec(pos)
     Lam = enku.perturb(pred, sigma, rng)
     y = vec(measured_positions)
-    post = enku.enkf_update(Psi, Lam, y, noise_sigma_m=sigma, predicted=pred, method="svd")
-    H_num = numerical_measurement_matrix(fm, Psi, local, pos, psi_ref)
+    post = enku.enkf_update(ensemble.Psi, Lam, y, noise_sigma_m=sigma, predicted=pred, method="svd")
+    H_num = numerical_measurement_matrix(ref, ensemble.local, pos)
     nis = enku.nis(Lam, y) if Lam.shape[0] > Lam.shape[1] + 2 else None
     return {
-        "names": names,
+        "names": ensemble.names,
         "mean": post.mean(axis=0),
         "sigma": post.std(axis=0, ddof=1),
         "H_numerical": H_num,
-        "propagation_s": prop,
+        "propagation_s": ensemble.propagation_s,
         "verdict": posterior_verdict("ensemble", nis=nis),
     }
 
@@ -216,14 +255,20 @@ def verify(scenario, schedule_result: dict | None = None, out=None, ensemble_siz
     analytic, numerical, H_an, H_nu = {}, {}, {}, {}
     if "optimized" not in pending:  # simulated while the uniform schedule's ensemble runs
         pending["optimized"] = simulate_in_background(sc_opt, times_s=tau_opt, seed=sc.truth.seed + 1)
-    truths = {}
+    truths, shared = {}, None
     for kind in ("uniform", "optimized"):
         truth = pending[kind].result()
         truths[kind] = truth
         drag_true = float(truth.mean_along_track_drag_um_s2)
+        if sc_opt is sc and shared is None:
+            # the same firings: the prior about the uniform truth (the optimised one is the same
+            # trajectory to its integration error) propagated once to both schedules' fixes
+            shared = propagate_verification(sc, np.concatenate([tau["uniform"], tau["optimized"]]),
+                                            truth.initial_state, truth.accelerations_um_s2, drag_true,
+                                            ensemble_size, seed, degree, step_s, compiled)
         num = numerical_posterior(scen[kind], tau[kind], truth.measured_positions_m, truth.initial_state,
                                   truth.accelerations_um_s2, drag_true, ensemble_size=ensemble_size, seed=seed,
-                                  degree=degree, step_s=step_s, compiled=compiled, progress=progress)
+                                  degree=degree, step_s=step_s, compiled=compiled, progress=progress, ensemble=shared)
         numerical[kind] = num
         analytic[kind] = problem.sigma(tau[kind], segs[kind])
         H_an[kind] = measurement_pseudoinverse(problem.H(tau[kind], segs[kind]))
