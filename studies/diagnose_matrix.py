@@ -10,7 +10,11 @@ one arc.  Cells:
 * the yaw, the timing offset, SRP and the measurement bias at 1x (``--per-check``, default
   30): the minimum detectable strength itself is checked (80 +/- 15 % found by the first
   screening, which is what it predicts; the named rate beside it adds the confirmation);
-* null arcs with natural Sun and Moon (``--null``, default 60).
+* null arcs with natural Sun and Moon (``--null``, default 60);
+* the thrust check: each effect cell topped up with its own biasing draws until it holds
+  ``--biasing`` arcs (default 15) whose hidden effect would bias the thrust by more than 2
+  sigma if missed and that the diagnosis named (or reported ambiguous); a draw below that bias
+  is skipped before its truth is simulated, and these arcs count in the thrust check only.
 
 An arc whose strength would leave the effect's plausible bounds is skipped; a cell short
 of valid arcs is topped up with its next space-filling points (``--rounds`` passes).
@@ -19,6 +23,7 @@ re-run the same command to resume.
 
     nice -n 10 python studies/diagnose_matrix.py [--out studies/out/diagnose_matrix] [--workers 2]
         [--executor local|serial|dask|dask=ADDRESS] [--per-cell 20] [--per-check 30] [--null 60]
+        [--biasing 15]
 """
 
 from __future__ import annotations
@@ -61,7 +66,7 @@ def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:
     out = list(chunks)
     round_ = max(c[0] for c in chunks) + 1
     for (e, m), n_want in want.items():
-        n = sum(c[4] for c in chunks if (c[1], c[2]) == (e, m))
+        n = sum(c[4] for c in chunks if (c[1], c[2]) == (e, m) and len(c) == 5)
         rs = [results.get(s["id"]) for s in draw_cell(e, m, 0, n)]
         if any(r is None for r in rs):
             continue  # failed arcs: a re-run retries them first
@@ -73,14 +78,54 @@ def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:
     return out
 
 
+BIASING_PASSES = 6
+"""Passes of the thrust check's top-up (each estimates the cell's biasing yield afresh)."""
+MAX_BIASING_DRAWS = 240
+"""The most biasing draws of one cell (most are skipped at the plan, which costs ~1 s)."""
+
+
+def _big(r) -> bool:
+    from inference.workflows.diagnose.matrix import BIASING_SIGMA, _predicted_bias
+
+    return bool(r and "skipped" not in r and r.get("named_or_ambiguous") and _predicted_bias(r) > BIASING_SIGMA)
+
+
+def biasing_top_up(cells, n_want: int, chunks: list, results: dict) -> list:
+    """The chunks after one more pass of the thrust check: an effect cell with fewer than
+    ``n_want`` biasing arcs (space-filling and biasing draws together; ``cells``: the
+    ``(effect, multiple)`` cells) gets its next biasing
+    draws ``(pass, effect, multiple, start, count, True)``, as many as it misses over the
+    biasing yield so far (a third before any), at most :data:`MAX_BIASING_DRAWS`."""
+    from inference.workflows.diagnose.matrix import draw_cell
+
+    out = list(chunks)
+    round_ = max((c[0] for c in chunks), default=-1) + 1
+    for e, m in sorted({k for k in cells if k[0] is not None}):
+        mine = [c for c in chunks if (c[1], c[2]) == (e, m)]
+        rs = [results.get(smp["id"]) for c in mine for smp in draw_cell(*c[1:])]
+        if any(r is None for r in rs):
+            continue  # not run yet (or failed): a re-run completes them first
+        drawn = sum(c[4] for c in mine if len(c) > 5)
+        top = [r for c in mine if len(c) > 5 for r in (results.get(x["id"]) for x in draw_cell(*c[1:]))]
+        have = sum(_big(r) for r in rs)
+        if have >= n_want or drawn >= MAX_BIASING_DRAWS:
+            continue
+        rate = sum(_big(r) for r in top) / drawn if drawn else 1 / 3
+        if drawn and rate == 0 and drawn >= 60:
+            continue  # no draw of this cell biases the thrust: its check is empty, as reported
+        extra = min(MAX_BIASING_DRAWS - drawn, math.ceil((n_want - have) / max(rate, 0.05)))
+        out.append((round_, e, m, drawn, extra, True))
+    return out
+
+
 def ordered(chunks: list) -> list[dict]:
     """The samples of the chunks, pass by pass and, within a pass, the cells interleaved
     (every cell's first point, then every cell's second, ...), so that an interrupted run
     has covered every cell alike and a new pass extends the pinned list."""
     from inference.workflows.diagnose.matrix import draw_cell
 
-    keyed = [((r, int(smp["id"].split("#")[1]), k), smp) for k, (r, e, m, a, n) in enumerate(chunks)
-             for smp in draw_cell(e, m, a, n)]
+    keyed = [((c[0], int(smp["id"].split("#")[1]), k), smp) for k, c in enumerate(chunks)
+             for smp in draw_cell(*c[1:])]
     return [smp for _, smp in sorted(keyed, key=lambda x: x[0])]
 
 
@@ -89,7 +134,9 @@ def _pct(r: dict) -> str:
 
 
 def markdown(summary: dict) -> str:
-    """The summary as the README's table."""
+    """The summary as the manual's table."""
+    from inference.workflows.diagnose.matrix import BIASING_SIGMA
+
     head = ("| cell | arcs (seed / calibrated) | skipped | found by the first screening | named | "
             "named, or with the alias the plan cannot separate | named or ambiguous | "
             "thrust bias > 2 sigma if missed: after < 1 sigma / < 2 sigma (rms after) | gap NOT closed |\n"
@@ -98,6 +145,9 @@ def markdown(summary: dict) -> str:
     for name, c in summary["cells"].items():
         k = c["by_kernel"]
         arcs = f"{sum(k.values())} ({' / '.join(str(v) for v in k.values())})"
+        top = c.get("biasing_topup") or {}
+        if top.get("diagnosed") or top.get("skipped"):
+            arcs += f" + {top['diagnosed']} biasing ({top['skipped']} drawn below {BIASING_SIGMA:g} sigma)"
         if c["effect"] is None:
             real = ", ".join(f"{n} {v}" for n, v in c["real_detections"].items())
             nat = c.get("natural_check")
@@ -126,6 +176,7 @@ def main(argv=None) -> int:
     ap.add_argument("--per-check", type=int, default=30)
     ap.add_argument("--null", type=int, default=60)
     ap.add_argument("--rounds", type=int, default=3, help="top-up passes for cells with skipped arcs")
+    ap.add_argument("--biasing", type=int, default=15, help="biasing arcs each effect cell's thrust check wants")
     args = ap.parse_args(argv)
     from inference.workflows.campaign import run_campaign
     from inference.workflows.diagnose.matrix import run_arc, summarize
@@ -140,7 +191,7 @@ def main(argv=None) -> int:
         if new == chunks:
             break
         chunks = new
-    for _ in range(args.rounds + 1):
+    for _ in range(args.rounds + 1 if chunks else 0):
         camp = run_campaign(run_arc, ordered(chunks), camp_dir, executor=args.executor, workers=args.workers,
                             desc="arcs")
         results = camp.results
@@ -151,6 +202,20 @@ def main(argv=None) -> int:
         if new == chunks or max(c[0] for c in new) > args.rounds:
             break
         chunks = new
+    base, cells = list(chunks), targets(1, 1, 0)  # every effect cell, whatever --per-cell / --per-check ask
+    for _ in range(BIASING_PASSES if args.biasing > 0 else 0):  # the passes a previous run made, then new ones
+        new = biasing_top_up(cells, args.biasing, chunks, results)
+        if new == chunks:
+            break
+        chunks = new
+        if all(smp["id"] in results for smp in ordered([c for c in chunks if c not in base])):
+            continue
+        camp = run_campaign(run_arc, ordered(chunks), camp_dir, executor=args.executor, workers=args.workers,
+                            desc="biasing arcs")
+        results = camp.results
+        if camp.failed:
+            print(f"{len(camp.failed)} arcs failed (see {camp_dir}/failed); re-run to retry")
+            break
     summary = summarize(list(results.values()))
     summary["wall_s"] = time.perf_counter() - t0
     write_json(Path(args.out) / "summary.json", summary)

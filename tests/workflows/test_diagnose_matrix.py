@@ -236,3 +236,16 @@ def test_an_alias_pair_is_reported_with_the_thrust_every_explanation_allows():
         assert after["value_um_s2"] - after["sigma_um_s2"] <= m["value_um_s2"] - m["sigma_um_s2"] + 1e-12
         assert m["value_um_s2"] + m["sigma_um_s2"] <= after["value_um_s2"] + after["sigma_um_s2"] + 1e-12
     assert abs(after["bias_over_sigma"]) < 1.0
+
+
+def test_a_biasing_draw_below_the_threshold_is_skipped_before_its_truth():
+    main = draw_cell("thrust_timing_offset", 1.5, 0, 2)
+    top = draw_cell("thrust_timing_offset", 1.5, 0, 2, biasing=True)
+    assert [s["id"] for s in top] == ["thrust_timing_offset@1.5+biasing#000", "thrust_timing_offset@1.5+biasing#001"]
+    assert all(s["cell"] == "thrust_timing_offset@1.5" and s["min_bias_sigma"] == 2.0 for s in top)
+    assert top[0]["duration_h"] != main[0]["duration_h"]  # its own space-filling sequence
+    with pytest.raises(ValueError, match="biasing"):
+        draw_cell(None, 1.0, 0, 1, biasing=True)
+    r = run_arc({**top[0], "min_bias_sigma": 1e9})  # no arc biases the thrust by 1e9 sigma
+    assert r["skipped"].startswith("predicted thrust bias") and r["min_bias_sigma"] == 1e9
+    assert r["predicted_thrust_bias"] and "status" not in r and "include" not in r  # no truth simulated

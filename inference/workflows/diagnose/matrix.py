@@ -55,6 +55,7 @@ __all__ = [
     "arc_scenario",
     "base_document",
     "calibrated_kernel_settings",
+    "BIASING_SIGMA",
     "draw_cell",
     "run_arc",
     "named_or_inseparable",
@@ -127,7 +128,7 @@ def _direction(effect: str, rng) -> list[float]:
     return [float(rng.choice([-1.0, 1.0]))]
 
 
-def draw_cell(effect: str | None, multiple: float, start: int, count: int) -> list[dict]:
+def draw_cell(effect: str | None, multiple: float, start: int, count: int, biasing: bool = False) -> list[dict]:
     """Samples ``start .. start + count - 1`` of one cell of the matrix (deterministic).
 
     The geometry is a scrambled Sobol sequence over :data:`DOMAIN` seeded by the cell
@@ -137,6 +138,10 @@ def draw_cell(effect: str | None, multiple: float, start: int, count: int) -> li
         effect: a :data:`MATRIX_EFFECTS` name, or ``None`` for the null arcs.
         multiple: strength in units of the minimum detectable strength (ignored for null arcs).
         start, count: which samples of the cell.
+        biasing: the cell's biasing top-up (its own sequence, ids ``"<cell>+biasing#i"``): arcs
+            whose hidden effect would bias the thrust by more than :data:`BIASING_SIGMA` if
+            missed, the others skipped before their truth is simulated; they add to the cell's
+            thrust check only (its detection rates stay those of the space-filling draws).
     """
     if effect is not None and effect not in KNOBS:
         raise ValueError(f"effect: expected one of {', '.join(MATRIX_EFFECTS)} or None, got {effect!r}")
@@ -144,8 +149,10 @@ def draw_cell(effect: str | None, multiple: float, start: int, count: int) -> li
         raise ValueError(f"start, count: expected non-negative sample indices, got {start}, {count}")
     if count == 0:
         return []
+    if biasing and effect is None:
+        raise ValueError("biasing: null arcs hide no effect, so none biases the thrust")
     cell = "null" if effect is None else f"{effect}@{multiple:g}"
-    seed = int(hashlib.sha256(cell.encode()).hexdigest()[:8], 16)
+    seed = int(hashlib.sha256((cell + "+biasing" * biasing).encode()).hexdigest()[:8], 16)
     sob = qmc.Sobol(len(DOMAIN), scramble=True, seed=seed)
     n = start + count
     u = sob.random(1 << int(np.ceil(np.log2(max(n, 2)))))[start:n]
@@ -159,6 +166,8 @@ def draw_cell(effect: str | None, multiple: float, start: int, count: int) -> li
         d.update(id=f"{cell}#{i:03d}", cell=cell, effect=effect, multiple=None if effect is None else multiple,
                  kernel=KERNELS[i % 2], seed=int(seed % 100000) * 1000 + i,
                  direction=None if effect is None else _direction(effect, rng))
+        if biasing:
+            d.update(id=f"{cell}+biasing#{i:03d}", min_bias_sigma=BIASING_SIGMA)
         out.append(d)
     return out
 
@@ -231,7 +240,8 @@ def run_arc(sample: dict) -> dict:
     st = DiagnosisSettings()
     cands = default_candidates(sc)
     effect = sample["effect"]
-    out = {k: sample[k] for k in ("id", "cell", "effect", "multiple", "kernel", *DOMAIN, "seed") if k in sample}
+    out = {k: sample[k] for k in ("id", "cell", "effect", "multiple", "kernel", *DOMAIN, "seed", "min_bias_sigma")
+           if k in sample}
     out["measurements"] = int(sc.measurement_count)
     strength = None
     drag = None
@@ -255,6 +265,10 @@ def run_arc(sample: dict) -> dict:
             out.update(skipped="strength outside the plausible bounds", runtime_s=time.perf_counter() - t0)
             return out
         out["predicted_thrust_bias"] = g.thrust_bias(strength)
+        if _predicted_bias(out) <= sample.get("min_bias_sigma", -1.0):
+            out.update(skipped="predicted thrust bias if missed within the top-up's threshold",
+                       runtime_s=time.perf_counter() - t0)
+            return out
     include = truth_include(effect, strength, sc)
     tr = simulate_truth(sc, seed=sample["seed"], include=include)
     res, _ = diagnose(sc, tr.times_s, tr.measured_positions_m, settings=st, true_thrust_um_s2=[THRUST_UM_S2])
@@ -315,6 +329,11 @@ def named_or_inseparable(arc: dict, named: list, ambiguous: list) -> bool:
     return bool(alias) and inseparable and effect in ambiguous and alias in ambiguous
 
 
+BIASING_SIGMA = 2.0
+"""An arc's hidden effect is "biasing" when missing it would move the thrust by more than this
+many sigma (its predicted bias at the hidden strength): the arcs of the thrust check."""
+
+
 def _predicted_bias(r: dict) -> float:
     """The largest |thrust bias| / sigma the arc's hidden effect causes if missed (plan)."""
     return max((abs(b["bias_over_sigma"]) for b in r.get("predicted_thrust_bias") or []), default=0.0)
@@ -355,11 +374,13 @@ def summarize(results: list[dict]) -> dict:
     done = [r for r in results if "skipped" not in r and "status" in r]
     cells = {}
     for r in results:
-        c = cells.setdefault(r["cell"], {"effect": r["effect"], "multiple": r["multiple"], "skipped": 0, "runs": []})
+        c = cells.setdefault(r["cell"], {"effect": r["effect"], "multiple": r["multiple"], "skipped": 0, "runs": [],
+                                         "topup": [], "topup_skipped": 0})
+        topup = "min_bias_sigma" in r  # draw_cell(biasing=True): the thrust check only
         if "skipped" in r:
-            c["skipped"] += 1
+            c["topup_skipped" if topup else "skipped"] += 1
         elif "status" in r:
-            c["runs"].append(r)
+            c["topup" if topup else "runs"].append(r)
     out = {"arcs_diagnosed": len(done), "arcs_skipped": sum(c["skipped"] for c in cells.values()), "cells": {}}
     for name, c in sorted(cells.items()):
         runs = c["runs"]
@@ -382,7 +403,8 @@ def summarize(results: list[dict]) -> dict:
             if all("named_or_inseparable" in r for r in runs):  # arcs recorded before the field have none
                 s["named_or_inseparable"] = _rate(sum(r["named_or_inseparable"] for r in runs), len(runs))
             s["missed_ids"] = [r["id"] for r in runs if not r["named"]]
-            big = [r for r in runs if r["named_or_ambiguous"] and _predicted_bias(r) > 2]
+            big = [r for r in runs + c["topup"] if r["named_or_ambiguous"] and _predicted_bias(r) > BIASING_SIGMA]
+            s["biasing_topup"] = {"diagnosed": len(c["topup"]), "skipped": c["topup_skipped"]}
             z = np.array([r["thrust_after"]["bias_over_sigma"] for r in big])
             s["bias_removed"] = _rate(int(np.sum(np.abs(z) < 1)), len(big))  # ~68 % for a calibrated sigma
             s["bias_after_within_2_sigma"] = _rate(int(np.sum(np.abs(z) < 2)), len(big))  # ~95 %
