@@ -111,8 +111,8 @@ def biasing_top_up(cells, n_want: int, chunks: list, results: dict) -> list:
         if have >= n_want or drawn >= MAX_BIASING_DRAWS:
             continue
         rate = sum(_big(r) for r in top) / drawn if drawn else 1 / 3
-        if drawn and rate == 0 and drawn >= 60:
-            continue  # no draw of this cell biases the thrust: its check is empty, as reported
+        if drawn and rate == 0:
+            continue  # no draw of a whole pass biases the thrust: the cell's check is empty, as reported
         extra = min(MAX_BIASING_DRAWS - drawn, math.ceil((n_want - have) / max(rate, 0.05)))
         out.append((round_, e, m, drawn, extra, True))
     return out

@@ -68,9 +68,9 @@ def test_the_thrust_check_draws_biasing_arcs_until_a_cell_holds_enough():
     assert dm.biasing_top_up(cells, 15, second, results) == second  # 38 >= 15: done
 
 
-def test_a_cell_no_draw_of_which_biases_the_thrust_stops_at_sixty_draws():
+def test_a_cell_no_draw_of_whose_pass_biases_the_thrust_stops():
     cells = {("srp", 1.5): 20}
-    chunks = [(0, "srp", 1.5, 0, 60, True)]
+    chunks = [(0, "srp", 1.5, 0, 45, True)]
     results = {s["id"]: {"id": s["id"], "skipped": "below"} for s in dm.ordered(chunks)}
     assert dm.biasing_top_up(cells, 15, chunks, results) == chunks
 
