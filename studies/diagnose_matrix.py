@@ -78,6 +78,10 @@ def top_up(want: dict, chunks: list, results: dict, max_factor: float) -> list:
     return out
 
 
+THRUST_EFFECTS = ("drag_variation", "mass_depletion", "thrust_drift", "thrust_misalignment_crosstrack",
+                  "thrust_misalignment_radial", "thrust_timing_offset")
+"""The effects whose cells hold arcs that bias the thrust (the measurement bias, SRP, the Sun and
+the Moon at their cells' strengths move it by less than 2 sigma): the cells of the thrust check."""
 BIASING_PASSES = 6
 """Passes of the thrust check's top-up (each estimates the cell's biasing yield afresh)."""
 MAX_BIASING_DRAWS = 240
@@ -202,7 +206,8 @@ def main(argv=None) -> int:
         if new == chunks or max(c[0] for c in new) > args.rounds:
             break
         chunks = new
-    base, cells = list(chunks), targets(1, 1, 0)  # every effect cell, whatever --per-cell / --per-check ask
+    # every cell of the thrust effects, whatever --per-cell / --per-check ask
+    base, cells = list(chunks), [k for k in targets(1, 1, 0) if k[0] in THRUST_EFFECTS]
     for _ in range(BIASING_PASSES if args.biasing > 0 else 0):  # the passes a previous run made, then new ones
         new = biasing_top_up(cells, args.biasing, chunks, results)
         if new == chunks:
