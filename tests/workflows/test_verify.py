@@ -67,3 +67,29 @@ def test_schedule_result_is_checked_against_the_scenario(single_segment):
         optimized_schedule(sc, {"measurement_times_s": [0.0, 600.0], "segments_h": [[0.0, 1.0], [2.0, 3.0]]})
     with pytest.raises(ValueError, match="measurement_times_s"):
         optimized_schedule(sc, {"sigma_uniform": {}})
+
+
+def test_one_propagation_to_both_schedules_gives_each_schedules_own_posterior(scenario):
+    """The verification ensemble propagated once to the union of two schedules' fixes, against
+    each schedule's own propagation: the same draws, so the same posterior to the integration
+    error of the two grids."""
+    from inference.truth.simulate import simulate_truth
+    from inference.workflows.verify import numerical_posterior, propagate_verification
+
+    sc = scenario
+    tau_u = sc.uniform_times_s()
+    tau_o = np.sort(np.concatenate([tau_u[::2], tau_u[1::2][:-1] + 130.0]))  # other fixes, the same count
+    truth = {k: simulate_truth(sc, times_s=t, seed=k == "o") for k, t in (("u", tau_u), ("o", tau_o))}
+    args = (truth["u"].initial_state, truth["u"].accelerations_um_s2, float(truth["u"].mean_along_track_drag_um_s2))
+    shared = propagate_verification(sc, np.concatenate([tau_u, tau_o]), *args, 300, 4, DEGREE)
+    assert shared.times_s.size == np.unique(np.concatenate([tau_u, tau_o])).size
+    for k, tau in (("u", tau_u), ("o", tau_o)):
+        own = numerical_posterior(sc, tau, truth[k].measured_positions_m, *args, ensemble_size=300, seed=4,
+                                  degree=DEGREE)
+        one = numerical_posterior(sc, tau, truth[k].measured_positions_m, *args, ensemble_size=300, seed=4,
+                                  degree=DEGREE, ensemble=shared)
+        np.testing.assert_allclose(one["sigma"], own["sigma"], rtol=1e-4)
+        np.testing.assert_allclose(one["mean"], own["mean"], rtol=0, atol=1e-4 * own["sigma"].max())
+        np.testing.assert_allclose(one["H_numerical"], own["H_numerical"], rtol=1e-3, atol=1e-6)
+    with pytest.raises(ValueError, match="times_s"):
+        shared.at(tau_u + 1.0)
