@@ -232,6 +232,10 @@ def main(argv=None) -> int:
                   f"{c['real_detections']}; gap open {c['gap_not_closed']['k']}")
         else:
             nm = c["named"]
+            if not nm["n"]:  # only the thrust check's biasing draws (--per-cell 0 --per-check 0)
+                print(f"{name:40s} biasing arcs {c['bias_removed']['n']:3d}: after <1 sigma {c['bias_removed']['k']}, "
+                      f"rms {c['bias_after_rms_sigma']}")
+                continue
             print(f"{name:40s} n={nm['n']:3d} named {nm['k']:3d} ({(nm['rate'] or 0):.0%}); skipped {c['skipped']}; "
                   f"thrust bias >2 sigma: after <1 sigma {c['bias_removed']['k']}/{c['bias_removed']['n']}, "
                   f"rms {c['bias_after_rms_sigma']}; "
