@@ -66,6 +66,7 @@ def plot_marginals(posterior, path: str | Path, truth: dict | None = None, bins:
                      else f"sigma {sd:.3g} {parameter_unit(name)}", fontsize=9)
         ax.set_ylabel("density")
         ax.set_yticks([])
+        ax.locator_params(axis="x", nbins=4)  # a velocity's offsets in m/s have long labels: fewer keep them apart
     for k in range(p, nrow * ncol):
         axes[k // ncol][k % ncol].axis("off")
     kind = (f"{posterior.ensemble_size} members" if posterior.ensemble_size else
