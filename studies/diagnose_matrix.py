@@ -195,31 +195,32 @@ def main(argv=None) -> int:
         if new == chunks:
             break
         chunks = new
-    for _ in range(args.rounds + 1 if chunks else 0):
+    def run(desc):
         camp = run_campaign(run_arc, ordered(chunks), camp_dir, executor=args.executor, workers=args.workers,
-                            desc="arcs")
-        results = camp.results
+                            desc=desc)
         if camp.failed:
             print(f"{len(camp.failed)} arcs failed (see {camp_dir}/failed); re-run to retry")
+        return camp.results, bool(camp.failed)
+
+    for _ in range(args.rounds + 1 if chunks else 0):
+        results, failed = run("arcs")
+        if failed:
             break
         new = top_up(want, chunks, results, MAX_FACTOR)
         if new == chunks or max(c[0] for c in new) > args.rounds:
             break
         chunks = new
     # every cell of the thrust effects, whatever --per-cell / --per-check ask
-    base, cells = list(chunks), [k for k in targets(1, 1, 0) if k[0] in THRUST_EFFECTS]
+    cells = [k for k in targets(1, 1, 0) if k[0] in THRUST_EFFECTS]
     for _ in range(BIASING_PASSES if args.biasing > 0 else 0):  # the passes a previous run made, then new ones
         new = biasing_top_up(cells, args.biasing, chunks, results)
         if new == chunks:
             break
         chunks = new
-        if all(smp["id"] in results for smp in ordered([c for c in chunks if c not in base])):
+        if all(smp["id"] in results for smp in ordered(chunks)):
             continue
-        camp = run_campaign(run_arc, ordered(chunks), camp_dir, executor=args.executor, workers=args.workers,
-                            desc="biasing arcs")
-        results = camp.results
-        if camp.failed:
-            print(f"{len(camp.failed)} arcs failed (see {camp_dir}/failed); re-run to retry")
+        results, failed = run("biasing arcs")
+        if failed:
             break
     summary = summarize(list(results.values()))
     summary["wall_s"] = time.perf_counter() - t0
