@@ -12,7 +12,8 @@ added to the predicted positions.
 **Forward-mode sensitivities.**  The step advances the state and its sensitivity matrix
 ``S_k = dx_k/d[x0, p]`` (``p = [drag, a_1..a_n, theta_dynamics]``),
 ``S_{k+1} = A_k S_k + [0, B_k]``, and also returns ``A_k = dx_{k+1}/dx_k`` and
-``G_k = dx_{k+1}/dn_k``; ``mapaccum`` runs it over the K steps.  The step is compiled once
+``G_k = dx_{k+1}/dn_k``; ``mapaccum`` runs it over the K steps (in towers of at most 512 steps,
+:mod:`inference.dynamics.accumulate`: a week's single tower cost 3.5 s to build).  The step is compiled once
 to C (:func:`inference.dynamics.codegen.compile_functions`, cached on disk; its code does
 not depend on the grid, the epoch or the scenario apart from the number of thrust segments).
 
@@ -48,6 +49,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from inference.dynamics.accumulate import PiecewiseAccumulator
 from inference.dynamics.codegen import compile_functions
 from inference.dynamics.inputs_index import library_for_inputs, record_inputs
 from inference.dynamics.variational_library import (COMPILE_FLAGS, variational_library_of, variational_step,
@@ -133,7 +135,7 @@ class Linearization(OrbitModel):
         self._grid_in = self._step_inputs()
         self._frame_dm = ca.DM(self.frame)
         self._aux = ca.DM(self.aux_vector())
-        self._acc = step.mapaccum("sens_steps", self.grid.n_steps, 2)
+        self._acc = PiecewiseAccumulator(step, "sens_steps", self.grid.n_steps, 2)
         self._measure = self._measurement_functions()
         self._cache: dict = {}
 

@@ -12,7 +12,7 @@ import pytest
 MODULES = [
     "oed.parameters", "oed.measurements", "oed.results", "oed.scenario.load", "oed.scenario.keys", "oed.design.linear_model",
     "inference.dynamics.ephemerides", "inference.dynamics.gravity", "inference.dynamics.grid",
-    "inference.dynamics.linearization", "inference.dynamics.propagator",
+    "inference.dynamics.linearization", "inference.dynamics.propagator", "inference.dynamics.accumulate",
     "inference.noise.kernels", "inference.noise.sampling", "inference.noise.step_noise",
     "inference.estimation.enkf", "inference.estimation.posterior", "inference.estimation.continuation", "inference.estimation.methods", "inference.estimation.verdicts", "oed.scenario.model",
     "inference.workflows.headline", "inference.workflows.inflight", "inference.estimation.sequential",
