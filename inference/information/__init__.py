@@ -6,5 +6,8 @@
   measurement covariance) and criterion gradients in the times, segment times and thrust
   direction;
 * :mod:`~inference.information.design`: the model as the designer uses it (kernel note,
-  criterion indices, the superset bound).
+  criterion indices, the superset bound);
+* :mod:`~inference.information.chained_information`: the information of a plan on the chained
+  covariance of long arcs, which :mod:`~inference.information.chained_prediction` (before launch)
+  and :mod:`~inference.information.remaining_plan` (in flight, many plans at once) share.
 """

@@ -14,7 +14,9 @@ with ``J`` (central differences of the propagator,
 nominal trajectory (the scenario's orbit, its planned thrusts, the drag prior's centre) is the
 prediction: the fit's own covariance, so the two agree to the linearisation (checked against
 the fit on brahe truth in ``tests/information/test_chained_prediction.py``).  The cost is one
-propagation with sensitivities and one pass of the chunk filter: linear in the arc.
+propagation with sensitivities and one pass of the chunk filter: linear in the arc.  The formula
+and its pieces are :mod:`inference.information.chained_information`, shared with the in-flight
+prediction of the rest of a campaign (:mod:`inference.information.remaining_plan`).
 
 This predicts a plan; it does not optimise one (the measurement-time and firing gradients of
 the chained R are not implemented).
@@ -26,8 +28,14 @@ import time
 
 import numpy as np
 
-from inference.estimation.chained import ChainedWhitener, DifferencedJacobian, chunk_bounds, no_step_noise
+from inference.estimation.chained import chunk_bounds, no_step_noise
 from inference.estimation.priors import prior_spec
+from inference.information.chained_information import (
+    PlanInformation,
+    SharedStepCovariance,
+    chunk_grids,
+    whitened_rows,
+)
 
 __all__ = ["predict_chained"]
 
@@ -68,13 +76,14 @@ def predict_chained(scenario, times_s=None, *, degree=None, step_s=None, compile
     # the fit's Jacobian: central differences of the propagator (the variational one is off on days)
     free = np.array([k != "fixed" for k in spec.kinds])
     fi = np.nonzero(free)[0]
-    J = DifferencedJacobian(lin, scenario, tau, fi, spec.sigma[fi], len(names)).evaluate(psi)[1]
+    scales = spec.sigma[fi]
     sigma_m = scenario.measurements.sigma_m
     fix_cov = np.broadcast_to(np.eye(3) * sigma_m**2, (tau.size, 3, 3)).copy()
-    W = ChainedWhitener(lin, psi, lin.step_covariance if inf.process_noise else no_step_noise, fix_cov)
-    Z = W.whiten(J[:, free])
-    F = Z.T @ Z + np.diag(1.0 / spec.sigma[free] ** 2)
-    cov_f = np.linalg.inv(F)
+    bounds = chunk_bounds(lin.grid.nodes_s)
+    step_cov = (SharedStepCovariance(lin.step_covariance, chunk_grids(lin.grid.nodes_s, bounds), scenario)
+                if inf.process_noise else no_step_noise)
+    Z = whitened_rows(lin, scenario, tau, psi, fi, scales, fix_cov, bounds, step_cov)
+    cov_f = PlanInformation(np.eye(fi.size), Z, tau, scales).covariance()  # the prior's information is I in scaled units
     cov = np.zeros((len(names), len(names)))
     cov[np.ix_(free, free)] = cov_f
     sig = np.sqrt(np.diag(cov))
@@ -85,7 +94,7 @@ def predict_chained(scenario, times_s=None, *, degree=None, step_s=None, compile
         "covariance": cov,
         "measurements": int(tau.size),
         "measurement_times_s": tau,
-        "chunks": len(chunk_bounds(lin.grid.nodes_s)) - 1,
-        "representation": "chained" if len(W.bounds) > 2 else "dense (one chunk)",
+        "chunks": len(bounds) - 1,
+        "representation": "chained" if len(bounds) > 2 else "dense (one chunk)",
         "wall_time_s": time.perf_counter() - t0,
     }

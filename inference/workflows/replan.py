@@ -19,16 +19,17 @@ The best candidate is the one that reaches the target sigma earliest (every thru
 one with the smallest final thrust sigmas (the A criterion of the thrusts, seed 001 Eq. 13).
 It is a comparison of whole plans, each predicted exactly on the fit's own model, not a
 continuous optimisation of the times (the chained covariance has no analytic gradient in them).
+The candidates are predicted in one pass (:func:`inference.information.remaining_plan.remaining_plans`:
+identical candidates once, one step covariance for every chunk of every candidate).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import numpy as np
 
-from inference.information.remaining_plan import remaining_plan
+from inference.information.remaining_plan import remaining_plans
 from inference.workflows.inflight import target_verdict
 
 __all__ = ["AFTER_FIRING_S", "FINEST_CADENCE_S", "LEVERS", "MAX_EXTENSION", "ON_FIRING_SHARE", "candidate_plans", "replan"]
@@ -175,11 +176,10 @@ def replan(scenario, state, data_covariance_m2=None, *, target_sigma_um_s2: floa
         return {"candidates": [], "best": None, "gain": {}, "wall_time_s": time.perf_counter() - t0,
                 "answer": f"nothing left to fly: the data reach {t_now / 3600.0:.2f} h of the "
                           f"{T / 3600.0:g} h campaign"}
-    for cand in candidate_plans(scenario, t_now, budget_fixes, levers):
-        sc = scenario if cand["segments_h"] is None else scenario.replace(
-            maneuver=dataclasses.replace(scenario.maneuver, segments_h=cand["segments_h"]))
-        pred = remaining_plan(sc, state, cov, cand["times_s"], degree=settings.degree, step_s=settings.step_s,
-                              compiled=settings.compiled)
+    cands = candidate_plans(scenario, t_now, budget_fixes, levers)
+    preds = remaining_plans(scenario, state, cov, cands, degree=settings.degree, step_s=settings.step_s,
+                            compiled=settings.compiled)
+    for cand, pred in zip(cands, preds):
         thr = pred["thrusts"]
         now = {n: pred["sigma_now"][n] for n in thr}
         final = {n: pred["sigma_final"][n] for n in thr}

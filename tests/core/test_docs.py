@@ -13,6 +13,7 @@ MODULES = [
     "oed.parameters", "oed.measurements", "oed.results", "oed.scenario.load", "oed.scenario.keys", "oed.design.linear_model",
     "inference.dynamics.ephemerides", "inference.dynamics.gravity", "inference.dynamics.grid",
     "inference.dynamics.linearization", "inference.dynamics.propagator", "inference.dynamics.accumulate",
+    "inference.information.chained_information",
     "inference.noise.kernels", "inference.noise.sampling", "inference.noise.step_noise",
     "inference.estimation.enkf", "inference.estimation.posterior", "inference.estimation.continuation", "inference.estimation.methods", "inference.estimation.verdicts", "oed.scenario.model",
     "inference.workflows.headline", "inference.workflows.inflight", "inference.estimation.sequential",
