@@ -8,11 +8,14 @@ linearised wall times, Monte Carlo throughput on 1 and 2 workers) and ``bench_di
 (a full diagnosis of a 16 h arc, with seed 000's kernel and with the empirical covariance),
 ``bench_iterative_ensemble.py`` (the iterative ensemble smoother against the single update on
 the seed 000 example), ``bench_full_design.py`` (full-model prediction,
-schedule and trade) and ``bench_long_arcs.py`` (the fit against the arc length, chained beside dense), each measured against its peer in the same run, and
+schedule and trade), ``bench_long_arcs.py`` (the fit against the arc length, chained beside dense) and
+``bench_inflight.py`` (the 7-day campaign's update at 48 h against the full fit, and ``replan`` after
+it), each measured against its peer in the same run, and
 collects their headline numbers.  ``--quick`` skips the Monte Carlo throughput and keeps the long
 arcs to 16-96 h at 10-min fixes.  ``--smoke`` runs every script at its smallest size (each
 one's ``--smoke``; ``bench_diagnose.py`` with seed 000's kernel only; one 10 h arc, the
-shortest the long arcs' 8 h firing allows, chained only, for ``bench_long_arcs.py``): its
+shortest the long arcs' 8 h firing allows, chained only, for ``bench_long_arcs.py``; a 40 h
+campaign with seed 000's kernels for ``bench_inflight.py``): its
 figures mean nothing, it only shows that every script runs and prints its lines, in about a
 minute (``tests/studies/test_benchmarks_smoke.py``).
 """
@@ -64,6 +67,7 @@ def main(argv=None) -> int:
     arcs = (["--arcs-h", "16", "48", "96", "--intervals-min", "10"] if args.quick
             else ["--arcs-h", "10", "--intervals-min", "10", "--dense-limit-gb", "0"] if args.smoke else [])
     long_arcs = run("bench_long_arcs.py", out / "long_arcs.json", *arcs)
+    inflight = run("bench_inflight.py", out / "inflight.json", *smoke)
     table = {
         "load_average_1min": os.getloadavg()[0],
         "long_arc_growth_exponents": long_arcs.get("exponents"),
@@ -87,6 +91,8 @@ def main(argv=None) -> int:
         "full_model_prediction_s": full.get("prediction_s"),
         "full_model_schedule_s": full.get("schedule_s"),
         "full_model_trade_speedup": full.get("trade_speedup"),
+        "inflight_update_over_full_fit": inflight.get("ratio_update_to_full_fit"),
+        "inflight_replan_s": inflight.get("replan", {}).get("replan_s"),
     }
     write_json(args.out, table)
     print(json.dumps(table, indent=2))

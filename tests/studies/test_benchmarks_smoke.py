@@ -55,6 +55,13 @@ LINES = {
         rf"schedule --model full: {NUMBER} s for \d+ starts .* one start IPOPT {NUMBER} s .* vs SLSQP {NUMBER} s",
         rf"trade 2 points: --model full {NUMBER} s, --infer {NUMBER} s \(x{NUMBER}\)",
     ],
+    "bench_inflight.py": [
+        rf"inflight-40h: full fit of the first {NUMBER} h \(\d+ fixes\): {NUMBER} s, peak {NUMBER} GB",
+        rf"inflight-40h: update to {NUMBER} h after the {NUMBER} h one: {NUMBER} s \(fit {NUMBER} s, prediction "
+        rf"{NUMBER} s\) = {NUMBER}x the full fit \(fit alone {NUMBER}x; target <= 0.10\); peak {NUMBER} GB",
+        rf"inflight-40h: replan from {NUMBER} h: {NUMBER} s \(\d+ candidates; target <= 60 s\), the whole process "
+        rf"{NUMBER} s; peak {NUMBER} GB",
+    ],
     "bench_long_arcs.py": [  # chained only (module docstring): no ratio line
         rf"10 h, 10-min fixes \(61\), chained: fit +{NUMBER} s, peak {NUMBER} GB; a1 {NUMBER} \+/- {NUMBER}",
     ],
@@ -64,7 +71,8 @@ LINES = {
 # plan command and the growth exponents are not in it)
 FILLED = ("oed_local_ipopt_s", "oed_slsqp_over_ipopt", "propagation_ms_per_member", "brahe_over_member",
           "ensemble_example_s", "linearized_example_s", "ies_example_s", "ies_over_single_update", "diagnose_16h_s",
-          "diagnose_16h_over_base_fit", "full_model_prediction_s", "full_model_schedule_s", "full_model_trade_speedup")
+          "diagnose_16h_over_base_fit", "full_model_prediction_s", "full_model_schedule_s", "full_model_trade_speedup",
+          "inflight_update_over_full_fit", "inflight_replan_s")
 
 
 @pytest.fixture(scope="module")
