@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
-from inference.dynamics.density_trend import TREND_SIZE, density_trend, trend_sx, zero_trend
+from inference.dynamics.density_trend import TREND_SIZE, density_trend, latitude_phase_sx, trend_sx, zero_trend
 from oed.constants import R_EARTH_M
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -60,23 +60,28 @@ def altitude_sx(r, pole):
     return rn - R_EARTH_M * (1.0 - FLATTENING * s * s)
 
 
-def density_ratio_sx(r, pole, shape, t=0.0):
+def density_ratio_sx(r, pole, shape, t=0.0, v=None):
     """``exp(-(h(r) - h_ref) / H + g(t))`` with ``shape = [h_ref (m), 1/H (1/m), trend..]``
     (:func:`inference.dynamics.density_trend.trend_sx`; 1 for ``1/H = 0`` and a zero trend),
-    ``t`` the time since the epoch (s)."""
-    return ca.exp(-(altitude_sx(r, pole) - shape[0]) * shape[1] + trend_sx(t, shape[2:DRAG_SHAPE_SIZE]))
+    ``t`` the time since the epoch (s), ``v`` the inertial velocity (m/s) whose plane gives the
+    harmonics' argument of latitude (:func:`inference.dynamics.density_trend.latitude_phase_sx`;
+    ``None``: the reference orbit's phase at ``t``)."""
+    phase = None if v is None else latitude_phase_sx(r, v)
+    return ca.exp(-(altitude_sx(r, pole) - shape[0]) * shape[1] + trend_sx(t, shape[2:DRAG_SHAPE_SIZE], phase))
 
 
 _RATIO_FN: list = []
 
 
-def density_ratio(r_m, pole, shape, t_s=0.0) -> np.ndarray:
+def density_ratio(r_m, pole, shape, t_s=0.0, v_m_s=None) -> np.ndarray:
     """:func:`density_ratio_sx` at ``(n, 3)`` positions ``r_m`` (m) with poles ``pole`` ((3,) or
-    (n, 3)) at times ``t_s`` (scalar or (n,), s); ``shape`` of length 2 means no drift."""
+    (n, 3)) at times ``t_s`` (scalar or (n,), s), with the velocities ``v_m_s`` ((n, 3), m/s;
+    ``None``: the reference's phase); ``shape`` of length 2 means no drift."""
     if not _RATIO_FN:
-        r, k, s, t = (ca.SX.sym("r", 3), ca.SX.sym("pole", 3), ca.SX.sym("shape", DRAG_SHAPE_SIZE),
-                      ca.SX.sym("t"))
+        r, k, s, t, v = (ca.SX.sym("r", 3), ca.SX.sym("pole", 3), ca.SX.sym("shape", DRAG_SHAPE_SIZE),
+                         ca.SX.sym("t"), ca.SX.sym("v", 3))
         _RATIO_FN.append(ca.Function("density_ratio", [r, k, s, t], [density_ratio_sx(r, k, s, t)]))
+        _RATIO_FN.append(ca.Function("density_ratio_v", [r, k, s, t, v], [density_ratio_sx(r, k, s, t, v)]))
     r_m = np.atleast_2d(np.asarray(r_m, dtype=float))
     k = np.broadcast_to(np.asarray(pole, dtype=float), r_m.shape)
     shape = np.asarray(shape, dtype=float)
@@ -85,8 +90,12 @@ def density_ratio(r_m, pole, shape, t_s=0.0) -> np.ndarray:
     if shape.size != DRAG_SHAPE_SIZE:
         raise ValueError(f"shape: expected 2 or {DRAG_SHAPE_SIZE} numbers [h_ref, 1/H, 2/T, w, phi_0, c..], got {shape.size}")
     t = np.broadcast_to(np.asarray(t_s, dtype=float), (r_m.shape[0],))
-    f = _RATIO_FN[0].map(r_m.shape[0])
-    return np.asarray(f(r_m.T, k.T, shape, t[None, :])).reshape(-1)
+    if v_m_s is None:
+        return np.asarray(_RATIO_FN[0].map(r_m.shape[0])(r_m.T, k.T, shape, t[None, :])).reshape(-1)
+    v = np.atleast_2d(np.asarray(v_m_s, dtype=float))
+    if v.shape != r_m.shape:
+        raise ValueError(f"v_m_s: expected velocities of shape {r_m.shape} like r_m, got {v.shape}")
+    return np.asarray(_RATIO_FN[1].map(r_m.shape[0])(r_m.T, k.T, shape, t[None, :], v.T)).reshape(-1)
 
 
 def reference_altitude_m(orbit) -> float:

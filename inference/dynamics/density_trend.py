@@ -13,17 +13,30 @@ density by the rest of NRLMSISE-00 along the reference orbit,
 
     rho / rho_ref = exp(-(h(r) - h_ref) / H + g(t)),
     g(t) = sum_k c_k T_k(x) + sum_{m=1..M} [A_m(x) cos(m phi) + B_m(x) sin(m phi)],
-    A_m(x) = sum_j a_mj T_j(x),  B_m(x) = sum_j b_mj T_j(x),  x = 2 t / T - 1,  phi = phi_0 + w t,
+    A_m(x) = sum_j a_mj T_j(x),  B_m(x) = sum_j b_mj T_j(x),  x = 2 t / T - 1,
 
 with T_k the Chebyshev polynomials over the arc [0, T] (degree :data:`TREND_DEGREE` for the
 slow part, :data:`HARMONIC_DEGREE` for the harmonics' amplitudes), ``M =``
-:data:`HARMONICS` harmonics of the argument of latitude ``phi`` (its mean rate ``w`` and
-value ``phi_0`` at the epoch from the reference orbit), and ``g`` the least-squares fit of
+:data:`HARMONICS` harmonics of the spacecraft's own argument of latitude ``phi``, from its
+state (:func:`latitude_phase_sx`: the angle from the ascending node of the plane of
+``r x v``), and ``g`` the least-squares fit of
 ``ln rho_NRLMSISE + (h - h_ref) / H`` sampled 72 times a revolution along the reference
 orbit (:func:`reference_states`: the initial state under the point mass and J2, the Earth
 turning under it, the ``[truth]`` space weather), centred to zero mean over the arc (so
-``a_d`` stays the arc's mean drag).  The thrust's altitude change is the exponential term's;
-its phase change (<= 1 deg over 16 h at 25 um/s^2) moves ``g`` by < 0.5 %.
+``a_d`` stays the arc's mean drag).  The thrust's altitude change is the exponential term's.
+
+The harmonics follow where the spacecraft is, not where the reference orbit would be at ``t``:
+over days the two drift apart along the track (the reference has neither drag nor thrust: on
+the four-day campaign's brahe truths the argument of latitude of the thrusting orbit falls
+4.3 deg behind the reference's linear phase by 96 h, a coasting one runs 2.9 deg ahead).  With
+the phase of time, ``phi_0 + w t`` (the reference's mean rate ``w`` and epoch value
+``phi_0``, still in the layout and used where no velocity is given, :func:`trend_values`),
+the drag left as modelling error had a once-per-revolution along-track part whose sign
+followed that drift: the calibration arcs (coasting) and the thrusting truths realised it with
+opposite signs against solar radiation pressure, and the calibration over-stated the
+along-track once-per-revolution error of thrusting arcs twice.  With the spacecraft's own
+phase the residual's once-per-revolution power along a thrusting and a coasting truth is the
+same to 0.1 %.
 
 Measured: the fit leaves a log-density std of 0.001-0.002 on 16 h arcs (0.004-0.005 on
 48 h); along brahe's thrusting truth (12-20 h, a 4 h firing, 350-500 km, 20-97 deg) the
@@ -49,7 +62,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from oed.scenario import Scenario
 
 __all__ = ["TREND_DEGREE", "HARMONIC_DEGREE", "HARMONICS", "TREND_SIZE", "trend_sx", "trend_values", "density_trend",
-           "reference_states", "reference_density", "zero_trend"]
+           "latitude_phase", "latitude_phase_sx", "reference_states", "reference_density", "zero_trend"]
 
 TREND_DEGREE = 8
 """Chebyshev degree of the slow part of ``g`` (9 coefficients over the arc)."""
@@ -72,15 +85,49 @@ def _chebyshev_sx(x, degree: int) -> list:
     return out[: degree + 1]
 
 
-def trend_sx(t, trend):
-    """``g(t)`` of the module doc for ``trend`` (:data:`TREND_SIZE` numbers), CasADi."""
+_NODE_EPS = 1e-9
+"""``x`` times this is added to the ascending node ``z x h_hat`` before it is normalised: the
+angle is then measured from x in an equatorial plane, and from the node (to ``1e-9 / sin i``
+rad) in any other, without a branch (the vectorised step has none)."""
+
+
+def latitude_phase_sx(r, v):
+    """``(cos phi, sin phi)`` of the argument of latitude of the state ``(r, v)`` (CasADi): the
+    angle of ``r`` from the ascending node ``z x h`` in the plane of ``h = r x v`` (from x for an
+    equatorial plane, :data:`_NODE_EPS`), as :func:`latitude_phase`."""
+    h = ca.cross(r, v)
+    h = h / ca.norm_2(h)
+    node = ca.vertcat(_NODE_EPS - h[1], h[0], 0.0)
+    node = node / ca.norm_2(node)
+    rn = ca.norm_2(r)
+    return ca.dot(node, r) / rn, ca.dot(ca.cross(h, node), r) / rn
+
+
+def latitude_phase(r_m, v_m_s) -> np.ndarray:
+    """``(n,)`` unwrapped argument of latitude (rad) of the states ``(r, v)`` (``(n, 3)`` each),
+    the NumPy twin of :func:`latitude_phase_sx`."""
+    r, v = np.atleast_2d(np.asarray(r_m, dtype=float)), np.atleast_2d(np.asarray(v_m_s, dtype=float))
+    h = np.cross(r, v)
+    h /= np.linalg.norm(h, axis=1)[:, None]
+    node = np.cross([0.0, 0.0, 1.0], h) + [_NODE_EPS, 0.0, 0.0]
+    node /= np.linalg.norm(node, axis=1)[:, None]
+    return np.unwrap(np.arctan2(np.sum(np.cross(h, node) * r, axis=1), np.sum(node * r, axis=1)))
+
+
+def trend_sx(t, trend, phase=None):
+    """``g(t)`` of the module doc for ``trend`` (:data:`TREND_SIZE` numbers), CasADi, with
+    ``phase = (cos phi, sin phi)`` the spacecraft's argument of latitude
+    (:func:`latitude_phase_sx`); ``None``: the reference's ``phi_0 + w t``."""
     x = t * trend[0] - 1.0
     tk = _chebyshev_sx(x, max(TREND_DEGREE, HARMONIC_DEGREE))
     g = 0.0
     for k in range(_N_SLOW):
         g = g + trend[_HEAD + k] * tk[k]
-    phi = trend[2] + trend[1] * t
-    c1, s1 = ca.cos(phi), ca.sin(phi)
+    if phase is None:
+        phi = trend[2] + trend[1] * t
+        c1, s1 = ca.cos(phi), ca.sin(phi)
+    else:
+        c1, s1 = phase
     cm, sm = c1, s1
     i = _HEAD + _N_SLOW
     for m in range(1, HARMONICS + 1):
@@ -95,24 +142,27 @@ def trend_sx(t, trend):
     return g
 
 
-def _basis(t_s, two_over_t: float, w: float, phi0: float) -> np.ndarray:
-    """The columns of ``g``'s coefficients at times ``t_s`` (NumPy), in the trend's order."""
-    t = np.asarray(t_s, dtype=float)
+def _basis(t_s, two_over_t: float, phase_rad) -> np.ndarray:
+    """The columns of ``g``'s coefficients at times ``t_s`` with the argument of latitude
+    ``phase_rad`` (NumPy), in the trend's order."""
+    t, phase = np.broadcast_arrays(np.asarray(t_s, dtype=float), np.asarray(phase_rad, dtype=float))
     x = t * two_over_t - 1.0
     cols = [np.polynomial.chebyshev.chebvander(x, TREND_DEGREE)]
     amp = np.polynomial.chebyshev.chebvander(x, HARMONIC_DEGREE)
     for m in range(1, HARMONICS + 1):
-        ph = m * (phi0 + w * t)
-        cols += [amp * np.cos(ph)[..., None], amp * np.sin(ph)[..., None]]
+        cols += [amp * np.cos(m * phase)[..., None], amp * np.sin(m * phase)[..., None]]
     return np.concatenate(cols, axis=-1)
 
 
-def trend_values(t_s, trend) -> np.ndarray:
-    """:func:`trend_sx` at the times ``t_s`` (s) with NumPy."""
+def trend_values(t_s, trend, phase_rad=None) -> np.ndarray:
+    """:func:`trend_sx` at the times ``t_s`` (s) with NumPy; ``phase_rad`` the spacecraft's
+    argument of latitude there (:func:`latitude_phase`), ``None`` the reference's ``phi_0 + w t``."""
     trend = np.asarray(trend, dtype=float)
     if trend.size != TREND_SIZE:
         raise ValueError(f"trend: expected {TREND_SIZE} numbers [2/T, w, phi_0, c..], got {trend.size}")
-    return _basis(t_s, trend[0], trend[1], trend[2]) @ trend[_HEAD:]
+    t = np.asarray(t_s, dtype=float)
+    phase = trend[2] + trend[1] * t if phase_rad is None else phase_rad
+    return _basis(t, trend[0], phase) @ trend[_HEAD:]
 
 
 def reference_states(scenario: "Scenario", t_s: np.ndarray) -> np.ndarray:
@@ -160,18 +210,6 @@ def reference_density(scenario: "Scenario", t_s: np.ndarray, states: np.ndarray 
     return rho, rn - R_EARTH_M * (1.0 - FLATTENING * (r[:, 2] / rn) ** 2)
 
 
-def _latitude_phase(t: np.ndarray, X: np.ndarray) -> tuple[float, float]:
-    """Mean rate (rad/s) and epoch value (rad) of the argument of latitude of states ``X``."""
-    r, v = X[:, :3], X[:, 3:6]
-    h = np.cross(r, v)
-    h /= np.linalg.norm(h, axis=1)[:, None]
-    node = np.cross([0.0, 0.0, 1.0], h)
-    norm = np.linalg.norm(node, axis=1)
-    # an equatorial orbit has no node: the argument of latitude is then measured from x
-    node = np.where(norm[:, None] > 1e-9, node / np.maximum(norm, 1e-300)[:, None], [1.0, 0.0, 0.0])
-    u = np.unwrap(np.arctan2(np.sum(np.cross(h, node) * r, axis=1), np.sum(node * r, axis=1)))
-    w, phi0 = np.polyfit(t, u, 1)
-    return float(w), float(phi0)
 
 
 _TRENDS: dict[tuple, tuple] = {}
@@ -189,11 +227,12 @@ def _trend(scenario, h_ref_m: float, inv_h: float, arc_s: float) -> tuple:
                          "set inference.drag_density = 'exponential'")
     y = np.log(rho) + (h - h_ref_m) * inv_h
     y -= y.mean()
-    w, phi0 = _latitude_phase(t, X)
+    u = latitude_phase(X[:, :3], X[:, 3:6])
+    w, phi0 = np.polyfit(t, u, 1)  # the reference's mean phase: for positions without velocities
     # on arcs shorter than a revolution the columns are nearly dependent: lstsq's minimum-norm
     # solution then fits the samples without large cancelling coefficients
-    coef, *_ = np.linalg.lstsq(_basis(t, 2.0 / arc_s, w, phi0), y, rcond=1e-10)
-    return (2.0 / arc_s, w, phi0, *coef)
+    coef, *_ = np.linalg.lstsq(_basis(t, 2.0 / arc_s, u), y, rcond=1e-10)
+    return (2.0 / arc_s, float(w), float(phi0), *coef)
 
 
 def density_trend(scenario: "Scenario", h_ref_m: float, inv_h_per_m: float, arc_s: float | None = None) -> np.ndarray:

@@ -214,11 +214,12 @@ def accel_gravity(ctx: ForceContext, theta=()):
 
 def accel_drag(ctx: ForceContext, theta):
     """Drag ``-a_d (rho(r) / rho_ref) v_rel/|v_rel|``, ``v_rel = v - omega_E x r`` (Eq. 9 of
-    seed 000 with the density shape of :func:`inference.dynamics.atmosphere.density_ratio_sx`,
+    seed 000 with the density shape of :func:`inference.dynamics.atmosphere.density_ratio_sx`
+    (its harmonics in the argument of latitude of the state ``(r, v)``),
     exponential in the ellipsoid altitude; constant magnitude when ``1/H = 0``);
     theta = [a_d (um/s^2)]."""
     v_rel = ctx.v - ca.cross(ctx.omega_eci, ctx.r)
-    ratio = density_ratio_sx(ctx.r, ctx.omega_eci / OMEGA_EARTH_RAD_S, ctx.drag_shape, ctx.t_s)
+    ratio = density_ratio_sx(ctx.r, ctx.omega_eci / OMEGA_EARTH_RAD_S, ctx.drag_shape, ctx.t_s, ctx.v)
     return -(theta[0] * UM_S2) * ratio * v_rel / ca.norm_2(v_rel)
 
 

@@ -160,7 +160,8 @@ def model_error_series(scenario: "Scenario", *, degree: int | None = None, refer
         # mean and the error left has none (a least-squares a_d, weighted by the ratio,
         # left -0.08 um/s^2 of mean at 350 km SSO: a constant the estimated drag absorbs,
         # which the kernel's slow band then counted as error)
-        ratio = density_ratio(X[:, :3], [0.0, 0.0, 1.0], drag_shape(scenario, max(float(times[-1]), 1.0)), times)
+        ratio = density_ratio(X[:, :3], [0.0, 0.0, 1.0], drag_shape(scenario, max(float(times[-1]), 1.0)), times,
+                              X[:, 3:])
         mean_drag = float(np.sum(np.sum(acc["drag"] * u, axis=1)) / np.sum(ratio))
         acc["drag"] = acc["drag"] - mean_drag * ratio[:, None] * u
     rsw = {k: inertial_to_rsw(X[:, :3], X[:, 3:], v) / UM_S2 for k, v in acc.items()}

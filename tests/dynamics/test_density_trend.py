@@ -71,3 +71,60 @@ def test_fit_interval_follows_the_series(make_scenario):
     assert np.std(d) < 0.01
     with pytest.raises(ValueError, match="arc length"):
         drag_shape(sc, 0.0)
+
+
+def test_harmonics_follow_the_spacecraft_along_the_track(make_scenario):
+    """A spacecraft 6 deg ahead of the reference orbit along the track (where a multi-day
+    thrusting arc drifts): brahe's NRLMSISE-00 at its positions against the model's density
+    ratio on its states.  With the argument of latitude from the state the log-density std
+    left stays below 0.005, as on the reference; with the reference's phase of time it is
+    several times larger."""
+    import brahe as bh
+
+    from inference.dynamics.atmosphere import set_space_weather
+    from inference.dynamics.density_trend import latitude_phase, reference_states
+    from oed.frames import brahe_epoch
+
+    sc = make_scenario(**{"orbit.semi_major_axis_km": 6778.137, "orbit.inclination_deg": 51.6, "orbit.raan_deg": 40.0,
+                          "orbit.epoch": "2021-03-02T06:00:00Z", "maneuver.duration_h": 12.0,
+                          "inference.drag_density": "nrlmsise"})
+    t = np.linspace(0.0, sc.maneuver.duration_s, 500)
+    X = reference_states(sc, t)
+    h = np.cross(X[:, :3], X[:, 3:])
+    h /= np.linalg.norm(h, axis=1)[:, None]
+    a = np.radians(6.0)  # Rodrigues' rotation about each state's orbit normal
+    rot = lambda x: x * np.cos(a) + np.cross(h, x) * np.sin(a) + h * np.sum(h * x, axis=1)[:, None] * (1 - np.cos(a))
+    r, v = rot(X[:, :3]), rot(X[:, 3:])
+    np.testing.assert_allclose(latitude_phase(r, v) - latitude_phase(X[:, :3], X[:, 3:]), a, atol=1e-9)
+    set_space_weather(sc.truth.f107, sc.truth.f107a, sc.truth.kp)
+    epoch = brahe_epoch(sc.orbit.epoch)
+    rho = np.array([bh.density_nrlmsise00(epoch + float(tk), np.asarray(bh.rotation_eci_to_ecef(epoch + float(tk))) @ ri)
+                    for tk, ri in zip(t, r)])
+    shape = drag_shape(sc)
+    own = np.log(rho / density_ratio(r, [0.0, 0.0, 1.0], shape, t, v))
+    of_time = np.log(rho / density_ratio(r, [0.0, 0.0, 1.0], shape, t))
+    print(f"log-density std 6 deg ahead: own phase {own.std():.4f}, reference phase of time {of_time.std():.4f}")
+    assert own.std() < 0.005
+    assert of_time.std() > 3.0 * own.std()
+    with pytest.raises(ValueError, match="v_m_s"):
+        density_ratio(r, [0.0, 0.0, 1.0], shape, t, v[:-1])
+
+
+def test_phase_of_the_state_matches_numpy():
+    """The CasADi argument of latitude of a state and the harmonics it drives against NumPy."""
+    from inference.dynamics.density_trend import latitude_phase, latitude_phase_sx
+
+    rng = np.random.default_rng(1)
+    trend = np.concatenate([[2.0 / 57600.0, 1.13e-3, 0.7], rng.normal(scale=1e-2, size=TREND_SIZE - 3)])
+    r, v, t = ca.SX.sym("r", 3), ca.SX.sym("v", 3), ca.SX.sym("t")
+    f = ca.Function("g", [r, v, t], [trend_sx(t, ca.DM(trend), latitude_phase_sx(r, v))])
+    inc = np.radians([51.6, 97.4, 0.0])
+    R = np.stack([[7e6 * np.cos(u), 7e6 * np.sin(u) * np.cos(i), 7e6 * np.sin(u) * np.sin(i)] for u, i in zip([0.3, 2.0, 4.0], inc)])
+    V = np.stack([[-7.5e3 * np.sin(u), 7.5e3 * np.cos(u) * np.cos(i), 7.5e3 * np.cos(u) * np.sin(i)] for u, i in zip([0.3, 2.0, 4.0], inc)])
+    ts = np.array([100.0, 20000.0, 50000.0])
+    got = np.asarray(f.map(3)(R.T, V.T, ts[None, :])).ravel()
+    want = [trend_values(ts[k:k + 1], trend, latitude_phase(R[k:k + 1], V[k:k + 1]))[0] for k in range(3)]
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-13)
+    # the angle from the node (x for the equatorial plane), as the states were built
+    np.testing.assert_allclose(np.mod(np.concatenate([latitude_phase(R[k:k + 1], V[k:k + 1]) for k in range(3)]), 2 * np.pi),
+                               [0.3, 2.0, 4.0], atol=1e-12)

@@ -102,8 +102,8 @@ def test_drag_vs_independent_integration(two_hours, make_scenario, density):
     """Drag 5 um/s^2 against v - omega x r, with the exponential density shape of the
     scenario, and with NRLMSISE-00's slow drift on top.  Reference: scipy DOP853 (rtol 1e-13)
     on brahe's gravity (accel_gravity_spherical_harmonics with our rotation) and a NumPy
-    drag ``a_d exp(-(h - h_ref)/H + g(t))`` with the ellipsoid altitude h and NumPy's
-    Chebyshev series g.  (brahe's control_input
+    drag ``a_d exp(-(h - h_ref)/H + g(t, phi))`` with the ellipsoid altitude h and NumPy's
+    Chebyshev series g in the state's own argument of latitude phi.  (brahe's control_input
     is not used here: with this velocity-dependent acceleration its RKN12(10) run differs
     from both by 3.4 m after 2 h.)"""
     from scipy.integrate import solve_ivp
@@ -112,7 +112,7 @@ def test_drag_vs_independent_integration(two_hours, make_scenario, density):
     from oed.constants import R_EARTH_M
 
     s, t, _ = two_hours
-    from inference.dynamics.density_trend import trend_values
+    from inference.dynamics.density_trend import latitude_phase, trend_values
     from inference.dynamics.forces import FRAME_SIZE
 
     fm = ForwardModel(make_scenario(s, **{"inference.drag_density": density}), t, degree=30, compiled=False)
@@ -131,7 +131,7 @@ def test_drag_vs_independent_integration(two_hours, make_scenario, density):
         rn = np.linalg.norm(r)
         h = rn - R_EARTH_M * (1.0 - FLATTENING * (pole @ r / rn) ** 2)
         g = brahe.accel_gravity_spherical_harmonics(r, rot.matrix(tt), model, 30, 30)
-        rho = np.exp(-(h - h_ref) * inv_h + trend_values(tt, trend))
+        rho = np.exp(-(h - h_ref) * inv_h + trend_values(tt, trend, latitude_phase(r[None], v[None]))[0])
         return np.concatenate([v, g - a_d * rho * v_rel / np.linalg.norm(v_rel)])
 
     x0 = initial_state_eci(s.orbit)
