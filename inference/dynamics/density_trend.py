@@ -76,6 +76,8 @@ _N_AMP = HARMONIC_DEGREE + 1
 TREND_SIZE = _HEAD + _N_SLOW + 2 * HARMONICS * _N_AMP
 """``[2 / T, w, phi_0, c_0..c_8, a_1 (7), b_1 (7), ..., a_8, b_8]``."""
 _PER_REV = 72  # density samples per revolution
+RIDGE = 1e-6
+"""Ridge of the fit of ``g``, relative to the mean squared norm of its columns."""
 
 
 def _chebyshev_sx(x, degree: int) -> list:
@@ -229,9 +231,13 @@ def _trend(scenario, h_ref_m: float, inv_h: float, arc_s: float) -> tuple:
     y -= y.mean()
     u = latitude_phase(X[:, :3], X[:, 3:6])
     w, phi0 = np.polyfit(t, u, 1)  # the reference's mean phase: for positions without velocities
-    # on arcs shorter than a revolution the columns are nearly dependent: lstsq's minimum-norm
-    # solution then fits the samples without large cancelling coefficients
-    coef, *_ = np.linalg.lstsq(_basis(t, 2.0 / arc_s, u), y, rcond=1e-10)
+    # on arcs of a few revolutions the columns are nearly dependent and least squares alone gives
+    # cancelling coefficients of 1e4 (a 4 h arc): exact on the reference, but the state's own phase
+    # then moves g by as much.  The ridge RIDGE keeps them ~0.1-0.7 at a cost of < 3e-4 in log
+    # (2-4 h arcs); from 16 h on it changes nothing.
+    B = _basis(t, 2.0 / arc_s, u)
+    lam = RIDGE * float(np.mean(np.sum(B * B, axis=0)))
+    coef = np.linalg.solve(B.T @ B + lam * np.eye(B.shape[1]), B.T @ y)
     return (2.0 / arc_s, float(w), float(phi0), *coef)
 
 
