@@ -162,12 +162,17 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="campaign-4day")
     ap.add_argument("--interval-min", type=float, default=10.0, help="the plan's fix interval, min")
     ap.add_argument("--truths", type=int, default=20)
+    ap.add_argument("--first", type=int, default=0,
+                    help="fly only the truths from this index on (a shard: several processes share --out, "
+                         "each with its own --first/--truths range; a run over all of them then summarises)")
     ap.add_argument("--downlink-h", type=float, default=24.0)
     ap.add_argument("--thrust-scale", type=float, default=0.8)
     ap.add_argument("--target", type=float, default=None, help="target thrust sigma, um/s^2")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="studies/out/inflight_loop")
     a = ap.parse_args(argv)
+    if not 0 <= a.first < a.truths:
+        ap.error(f"--first: expected an index in [0, {a.truths - 1}] (below --truths), got {a.first}")
     out = output_dir(a.out)
     base = base_scenario(a.scenario, a.interval_min)
     T = base.maneuver.duration_s
@@ -186,6 +191,8 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     for i, (raan, seed) in enumerate(tqdm(draws, desc="truths", file=sys.stderr)):
+        if i < a.first:
+            continue
         f = out / "truths" / f"{i:03d}.json"
         if f.exists():
             results.append(json.loads(f.read_text()))
