@@ -27,7 +27,6 @@ import argparse
 import copy
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 

@@ -62,3 +62,11 @@ def test_summary_against_a_numpy_rederivation(flown):
         assert abs(got - ratio0) < 1e-12
         z = [v["z"] for d in run for v in d["thrusts"].values() if v["flown"]] * 2
         assert abs(s["strategies"][strat]["normalized_errors"]["std"] - np.std(z, ddof=1)) < 1e-9
+
+
+def test_a_shard_outside_the_draws_is_refused(tmp_path, capsys):
+    """--first names the shard's first truth: an index at or past --truths is a usage error."""
+    with pytest.raises(SystemExit) as err:
+        loop.main(["--truths", "4", "--first", "4", "--out", str(tmp_path)])
+    assert err.value.code == 2
+    assert "--first: expected an index in [0, 3]" in capsys.readouterr().err
