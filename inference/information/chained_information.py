@@ -25,10 +25,10 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from inference.estimation.chained import ChainedWhitener, DifferencedJacobian
-from inference.noise.empirical import SHIFT_S, scenario_error_arcs, union_grid
+from inference.noise.empirical import SHIFT_S, coarsen_steps, scenario_error_arcs, union_grid
 from inference.noise.sliding_moments import MAX_CUT_CELLS
 
-__all__ = ["PlanInformation", "SharedStepCovariance", "chunk_grids", "coarsen_union", "whitened_rows"]
+__all__ = ["PlanInformation", "SharedStepCovariance", "chunk_grids", "whitened_rows"]
 
 
 def chunk_grids(nodes_s, bounds, start_chunk: int = 0) -> list[np.ndarray]:
@@ -36,47 +36,6 @@ def chunk_grids(nodes_s, bounds, start_chunk: int = 0) -> list[np.ndarray]:
     :class:`~inference.estimation.chained.ChainedWhitener` asks for their step covariance."""
     nodes = np.asarray(nodes_s, dtype=float)
     return [nodes[b0:b1 + 1] - nodes[b0] for b0, b1 in zip(bounds[start_chunk:-1], bounds[start_chunk + 1:])]
-
-
-def coarsen_union(S_fine: np.ndarray, fine_nodes_s, nodes_s) -> np.ndarray:
-    """:func:`inference.noise.empirical.coarsen_steps` (``Sigma = B Sigma_fine B^T``, a step's average
-    the length-weighted mean of the fine steps it covers) as a gather of the rows and columns of
-    the steps that are one fine step and weighted sums for the few that hold several, instead of a
-    sparse product (3-4x faster on a day of 60 s steps):
-    the same sums in the same order, but that a step of one fine step is taken as it is where the
-    product scales it by its length ratio, 1 to rounding.
-
-    Raises:
-        ValueError: a node of ``nodes_s`` is not on the fine grid.
-    """
-    fine = np.asarray(fine_nodes_s, dtype=float)
-    nodes = np.asarray(nodes_s, dtype=float)
-    pos = np.searchsorted(fine, nodes - 1e-6)
-    if np.any(pos >= fine.size) or np.any(np.abs(fine[np.minimum(pos, fine.size - 1)] - nodes) > 1e-6):
-        raise ValueError("nodes_s: every node must lie on the fine grid")
-    K, Kf = nodes.size - 1, fine.size - 1
-    if K == Kf:
-        return S_fine
-    h = np.diff(fine)
-    steps = [np.arange(pos[k], pos[k + 1]) for k in range(K)]  # the fine steps of each step
-    weights = [h[u] / (nodes[k + 1] - nodes[k]) for k, u in enumerate(steps)]
-    one = np.array([u.size == 1 for u in steps])
-    first = pos[:-1]
-
-    def gather(X, axis: int):  # the steps' rows (columns): a fine step's own, or its fine steps' weighted sum
-        out = np.take(X, (3 * first[:, None] + np.arange(3)).reshape(-1), axis=axis)
-        for k in np.nonzero(~one)[0]:
-            acc = 0.0
-            for u, wu in zip(steps[k], weights[k]):
-                acc = acc + wu * (X[3 * u:3 * u + 3] if axis == 0 else X[:, 3 * u:3 * u + 3])
-            if axis == 0:
-                out[3 * k:3 * k + 3] = acc
-            else:
-                out[:, 3 * k:3 * k + 3] = acc
-        return out
-
-    out = gather(gather(np.asarray(S_fine), 0), 1)
-    return 0.5 * (out + out.T)
 
 
 def _key(nodes) -> bytes:
@@ -147,7 +106,7 @@ class SharedStepCovariance:
         grp = self._groups[i]
         if grp["S"] is None:
             grp["S"] = self._direct(grp["fine"])
-        return coarsen_union(grp["S"], grp["fine"], nodes_s)
+        return coarsen_steps(grp["S"], grp["fine"], nodes_s)
 
 
 def whitened_rows(lin, scenario, times_s, psi, free_index, scales, fix_covariance_m2, bounds, step_covariance, *,
